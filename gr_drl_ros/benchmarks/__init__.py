@@ -1,0 +1,4 @@
+"""Benchmarks, one module per ``benchmark`` subcommand, each with ``main(argv) -> int``.
+
+Every module prints human-readable figures and, with ``--json``, one JSON line per result.
+"""

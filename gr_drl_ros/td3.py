@@ -1,0 +1,235 @@
+"""TD3 (Fujimoto et al. 2018) with the network shapes of GR_DRL (Fang et al. 2023, section 4).
+
+- Actor: two fully connected ReLU layers, tanh output a in [-1, 1]^2.
+- Critic (twin): the state passes a layer of its own, L_s = ReLU(FC(s)); the combined layer
+  L_c = ReLU(Linear(cat[L_s, a])) mixes it with the action (the paper's
+  L_s W_tau1 + a W_tau2 + b_tau2, trainable here: the public code the paper follows builds
+  it from ``.weight.data`` and so never trains it); then a linear Q head.
+- Clipped double-Q targets, target policy smoothing, delayed actor and target updates.
+
+Checkpoints are plain state dicts plus the config and the state spec, loaded with
+``torch.load(weights_only=True)`` so an untrusted file cannot run code. No rclpy.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from gr_drl_ros.state import StateSpec
+
+CHECKPOINT_FORMAT = "gr_drl_ros.td3/1"
+
+
+@dataclass(frozen=True)
+class TD3Config:
+    """Hyper-parameters of TD3."""
+
+    hidden1: int = 256  #: width of the first hidden layer (actor and critic state layer)
+    hidden2: int = 256  #: width of the second hidden layer (actor) / combined layer (critic)
+    gamma: float = 0.99  #: discount
+    tau: float = 0.005  #: Polyak factor of the target networks
+    lr_actor: float = 3e-4
+    lr_critic: float = 3e-4
+    policy_noise: float = 0.2  #: std of the target policy smoothing noise (actor units)
+    noise_clip: float = 0.5  #: clip of the smoothing noise
+    policy_delay: int = 2  #: critic updates per actor (and target) update
+    batch_size: int = 256
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TD3Config":
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
+
+
+class Actor(nn.Module):
+    """mu(s): two FC+ReLU layers and a tanh output."""
+
+    def __init__(self, state_dim: int, action_dim: int, h1: int, h2: int):
+        super().__init__()
+        self.l1 = nn.Linear(state_dim, h1)
+        self.l2 = nn.Linear(h1, h2)
+        self.l3 = nn.Linear(h2, action_dim)
+
+    def forward(self, s: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.l3(F.relu(self.l2(F.relu(self.l1(s))))))
+
+
+class Critic(nn.Module):
+    """Twin Q heads, each L_s = ReLU(FC(s)), L_c = ReLU(Linear([L_s, a])), Q = Linear(L_c)."""
+
+    def __init__(self, state_dim: int, action_dim: int, h1: int, h2: int):
+        super().__init__()
+        self.s1, self.c1, self.q1 = nn.Linear(state_dim, h1), nn.Linear(h1 + action_dim, h2), nn.Linear(h2, 1)
+        self.s2, self.c2, self.q2 = nn.Linear(state_dim, h1), nn.Linear(h1 + action_dim, h2), nn.Linear(h2, 1)
+
+    def forward(self, s: torch.Tensor, a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Both heads, each of shape (..., 1)."""
+        l1 = F.relu(self.c1(torch.cat([F.relu(self.s1(s)), a], -1)))
+        l2 = F.relu(self.c2(torch.cat([F.relu(self.s2(s)), a], -1)))
+        return self.q1(l1), self.q2(l2)
+
+    def q_min(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """min(Q1, Q2): the clipped double-Q value, shape (...)."""
+        q1, q2 = self(s, a)
+        return torch.minimum(q1, q2).squeeze(-1)
+
+
+def polyak_update(net: nn.Module, target: nn.Module, tau: float) -> None:
+    """target <- tau * net + (1 - tau) * target."""
+    with torch.no_grad():
+        for p, tp in zip(net.parameters(), target.parameters()):
+            tp.mul_(1.0 - tau).add_(p, alpha=tau)
+
+
+class ReplayBuffer:
+    """A fixed-size ring buffer of (s, a, r, s', not_done) in float32 numpy arrays."""
+
+    def __init__(self, state_dim: int, action_dim: int, capacity: int, seed: int = 0):
+        self.capacity, self.ptr, self.size = capacity, 0, 0
+        self.s = np.zeros((capacity, state_dim), np.float32)
+        self.a = np.zeros((capacity, action_dim), np.float32)
+        self.r = np.zeros((capacity, 1), np.float32)
+        self.s2 = np.zeros((capacity, state_dim), np.float32)
+        self.not_done = np.zeros((capacity, 1), np.float32)
+        self.rng = np.random.default_rng(seed)
+
+    def add(self, s, a, r, s2, terminal: bool) -> None:
+        i = self.ptr
+        self.s[i], self.a[i], self.r[i], self.s2[i] = s, a, r, s2
+        self.not_done[i] = 0.0 if terminal else 1.0
+        self.ptr = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, n: int) -> tuple[torch.Tensor, ...]:
+        idx = self.rng.integers(0, self.size, n)
+        return tuple(torch.from_numpy(x[idx]) for x in (self.s, self.a, self.r, self.s2, self.not_done))
+
+
+class TD3:
+    """The agent: actor, twin critic, their targets and optimisers."""
+
+    def __init__(self, spec: StateSpec, cfg: TD3Config = TD3Config(), action_dim: int = 2, seed: int = 0):
+        torch.manual_seed(seed)
+        self.spec, self.cfg, self.action_dim = spec, cfg, action_dim
+        self.actor = Actor(spec.dim, action_dim, cfg.hidden1, cfg.hidden2)
+        self.critic = Critic(spec.dim, action_dim, cfg.hidden1, cfg.hidden2)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr_critic)
+        self.updates = 0
+        self._gen = torch.Generator().manual_seed(seed)
+
+    @torch.no_grad()
+    def act(self, state: np.ndarray) -> np.ndarray:
+        """Deterministic action mu(s) for one state or a batch."""
+        return self.actor(torch.as_tensor(state, dtype=torch.float32)).numpy()
+
+    def update(self, batch: tuple[torch.Tensor, ...]) -> dict:
+        """One TD3 iteration: a critic step, and every ``policy_delay`` an actor step and
+        a Polyak update of both targets.
+
+        Returns:
+            ``critic_loss`` and, on actor steps, ``actor_loss``.
+        """
+        c = self.cfg
+        s, a, r, s2, not_done = batch
+        with torch.no_grad():
+            noise = (torch.randn(a.shape, generator=self._gen) * c.policy_noise).clamp(-c.noise_clip, c.noise_clip)
+            a2 = (self.actor_target(s2) + noise).clamp(-1.0, 1.0)
+            tq1, tq2 = self.critic_target(s2, a2)
+            target = r + not_done * c.gamma * torch.minimum(tq1, tq2)
+        q1, q2 = self.critic(s, a)
+        critic_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+        self.updates += 1
+        out = {"critic_loss": critic_loss.item()}
+        if self.updates % c.policy_delay == 0:
+            actor_loss = -self.critic(s, self.actor(s))[0].mean()
+            self.actor_opt.zero_grad(set_to_none=True)
+            actor_loss.backward()
+            self.actor_opt.step()
+            polyak_update(self.actor, self.actor_target, c.tau)
+            polyak_update(self.critic, self.critic_target, c.tau)
+            out["actor_loss"] = actor_loss.item()
+        return out
+
+    # ---- checkpoints ----------------------------------------------------------------------
+
+    def checkpoint(self, extra: Optional[dict] = None) -> dict:
+        return {"format": CHECKPOINT_FORMAT, "td3": self.cfg.to_dict(), "state_spec": self.spec.to_dict(),
+                "action_dim": self.action_dim, "actor": self.actor.state_dict(),
+                "critic": self.critic.state_dict(), "extra": extra or {}}
+
+    def save(self, path: str | Path, extra: Optional[dict] = None) -> None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        torch.save(self.checkpoint(extra), tmp)
+        tmp.replace(path)
+
+
+class ModelLoadError(RuntimeError):
+    """A model file is missing, corrupt or not a GR_DRL checkpoint; the message says which."""
+
+
+@dataclass
+class Policy:
+    """A loaded, frozen model: the actor and critic for inference, plus their metadata."""
+
+    actor: Actor
+    critic: Critic
+    spec: StateSpec
+    cfg: TD3Config
+    extra: dict
+    path: str
+
+    @torch.no_grad()
+    def act(self, states: np.ndarray) -> np.ndarray:
+        return self.actor(torch.as_tensor(states, dtype=torch.float32)).numpy()
+
+
+def load_policy(path: str | Path) -> Policy:
+    """Load a checkpoint for inference.
+
+    Raises:
+        ModelLoadError: missing file, unreadable or non-checkpoint content, or weights that
+            do not match the stored config; the message names the file and the problem.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ModelLoadError(f"model file not found: {path}")
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # torch raises many types for bad files; report them all plainly
+        raise ModelLoadError(f"model file {path} is not a readable checkpoint ({type(e).__name__}: "
+                             f"{str(e).splitlines()[0] if str(e) else 'no detail'})") from None
+    if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
+        fmt = ck.get("format") if isinstance(ck, dict) else type(ck).__name__
+        raise ModelLoadError(f"model file {path} is not a {CHECKPOINT_FORMAT} checkpoint (format: {fmt!r})")
+    try:
+        spec = StateSpec.from_dict(ck["state_spec"])
+        cfg = TD3Config.from_dict(ck["td3"])
+        adim = int(ck["action_dim"])
+        actor = Actor(spec.dim, adim, cfg.hidden1, cfg.hidden2)
+        critic = Critic(spec.dim, adim, cfg.hidden1, cfg.hidden2)
+        actor.load_state_dict(ck["actor"])
+        critic.load_state_dict(ck["critic"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:
+        raise ModelLoadError(f"model file {path} does not match its own config "
+                             f"({type(e).__name__}: {str(e).splitlines()[0]})") from None
+    actor.eval().requires_grad_(False)
+    critic.eval().requires_grad_(False)
+    return Policy(actor, critic, spec, cfg, dict(ck.get("extra", {})), str(path))

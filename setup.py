@@ -1,0 +1,43 @@
+"""gr_drl_ros: live goal recognition for navigating robots with a TD3 critic (GR_DRL)."""
+
+from glob import glob
+
+from setuptools import setup
+
+PACKAGE = "gr_drl_ros"
+
+EXECUTABLES = {
+    "sim_node": "sim_bridge.sim_node:main",
+    "navigator_node": "gr_drl_ros.navigator_node:main",
+    "recognizer_node": "gr_drl_ros.recognizer_node:main",
+    "record_bag": "gr_drl_ros.record_bag:main",
+    "replay_bag": "gr_drl_ros.replay_bag:main",
+    "evaluate": "gr_drl_ros.evaluate:main",
+    "train_td3": "gr_drl_ros.train:main",
+    "validate_td3": "gr_drl_ros.validate_td3:main",
+    "benchmark": "gr_drl_ros.benchmark:main",
+    "demo": "gr_drl_ros.demo:main",
+}
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=[PACKAGE, f"{PACKAGE}.benchmarks", "sim_bridge"],
+    package_data={"sim_bridge": ["worlds/*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/models", glob("models/*.pt") + glob("models/*.md") + glob("models/*.png")),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+        (f"share/{PACKAGE}/worlds", glob("sim_bridge/worlds/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="gr_drl_ros developers",
+    maintainer_email="gr-drl-ros@example.org",
+    description="Online goal recognition in continuous navigation with a TD3 critic (GR_DRL) for ROS 2 Jazzy",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={"console_scripts": [f"{k} = {v}" for k, v in EXECUTABLES.items()]},
+)

@@ -1,0 +1,377 @@
+"""The simulated world: one PyBullet client, a kinematic differential-drive robot, a ray-cast
+laser, collisions, static obstacles and obstacles that wander.
+
+This is the single implementation of kinematics, laser and collision: the training
+environment (:mod:`gr_drl_ros.nav_env`), the offline evaluator and ``sim_node`` all step a
+:class:`World`. PyBullet runs in DIRECT mode and is only used for geometry (ray casts and
+closest-point queries); the robot is kinematic, integrated exactly along its arc at the
+control period. No rclpy here.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from sim_bridge.world_config import Box, Cylinder, Goal, WorldConfig
+
+log = logging.getLogger(__name__)
+
+_OBST_HEIGHT = 0.5
+# Every body is centred on the laser plane. Round things (the robot, cylinders, moving
+# obstacles) are spheres there: their cross-section in the plane is the same disc as a
+# cylinder's, collision and closest-point distances between bodies centred in one plane
+# are the planar ones, and Bullet ray-tests a sphere analytically (a cylinder goes through
+# GJK and made the laser 2-3x slower).
+_PLANE_Z = _OBST_HEIGHT / 2
+_RAY_HEIGHT = _PLANE_Z
+
+
+def _bullet():
+    """Import pybullet quietly (its import prints a build line on stdout)."""
+    import contextlib
+    import io
+    import os
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        # the build line is printed from C; silence fd 1 too
+        fd = os.dup(1)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, 1)
+            import pybullet
+            import pybullet_utils.bullet_client as bc
+        finally:
+            os.dup2(fd, 1)
+            os.close(fd)
+            os.close(devnull)
+    return pybullet, bc
+
+
+def unicycle_step(x: float, y: float, yaw: float, v: float, omega: float, dt: float
+                  ) -> tuple[float, float, float]:
+    """Exact integration of unicycle kinematics over ``dt`` at constant (v, omega).
+
+    Returns:
+        The new (x, y, yaw), yaw wrapped to (-pi, pi].
+    """
+    if abs(omega) < 1e-9:
+        nx, ny = x + v * dt * math.cos(yaw), y + v * dt * math.sin(yaw)
+    else:
+        r = v / omega
+        nx = x + r * (math.sin(yaw + omega * dt) - math.sin(yaw))
+        ny = y - r * (math.cos(yaw + omega * dt) - math.cos(yaw))
+    return nx, ny, wrap_angle(yaw + omega * dt)
+
+
+def wrap_angle(a: float) -> float:
+    """Wrap an angle to (-pi, pi]."""
+    a = math.fmod(a + math.pi, 2.0 * math.pi)
+    if a <= 0.0:
+        a += 2.0 * math.pi
+    return a - math.pi
+
+
+@dataclass
+class StepResult:
+    """What one control step did."""
+
+    collided: bool  #: the robot touched an obstacle or wall this step
+    blocked: bool  #: the motion was undone because of the collision (``block_on_collision``)
+
+
+class World:
+    """A PyBullet world built from a :class:`WorldConfig`.
+
+    Args:
+        config: the world description.
+        seed: seeds every random draw (obstacle layout, moving obstacles, starts).
+        block_on_collision: when True a colliding move is undone (the robot stays put, as
+            a real robot pressed against a wall would); when False the robot ends up in
+            the obstacle and the episode is expected to end.
+    """
+
+    def __init__(self, config: WorldConfig, seed: Optional[int] = None,
+                 block_on_collision: bool = False):
+        self.cfg = config
+        self.block_on_collision = block_on_collision
+        self.rng = np.random.default_rng(config.seed if seed is None else seed)
+        pb, bc = _bullet()
+        self._pb = pb
+        self.client = bc.BulletClient(connection_mode=pb.DIRECT)
+        self.client.setGravity(0, 0, 0)
+        robot = config.robot
+        col = self.client.createCollisionShape(pb.GEOM_SPHERE, radius=robot.radius)
+        self.robot_id = self.client.createMultiBody(0, col, -1, [0, 0, _PLANE_Z])
+        self._static_ids: list[int] = []
+        self._random_ids: list[int] = []
+        self._moving_ids: list[int] = []
+        self.boxes: list[Box] = []
+        self.cylinders: list[Cylinder] = []
+        self._build_walls()
+        for b in config.boxes:
+            self._static_ids.append(self._add_box(b))
+        for c in config.cylinders:
+            self._static_ids.append(self._add_cylinder(c))
+        self.boxes += list(config.boxes)
+        self.cylinders += list(config.cylinders)
+        self.moving_xy = np.zeros((0, 2))
+        self.moving_heading = np.zeros(0)
+        self.moving_speed = np.zeros(0)
+        lz = config.laser
+        self.beam_angles = (np.linspace(-lz.fov / 2, lz.fov / 2, lz.beams)
+                            if lz.fov < 2 * math.pi - 1e-9
+                            else np.linspace(-math.pi, math.pi, lz.beams, endpoint=False))
+        self.x = self.y = self.yaw = 0.0
+        self.v = self.omega = 0.0
+        self.time = 0.0
+        self.steps = 0
+        self.goal: Optional[Goal] = None
+
+    # ---- construction ---------------------------------------------------------------------
+
+    def _build_walls(self) -> None:
+        a, t = self.cfg.arena, 0.1
+        w, h = a.x_max - a.x_min, a.y_max - a.y_min
+        cx, cy = (a.x_min + a.x_max) / 2, (a.y_min + a.y_max) / 2
+        self.walls = [Box(cx, a.y_max + t / 2, w + 2 * t, t), Box(cx, a.y_min - t / 2, w + 2 * t, t),
+                      Box(a.x_max + t / 2, cy, t, h), Box(a.x_min - t / 2, cy, t, h)]
+        for b in self.walls:
+            self._static_ids.append(self._add_box(b))
+
+    def _add_box(self, b: Box) -> int:
+        pb, c = self._pb, self.client
+        shape = c.createCollisionShape(pb.GEOM_BOX, halfExtents=[b.sx / 2, b.sy / 2, _PLANE_Z])
+        return c.createMultiBody(0, shape, -1, [b.x, b.y, _PLANE_Z],
+                                 c.getQuaternionFromEuler([0, 0, b.yaw]))
+
+    def _add_cylinder(self, cy: Cylinder) -> int:
+        pb, c = self._pb, self.client
+        shape = c.createCollisionShape(pb.GEOM_SPHERE, radius=cy.radius)
+        return c.createMultiBody(0, shape, -1, [cy.x, cy.y, _PLANE_Z])
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client."""
+        try:
+            self.client.disconnect()
+        except Exception:  # already gone
+            pass
+
+    # ---- queries --------------------------------------------------------------------------
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return self.x, self.y, self.yaw
+
+    def _obstacle_ids(self) -> list[int]:
+        return self._static_ids + self._random_ids + self._moving_ids
+
+    def _clearance_ok(self, body: int, margin: float, ids: list[int]) -> bool:
+        c = self.client
+        return all(not c.getClosestPoints(body, o, margin) for o in ids if o != body)
+
+    def robot_collides(self) -> bool:
+        """True when the robot body touches any obstacle or wall."""
+        return not self._clearance_ok(self.robot_id, 0.0, self._obstacle_ids())
+
+    def scan(self) -> np.ndarray:
+        """Cast the laser from the current pose.
+
+        Returns:
+            ``beams`` ranges in metres from the robot centre; beams that hit nothing read
+            ``inf`` (as a LaserScan does beyond ``range_max``).
+        """
+        lz, r0 = self.cfg.laser, self.cfg.robot.radius + 1e-3
+        ang = self.yaw + self.beam_angles
+        ca, sa = np.cos(ang), np.sin(ang)
+        frm = np.stack([self.x + r0 * ca, self.y + r0 * sa, np.full_like(ca, _RAY_HEIGHT)], 1)
+        to = np.stack([self.x + lz.range_max * ca, self.y + lz.range_max * sa,
+                       np.full_like(ca, _RAY_HEIGHT)], 1)
+        hits = self.client.rayTestBatch(frm.tolist(), to.tolist(), numThreads=1)
+        frac = np.array([h[2] if h[0] >= 0 else np.inf for h in hits])
+        ranges = r0 + frac * (lz.range_max - r0)
+        ranges[~np.isfinite(frac)] = np.inf
+        return np.maximum(ranges, lz.range_min)
+
+    def occupied(self, x: float, y: float, margin: float) -> bool:
+        """Whether a robot-sized disc at (x, y) comes within ``margin`` of an obstacle."""
+        c = self.client
+        c.resetBasePositionAndOrientation(self.robot_id, [x, y, _PLANE_Z], [0, 0, 0, 1])
+        free = self._clearance_ok(self.robot_id, margin, self._obstacle_ids())
+        c.resetBasePositionAndOrientation(self.robot_id, [self.x, self.y, _PLANE_Z],
+                                          c.getQuaternionFromEuler([0, 0, self.yaw]))
+        return not free
+
+    # ---- episode --------------------------------------------------------------------------
+
+    def sample_free(self, region=None, margin: float = 0.3, tries: int = 500) -> tuple[float, float]:
+        """A random position whose robot-sized disc is ``margin`` clear of every obstacle."""
+        r = region or self.cfg.arena
+        rad = self.cfg.robot.radius
+        for _ in range(tries):
+            x = self.rng.uniform(r.x_min + rad, r.x_max - rad)
+            y = self.rng.uniform(r.y_min + rad, r.y_max - rad)
+            if not self.occupied(x, y, margin):
+                return float(x), float(y)
+        raise RuntimeError(f"world '{self.cfg.name}': no free position found in {r} after {tries} tries")
+
+    def reset(self, start: Optional[tuple[float, float, float]] = None,
+              goal: Optional[Goal] = None, moving_count: Optional[int] = None,
+              seed: Optional[int] = None) -> None:
+        """Start a new episode.
+
+        Args:
+            start: (x, y, yaw); drawn from the start region (or anywhere free) when None.
+            goal: the goal of this episode; training worlds draw a free random one when None
+                and the world lists no goals, otherwise one of the world's goals is drawn.
+            moving_count: number of moving obstacles (default: the world's count).
+            seed: reseeds the world's generator first (reproducible episodes).
+        """
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        cfg, c = self.cfg, self.client
+        for b in self._random_ids + self._moving_ids:
+            c.removeBody(b)
+        self._random_ids, self._moving_ids = [], []
+        self.boxes = list(cfg.boxes)
+        self.cylinders = list(cfg.cylinders)
+        ro = cfg.random_obstacles
+        if ro.count_max > 0:
+            for _ in range(int(self.rng.integers(ro.count_min, ro.count_max + 1))):
+                s = self.rng.uniform(ro.size_min, ro.size_max, 2)
+                x = self.rng.uniform(cfg.arena.x_min + s[0] / 2, cfg.arena.x_max - s[0] / 2)
+                y = self.rng.uniform(cfg.arena.y_min + s[1] / 2, cfg.arena.y_max - s[1] / 2)
+                if self.rng.random() < 0.5:
+                    b = Box(float(x), float(y), float(s[0]), float(s[1]), float(self.rng.uniform(-math.pi, math.pi)))
+                    self._random_ids.append(self._add_box(b))
+                    self.boxes.append(b)
+                else:
+                    cyl = Cylinder(float(x), float(y), float(s[0] / 2))
+                    self._random_ids.append(self._add_cylinder(cyl))
+                    self.cylinders.append(cyl)
+
+        if start is None:
+            sx, sy = self.sample_free(cfg.start_region, margin=0.3)
+            start = (sx, sy, float(self.rng.uniform(*cfg.start_yaw)))
+        self.x, self.y, self.yaw = float(start[0]), float(start[1]), wrap_angle(float(start[2]))
+        if goal is None:
+            if cfg.goals:
+                goal = cfg.goals[int(self.rng.integers(len(cfg.goals)))]
+            else:
+                goal = self._random_goal()
+        self.goal = goal
+        c.resetBasePositionAndOrientation(self.robot_id, [self.x, self.y, _PLANE_Z],
+                                          c.getQuaternionFromEuler([0, 0, self.yaw]))
+
+        n = cfg.moving.count if moving_count is None else moving_count
+        self._spawn_moving(n)
+        self.v = self.omega = 0.0
+        self.time = 0.0
+        self.steps = 0
+
+    def _random_goal(self) -> Goal:
+        lo, hi = self.cfg.random_goal_distance
+        for _ in range(500):
+            gx, gy = self.sample_free(margin=0.25)
+            if lo <= math.hypot(gx - self.x, gy - self.y) <= hi:
+                return Goal("random", gx, gy)
+        raise RuntimeError(f"world '{self.cfg.name}': no goal at distance {lo}-{hi} m from the start")
+
+    def _spawn_moving(self, n: int) -> None:
+        m, c, pb = self.cfg.moving, self.client, self._pb
+        xy, keep_out = [], [(self.x, self.y, 1.0)]
+        if self.goal is not None:
+            keep_out.append((self.goal.x, self.goal.y, 0.6))
+        keep_out += [(g.x, g.y, 0.6) for g in self.cfg.goals]
+        shape = c.createCollisionShape(pb.GEOM_SPHERE, radius=m.radius)
+        for _ in range(n):
+            for _try in range(500):
+                x = self.rng.uniform(self.cfg.arena.x_min + m.radius, self.cfg.arena.x_max - m.radius)
+                y = self.rng.uniform(self.cfg.arena.y_min + m.radius, self.cfg.arena.y_max - m.radius)
+                if any(math.hypot(x - kx, y - ky) < d for kx, ky, d in keep_out):
+                    continue
+                if any(math.hypot(x - px, y - py) < 2 * m.radius + 0.2 for px, py in xy):
+                    continue
+                bid = c.createMultiBody(0, shape, -1, [x, y, _PLANE_Z])
+                if self._clearance_ok(bid, 0.05, self._static_ids + self._random_ids):
+                    self._moving_ids.append(bid)
+                    xy.append((x, y))
+                    break
+                c.removeBody(bid)
+        self.moving_xy = np.array(xy, dtype=float).reshape(-1, 2)
+        self.moving_heading = self.rng.uniform(-math.pi, math.pi, len(xy))
+        self.moving_speed = self.rng.uniform(m.speed_min, m.speed_max, len(xy))
+
+    # ---- stepping -------------------------------------------------------------------------
+
+    def clamp_command(self, v: float, omega: float) -> tuple[float, float]:
+        """Clamp a command to the robot's limits (forward only, as the policy drives)."""
+        r = self.cfg.robot
+        return min(max(v, 0.0), r.v_max), min(max(omega, -r.omega_max), r.omega_max)
+
+    def step(self, v: float, omega: float) -> StepResult:
+        """Advance one control period with the command (v, omega), clamped to the limits."""
+        v, omega = self.clamp_command(float(v), float(omega))
+        dt, c = self.cfg.dt, self.client
+        self._step_moving(dt)
+        prev = (self.x, self.y, self.yaw)
+        self.x, self.y, self.yaw = unicycle_step(self.x, self.y, self.yaw, v, omega, dt)
+        c.resetBasePositionAndOrientation(self.robot_id, [self.x, self.y, _PLANE_Z],
+                                          c.getQuaternionFromEuler([0, 0, self.yaw]))
+        collided = self.robot_collides()
+        blocked = False
+        if collided and self.block_on_collision:
+            self.x, self.y, self.yaw = prev
+            c.resetBasePositionAndOrientation(self.robot_id, [self.x, self.y, _PLANE_Z],
+                                              c.getQuaternionFromEuler([0, 0, self.yaw]))
+            blocked = True
+            v = omega = 0.0
+        self.v, self.omega = v, omega
+        self.time += dt
+        self.steps += 1
+        return StepResult(collided, blocked)
+
+    def _step_moving(self, dt: float) -> None:
+        if not self._moving_ids:
+            return
+        m, a, c = self.cfg.moving, self.cfg.arena, self.client
+        clear_robot = self.cfg.robot.radius + m.radius + 0.1
+        static = self._static_ids + self._random_ids
+        for i, bid in enumerate(self._moving_ids):
+            self.moving_heading[i] += self.rng.normal(0.0, m.turn_noise * math.sqrt(dt))
+            h, s = self.moving_heading[i], self.moving_speed[i]
+            ox, oy = self.moving_xy[i]
+            nx, ny = ox + s * dt * math.cos(h), oy + s * dt * math.sin(h)
+            if not (a.x_min + m.radius <= nx <= a.x_max - m.radius):
+                self.moving_heading[i] = math.pi - h
+                continue
+            if not (a.y_min + m.radius <= ny <= a.y_max - m.radius):
+                self.moving_heading[i] = -h
+                continue
+            # moving obstacles yield to the robot instead of running into it from behind,
+            # where its front-facing laser cannot see them
+            if math.hypot(nx - self.x, ny - self.y) < clear_robot:
+                self.moving_heading[i] = h + math.pi
+                continue
+            c.resetBasePositionAndOrientation(bid, [nx, ny, _PLANE_Z], [0, 0, 0, 1])
+            others = static + [o for o in self._moving_ids if o != bid]
+            if not self._clearance_ok(bid, 0.0, others):
+                c.resetBasePositionAndOrientation(bid, [ox, oy, _PLANE_Z], [0, 0, 0, 1])
+                self.moving_heading[i] = h + math.pi + self.rng.normal(0.0, 0.5)
+                continue
+            self.moving_xy[i] = (nx, ny)
+
+    def goal_distance(self) -> float:
+        """Distance from the robot to the episode's goal."""
+        assert self.goal is not None
+        return math.hypot(self.goal.x - self.x, self.goal.y - self.y)
+
+    def snapshot(self) -> dict:
+        """Plain-data picture of the world now (for plots and logs)."""
+        return {"pose": self.pose, "v": self.v, "omega": self.omega, "time": self.time,
+                "moving": self.moving_xy.copy(), "goal": self.goal,
+                "boxes": list(self.boxes), "cylinders": list(self.cylinders), "walls": list(self.walls)}

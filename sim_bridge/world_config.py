@@ -1,0 +1,345 @@
+"""World description: the YAML schema, its validation, and the shipped world files.
+
+A world is data. This module owns the dataclasses that describe one (arena, robot, laser,
+static and moving obstacles, candidate goals, start region, randomisation) and the loader
+that turns a YAML file into them, failing with a message that names the file, the field and
+the offending value. It imports neither pybullet nor rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional
+
+import yaml
+
+WORLDS_DIR = Path(__file__).resolve().parent / "worlds"
+
+
+class WorldConfigError(ValueError):
+    """A world file is malformed; the message names the file, the field and the value."""
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """The differential-drive robot."""
+
+    radius: float = 0.2  #: body radius in metres
+    v_max: float = 0.5  #: forward speed limit in m/s (no reversing, as in the paper)
+    omega_max: float = 1.0  #: turn-rate limit in rad/s
+
+
+@dataclass(frozen=True)
+class LaserSpec:
+    """The planar laser, centred on the robot, covering its front."""
+
+    beams: int = 180
+    fov: float = math.pi  #: total field of view in radians, centred on the heading
+    range_min: float = 0.1
+    range_max: float = 7.0
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned-in-yaw box obstacle: centre (x, y), full size (sx, sy), yaw."""
+
+    x: float
+    y: float
+    sx: float
+    sy: float
+    yaw: float = 0.0
+    height: float = 0.5
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """A vertical cylinder obstacle."""
+
+    x: float
+    y: float
+    radius: float
+    height: float = 0.5
+
+
+@dataclass(frozen=True)
+class MovingSpec:
+    """Moving obstacles: cylinders that wander below the robot's speed."""
+
+    count: int = 0
+    radius: float = 0.2
+    speed_min: float = 0.1
+    speed_max: float = 0.25
+    #: standard deviation of the heading random walk, rad per sqrt(second)
+    turn_noise: float = 0.8
+
+
+@dataclass(frozen=True)
+class Region:
+    """An axis-aligned rectangle [x_min, x_max] x [y_min, y_max]."""
+
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+
+    def contains(self, x: float, y: float) -> bool:
+        return self.x_min <= x <= self.x_max and self.y_min <= y <= self.y_max
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A named candidate goal."""
+
+    name: str
+    x: float
+    y: float
+
+
+@dataclass(frozen=True)
+class RandomObstacles:
+    """Randomisation of static obstacles for the training world (drawn at each reset)."""
+
+    count_min: int = 0
+    count_max: int = 0
+    size_min: float = 0.3
+    size_max: float = 1.2
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """A whole world. ``arena`` is the free interior bounded by walls."""
+
+    name: str
+    arena: Region
+    robot: RobotSpec = field(default_factory=RobotSpec)
+    laser: LaserSpec = field(default_factory=LaserSpec)
+    boxes: tuple[Box, ...] = ()
+    cylinders: tuple[Cylinder, ...] = ()
+    moving: MovingSpec = field(default_factory=MovingSpec)
+    goals: tuple[Goal, ...] = ()
+    start_region: Optional[Region] = None
+    #: start heading range in radians (uniform)
+    start_yaw: tuple[float, float] = (-math.pi, math.pi)
+    random_obstacles: RandomObstacles = field(default_factory=RandomObstacles)
+    #: training worlds draw a random goal anywhere free at this distance range from the start
+    random_goal_distance: tuple[float, float] = (1.0, 8.0)
+    goal_tolerance: float = 0.3  #: eta: the goal counts as reached below this distance
+    dt: float = 0.1  #: control period in seconds
+    seed: int = 0
+    source: str = "<memory>"
+
+    @property
+    def randomised(self) -> bool:
+        return self.random_obstacles.count_max > 0 or not self.goals
+
+    def goal_by_name(self, name: str) -> Goal:
+        for g in self.goals:
+            if g.name == name:
+                return g
+        raise KeyError(f"world '{self.name}' has no goal '{name}' (has {[g.name for g in self.goals]})")
+
+    def with_moving(self, count: int) -> "WorldConfig":
+        """A copy with ``count`` moving obstacles (the dynamic variant of a static world)."""
+        from dataclasses import replace
+
+        return replace(self, moving=replace(self.moving, count=count))
+
+
+# ---- loading -----------------------------------------------------------------------------
+
+
+class _Reader:
+    """Reads typed fields out of a YAML mapping and names the path on error."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, path: str, msg: str) -> WorldConfigError:
+        return WorldConfigError(f"{self.source}: field '{path}': {msg}")
+
+    def mapping(self, d: Any, path: str) -> dict:
+        if d is None:
+            return {}
+        if not isinstance(d, dict):
+            raise self.fail(path, f"expected a mapping, got {d!r}")
+        return d
+
+    def number(self, d: dict, key: str, path: str, default: Any = None, *, lo: float = -math.inf,
+               hi: float = math.inf, positive: bool = False, integer: bool = False) -> Any:
+        full = f"{path}.{key}" if path else key
+        if key not in d:
+            if default is None:
+                raise self.fail(full, "is required")
+            return default
+        v = d[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.fail(full, f"expected a number, got {v!r}")
+        if integer and not float(v).is_integer():
+            raise self.fail(full, f"expected an integer, got {v!r}")
+        if not math.isfinite(v):
+            raise self.fail(full, f"must be finite, got {v!r}")
+        if positive and v <= 0:
+            raise self.fail(full, f"must be > 0, got {v!r}")
+        if not lo <= v <= hi:
+            raise self.fail(full, f"must be in [{lo}, {hi}], got {v!r}")
+        return int(v) if integer else float(v)
+
+    def region(self, d: Any, path: str) -> Region:
+        d = self.mapping(d, path)
+        if isinstance(d, dict) and set(d) >= {"x", "y"}:
+            xs, ys = d["x"], d["y"]
+            for k, v in (("x", xs), ("y", ys)):
+                if not (isinstance(v, list) and len(v) == 2
+                        and all(isinstance(e, (int, float)) and not isinstance(e, bool) for e in v)):
+                    raise self.fail(f"{path}.{k}", f"expected [min, max], got {v!r}")
+            r = Region(float(xs[0]), float(xs[1]), float(ys[0]), float(ys[1]))
+            if r.x_min >= r.x_max or r.y_min >= r.y_max:
+                raise self.fail(path, f"min must be below max, got x={xs!r} y={ys!r}")
+            return r
+        raise self.fail(path, f"expected {{x: [min, max], y: [min, max]}}, got {d!r}")
+
+    def pair(self, d: dict, key: str, path: str, default: tuple[float, float]) -> tuple[float, float]:
+        full = f"{path}.{key}" if path else key
+        v = d.get(key, list(default))
+        if not (isinstance(v, list) and len(v) == 2
+                and all(isinstance(e, (int, float)) and not isinstance(e, bool) for e in v)
+                and v[0] <= v[1]):
+            raise self.fail(full, f"expected [min, max] with min <= max, got {v!r}")
+        return float(v[0]), float(v[1])
+
+
+_TOP_KEYS = {"name", "arena", "robot", "laser", "obstacles", "moving_obstacles", "goals",
+             "start_region", "start_yaw", "random_obstacles", "random_goal_distance",
+             "goal_tolerance", "dt", "seed"}
+
+
+def parse_world(data: Any, source: str = "<memory>") -> WorldConfig:
+    """Build a :class:`WorldConfig` from parsed YAML.
+
+    Raises:
+        WorldConfigError: naming ``source``, the field path and the bad value.
+    """
+    r = _Reader(source)
+    d = r.mapping(data, "<top>")
+    unknown = set(d) - _TOP_KEYS
+    if unknown:
+        raise r.fail(sorted(unknown)[0], f"unknown field (known: {sorted(_TOP_KEYS)})")
+    name = d.get("name", Path(source).stem)
+    if not isinstance(name, str) or not name:
+        raise r.fail("name", f"expected a non-empty string, got {name!r}")
+    if "arena" not in d:
+        raise r.fail("arena", "is required")
+    arena = r.region(d["arena"], "arena")
+
+    rd = r.mapping(d.get("robot"), "robot")
+    robot = RobotSpec(
+        radius=r.number(rd, "radius", "robot", 0.2, positive=True, hi=2.0),
+        v_max=r.number(rd, "v_max", "robot", 0.5, positive=True, hi=5.0),
+        omega_max=r.number(rd, "omega_max", "robot", 1.0, positive=True, hi=10.0))
+    ld = r.mapping(d.get("laser"), "laser")
+    laser = LaserSpec(
+        beams=r.number(ld, "beams", "laser", 180, lo=2, hi=4096, integer=True),
+        fov=r.number(ld, "fov", "laser", math.pi, positive=True, hi=2 * math.pi),
+        range_min=r.number(ld, "range_min", "laser", 0.1, lo=0.0),
+        range_max=r.number(ld, "range_max", "laser", 7.0, positive=True, hi=100.0))
+    if laser.range_min >= laser.range_max:
+        raise r.fail("laser.range_min", f"must be below range_max ({laser.range_max}), got {laser.range_min}")
+
+    boxes, cylinders = [], []
+    obs = d.get("obstacles", []) or []
+    if not isinstance(obs, list):
+        raise r.fail("obstacles", f"expected a list, got {obs!r}")
+    for i, o in enumerate(obs):
+        p = f"obstacles[{i}]"
+        o = r.mapping(o, p)
+        kind = o.get("type")
+        if kind == "box":
+            size = o.get("size")
+            if not (isinstance(size, list) and len(size) == 2
+                    and all(isinstance(e, (int, float)) and not isinstance(e, bool) and e > 0 for e in size)):
+                raise r.fail(f"{p}.size", f"expected [sx, sy] with positive sizes, got {size!r}")
+            boxes.append(Box(r.number(o, "x", p), r.number(o, "y", p), float(size[0]), float(size[1]),
+                             r.number(o, "yaw", p, 0.0)))
+        elif kind == "cylinder":
+            cylinders.append(Cylinder(r.number(o, "x", p), r.number(o, "y", p),
+                                      r.number(o, "radius", p, positive=True)))
+        else:
+            raise r.fail(f"{p}.type", f"expected 'box' or 'cylinder', got {kind!r}")
+
+    md = r.mapping(d.get("moving_obstacles"), "moving_obstacles")
+    moving = MovingSpec(
+        count=r.number(md, "count", "moving_obstacles", 0, lo=0, hi=100, integer=True),
+        radius=r.number(md, "radius", "moving_obstacles", 0.2, positive=True, hi=2.0),
+        speed_min=r.number(md, "speed_min", "moving_obstacles", 0.1, lo=0.0),
+        speed_max=r.number(md, "speed_max", "moving_obstacles", 0.25, lo=0.0),
+        turn_noise=r.number(md, "turn_noise", "moving_obstacles", 0.8, lo=0.0))
+    if moving.speed_min > moving.speed_max:
+        raise r.fail("moving_obstacles.speed_min", f"must not exceed speed_max, got {moving.speed_min}")
+    if moving.speed_max >= robot.v_max:
+        raise r.fail("moving_obstacles.speed_max",
+                     f"must stay below the robot's v_max ({robot.v_max}), got {moving.speed_max}")
+
+    goals = []
+    gl = d.get("goals", []) or []
+    if not isinstance(gl, list):
+        raise r.fail("goals", f"expected a list, got {gl!r}")
+    for i, g in enumerate(gl):
+        p = f"goals[{i}]"
+        g = r.mapping(g, p)
+        gname = g.get("name", f"G{i + 1}")
+        if not isinstance(gname, str):
+            raise r.fail(f"{p}.name", f"expected a string, got {gname!r}")
+        gx, gy = r.number(g, "x", p), r.number(g, "y", p)
+        if not arena.contains(gx, gy):
+            raise r.fail(p, f"goal ({gx}, {gy}) lies outside the arena")
+        goals.append(Goal(gname, gx, gy))
+    if len({g.name for g in goals}) != len(goals):
+        raise r.fail("goals", f"goal names must be unique, got {[g.name for g in goals]}")
+
+    start_region = r.region(d["start_region"], "start_region") if "start_region" in d else None
+    ro = r.mapping(d.get("random_obstacles"), "random_obstacles")
+    random_obstacles = RandomObstacles(
+        count_min=r.number(ro, "count_min", "random_obstacles", 0, lo=0, hi=100, integer=True),
+        count_max=r.number(ro, "count_max", "random_obstacles", 0, lo=0, hi=100, integer=True),
+        size_min=r.number(ro, "size_min", "random_obstacles", 0.3, positive=True),
+        size_max=r.number(ro, "size_max", "random_obstacles", 1.2, positive=True))
+    if random_obstacles.count_min > random_obstacles.count_max:
+        raise r.fail("random_obstacles.count_min", "must not exceed count_max")
+
+    return WorldConfig(
+        name=name, arena=arena, robot=robot, laser=laser, boxes=tuple(boxes),
+        cylinders=tuple(cylinders), moving=moving, goals=tuple(goals), start_region=start_region,
+        start_yaw=r.pair(d, "start_yaw", "", (-math.pi, math.pi)),
+        random_obstacles=random_obstacles,
+        random_goal_distance=r.pair(d, "random_goal_distance", "", (1.0, 8.0)),
+        goal_tolerance=r.number(d, "goal_tolerance", "", 0.3, positive=True),
+        dt=r.number(d, "dt", "", 0.1, positive=True, hi=1.0),
+        seed=r.number(d, "seed", "", 0, lo=0, integer=True),
+        source=source)
+
+
+def resolve_world_path(name_or_path: str | Path) -> Path:
+    """A shipped world by name (``test_map``, ``test_map_dynamic``, ``train``) or a file path."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        return p
+    return WORLDS_DIR / f"{name_or_path}.yaml"
+
+
+def load_world(name_or_path: str | Path) -> WorldConfig:
+    """Load and validate a world file.
+
+    Raises:
+        WorldConfigError: the file is missing, not YAML, or has a bad field.
+    """
+    path = resolve_world_path(name_or_path)
+    if not path.is_file():
+        shipped = sorted(q.stem for q in WORLDS_DIR.glob("*.yaml"))
+        raise WorldConfigError(f"{path}: world file not found (shipped worlds: {shipped})")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise WorldConfigError(f"{path}: not valid YAML: {e}") from None
+    return parse_world(data, str(path))

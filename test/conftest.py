@@ -1,0 +1,66 @@
+"""Fixtures shared by the test suite.
+
+``ros`` gives a test its own ROS_DOMAIN_ID, a log dir, an initialised rclpy context in the
+test process (loopback discovery) and a ``start(exe, *args)`` that runs venv executables as
+separate processes in the same domain; everything is stopped at teardown.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+from ros_helpers import NodeProcess, allocate_domain_id, ros_env  # noqa: E402
+
+
+@dataclass
+class RosFixture:
+    domain_id: int
+    env: dict
+    tmp: Path
+    context: object
+    procs: list = field(default_factory=list)
+
+    def start(self, exe, *args: str, name: str | None = None) -> NodeProcess:
+        """Start a venv executable (or argv list) in this test's domain."""
+        label = name or (exe if isinstance(exe, str) else Path(exe[0]).name)
+        p = NodeProcess(exe, list(args), self.env, self.tmp / f"{label}-{len(self.procs)}.log")
+        self.procs.append(p)
+        return p
+
+
+@pytest.fixture
+def ros(tmp_path):
+    import rclpy
+    from rclpy.context import Context
+
+    domain, lock = allocate_domain_id()
+    log_dir = tmp_path / "ros_log"
+    log_dir.mkdir()
+    env = ros_env(domain, log_dir)
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ["ROS_LOG_DIR"] = str(log_dir)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    fx = RosFixture(domain, env, tmp_path, ctx)
+    try:
+        yield fx
+    finally:
+        for p in fx.procs:
+            p.stop()
+        rclpy.try_shutdown(context=ctx)
+        lock.unlink(missing_ok=True)
+
+
+def pytest_collection_modifyitems(items):
+    # any test using the ``ros`` fixture is a ROS test (deselect with -m "not ros")
+    for item in items:
+        if "ros" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.ros)

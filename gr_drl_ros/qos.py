@@ -25,6 +25,7 @@ CMD_VEL = "cmd_vel"
 CLOCK = "/clock"
 COLLISION = "collision"  #: std_msgs/Bool, true at each step the robot touches an obstacle
 TRUE_GOAL = "true_goal"  #: geometry_msgs/PoseStamped, the navigator's goal (ground truth)
+TRUE_GOAL_NAME = "true_goal/name"  #: std_msgs/String, the id of the true goal ("" if unnamed), latched
 NAV_GOAL = "goal"  #: geometry_msgs/PoseStamped, a new goal for the navigator
 CANDIDATE_GOALS = "candidate_goals"  #: geometry_msgs/PoseArray, the goal set (transient-local)
 GOAL_ESTIMATE = "goal_estimate"

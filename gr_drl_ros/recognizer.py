@@ -1,0 +1,438 @@
+"""The GR_DRL online goal recogniser (Fang et al. 2023, section 3, Algorithm 2): scoring the
+observed (state, action) stream with the goal-conditioned TD3 critic/actor against every
+candidate goal, running scores, and goal posteriors. No rclpy, no message types.
+
+Observation model (the same as :class:`gr_drl_ros.nav_env.NavEnv` builds its states): the
+observation of control step i is
+
+- ``pose`` (x, y, yaw) and ``ranges`` (the scan) *after* the previous step,
+- ``prev_cmd`` = (v, omega) applied in the previous step (the command in force before),
+- ``cmd`` = (v, omega) chosen now; the action a_i is ``state.cmd_to_action(cmd)`` (actor
+  units, clipped to [-1, 1]^2).
+
+For each candidate goal g the goal-relative state s_i^g is rebuilt with
+:func:`gr_drl_ros.state.build_states` (all goals at once) and one *measure* scores the pair:
+
+- ``maxutil`` (the paper): Q(s_i^g, a_i); the paper's answer is argmax_g sum_i Q(s_i^g, a_i).
+- ``advantage``: Q(s_i^g, a_i) - Q(s_i^g, mu(s_i^g)) (<= 0 for a critic the actor maximises):
+  removes the "how good is this state for g" part that biases raw Q towards near goals.
+- ``likelihood``: -||a_i - mu(s_i^g)||^2 / (2 sigma^2), the log-density of the observed
+  action under a Gaussian around the actor's action for g (the continuous analogue of
+  GRAQL's KL / DRACO's distance); with ``temperature`` 1 the posterior is Bayes' rule.
+
+Q is the clipped double-Q value ``min(Q1, Q2)`` (:meth:`gr_drl_ros.td3.Critic.q_min`) by
+default (``critic_head="min"``, the value TD3 trusts for its targets, less over-estimated);
+``"q1"`` uses the head the actor was trained to maximise. Every observation costs one batched
+critic pass over all goals (``maxutil``), one actor pass (``likelihood``), or one actor and
+one critic pass over 2G rows (``advantage``).
+
+Running score and posterior: ``S_g <- (1 - forgetting) * S_g + score_g`` at every delivered
+observation (``forgetting`` = 0 keeps the paper's plain sum), and
+``P(g | O) = softmax(S_g / temperature + log prior_g)``. Before any observation the posterior
+is the prior (uniform by default).
+
+Time: an observation older than the last one by at most ``reorder_tolerance_s`` is an
+out-of-order message and is skipped (the posterior is unchanged); older by more means time
+restarted (a looping bag, a reset simulator) and the recogniser resets, then takes it.
+Equal times are accepted. Changing the goal set resets the scores.
+
+API:
+
+- :class:`Observation`, :class:`RecognizerConfig`, :class:`Recognizer` (online:
+  ``update(obs) -> posterior``).
+- :func:`score_batch` (offline: per-step scores of a whole trajectory, batched over time and
+  goals) and :func:`posteriors_from_scores` (running scores and posteriors over time, with an
+  optional delivery mask), which together give exactly what ``update()`` gives step by step.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Iterable, Optional, Sequence
+
+import numpy as np
+import torch
+
+from gr_drl_ros.state import StateSpec, build_states, cmd_to_action, laser_sectors
+from gr_drl_ros.td3 import Policy
+
+log = logging.getLogger(__name__)
+
+MEASURES = ("maxutil", "advantage", "likelihood")
+CRITIC_HEADS = ("min", "q1")
+#: rows per forward pass in the offline path (bounds memory; the result does not depend on it)
+_CHUNK_ROWS = 65536
+
+
+@dataclass(frozen=True)
+class Observation:
+    """One observer update (one control step).
+
+    Attributes:
+        t: observation time in seconds (sim time of the pose/scan used).
+        pose: (x, y, yaw) of the robot.
+        ranges: (beams,) laser ranges in metres; inf (or NaN) means no return.
+        prev_cmd: (v, omega) in force before this step (SI units).
+        cmd: (v, omega) chosen at this step (SI units): the observed action.
+    """
+
+    t: float
+    pose: tuple
+    ranges: np.ndarray
+    prev_cmd: tuple
+    cmd: tuple
+
+    def validate(self, spec: StateSpec) -> None:
+        """Raise ``ValueError`` naming the field and value if this cannot be scored."""
+        if not math.isfinite(float(self.t)):
+            raise ValueError(f"observation time t={self.t!r} is not finite")
+        for name, val, n in (("pose", self.pose, 3), ("prev_cmd", self.prev_cmd, 2), ("cmd", self.cmd, 2)):
+            arr = np.asarray(val, dtype=np.float64)
+            if arr.shape != (n,):
+                raise ValueError(f"observation {name} has shape {arr.shape}, expected ({n},)")
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"observation {name}={tuple(arr.tolist())} is not finite")
+        r = np.asarray(self.ranges)
+        if r.ndim != 1 or r.shape[0] != spec.beams:
+            raise ValueError(f"observation scan has {r.size} beams (shape {r.shape}), "
+                             f"the model expects {spec.beams}")
+
+
+@dataclass(frozen=True)
+class RecognizerConfig:
+    """How observations are scored and turned into posteriors.
+
+    Attributes:
+        measure: ``maxutil`` (paper), ``advantage`` or ``likelihood`` (see module docstring).
+        temperature: Boltzmann temperature of the posterior, > 0, in units of the measure.
+        prior: None (uniform) or one positive weight per goal (normalised here).
+        forgetting: in [0, 1): fraction of the running score forgotten at each update
+            (0 = the paper's plain sum; > 0 lets the estimate follow a goal change).
+        sigma: > 0, width of the action likelihood in actor units (``likelihood`` only).
+        critic_head: ``min`` (min(Q1, Q2), default) or ``q1``.
+        reorder_tolerance_s: >= 0; see "Time" in the module docstring.
+    """
+
+    measure: str = "maxutil"
+    temperature: float = 1.0
+    prior: Optional[tuple] = None
+    forgetting: float = 0.0
+    sigma: float = 0.3
+    critic_head: str = "min"
+    reorder_tolerance_s: float = 0.5
+
+    def __post_init__(self):
+        if self.measure not in MEASURES:
+            raise ValueError(f"measure '{self.measure}' is not one of {', '.join(MEASURES)}")
+        if not (math.isfinite(self.temperature) and self.temperature > 0):
+            raise ValueError(f"temperature={self.temperature!r} must be a finite number > 0")
+        if not (math.isfinite(self.forgetting) and 0.0 <= self.forgetting < 1.0):
+            raise ValueError(f"forgetting={self.forgetting!r} must be in [0, 1)")
+        if not (math.isfinite(self.sigma) and self.sigma > 0):
+            raise ValueError(f"sigma={self.sigma!r} must be a finite number > 0")
+        if self.critic_head not in CRITIC_HEADS:
+            raise ValueError(f"critic_head '{self.critic_head}' is not one of {', '.join(CRITIC_HEADS)}")
+        if not (math.isfinite(self.reorder_tolerance_s) and self.reorder_tolerance_s >= 0):
+            raise ValueError(f"reorder_tolerance_s={self.reorder_tolerance_s!r} must be >= 0")
+        if self.prior is not None:
+            p = np.asarray(self.prior, dtype=np.float64)
+            if p.ndim != 1 or p.size == 0 or not np.all(np.isfinite(p)) or np.any(p <= 0):
+                raise ValueError(f"prior={tuple(np.ravel(p).tolist())} must be positive finite weights, one per goal")
+            object.__setattr__(self, "prior", tuple(float(x) for x in p))
+
+
+def check_goals(goals, goal_ids: Optional[Sequence[str]] = None) -> tuple[np.ndarray, list[str]]:
+    """Validate a candidate goal set.
+
+    Args:
+        goals: (G, 2) positions (anything array-like).
+        goal_ids: G names, or None for ``G1..GG``.
+    Returns:
+        goals as float64 (G, 2) and the id list.
+    Raises:
+        ValueError: empty, wrong shape, non-finite, duplicated positions or ids.
+    """
+    g = np.asarray(goals, dtype=np.float64)
+    if g.size == 0:
+        raise ValueError("the candidate goal set is empty")
+    if g.ndim != 2 or g.shape[1] != 2:
+        raise ValueError(f"candidate goals have shape {g.shape}, expected (G, 2)")
+    if not np.all(np.isfinite(g)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(g), axis=1))[0])
+        raise ValueError(f"candidate goal {bad} = {tuple(g[bad].tolist())} is not finite")
+    ids = [f"G{i + 1}" for i in range(len(g))] if goal_ids is None else [str(x) for x in goal_ids]
+    if len(ids) != len(g):
+        raise ValueError(f"{len(ids)} goal ids for {len(g)} goals")
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"goal ids {ids} contain duplicates")
+    d = np.hypot(g[:, None, 0] - g[None, :, 0], g[:, None, 1] - g[None, :, 1])
+    np.fill_diagonal(d, np.inf)
+    if np.min(d) < 1e-6:
+        i, j = np.unravel_index(np.argmin(d), d.shape)
+        raise ValueError(f"candidate goals {ids[i]} and {ids[j]} are at the same position {tuple(g[i].tolist())}")
+    return g, ids
+
+
+def _q(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str) -> torch.Tensor:
+    if head == "min":
+        return policy.critic.q_min(s, a)
+    return policy.critic(s, a)[0].squeeze(-1)
+
+
+def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measure: str,
+                 sigma: float = 0.3, critic_head: str = "min") -> np.ndarray:
+    """Per-row scores of goal-relative states against the observed actions.
+
+    Args:
+        policy: the loaded model.
+        states: (..., G, dim) float32 states (from :func:`build_states`).
+        actions: (..., 2) observed actions in actor units, broadcast over goals.
+        measure: one of :data:`MEASURES`.
+        sigma: likelihood width (actor units).
+        critic_head: ``min`` or ``q1``.
+    Returns:
+        (..., G) float64 scores.
+    """
+    if measure not in MEASURES:
+        raise ValueError(f"measure '{measure}' is not one of {', '.join(MEASURES)}")
+    states = np.asarray(states, dtype=np.float32)
+    lead = states.shape[:-1]
+    flat_s = states.reshape(-1, states.shape[-1])
+    acts = np.broadcast_to(np.asarray(actions, dtype=np.float32)[..., None, :], (*lead, 2)).reshape(-1, 2)
+    out = np.empty(flat_s.shape[0], dtype=np.float64)
+    with torch.inference_mode():
+        for lo in range(0, flat_s.shape[0], _CHUNK_ROWS):
+            s = torch.from_numpy(np.ascontiguousarray(flat_s[lo:lo + _CHUNK_ROWS]))
+            a = torch.from_numpy(np.ascontiguousarray(acts[lo:lo + _CHUNK_ROWS]))
+            if measure == "maxutil":
+                sc = _q(policy, s, a, critic_head)
+            elif measure == "likelihood":
+                mu = policy.actor(s)
+                sc = -((a - mu) ** 2).sum(-1) / (2.0 * sigma * sigma)
+            else:  # advantage: one critic pass over [s, a] and [s, mu(s)] stacked
+                mu = policy.actor(s)
+                q = _q(policy, torch.cat([s, s]), torch.cat([a, mu]), critic_head)
+                n = s.shape[0]
+                sc = q[:n] - q[n:]
+            out[lo:lo + s.shape[0]] = sc.double().numpy()
+    return out.reshape(lead)
+
+
+def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray,
+                cmds: np.ndarray, goals: np.ndarray, measure: str = "maxutil", sigma: float = 0.3,
+                critic_head: str = "min") -> np.ndarray:
+    """Offline path: per-step scores of a whole trajectory for every goal, batched over time.
+
+    Args:
+        policy: the loaded model.
+        scans: (T, sectors) laser sectors (from :func:`laser_sectors`) or (T, beams) ranges.
+        poses: (T, 3) x, y, yaw.
+        prev_cmds: (T, 2) command in force before each step (SI).
+        cmds: (T, 2) observed command at each step (SI).
+        goals: (G, 2).
+        measure, sigma, critic_head: as in :class:`RecognizerConfig`.
+    Returns:
+        (T, G) per-step scores, equal to what :class:`Recognizer` computes per observation.
+    """
+    spec = policy.spec
+    scans = np.asarray(scans, dtype=np.float64)
+    if scans.ndim != 2:
+        raise ValueError(f"scans have shape {scans.shape}, expected (T, {spec.sectors}) or (T, {spec.beams})")
+    if scans.shape[1] == spec.sectors and spec.sectors != spec.beams:
+        sectors = scans
+    else:
+        sectors = laser_sectors(scans, spec)
+    goals = np.asarray(goals, dtype=np.float64).reshape(-1, 2)
+    states = build_states(sectors, np.asarray(poses, dtype=np.float64), np.asarray(prev_cmds, dtype=np.float64),
+                          goals, spec)
+    actions = cmd_to_action(np.asarray(cmds, dtype=np.float64), spec)
+    return score_states(policy, states, actions, measure, sigma, critic_head)
+
+
+def _log_prior(prior: Optional[Sequence[float]], n_goals: int) -> np.ndarray:
+    if prior is None:
+        return np.full(n_goals, -math.log(n_goals))
+    p = np.asarray(prior, dtype=np.float64)
+    if p.shape != (n_goals,):
+        raise ValueError(f"prior has {p.size} weights for {n_goals} goals")
+    return np.log(p / p.sum())
+
+
+def softmax_posterior(scores: np.ndarray, temperature: float, log_prior: np.ndarray) -> np.ndarray:
+    """softmax(scores / temperature + log_prior) along the last axis; finite, sums to 1."""
+    z = np.asarray(scores, dtype=np.float64) / temperature + log_prior
+    z = z - z.max(-1, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(-1, keepdims=True)
+
+
+def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
+                           delivered: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+    """Running scores and posteriors over time from per-step scores (offline path).
+
+    Row t is the recogniser's state after step t: undelivered steps leave it unchanged (the
+    prior before the first delivered step). Equal to feeding the delivered observations one by
+    one to :meth:`Recognizer.update`.
+
+    Args:
+        step_scores: (T, G) from :func:`score_batch`.
+        cfg: temperature, prior and forgetting are used.
+        delivered: (T,) bool mask (from :func:`gr_drl_ros.filters.delivery_mask`), None = all.
+    Returns:
+        (running scores (T, G), posteriors (T, G)).
+    """
+    x = np.asarray(step_scores, dtype=np.float64)
+    if x.ndim != 2:
+        raise ValueError(f"step scores have shape {x.shape}, expected (T, G)")
+    T, G = x.shape
+    m = np.ones(T, bool) if delivered is None else np.asarray(delivered, bool)
+    if m.shape != (T,):
+        raise ValueError(f"delivery mask has shape {m.shape}, expected ({T},)")
+    x = np.where(m[:, None], x, 0.0)
+    if cfg.forgetting == 0.0:
+        running = np.cumsum(x, axis=0)
+    else:
+        keep = 1.0 - cfg.forgetting
+        running = np.empty_like(x)
+        acc = np.zeros(G)
+        for t in range(T):
+            if m[t]:
+                acc = keep * acc + x[t]
+            running[t] = acc
+    return running, softmax_posterior(running, cfg.temperature, _log_prior(cfg.prior, G))
+
+
+class Recognizer:
+    """Online goal recogniser: ``update(observation) -> posterior`` (Algorithm 2).
+
+    Args:
+        policy: the loaded TD3 model (:func:`gr_drl_ros.td3.load_policy`).
+        goals: (G, 2) candidate goal positions.
+        cfg: measure, temperature, prior, forgetting, ...
+        goal_ids: G names (default ``G1..GG``).
+    Raises:
+        ValueError: a bad goal set (see :func:`check_goals`) or a prior of the wrong length.
+    """
+
+    def __init__(self, policy: Policy, goals, cfg: RecognizerConfig = RecognizerConfig(),
+                 goal_ids: Optional[Sequence[str]] = None):
+        self.policy = policy
+        self.spec: StateSpec = policy.spec
+        self._cfg = cfg
+        self.reset(goals, goal_ids)
+
+    # ---- state ----------------------------------------------------------------------------
+
+    @property
+    def cfg(self) -> RecognizerConfig:
+        return self._cfg
+
+    @property
+    def goals(self) -> np.ndarray:
+        """(G, 2) candidate goals (a copy)."""
+        return self._goals.copy()
+
+    @property
+    def goal_ids(self) -> list[str]:
+        return list(self._ids)
+
+    @property
+    def scores(self) -> np.ndarray:
+        """(G,) running score per goal (sum of the measure over delivered observations)."""
+        return self._scores.copy()
+
+    @property
+    def posterior(self) -> np.ndarray:
+        """(G,) current posterior, finite, sums to 1."""
+        return softmax_posterior(self._scores, self._cfg.temperature, self._log_prior)
+
+    @property
+    def best(self) -> int:
+        """Index of the most likely goal."""
+        return int(np.argmax(self.posterior))
+
+    @property
+    def n_updates(self) -> int:
+        """Observations taken since the last reset."""
+        return self._n
+
+    @property
+    def last_time(self) -> Optional[float]:
+        """Time of the last observation taken, None after a reset."""
+        return self._last_t
+
+    def reset(self, goals=None, goal_ids: Optional[Sequence[str]] = None) -> None:
+        """Forget all observations; optionally install a new goal set (validated first, so a
+        bad set raises and leaves the recogniser as it was)."""
+        if goals is not None:
+            g, ids = check_goals(goals, goal_ids)
+            lp = _log_prior(self._cfg.prior, len(g))
+            self._goals, self._ids, self._log_prior = g, ids, lp
+        self._scores = np.zeros(len(self._goals))
+        self._n = 0
+        self._last_t: Optional[float] = None
+
+    def set_goals(self, goals, goal_ids: Optional[Sequence[str]] = None) -> bool:
+        """Install a goal set; resets only if it differs from the current one. Returns whether it did."""
+        g, ids = check_goals(goals, goal_ids)
+        if g.shape == self._goals.shape and np.array_equal(g, self._goals) and ids == self._ids:
+            return False
+        self.reset(g, ids)
+        return True
+
+    def configure(self, cfg: RecognizerConfig) -> None:
+        """Install a new config; the running scores restart when the measure, critic head or
+        sigma change (old scores are in other units), otherwise they are kept."""
+        lp = _log_prior(cfg.prior, len(self._goals))
+        old = self._cfg
+        self._cfg, self._log_prior = cfg, lp
+        if (cfg.measure, cfg.critic_head, cfg.sigma) != (old.measure, old.critic_head, old.sigma):
+            self.reset()
+
+    # ---- the update -----------------------------------------------------------------------
+
+    def step_scores(self, obs: Observation) -> np.ndarray:
+        """(G,) scores of one observation for every goal (one batched pass), without updating."""
+        obs.validate(self.spec)
+        sectors = laser_sectors(np.asarray(obs.ranges, dtype=np.float64), self.spec)
+        states = build_states(sectors, np.asarray(obs.pose, dtype=np.float64),
+                              np.asarray(obs.prev_cmd, dtype=np.float64), self._goals, self.spec)
+        action = cmd_to_action(np.asarray(obs.cmd, dtype=np.float64), self.spec)
+        c = self._cfg
+        return score_states(self.policy, states, action, c.measure, c.sigma, c.critic_head)
+
+    def update(self, obs: Observation) -> np.ndarray:
+        """Take one observation and return the posterior (G,).
+
+        Raises:
+            ValueError: the observation cannot be scored (non-finite pose/commands, wrong beam
+                count); the recogniser is unchanged.
+        """
+        t = float(obs.t)
+        if self._last_t is not None and t < self._last_t:
+            if self._last_t - t <= self._cfg.reorder_tolerance_s:
+                log.debug("observation at t=%.3f older than the last (%.3f): skipped", t, self._last_t)
+                obs.validate(self.spec)
+                return self.posterior
+            log.info("time went back from %.3f to %.3f s: recogniser reset", self._last_t, t)
+            self.reset()
+        x = self.step_scores(obs)
+        self._scores = (1.0 - self._cfg.forgetting) * self._scores + x
+        self._n += 1
+        self._last_t = t
+        return self.posterior
+
+
+def observations_to_arrays(observations: Iterable[Observation]) -> dict:
+    """Stack observations into the arrays :func:`score_batch` takes (``t``, ``ranges``,
+    ``poses``, ``prev_cmds``, ``cmds``)."""
+    obs = list(observations)
+    return {
+        "t": np.array([o.t for o in obs], dtype=np.float64),
+        "ranges": np.stack([np.asarray(o.ranges, dtype=np.float64) for o in obs]),
+        "poses": np.array([o.pose for o in obs], dtype=np.float64),
+        "prev_cmds": np.array([o.prev_cmd for o in obs], dtype=np.float64),
+        "cmds": np.array([o.cmd for o in obs], dtype=np.float64),
+    }

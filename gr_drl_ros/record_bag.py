@@ -1,0 +1,269 @@
+"""``record_bag``: record topics of a live graph into a rosbag2 bag (metadata.yaml + MCAP).
+
+    record_bag [-o OUTPUT] [TOPIC ...] [--all] [--max-bag-size BYTES]
+               [--max-bag-duration SEC] [--flush-interval SEC] [--ros-args ...]
+
+The thin ROS side of :mod:`gr_drl_ros.bag_io`: generic subscriptions (``raw=True``, so the
+CDR bytes DDS delivered go to disk untouched), each created once the topic shows up in the
+graph (``get_topic_names_and_types`` is polled, so topics that appear later are picked up),
+with a QoS matched to the publishers (best effort if any publisher is best effort, e.g. the
+sensor-data ``scan``; transient-local if every publisher is, e.g. ``candidate_goals``).
+Relative names resolve in the node's namespace (``--ros-args -r __ns:=/robot1``).
+
+Log time is the DDS receive time (``received_timestamp``), publish time the sender's
+``source_timestamp``, as rosbag2 Jazzy records them. The bag is flushed every
+``flush_interval`` seconds (a complete chunk on disk and a fresh metadata.yaml), so a
+SIGKILL loses at most that much; SIGINT/SIGTERM drain what DDS has already received and
+close the bag properly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from datetime import datetime
+from importlib import import_module
+from typing import Optional
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from gr_drl_ros import bag_io, qos
+
+#: What the demo graph publishes (design section 1): recorded when no topic is named.
+DEFAULT_TOPICS = (qos.ODOM, qos.SCAN, qos.CMD_VEL, qos.CLOCK, qos.TRUE_GOAL, qos.CANDIDATE_GOALS,
+                  qos.GOAL_ESTIMATE, qos.GOAL_ESTIMATE_BEST, qos.GOAL_ESTIMATE_MARKERS, qos.COLLISION)
+#: Subscription depth: deep enough that a busy executor never drops a reliable message.
+RECORD_DEPTH = 1000
+_INFINITE_NS = 9223372036854775807
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """The recorder's settings (all read-only parameters: they shape the bag being written)."""
+
+    output: str  #: bag directory to create
+    topics: tuple[str, ...]  #: topic names (relative names resolve in the node's namespace)
+    all_topics: bool  #: record every topic that appears (except /rosout, /parameter_events)
+    max_bag_size: int  #: bytes per .mcap file before a split (0: no split)
+    max_bag_duration: float  #: seconds per .mcap file before a split (0: no split)
+    flush_interval: float  #: seconds between flushes (at most this much is lost on SIGKILL)
+    discovery_interval: float  #: seconds between graph polls for new topics
+
+
+def _duration_to_bag(d) -> bag_io.QosTime:
+    ns = d.nanoseconds
+    if ns >= _INFINITE_NS or ns < 0:
+        return bag_io.INFINITE
+    return bag_io.QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
+
+
+def qos_to_bag(p: QoSProfile) -> bag_io.Qos:
+    """An rclpy QoS profile (as the graph reports a publisher's) in the bag's QoS form."""
+    def enum(cls, value, default):
+        try:
+            return cls[value.name]
+        except (KeyError, AttributeError):
+            return default
+    return bag_io.Qos(
+        enum(bag_io.QosHistory, p.history, bag_io.QosHistory.UNKNOWN), int(p.depth),
+        enum(bag_io.QosReliability, p.reliability, bag_io.QosReliability.UNKNOWN),
+        enum(bag_io.QosDurability, p.durability, bag_io.QosDurability.UNKNOWN),
+        _duration_to_bag(p.deadline), _duration_to_bag(p.lifespan),
+        enum(bag_io.QosLiveliness, p.liveliness, bag_io.QosLiveliness.UNKNOWN),
+        _duration_to_bag(p.liveliness_lease_duration), bool(p.avoid_ros_namespace_conventions))
+
+
+def subscription_qos(offered: list[QoSProfile]) -> QoSProfile:
+    """The subscription QoS that receives from every publisher with the least loss.
+
+    Reliable only if every publisher is reliable (a reliable reader does not match a
+    best-effort writer); transient-local only if every publisher is (then late-joining
+    latched data is received).
+    """
+    reliable = bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    latched = bool(offered) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def message_class(msgtype: str):
+    """``sensor_msgs/msg/LaserScan`` -> the generated Python class."""
+    pkg, kind, name = msgtype.split("/")
+    return getattr(import_module(f"{pkg}.{kind}"), name)
+
+
+class BagRecorder(Node):
+    """Records the configured topics into a :class:`bag_io.BagWriter`."""
+
+    IGNORED = ("/rosout", "/parameter_events")
+
+    def __init__(self, defaults: RecorderConfig, **kwargs):
+        super().__init__("record_bag", **kwargs)
+        ro = dict(read_only=True)
+        self.declare_parameter("output", defaults.output, ParameterDescriptor(
+            description="bag directory to create (must not exist)", **ro))
+        self.declare_parameter("topics", list(defaults.topics), ParameterDescriptor(
+            description="topics to record; relative names resolve in the node namespace",
+            type=ParameterType.PARAMETER_STRING_ARRAY, **ro))
+        self.declare_parameter("all_topics", defaults.all_topics, ParameterDescriptor(
+            description="record every topic that appears in the graph", **ro))
+        self.declare_parameter("max_bag_size", defaults.max_bag_size, ParameterDescriptor(
+            description="split to a new .mcap file after this many bytes (0: never)", **ro))
+        self.declare_parameter("max_bag_duration", float(defaults.max_bag_duration), ParameterDescriptor(
+            description="split to a new .mcap file after this many seconds (0: never)", **ro))
+        self.declare_parameter("flush_interval", float(defaults.flush_interval), ParameterDescriptor(
+            description="seconds between flushes to disk (the most a SIGKILL can lose)", **ro))
+        self.declare_parameter("discovery_interval", float(defaults.discovery_interval), ParameterDescriptor(
+            description="seconds between polls of the graph for new topics", **ro))
+        g = self.get_parameter
+        self.cfg = RecorderConfig(
+            output=g("output").value, topics=tuple(g("topics").value or ()),
+            all_topics=bool(g("all_topics").value), max_bag_size=int(g("max_bag_size").value),
+            max_bag_duration=float(g("max_bag_duration").value),
+            flush_interval=float(g("flush_interval").value),
+            discovery_interval=float(g("discovery_interval").value))
+        problem = _validate(self.cfg)
+        if problem:
+            raise ValueError(problem)
+        self.add_on_set_parameters_callback(self._refuse_changes)
+        self.wanted = {self.resolve_topic_name(t) for t in self.cfg.topics}
+        self.writer = bag_io.BagWriter(self.cfg.output, max_bag_size=self.cfg.max_bag_size,
+                                       max_bag_duration=self.cfg.max_bag_duration,
+                                       custom_data={"recorder": "gr_drl_ros record_bag"})
+        self._subs: dict[str, object] = {}
+        self._warned: set[str] = set()
+        self.get_logger().info(
+            f"recording {'all topics' if self.cfg.all_topics else ', '.join(sorted(self.wanted))} "
+            f"to {self.cfg.output}")
+        self.create_timer(self.cfg.discovery_interval, self.discover)
+        self.create_timer(self.cfg.flush_interval, self.writer.flush)
+        self.discover()
+
+    def _refuse_changes(self, params) -> SetParametersResult:
+        names = ", ".join(p.name for p in params)
+        return SetParametersResult(successful=False, reason=f"{names}: read-only while recording")
+
+    def discover(self) -> None:
+        """Subscribe to every wanted topic that now has a publisher."""
+        for name, types in self.get_topic_names_and_types():
+            if name in self._subs or name in self.IGNORED:
+                continue
+            if not (self.cfg.all_topics or name in self.wanted):
+                continue
+            pubs = self.get_publishers_info_by_topic(name)
+            if not pubs:
+                continue  # only subscribers so far: wait until someone offers data (and its QoS)
+            msgtype = types[0]
+            if len(types) > 1 and name not in self._warned:
+                self._warned.add(name)
+                self.get_logger().warning(f"topic {name} has several types {types}; recording {msgtype}")
+            try:
+                cls = message_class(msgtype)
+                self.writer.add_topic(name, msgtype, [qos_to_bag(p.qos_profile) for p in pubs])
+            except (ImportError, AttributeError, KeyError, ValueError) as e:
+                if name not in self._warned:
+                    self._warned.add(name)
+                    self.get_logger().error(f"cannot record {name} ({msgtype}): {e}")
+                continue
+            sub_qos = subscription_qos([p.qos_profile for p in pubs])
+            self._subs[name] = self.create_subscription(
+                cls, name, lambda data, info, topic=name: self._on_message(topic, data, info),
+                sub_qos, raw=True)
+            self.get_logger().info(f"subscribed {name} [{msgtype}] "
+                                   f"({sub_qos.reliability.name.lower()}, {sub_qos.durability.name.lower()})")
+
+    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
+        recv = info.get("received_timestamp") or time.time_ns()
+        self.writer.write(topic, recv, data, info.get("source_timestamp") or recv)
+
+    def close(self) -> None:
+        self.writer.close()
+        counts = ", ".join(f"{t.name}: {t.count}" for t in self.writer.topics.values()) or "nothing"
+        self.get_logger().info(f"closed {self.cfg.output} ({self.writer.message_count} messages; {counts})")
+
+
+def _validate(cfg: RecorderConfig) -> Optional[str]:
+    if not cfg.output:
+        return "output: must name a bag directory"
+    if not cfg.all_topics and not cfg.topics:
+        return "topics: empty and all_topics is false; nothing to record"
+    if cfg.max_bag_size < 0:
+        return f"max_bag_size: must be >= 0 bytes, got {cfg.max_bag_size}"
+    if cfg.max_bag_duration < 0:
+        return f"max_bag_duration: must be >= 0 s, got {cfg.max_bag_duration}"
+    if not 0.01 <= cfg.flush_interval <= 60:
+        return f"flush_interval: must be in [0.01, 60] s, got {cfg.flush_interval}"
+    if not 0.01 <= cfg.discovery_interval <= 60:
+        return f"discovery_interval: must be in [0.01, 60] s, got {cfg.discovery_interval}"
+    return None
+
+
+def parse_args(argv: list[str]) -> RecorderConfig:
+    ap = argparse.ArgumentParser(prog="record_bag", description=__doc__.split("\n\n")[1],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("topics", nargs="*", help=f"topics to record (default: {' '.join(DEFAULT_TOPICS)})")
+    ap.add_argument("-o", "--output", default=None,
+                    help="bag directory to create (default: rosbag2_<date>_<time>)")
+    ap.add_argument("-a", "--all", action="store_true", help="record every topic that appears")
+    ap.add_argument("--max-bag-size", type=int, default=0, help="bytes per .mcap file (0: no split)")
+    ap.add_argument("--max-bag-duration", type=float, default=0.0, help="seconds per .mcap file (0: no split)")
+    ap.add_argument("--flush-interval", type=float, default=1.0, help="seconds between flushes (default 1)")
+    ap.add_argument("--discovery-interval", type=float, default=0.5, help="seconds between graph polls")
+    a = ap.parse_args(argv)
+    out = a.output or datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+    return RecorderConfig(out, tuple(a.topics or DEFAULT_TOPICS), a.all, a.max_bag_size,
+                          a.max_bag_duration, a.flush_interval, a.discovery_interval)
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    args = list(sys.argv if argv is None else ["record_bag", *argv])
+    user = rclpy.utilities.remove_ros_args(args)[1:]
+    defaults = parse_args(user)
+    # Own signal handling: on SIGINT/SIGTERM keep the context alive long enough to take what
+    # DDS has already delivered, then close the bag.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = {"sig": None}
+
+    def on_signal(signum, _frame):
+        stop["sig"] = signum
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    node = None
+    try:
+        node = BagRecorder(defaults)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while stop["sig"] is None and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        # drain: keep taking messages until the queues stay empty for a moment
+        quiet_until = time.monotonic() + 0.3
+        while time.monotonic() < quiet_until and rclpy.ok():
+            before = node.writer.message_count
+            executor.spin_once(timeout_sec=0.05)
+            if node.writer.message_count != before:
+                quiet_until = time.monotonic() + 0.3
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, FileExistsError) as e:
+        print(f"record_bag: {e}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

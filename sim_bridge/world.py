@@ -10,6 +10,7 @@ control period. No rclpy here.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from dataclasses import dataclass
@@ -31,25 +32,56 @@ _PLANE_Z = _OBST_HEIGHT / 2
 _RAY_HEIGHT = _PLANE_Z
 
 
+class _QuietStdout:
+    """Silence file descriptor 1 (pybullet prints from C on import and on connect)."""
+
+    def __enter__(self):
+        import os
+        import sys
+
+        sys.stdout.flush()
+        self._fd = os.dup(1)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.close(devnull)
+        return self
+
+    def __exit__(self, *exc):
+        import os
+
+        os.dup2(self._fd, 1)
+        os.close(self._fd)
+        return False
+
+
 def _bullet():
     """Import pybullet quietly (its import prints a build line on stdout)."""
     import contextlib
     import io
-    import os
 
-    with contextlib.redirect_stdout(io.StringIO()):
-        # the build line is printed from C; silence fd 1 too
-        fd = os.dup(1)
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        try:
-            os.dup2(devnull, 1)
-            import pybullet
-            import pybullet_utils.bullet_client as bc
-        finally:
-            os.dup2(fd, 1)
-            os.close(fd)
-            os.close(devnull)
+    with contextlib.redirect_stdout(io.StringIO()), _QuietStdout():
+        import pybullet
+        import pybullet_utils.bullet_client as bc
     return pybullet, bc
+
+
+def _yaw_quat(yaw: float) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) of a rotation about z (what getQuaternionFromEuler gives for
+    roll = pitch = 0, without the round trip through the client)."""
+    return (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw))
+
+
+#: Extra reach (metres) of the 2D prefilter in front of Bullet's closest-point queries. A body
+#: farther than this beyond the query radius plus margin cannot be within the margin, so it
+#: is not asked about (the answer is the same, the query is skipped). Bullet's shapes here
+#: have their margins inside the nominal dimensions, so any positive slack is exact;
+#: 0.1 m leaves room for rounding.
+_PREFILTER_SLACK = 0.1
+#: Collision-filter group of the robot body: the laser's rays start just outside the robot
+#: and point away from it, so they can never hit it; leaving it out of the ray test skips a
+#: narrow-phase test per ray (every ray starts inside the robot's bounding box).
+_ROBOT_GROUP = 1 << 6
+_RAY_MASK = -1 & ~_ROBOT_GROUP
 
 
 def unicycle_step(x: float, y: float, yaw: float, v: float, omega: float, dt: float
@@ -102,11 +134,27 @@ class World:
         self.rng = np.random.default_rng(config.seed if seed is None else seed)
         pb, bc = _bullet()
         self._pb = pb
-        self.client = bc.BulletClient(connection_mode=pb.DIRECT)
+        with _QuietStdout():
+            self.client = bc.BulletClient(connection_mode=pb.DIRECT)
         self.client.setGravity(0, 0, 0)
         robot = config.robot
         col = self.client.createCollisionShape(pb.GEOM_SPHERE, radius=robot.radius)
         self.robot_id = self.client.createMultiBody(0, col, -1, [0, 0, _PLANE_Z])
+        self.client.setCollisionFilterGroupMask(self.robot_id, -1, _ROBOT_GROUP, -1)
+        # the raw module functions with the client id bound: BulletClient's per-call
+        # attribute lookup costs more than the queries themselves on the hot path
+        cid = self.client._client
+        self._closest = functools.partial(pb.getClosestPoints, physicsClientId=cid)
+        self._reset_body = functools.partial(pb.resetBasePositionAndOrientation, physicsClientId=cid)
+        self._ray_batch = functools.partial(pb.rayTestBatch, numThreads=1, collisionFilterMask=_RAY_MASK,
+                                            physicsClientId=cid)
+        #: 2D shapes of the static bodies (walls, boxes, cylinders, random obstacles) for the
+        #: prefilter: body id -> its box (cx, cy, cos, sin, hx, hy) or circle (cx, cy, r)
+        self._box_ids: list[int] = []
+        self._box_geo: list[tuple[float, float, float, float, float, float]] = []
+        self._circ_ids: list[int] = []
+        self._circ_geo: list[tuple[float, float, float]] = []
+        self._static_geo = None
         self._static_ids: list[int] = []
         self._random_ids: list[int] = []
         self._moving_ids: list[int] = []
@@ -126,6 +174,9 @@ class World:
         self.beam_angles = (np.linspace(-lz.fov / 2, lz.fov / 2, lz.beams)
                             if lz.fov < 2 * math.pi - 1e-9
                             else np.linspace(-math.pi, math.pi, lz.beams, endpoint=False))
+        n = len(self.beam_angles)
+        self._ray_from = np.full((n, 3), _RAY_HEIGHT)
+        self._ray_to = np.full((n, 3), _RAY_HEIGHT)
         self.x = self.y = self.yaw = 0.0
         self.v = self.omega = 0.0
         self.time = 0.0
@@ -146,13 +197,21 @@ class World:
     def _add_box(self, b: Box) -> int:
         pb, c = self._pb, self.client
         shape = c.createCollisionShape(pb.GEOM_BOX, halfExtents=[b.sx / 2, b.sy / 2, _PLANE_Z])
-        return c.createMultiBody(0, shape, -1, [b.x, b.y, _PLANE_Z],
-                                 c.getQuaternionFromEuler([0, 0, b.yaw]))
+        bid = c.createMultiBody(0, shape, -1, [b.x, b.y, _PLANE_Z],
+                                c.getQuaternionFromEuler([0, 0, b.yaw]))
+        self._box_ids.append(bid)
+        self._box_geo.append((b.x, b.y, math.cos(b.yaw), math.sin(b.yaw), b.sx / 2, b.sy / 2))
+        self._static_geo = None
+        return bid
 
     def _add_cylinder(self, cy: Cylinder) -> int:
         pb, c = self._pb, self.client
         shape = c.createCollisionShape(pb.GEOM_SPHERE, radius=cy.radius)
-        return c.createMultiBody(0, shape, -1, [cy.x, cy.y, _PLANE_Z])
+        bid = c.createMultiBody(0, shape, -1, [cy.x, cy.y, _PLANE_Z])
+        self._circ_ids.append(bid)
+        self._circ_geo.append((cy.x, cy.y, cy.radius))
+        self._static_geo = None
+        return bid
 
     def close(self) -> None:
         """Disconnect the PyBullet client."""
@@ -171,12 +230,54 @@ class World:
         return self._static_ids + self._random_ids + self._moving_ids
 
     def _clearance_ok(self, body: int, margin: float, ids: list[int]) -> bool:
-        c = self.client
-        return all(not c.getClosestPoints(body, o, margin) for o in ids if o != body)
+        """No body of ``ids`` (other than ``body``) within ``margin`` of ``body``: Bullet's
+        closest-point query, asked only about the bodies the caller's prefilter kept."""
+        closest = self._closest
+        return all(not closest(body, o, margin) for o in ids if o != body)
+
+    def _geometry(self):
+        """The static 2D shapes as arrays (built lazily; invalidated when bodies change)."""
+        if self._static_geo is None:
+            bg = np.array(self._box_geo, dtype=float).reshape(-1, 6)
+            cg = np.array(self._circ_geo, dtype=float).reshape(-1, 3)
+            self._static_geo = (np.array(self._box_ids, dtype=int), bg[:, 0], bg[:, 1], bg[:, 2],
+                                bg[:, 3], bg[:, 4], bg[:, 5],
+                                np.array(self._circ_ids, dtype=int), cg[:, 0], cg[:, 1], cg[:, 2])
+        return self._static_geo
+
+    def _static_near(self, x: float, y: float, reach: float) -> list[int]:
+        """Static bodies whose 2D shape comes within ``reach`` (+ slack) of the point (x, y)."""
+        bid, bx, by, bc, bs, hx, hy, cid, cx, cy, cr = self._geometry()
+        reach = reach + _PREFILTER_SLACK
+        dx, dy = x - bx, y - by
+        # distance from the point to each (rotated) rectangle, in the box's frame
+        ex = np.maximum(np.abs(dx * bc + dy * bs) - hx, 0.0)
+        ey = np.maximum(np.abs(dy * bc - dx * bs) - hy, 0.0)
+        near = bid[ex * ex + ey * ey < reach * reach].tolist()
+        lim = reach + cr
+        ddx, ddy = x - cx, y - cy
+        near += cid[ddx * ddx + ddy * ddy < lim * lim].tolist()
+        return near
+
+    def _moving_near(self, x: float, y: float, reach: float, skip: int = -1) -> list[int]:
+        """Moving bodies (but the ``skip``-th) whose disc comes within ``reach`` (+ slack)."""
+        lim = reach + self.cfg.moving.radius + _PREFILTER_SLACK
+        lim2 = lim * lim
+        out = []
+        for j, (mx, my) in enumerate(self.moving_xy.tolist()):
+            if j != skip and (mx - x) ** 2 + (my - y) ** 2 < lim2:
+                out.append(self._moving_ids[j])
+        return out
+
+    def _robot_clear_at(self, margin: float) -> bool:
+        """The robot body, where Bullet has it now (``self.x, self.y``), is ``margin`` clear."""
+        reach = self.cfg.robot.radius + margin
+        near = self._static_near(self.x, self.y, reach) + self._moving_near(self.x, self.y, reach)
+        return self._clearance_ok(self.robot_id, margin, near)
 
     def robot_collides(self) -> bool:
         """True when the robot body touches any obstacle or wall."""
-        return not self._clearance_ok(self.robot_id, 0.0, self._obstacle_ids())
+        return not self._robot_clear_at(0.0)
 
     def scan(self) -> np.ndarray:
         """Cast the laser from the current pose.
@@ -188,22 +289,26 @@ class World:
         lz, r0 = self.cfg.laser, self.cfg.robot.radius + 1e-3
         ang = self.yaw + self.beam_angles
         ca, sa = np.cos(ang), np.sin(ang)
-        frm = np.stack([self.x + r0 * ca, self.y + r0 * sa, np.full_like(ca, _RAY_HEIGHT)], 1)
-        to = np.stack([self.x + lz.range_max * ca, self.y + lz.range_max * sa,
-                       np.full_like(ca, _RAY_HEIGHT)], 1)
-        hits = self.client.rayTestBatch(frm.tolist(), to.tolist(), numThreads=1)
-        frac = np.array([h[2] if h[0] >= 0 else np.inf for h in hits])
-        ranges = r0 + frac * (lz.range_max - r0)
-        ranges[~np.isfinite(frac)] = np.inf
+        frm, to = self._ray_from, self._ray_to
+        frm[:, 0] = self.x + r0 * ca
+        frm[:, 1] = self.y + r0 * sa
+        to[:, 0] = self.x + lz.range_max * ca
+        to[:, 1] = self.y + lz.range_max * sa
+        hits = self._ray_batch(frm.tolist(), to.tolist())
+        ids, _, frac = list(zip(*hits))[:3]
+        ranges = r0 + np.array(frac) * (lz.range_max - r0)
+        ranges[np.array(ids) < 0] = np.inf
         return np.maximum(ranges, lz.range_min)
 
     def occupied(self, x: float, y: float, margin: float) -> bool:
         """Whether a robot-sized disc at (x, y) comes within ``margin`` of an obstacle."""
-        c = self.client
-        c.resetBasePositionAndOrientation(self.robot_id, [x, y, _PLANE_Z], [0, 0, 0, 1])
-        free = self._clearance_ok(self.robot_id, margin, self._obstacle_ids())
-        c.resetBasePositionAndOrientation(self.robot_id, [self.x, self.y, _PLANE_Z],
-                                          c.getQuaternionFromEuler([0, 0, self.yaw]))
+        reach = self.cfg.robot.radius + margin
+        near = self._static_near(x, y, reach) + self._moving_near(x, y, reach)
+        if not near:
+            return False
+        self._reset_body(self.robot_id, [x, y, _PLANE_Z], [0, 0, 0, 1])
+        free = self._clearance_ok(self.robot_id, margin, near)
+        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], _yaw_quat(self.yaw))
         return not free
 
     # ---- episode --------------------------------------------------------------------------
@@ -236,7 +341,9 @@ class World:
         cfg, c = self.cfg, self.client
         for b in self._random_ids + self._moving_ids:
             c.removeBody(b)
+        self._forget(self._random_ids)
         self._random_ids, self._moving_ids = [], []
+        self.moving_xy = np.zeros((0, 2))
         self.boxes = list(cfg.boxes)
         self.cylinders = list(cfg.cylinders)
         ro = cfg.random_obstacles
@@ -264,14 +371,26 @@ class World:
             else:
                 goal = self._random_goal()
         self.goal = goal
-        c.resetBasePositionAndOrientation(self.robot_id, [self.x, self.y, _PLANE_Z],
-                                          c.getQuaternionFromEuler([0, 0, self.yaw]))
+        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], _yaw_quat(self.yaw))
 
         n = cfg.moving.count if moving_count is None else moving_count
         self._spawn_moving(n)
         self.v = self.omega = 0.0
         self.time = 0.0
         self.steps = 0
+
+    def _forget(self, ids: list[int]) -> None:
+        """Drop removed bodies from the prefilter's shapes."""
+        gone = set(ids)
+        if not gone:
+            return
+        keep = [k for k, b in enumerate(self._box_ids) if b not in gone]
+        self._box_ids = [self._box_ids[k] for k in keep]
+        self._box_geo = [self._box_geo[k] for k in keep]
+        keep = [k for k, b in enumerate(self._circ_ids) if b not in gone]
+        self._circ_ids = [self._circ_ids[k] for k in keep]
+        self._circ_geo = [self._circ_geo[k] for k in keep]
+        self._static_geo = None
 
     def _random_goal(self) -> Goal:
         lo, hi = self.cfg.random_goal_distance
@@ -297,7 +416,7 @@ class World:
                 if any(math.hypot(x - px, y - py) < 2 * m.radius + 0.2 for px, py in xy):
                     continue
                 bid = c.createMultiBody(0, shape, -1, [x, y, _PLANE_Z])
-                if self._clearance_ok(bid, 0.05, self._static_ids + self._random_ids):
+                if self._clearance_ok(bid, 0.05, self._static_near(x, y, m.radius + 0.05)):
                     self._moving_ids.append(bid)
                     xy.append((x, y))
                     break
@@ -316,18 +435,16 @@ class World:
     def step(self, v: float, omega: float) -> StepResult:
         """Advance one control period with the command (v, omega), clamped to the limits."""
         v, omega = self.clamp_command(float(v), float(omega))
-        dt, c = self.cfg.dt, self.client
+        dt = self.cfg.dt
         self._step_moving(dt)
         prev = (self.x, self.y, self.yaw)
         self.x, self.y, self.yaw = unicycle_step(self.x, self.y, self.yaw, v, omega, dt)
-        c.resetBasePositionAndOrientation(self.robot_id, [self.x, self.y, _PLANE_Z],
-                                          c.getQuaternionFromEuler([0, 0, self.yaw]))
+        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], _yaw_quat(self.yaw))
         collided = self.robot_collides()
         blocked = False
         if collided and self.block_on_collision:
             self.x, self.y, self.yaw = prev
-            c.resetBasePositionAndOrientation(self.robot_id, [self.x, self.y, _PLANE_Z],
-                                              c.getQuaternionFromEuler([0, 0, self.yaw]))
+            self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], _yaw_quat(self.yaw))
             blocked = True
             v = omega = 0.0
         self.v, self.omega = v, omega
@@ -338,9 +455,8 @@ class World:
     def _step_moving(self, dt: float) -> None:
         if not self._moving_ids:
             return
-        m, a, c = self.cfg.moving, self.cfg.arena, self.client
+        m, a, reset = self.cfg.moving, self.cfg.arena, self._reset_body
         clear_robot = self.cfg.robot.radius + m.radius + 0.1
-        static = self._static_ids + self._random_ids
         for i, bid in enumerate(self._moving_ids):
             self.moving_heading[i] += self.rng.normal(0.0, m.turn_noise * math.sqrt(dt))
             h, s = self.moving_heading[i], self.moving_speed[i]
@@ -357,10 +473,14 @@ class World:
             if math.hypot(nx - self.x, ny - self.y) < clear_robot:
                 self.moving_heading[i] = h + math.pi
                 continue
-            c.resetBasePositionAndOrientation(bid, [nx, ny, _PLANE_Z], [0, 0, 0, 1])
-            others = static + [o for o in self._moving_ids if o != bid]
+            others = self._static_near(nx, ny, m.radius) + self._moving_near(nx, ny, m.radius, skip=i)
+            if not others:  # nothing anywhere near: the move is free, Bullet need not be asked
+                reset(bid, [nx, ny, _PLANE_Z], [0, 0, 0, 1])
+                self.moving_xy[i] = (nx, ny)
+                continue
+            reset(bid, [nx, ny, _PLANE_Z], [0, 0, 0, 1])
             if not self._clearance_ok(bid, 0.0, others):
-                c.resetBasePositionAndOrientation(bid, [ox, oy, _PLANE_Z], [0, 0, 0, 1])
+                reset(bid, [ox, oy, _PLANE_Z], [0, 0, 0, 1])
                 self.moving_heading[i] = h + math.pi + self.rng.normal(0.0, 0.5)
                 continue
             self.moving_xy[i] = (nx, ny)

@@ -207,6 +207,28 @@ def _validate(cfg: RecorderConfig) -> Optional[str]:
     return None
 
 
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """Split ``argv`` (without the program name) into (CLI args, ROS args).
+
+    ROS args are the ``--ros-args ... [--]`` sections, handed to ``rclpy.init`` with the
+    program name; everything else goes to argparse. Unlike ``rclpy.utilities.remove_ros_args``
+    this keeps ``OLD:=NEW`` words outside ``--ros-args`` (``replay_bag --remap a:=b``) as CLI
+    arguments instead of treating them as deprecated remap rules.
+    """
+    cli, ros, inside = [], [], False
+    for a in argv:
+        if a == "--ros-args":
+            inside = True
+            ros.append(a)
+        elif inside and a == "--":
+            inside = False
+        elif inside:
+            ros.append(a)
+        else:
+            cli.append(a)
+    return cli, ros
+
+
 def parse_args(argv: list[str]) -> RecorderConfig:
     ap = argparse.ArgumentParser(prog="record_bag", description=__doc__.split("\n\n")[1],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -225,12 +247,11 @@ def parse_args(argv: list[str]) -> RecorderConfig:
 
 
 def main(argv: Optional[list[str]] = None) -> int:
-    args = list(sys.argv if argv is None else ["record_bag", *argv])
-    user = rclpy.utilities.remove_ros_args(args)[1:]
-    defaults = parse_args(user)
+    cli, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
+    defaults = parse_args(cli)
     # Own signal handling: on SIGINT/SIGTERM keep the context alive long enough to take what
     # DDS has already delivered, then close the bag.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=["record_bag", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     stop = {"sig": None}
 
     def on_signal(signum, _frame):

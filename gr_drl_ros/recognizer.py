@@ -262,7 +262,10 @@ def _log_prior(prior: Optional[Sequence[float]], n_goals: int) -> np.ndarray:
 
 def softmax_posterior(scores: np.ndarray, temperature: float, log_prior: np.ndarray) -> np.ndarray:
     """softmax(scores / temperature + log_prior) along the last axis; finite, sums to 1."""
-    z = np.asarray(scores, dtype=np.float64) / temperature + log_prior
+    # shift by the max before dividing so that huge scores / tiny temperatures cannot overflow
+    s = np.clip(np.asarray(scores, dtype=np.float64), -1e300, 1e300)
+    with np.errstate(over="ignore"):
+        z = (s - s.max(-1, keepdims=True)) / temperature + log_prior
     z = z - z.max(-1, keepdims=True)
     e = np.exp(z)
     return e / e.sum(-1, keepdims=True)

@@ -1,0 +1,259 @@
+"""The recogniser core: batched scoring equals a per-goal loop and the critic itself, the
+incremental update equals scoring the prefix, the offline path equals the online one,
+posteriors are finite and sum to 1, resets, bad input, and (with the shipped model) each
+measure ranks first the goal an actor trajectory drives to. No ROS."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from gr_drl_ros import paths
+from gr_drl_ros.filters import FilterConfig, delivery_mask
+from gr_drl_ros.nav_env import NavEnv
+from gr_drl_ros.recognizer import (MEASURES, Observation, Recognizer, RecognizerConfig,
+                                   observations_to_arrays, posteriors_from_scores, score_batch,
+                                   score_states)
+from gr_drl_ros.state import StateSpec, build_states, cmd_to_action, laser_sectors
+from gr_drl_ros.td3 import TD3, TD3Config, load_policy
+from sim_bridge.world_config import load_world
+
+GOALS = np.array([[3.6, 3.8], [4.0, 1.4], [4.0, -1.4], [3.6, -3.8], [0.4, 4.2]])
+
+
+@pytest.fixture(scope="module")
+def policy(tmp_path_factory):
+    """A randomly initialised but real checkpoint, saved and loaded like any model."""
+    path = tmp_path_factory.mktemp("model") / "random.pt"
+    TD3(StateSpec(), TD3Config(hidden1=64, hidden2=48), seed=3).save(path)
+    return load_policy(path)
+
+
+def random_stream(T: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    ranges = rng.uniform(0.3, 7.0, (T, 180))
+    ranges[:, ::11] = np.inf
+    poses = np.c_[rng.uniform(-4, 2, (T, 2)), rng.uniform(-3, 3, T)]
+    cmds = np.c_[rng.uniform(0, 0.5, T), rng.uniform(-1, 1, T)]
+    prev = np.r_[[[0.0, 0.0]], cmds[:-1]]
+    return [Observation(0.1 * t, tuple(poses[t]), ranges[t], tuple(prev[t]), tuple(cmds[t])) for t in range(T)]
+
+
+def reference_scores(policy, obs: Observation, goals, measure, sigma=0.3, head="min"):
+    """The measure computed goal by goal with the td3 modules directly (the definition)."""
+    spec = policy.spec
+    out = []
+    for g in goals:
+        s = torch.as_tensor(build_states(laser_sectors(obs.ranges, spec), np.array(obs.pose),
+                                         np.array(obs.prev_cmd), np.array([g]), spec))
+        a = torch.as_tensor(cmd_to_action(np.array(obs.cmd), spec))[None]
+        q = (lambda s_, a_: policy.critic.q_min(s_, a_)) if head == "min" else \
+            (lambda s_, a_: policy.critic(s_, a_)[0][:, 0])
+        with torch.no_grad():
+            mu = policy.actor(s)
+            if measure == "maxutil":
+                v = q(s, a)
+            elif measure == "advantage":
+                v = q(s, a) - q(s, mu)
+            else:
+                v = -((a - mu) ** 2).sum(-1) / (2 * sigma ** 2)
+        out.append(float(v[0]))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("measure", MEASURES)
+@pytest.mark.parametrize("head", ["min", "q1"])
+def test_batched_equals_per_goal_loop(policy, measure, head):
+    obs = random_stream(3, seed=1)[2]
+    rec = Recognizer(policy, GOALS, RecognizerConfig(measure=measure, critic_head=head, sigma=0.4))
+    got = rec.step_scores(obs)
+    ref = reference_scores(policy, obs, GOALS, measure, sigma=0.4, head=head)
+    np.testing.assert_allclose(got, ref, rtol=1e-5, atol=1e-5)
+    assert got.shape == (5,)
+    # the offline path for one step gives the same
+    arr = observations_to_arrays([obs])
+    off = score_batch(policy, arr["ranges"], arr["poses"], arr["prev_cmds"], arr["cmds"], GOALS, measure,
+                      sigma=0.4, critic_head=head)
+    np.testing.assert_allclose(off[0], ref, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("measure", MEASURES)
+def test_incremental_equals_scoring_the_whole_prefix(policy, measure):
+    stream = random_stream(40, seed=2)
+    rec = Recognizer(policy, GOALS, RecognizerConfig(measure=measure))
+    for k, obs in enumerate(stream, 1):
+        rec.update(obs)
+        if k in (1, 7, 40):
+            arr = observations_to_arrays(stream[:k])
+            prefix = score_batch(policy, arr["ranges"], arr["poses"], arr["prev_cmds"], arr["cmds"], GOALS,
+                                 measure).sum(0)
+            np.testing.assert_allclose(rec.scores, prefix, rtol=1e-5, atol=1e-4)
+    assert rec.n_updates == 40 and rec.last_time == pytest.approx(3.9)
+
+
+@pytest.mark.parametrize("measure", MEASURES)
+@pytest.mark.parametrize("forgetting", [0.0, 0.2])
+@pytest.mark.parametrize("mode", ["sampling", "failure"])
+def test_offline_posteriors_equal_online_updates(policy, measure, forgetting, mode):
+    stream = random_stream(60, seed=3)
+    cfg = RecognizerConfig(measure=measure, forgetting=forgetting, temperature=2.0, prior=(1, 2, 3, 4, 5))
+    mask = delivery_mask(len(stream), FilterConfig(observability=0.4, mode=mode, outage_steps=5, seed=1))
+    arr = observations_to_arrays(stream)
+    steps = score_batch(policy, laser_sectors(arr["ranges"], policy.spec), arr["poses"], arr["prev_cmds"],
+                        arr["cmds"], GOALS, measure)
+    running, post = posteriors_from_scores(steps, cfg, mask)
+    rec = Recognizer(policy, GOALS, cfg)
+    prior = np.arange(1, 6) / 15.0
+    np.testing.assert_allclose(rec.posterior, prior, atol=1e-12)
+    for t, obs in enumerate(stream):
+        if mask[t]:
+            rec.update(obs)
+        np.testing.assert_allclose(rec.scores, running[t], rtol=1e-5, atol=1e-4)
+        np.testing.assert_allclose(rec.posterior, post[t], rtol=1e-4, atol=1e-6)
+    assert rec.n_updates == int(mask.sum())
+
+
+def test_posteriors_finite_and_normalised_even_for_extreme_scores(policy):
+    for measure in MEASURES:
+        rec = Recognizer(policy, GOALS, RecognizerConfig(measure=measure, temperature=1e-6))
+        for obs in random_stream(30, seed=4):
+            p = rec.update(obs)
+            assert np.all(np.isfinite(p)) and abs(p.sum() - 1.0) < 1e-12 and np.all(p >= 0)
+    x = np.array([[1e300, -1e300, 0.0], [np.float64(1e308), 1e308, -1e308]])
+    _, post = posteriors_from_scores(x, RecognizerConfig(temperature=1e-3))
+    assert np.all(np.isfinite(post)) and np.allclose(post.sum(1), 1.0)
+
+
+def test_goal_set_change_and_time_going_back_reset(policy):
+    stream = random_stream(20, seed=5)
+    rec = Recognizer(policy, GOALS, RecognizerConfig(reorder_tolerance_s=0.5))
+    for obs in stream[:10]:
+        rec.update(obs)
+    before = rec.scores
+    # a slightly older message is skipped, nothing changes
+    rec.update(stream[7])
+    assert rec.n_updates == 10 and np.array_equal(rec.scores, before)
+    # the same goal set is not a change
+    assert not rec.set_goals(GOALS.copy(), [f"G{i}" for i in range(1, 6)])
+    assert rec.n_updates == 10
+    # a new goal set resets
+    assert rec.set_goals(GOALS[:3], ["a", "b", "c"])
+    assert rec.n_updates == 0 and rec.goal_ids == ["a", "b", "c"] and rec.posterior.shape == (3,)
+    np.testing.assert_allclose(rec.posterior, 1 / 3)
+    for obs in stream[10:]:
+        rec.update(obs)
+    # time far back (a looping bag): reset, then the observation is taken
+    rec.update(stream[0])
+    assert rec.n_updates == 1 and rec.last_time == 0.0
+    fresh = Recognizer(policy, GOALS[:3], RecognizerConfig())
+    fresh.update(stream[0])
+    np.testing.assert_allclose(rec.scores, fresh.scores, rtol=1e-6)
+
+
+@pytest.mark.parametrize("goals, ids, match", [
+    (np.zeros((0, 2)), None, "empty"),
+    (np.array([[1.0, 2.0, 3.0]]), None, "shape"),
+    (np.array([[1.0, np.nan], [2.0, 2.0]]), None, "not finite"),
+    (np.array([[1.0, 1.0], [1.0, 1.0]]), None, "same position"),
+    (np.array([[1.0, 1.0], [2.0, 2.0]]), ["a", "a"], "duplicates"),
+    (np.array([[1.0, 1.0], [2.0, 2.0]]), ["a"], "ids"),
+])
+def test_bad_goal_sets_raise_and_leave_the_recogniser_as_it_was(policy, goals, ids, match):
+    rec = Recognizer(policy, GOALS)
+    rec.update(random_stream(1)[0])
+    with pytest.raises(ValueError, match=match):
+        rec.set_goals(goals, ids)
+    assert rec.n_updates == 1 and len(rec.goal_ids) == 5
+    with pytest.raises(ValueError, match=match):
+        Recognizer(policy, goals, goal_ids=ids)
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"pose": (np.nan, 0.0, 0.0)}, "pose"),
+    ({"pose": (0.0, np.inf, 0.0)}, "pose"),
+    ({"cmd": (0.1, np.nan)}, "cmd"),
+    ({"prev_cmd": (np.inf, 0.0)}, "prev_cmd"),
+    ({"ranges": np.ones(90)}, "90 beams"),
+    ({"ranges": np.ones(0)}, "0 beams"),
+    ({"t": float("nan")}, "time"),
+])
+def test_bad_observations_raise_and_change_nothing(policy, change, match):
+    import dataclasses
+
+    rec = Recognizer(policy, GOALS)
+    good = random_stream(2)
+    rec.update(good[0])
+    before = rec.scores
+    with pytest.raises(ValueError, match=match):
+        rec.update(dataclasses.replace(good[1], **change))
+    assert rec.n_updates == 1 and np.array_equal(rec.scores, before)
+    rec.update(good[1])
+    assert rec.n_updates == 2
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"measure": "kl"}, "measure"), ({"temperature": 0.0}, "temperature"), ({"forgetting": 1.0}, "forgetting"),
+    ({"sigma": -1.0}, "sigma"), ({"critic_head": "q3"}, "critic_head"), ({"prior": (1.0, -1.0)}, "prior"),
+    ({"reorder_tolerance_s": -1.0}, "reorder"),
+])
+def test_bad_config_refused(kw, match):
+    with pytest.raises(ValueError, match=match):
+        RecognizerConfig(**kw)
+
+
+def test_prior_length_must_match_goals(policy):
+    with pytest.raises(ValueError, match="prior"):
+        Recognizer(policy, GOALS, RecognizerConfig(prior=(1.0, 2.0)))
+
+
+def test_configure_keeps_or_restarts_scores(policy):
+    rec = Recognizer(policy, GOALS, RecognizerConfig(temperature=1.0))
+    for obs in random_stream(5):
+        rec.update(obs)
+    rec.configure(RecognizerConfig(temperature=5.0))
+    assert rec.n_updates == 5
+    rec.configure(RecognizerConfig(measure="likelihood"))
+    assert rec.n_updates == 0 and np.all(rec.scores == 0)
+
+
+# ---- with the shipped model -------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def shipped():
+    return load_policy(paths.default_model())
+
+
+def actor_trajectory(policy, goal_index: int, seed: int, max_steps: int = 400):
+    """Drive the actor to a test-map goal inside the world; the observer's view of it."""
+    cfg = load_world("test_map")
+    env = NavEnv(cfg, seed=seed, max_steps=max_steps)
+    try:
+        state, _ = env.reset(seed=seed, goal=cfg.goals[goal_index])
+        stream, prev, t = [], (0.0, 0.0), 0.0
+        while True:
+            w = env.world
+            pose, ranges = w.pose, env._scan.copy()
+            a = policy.act(state[None])[0]
+            cmd = tuple(float(c) for c in np.array([policy.spec.v_max * (a[0] + 1) / 2,
+                                                    policy.spec.omega_max * a[1]]))
+            stream.append(Observation(t, tuple(pose), ranges, prev, cmd))
+            state, _, term, trunc, info = env.step(a)
+            prev, t = (w.v, w.omega), t + cfg.dt
+            if term or trunc:
+                return stream, info["event"]
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("measure", MEASURES)
+def test_each_measure_ranks_the_goal_the_actor_drives_to_first(shipped, measure):
+    cfg = load_world("test_map")
+    goals = np.array([[g.x, g.y] for g in cfg.goals])
+    for gi in range(len(goals)):
+        stream, event = actor_trajectory(shipped, gi, seed=10 + gi)
+        assert event == "goal", f"the shipped actor did not reach {cfg.goals[gi].name} ({event})"
+        rec = Recognizer(shipped, goals, RecognizerConfig(measure=measure))
+        for obs in stream:
+            post = rec.update(obs)
+        assert int(np.argmax(post)) == gi, (measure, cfg.goals[gi].name, post.round(3).tolist())

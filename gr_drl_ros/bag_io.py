@@ -722,6 +722,8 @@ def open_bag(path: str | os.PathLike) -> Bag:
                 ti.qos = qos_from_metadata(md.get("offered_qos_profiles"))
         except (KeyError, TypeError, ValueError) as e:
             problems.append(f"{bag_dir / 'metadata.yaml'}: bad topic entry {t!r} ({e})")
+    if not any_readable and all(f.stat().st_size == 0 for f in files):
+        raise EmptyBagError(f"bag '{p}' holds no messages: " + "; ".join(problems))
     if not any_readable:
         raise CorruptBagError(f"bag '{p}': no MCAP data could be read: " + "; ".join(problems))
     messages.sort(key=lambda m: m.timestamp)  # stable: ties keep the recorded order

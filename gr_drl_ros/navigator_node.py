@@ -1,0 +1,285 @@
+"""``navigator_node``: the observed agent. Drives the robot to its goal with the TD3 actor.
+
+Subscribes ``odom`` (nav_msgs/Odometry, reliable) and ``scan`` (sensor_msgs/LaserScan,
+sensor-data QoS); once per scan (= once per control step of ``sim_node``) it pairs the scan
+with the odometry of the same step, builds the state as training did and publishes the
+actor's command on ``cmd_vel`` (geometry_msgs/Twist). The goal comes from the parameters
+(``goal_name`` looked up in the ``world`` file, or ``goal_x``/``goal_y``) or from the
+``goal`` topic (geometry_msgs/PoseStamped; a new goal mid-run is followed at once). Inside
+``goal_tolerance`` it publishes one zero twist, logs once and waits for a new goal.
+
+Ground truth for evaluation (the recogniser never reads it), both latched:
+- ``true_goal`` (geometry_msgs/PoseStamped): the goal position in the odometry frame
+  (``header.frame_id`` = ``frame_id`` parameter, ``header.stamp`` = when it was adopted);
+- ``true_goal/name`` (std_msgs/String): its id (``G3``), or ``""`` for a goal given by
+  coordinates that match no goal of the ``world`` file.
+
+All the computing is in :mod:`gr_drl_ros.navigator`; this file converts messages.
+A missing, corrupt or mismatched model exits with one clear message and exit code 2.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from typing import Optional
+
+import rclpy
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import String
+
+from gr_drl_ros import paths, qos
+from gr_drl_ros.conversions import odom_pose, scan_ranges, stamp_to_sec
+from gr_drl_ros.navigator import BadInput, NavGoal, Navigator, load_for
+from gr_drl_ros.td3 import ModelLoadError
+
+#: goal positions closer than this to a world goal take that goal's name
+NAME_MATCH_M = 1e-3
+
+
+@dataclass(frozen=True)
+class NavigatorParams:
+    """The node's parameters (see the descriptors in :meth:`NavigatorNode._declare`)."""
+
+    model: str
+    world: str
+    goal_name: str
+    goal_x: float
+    goal_y: float
+    goal_tolerance: float
+    frame_id: str
+
+
+class NavigatorNode(Node):
+    """The TD3 navigator as a ROS 2 node (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__("navigator_node", **kwargs)
+        self._declare()
+        self.params = self._read()
+        self.world_cfg = None
+        world_spec = None
+        if self.params.world:
+            from sim_bridge.world_config import load_world
+            from gr_drl_ros.nav_env import spec_for
+
+            self.world_cfg = load_world(self.params.world)
+            world_spec = spec_for(self.world_cfg)
+        problem = self._check(self.params)
+        if problem:
+            raise ValueError(problem)
+        import torch
+
+        torch.set_num_threads(1)  # one small MLP per step; threads only contend with the sim
+        try:
+            model_path = paths.resolve(self.params.model)
+        except FileNotFoundError as e:
+            raise ModelLoadError(f"model file not found: {e}") from None
+        policy = load_for(model_path, world_spec)
+        self.nav = Navigator(policy, self.params.goal_tolerance)
+
+        self._odom: Optional[tuple[float, tuple[float, float, float]]] = None  # (stamp, pose)
+        self._pending_scan: Optional[tuple[float, object]] = None  # (stamp, ranges)
+        self._last_step_stamp = -math.inf
+        self._announced_wait = False
+
+        self.cmd_pub = self.create_publisher(Twist, qos.CMD_VEL, qos.RELIABLE_QOS)
+        self.goal_pub = self.create_publisher(PoseStamped, qos.TRUE_GOAL, qos.LATCHED_QOS)
+        self.goal_name_pub = self.create_publisher(String, qos.TRUE_GOAL_NAME, qos.LATCHED_QOS)
+        self.create_subscription(Odometry, qos.ODOM, self._on_odom, qos.RELIABLE_QOS)
+        self.create_subscription(LaserScan, qos.SCAN, self._on_scan, qos.SENSOR_QOS)
+        self.create_subscription(PoseStamped, qos.NAV_GOAL, self._on_goal, qos.RELIABLE_QOS)
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+
+        goal = self._goal_from_params(self.params)
+        self.get_logger().info(f"model {policy.path} (state dim {policy.spec.dim}, "
+                               f"{policy.spec.beams} beams); world {self.params.world or '<none>'}")
+        if goal is not None:
+            self._set_goal(goal, "parameters")
+        else:
+            self.get_logger().info(f"no goal yet: set goal_name/goal_x+goal_y or publish on '{qos.NAV_GOAL}'")
+
+    # ---- parameters ---------------------------------------------------------------------------
+
+    def _declare(self) -> None:
+        def d(description: str, read_only: bool = False, lo: Optional[float] = None,
+              hi: Optional[float] = None) -> ParameterDescriptor:
+            desc = ParameterDescriptor(description=description, read_only=read_only)
+            if lo is not None:
+                desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+            return desc
+
+        self.declare_parameter("model", paths.default_model(),
+                               d("TD3 checkpoint (path, or a name under the package share dir)", True))
+        self.declare_parameter("world", "",
+                               d("world file or shipped world name; names goals for goal_name and "
+                                 "checks the model fits its robot and laser ('' = no world)", True))
+        self.declare_parameter("goal_name", "", d("goal id in the world file (e.g. G3); '' = use goal_x/goal_y"))
+        self.declare_parameter("goal_x", math.nan, d("goal x in the odometry frame (NaN = none)"))
+        self.declare_parameter("goal_y", math.nan, d("goal y in the odometry frame (NaN = none)"))
+        self.declare_parameter("goal_tolerance", 0.3, d("the goal is reached below this distance (m)",
+                                                        lo=0.01, hi=5.0))
+        self.declare_parameter("frame_id", "odom", d("frame of goal positions and of true_goal", True))
+
+    def _read(self, overrides: Optional[dict] = None) -> NavigatorParams:
+        vals = {n: self.get_parameter(n).value for n in NavigatorParams.__dataclass_fields__}
+        vals.update(overrides or {})
+        return NavigatorParams(model=str(vals["model"]), world=str(vals["world"]),
+                               goal_name=str(vals["goal_name"]), goal_x=float(vals["goal_x"]),
+                               goal_y=float(vals["goal_y"]), goal_tolerance=float(vals["goal_tolerance"]),
+                               frame_id=str(vals["frame_id"]))
+
+    def _check(self, p: NavigatorParams) -> Optional[str]:
+        """The reason ``p`` is invalid, or None."""
+        if p.goal_name:
+            if self.world_cfg is None:
+                return f"goal_name '{p.goal_name}' needs the 'world' parameter to look it up"
+            names = [g.name for g in self.world_cfg.goals]
+            if p.goal_name not in names:
+                return f"goal_name '{p.goal_name}' is not a goal of world '{self.world_cfg.name}' (has {names})"
+        for n in ("goal_x", "goal_y"):
+            v = getattr(p, n)
+            if math.isinf(v):
+                return f"{n} must be finite (or NaN for none), got {v}"
+        if math.isnan(p.goal_x) != math.isnan(p.goal_y):
+            return f"goal_x and goal_y must be set together, got ({p.goal_x}, {p.goal_y})"
+        if not (math.isfinite(p.goal_tolerance) and p.goal_tolerance > 0):
+            return f"goal_tolerance must be > 0, got {p.goal_tolerance}"
+        return None
+
+    def _validate(self, params) -> SetParametersResult:
+        try:
+            p = self._read({q.name: q.value for q in params})
+        except (TypeError, ValueError) as e:
+            return SetParametersResult(successful=False, reason=str(e))
+        reason = self._check(p)
+        return SetParametersResult(successful=reason is None, reason=reason or "")
+
+    def _apply(self, params) -> None:
+        changed = {q.name for q in params}
+        self.params = self._read()
+        self.nav.tolerance = self.params.goal_tolerance
+        if changed & {"goal_name", "goal_x", "goal_y"}:
+            goal = self._goal_from_params(self.params)
+            if goal is not None:
+                self._set_goal(goal, "parameters")
+
+    # ---- goals --------------------------------------------------------------------------------
+
+    def _name_for(self, x: float, y: float) -> str:
+        for g in (self.world_cfg.goals if self.world_cfg else ()):
+            if math.hypot(g.x - x, g.y - y) < NAME_MATCH_M:
+                return g.name
+        return ""
+
+    def _goal_from_params(self, p: NavigatorParams) -> Optional[NavGoal]:
+        if p.goal_name:
+            g = self.world_cfg.goal_by_name(p.goal_name)
+            return NavGoal(g.name, g.x, g.y)
+        if not math.isnan(p.goal_x):
+            return NavGoal(self._name_for(p.goal_x, p.goal_y), p.goal_x, p.goal_y)
+        return None
+
+    def _set_goal(self, goal: NavGoal, source: str) -> None:
+        self.nav.set_goal(goal)
+        self.goal_name_pub.publish(String(data=goal.name))
+        msg = PoseStamped()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.params.frame_id
+        msg.pose.position.x, msg.pose.position.y = goal.x, goal.y
+        msg.pose.orientation.w = 1.0
+        self.goal_pub.publish(msg)
+        self.get_logger().info(f"goal {goal.name or '<unnamed>'} ({goal.x:.2f}, {goal.y:.2f}) from {source}")
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        x, y = msg.pose.position.x, msg.pose.position.y
+        if not (math.isfinite(x) and math.isfinite(y)):
+            self.get_logger().warning(f"ignoring goal with non-finite position ({x}, {y})",
+                                      throttle_duration_sec=2.0)
+            return
+        if msg.header.frame_id and msg.header.frame_id != self.params.frame_id:
+            self.get_logger().warning(f"goal frame_id '{msg.header.frame_id}' is not '{self.params.frame_id}'; "
+                                      "using the position as given (no TF here)", throttle_duration_sec=2.0)
+        self._set_goal(NavGoal(self._name_for(x, y), x, y), f"topic '{qos.NAV_GOAL}'")
+
+    # ---- control ------------------------------------------------------------------------------
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self._odom = (stamp_to_sec(msg.header.stamp), odom_pose(msg))
+        if self._pending_scan is not None and self._odom[0] >= self._pending_scan[0]:
+            self._act(*self._pending_scan)
+
+    def _on_scan(self, msg: LaserScan) -> None:
+        stamp = stamp_to_sec(msg.header.stamp)
+        ranges = scan_ranges(msg)
+        if self._pending_scan is not None:
+            # the odometry of the previous step never came: act on it with the latest pose
+            self._act(*self._pending_scan)
+        if stamp < self._last_step_stamp:
+            self.get_logger().warning(f"scan stamp went back ({stamp:.3f} s after {self._last_step_stamp:.3f} s); "
+                                      "restarting", throttle_duration_sec=2.0)
+            self._last_step_stamp = -math.inf
+        if self._odom is None or self._odom[0] < stamp:
+            self._pending_scan = (stamp, ranges)  # wait for this step's odometry
+        else:
+            self._act(stamp, ranges)
+
+    def _act(self, stamp: float, ranges) -> None:
+        self._pending_scan = None
+        if self._odom is None:
+            self.get_logger().info("waiting for odometry", throttle_duration_sec=5.0)
+            return
+        self._last_step_stamp = stamp
+        if self.nav.goal is None:
+            if not self._announced_wait:
+                self.get_logger().info(f"receiving odom and scan; waiting for a goal on '{qos.NAV_GOAL}'")
+                self._announced_wait = True
+            return
+        was_reached = self.nav.reached
+        try:
+            cmd = self.nav.step(self._odom[1], ranges)
+        except BadInput as e:
+            self.get_logger().warning(f"bad observation at t={stamp:.2f} s: {e}; sending a zero command",
+                                      throttle_duration_sec=2.0)
+            self.cmd_pub.publish(Twist())
+            return
+        if cmd.reached:
+            if not was_reached:
+                self.cmd_pub.publish(Twist())
+                g = self.nav.goal
+                self.get_logger().info(f"goal {g.name or '<unnamed>'} reached at t={stamp:.2f} s "
+                                       f"(distance {cmd.distance:.3f} m)")
+            return
+        out = Twist()
+        out.linear.x, out.angular.z = cmd.v, cmd.omega
+        self.cmd_pub.publish(out)
+
+
+def main(args=None) -> int:
+    """Run the node; exit code 2 on a bad model, world or goal parameter."""
+    rclpy.init(args=args)
+    try:
+        node = NavigatorNode()
+    except (ModelLoadError, ValueError, KeyError) as e:  # WorldConfigError is a ValueError
+        print(f"navigator_node: error: {e}", file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

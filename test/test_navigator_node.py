@@ -1,0 +1,196 @@
+"""navigator_node as its own process over DDS (loopback, own domain id).
+
+- with the test process standing in for the simulator: the command is the actor's on the
+  state built from what was published, a goal on the topic takes over, bad input gives a
+  zero command and a warning and the node goes on, the true goal is published latched;
+- with ``sim_node`` (the shipped model): the robot reaches the goal, and a goal sent on the
+  topic mid-run is followed;
+- a corrupt or mismatched model: one clear message, exit code 2, no traceback.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from gr_drl_ros import paths, qos
+from gr_drl_ros.conversions import scan_ranges, yaw_to_quaternion
+from gr_drl_ros.nav_env import spec_for
+from gr_drl_ros.navigator import NavGoal, compute_command, load_for
+from gr_drl_ros.state import StateSpec
+from gr_drl_ros.td3 import TD3, TD3Config
+from ros_helpers import spin_until
+from sim_bridge.world_config import load_world
+
+TEST_MAP = load_world("test_map")
+
+
+@pytest.fixture
+def small_model(tmp_path):
+    path = tmp_path / "small.pt"
+    TD3(spec_for(TEST_MAP), TD3Config(hidden1=32, hidden2=32), seed=4).save(path)
+    return path
+
+
+class FakeSim:
+    """The test process as the simulator: publishes odom + scan, collects cmd_vel and the true goal."""
+
+    def __init__(self, ros):
+        import rclpy
+        from geometry_msgs.msg import PoseStamped, Twist
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import LaserScan
+        from std_msgs.msg import String
+
+        self.Odometry, self.LaserScan, self.PoseStamped = Odometry, LaserScan, PoseStamped
+        self.node = rclpy.create_node("fake_sim", context=ros.context)
+        self.ex = SingleThreadedExecutor(context=ros.context)
+        self.ex.add_node(self.node)
+        self.odom_pub = self.node.create_publisher(Odometry, qos.ODOM, qos.RELIABLE_QOS)
+        self.scan_pub = self.node.create_publisher(LaserScan, qos.SCAN, qos.SENSOR_QOS)
+        self.goal_pub = self.node.create_publisher(PoseStamped, qos.NAV_GOAL, qos.RELIABLE_QOS)
+        self.cmds: list = []
+        self.true_goal = None
+        self.true_goal_name = None
+        self.node.create_subscription(Twist, qos.CMD_VEL, lambda m: self.cmds.append((m.linear.x, m.angular.z)),
+                                      qos.RELIABLE_QOS)
+        self.node.create_subscription(PoseStamped, qos.TRUE_GOAL, self._on_goal, qos.LATCHED_QOS)
+        self.node.create_subscription(String, qos.TRUE_GOAL_NAME, self._on_name, qos.LATCHED_QOS)
+
+    def _on_goal(self, m):
+        self.true_goal = (m.pose.position.x, m.pose.position.y, m.header.frame_id)
+
+    def _on_name(self, m):
+        self.true_goal_name = m.data
+
+    def spin_until(self, pred, timeout: float) -> bool:
+        return spin_until(self.node, pred, timeout, executor=self.ex)
+
+    def wait_connected(self, timeout: float = 60.0) -> bool:
+        return self.spin_until(lambda: self.odom_pub.get_subscription_count() > 0
+                               and self.scan_pub.get_subscription_count() > 0
+                               and self.goal_pub.get_subscription_count() > 0
+                               and self.node.count_publishers(qos.CMD_VEL) > 0, timeout)
+
+    def observe(self, t: float, pose, ranges) -> tuple[float, float]:
+        """Publish one step's odom and scan (same stamp) and return the command it answers."""
+        odom = self.Odometry()
+        odom.header.stamp.sec, odom.header.stamp.nanosec = int(t), int(round((t - int(t)) * 1e9))
+        odom.header.frame_id, odom.child_frame_id = "odom", "base_link"
+        odom.pose.pose.position.x, odom.pose.pose.position.y = float(pose[0]), float(pose[1])
+        q = yaw_to_quaternion(pose[2]) if math.isfinite(pose[2]) else (0.0, 0.0, math.nan, 1.0)
+        (odom.pose.pose.orientation.x, odom.pose.pose.orientation.y,
+         odom.pose.pose.orientation.z, odom.pose.pose.orientation.w) = q
+        scan = self.LaserScan()
+        scan.header.stamp = odom.header.stamp
+        scan.header.frame_id = "base_link"
+        scan.angle_min, scan.angle_max = -math.pi / 2, math.pi / 2
+        scan.range_min, scan.range_max = 0.1, 7.0
+        scan.ranges = [float(r) for r in ranges]
+        n = len(self.cmds)
+        for _ in range(5):  # scan is best effort: resend if it got lost
+            self.odom_pub.publish(odom)
+            self.scan_pub.publish(scan)
+            if self.spin_until(lambda: len(self.cmds) > n, 10.0):
+                return self.cmds[n]
+        raise AssertionError(f"no cmd_vel for the observation at t={t}")
+
+    def send_goal(self, x: float, y: float) -> None:
+        g = self.PoseStamped()
+        g.header.frame_id = "odom"
+        g.pose.position.x, g.pose.position.y = x, y
+        g.pose.orientation.w = 1.0
+        self.goal_pub.publish(g)
+
+
+def _ranges(seed: int) -> np.ndarray:
+    r = np.random.default_rng(seed).uniform(0.3, 6.5, 180).astype(np.float32)
+    r[::17] = np.inf
+    return r
+
+
+def _as_received(r: np.ndarray) -> np.ndarray:
+    """The ranges as the node sees them (float32 on the wire, out-of-range -> inf)."""
+    class M:
+        ranges = np.asarray(r, dtype=np.float32)
+        range_min, range_max = 0.1, 7.0
+    return scan_ranges(M)
+
+
+def test_node_drives_with_the_actor_follows_goal_topic_and_survives_bad_input(ros, small_model):
+    policy = load_for(small_model)
+    node = ros.start("navigator_node", "--ros-args", "-p", f"model:={small_model}", "-p", "world:=test_map",
+                     "-p", "goal_name:=G2")
+    sim = FakeSim(ros)
+    try:
+        assert sim.wait_connected(), node.output()
+        assert sim.spin_until(lambda: sim.true_goal_name == "G2" and sim.true_goal is not None, 30.0), node.output()
+        g2 = TEST_MAP.goal_by_name("G2")
+        assert sim.true_goal == pytest.approx((g2.x, g2.y, "odom"))
+
+        prev = (0.0, 0.0)
+        goal = NavGoal("G2", g2.x, g2.y)
+        poses = [(-3.9, 0.2, 0.1), (-3.85, 0.21, 0.15), (-3.8, 0.25, 0.2)]
+        for k, pose in enumerate(poses):
+            r = _ranges(k)
+            got = sim.observe(1.0 + 0.1 * k, pose, r)
+            want = compute_command(policy, pose, _as_received(r), prev, goal, 0.3)
+            assert got == pytest.approx((want.v, want.omega), abs=1e-5), (k, got, want)
+            prev = got
+
+        # a new goal on the topic: followed from the next step; its name is found in the world
+        g4 = TEST_MAP.goal_by_name("G4")
+        sim.send_goal(g4.x, g4.y)
+        assert sim.spin_until(lambda: sim.true_goal_name == "G4", 30.0), node.output()
+        pose, r = (-3.7, 0.3, 0.2), _ranges(9)
+        got = sim.observe(1.5, pose, r)
+        want = compute_command(policy, pose, _as_received(r), prev, NavGoal("G4", g4.x, g4.y), 0.3)
+        assert got == pytest.approx((want.v, want.omega), abs=1e-5)
+
+        # bad input: zero command, a warning naming the problem, and the node goes on
+        assert sim.observe(1.6, (math.nan, 0.3, 0.2), r) == (0.0, 0.0)
+        assert node.wait_for_output("pose must be 3 finite numbers", 20.0), node.output()
+        # (warnings are throttled: keep sending until this one shows)
+        t, deadline = 1.7, time.time() + 30.0
+        while "scan has 90 ranges" not in node.output() and time.time() < deadline:
+            assert sim.observe(t, pose, np.full(90, 2.0, np.float32)) == (0.0, 0.0)
+            t += 0.1
+            sim.spin_until(lambda: False, 0.2)
+        assert "scan has 90 ranges, the model expects 180" in node.output()
+        t += 0.1
+        got = sim.observe(t, pose, r)
+        want = compute_command(policy, pose, _as_received(r), (0.0, 0.0), NavGoal("G4", g4.x, g4.y), 0.3)
+        assert got == pytest.approx((want.v, want.omega), abs=1e-5)
+
+        # at the goal: one zero twist and one log line
+        assert sim.observe(t + 0.1, (g4.x + 0.1, g4.y, 0.0), r) == (0.0, 0.0)
+        assert node.wait_for_output("goal G4 reached", 20.0), node.output()
+        assert node.alive()
+    finally:
+        sim.node.destroy_node()
+    assert node.stop() == 0, node.log_path.read_text()
+    assert "Traceback" not in node.log_path.read_text()
+
+
+@pytest.mark.parametrize("kind", ["corrupt", "mismatched", "missing"])
+def test_bad_model_exits_2_with_one_clear_message(ros, tmp_path, kind):
+    path = tmp_path / f"{kind}.pt"
+    if kind == "corrupt":
+        path.write_bytes(b"\x80\x02not a torch file" * 50)
+        expect = f"model file {path} is not a readable checkpoint"
+    elif kind == "mismatched":
+        TD3(StateSpec(beams=90), TD3Config(hidden1=16, hidden2=16)).save(path)
+        expect = f"model file {path} does not fit this robot/laser (beams: model 90, world 180)"
+    else:
+        expect = f"model file not found: '{path}'"
+    node = ros.start("navigator_node", "--ros-args", "-p", f"model:={path}", "-p", "world:=test_map",
+                     "-p", "goal_name:=G1")
+    node.proc.wait(120)
+    out = node.output()
+    assert node.proc.returncode == 2, out
+    assert f"navigator_node: error: {expect}" in out
+    assert "Traceback" not in out

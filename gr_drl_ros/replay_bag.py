@@ -170,6 +170,8 @@ def play(node: BagPlayer, executor, stop: dict) -> int:
         if not cfg.loop:
             return published
         node.get_logger().info("end of bag; looping")
+        if not msgs or msgs[-1].timestamp == start_ns:  # nothing to wait for: do not spin hot
+            executor.spin_once(timeout_sec=1.0)
 
 
 def parse_args(argv: list[str]) -> ReplayConfig:

@@ -1,0 +1,236 @@
+"""record_bag and replay_bag as real processes over DDS (loopback, own domain id)."""
+
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from gr_drl_ros import bag_io
+from ros_helpers import spin_until
+
+
+def _metadata_count(bag: Path) -> int:
+    try:
+        info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        return int(info["message_count"])
+    except Exception:
+        return -1
+
+
+def _executor(ros, *nodes):
+    from rclpy.executors import SingleThreadedExecutor
+
+    ex = SingleThreadedExecutor(context=ros.context)
+    for n in nodes:
+        ex.add_node(n)
+    return ex
+
+
+def _wait_matched(ex, pubs, timeout=30.0) -> bool:
+    return spin_until(None, lambda: all(p.get_subscription_count() > 0 for p in pubs), timeout, executor=ex)
+
+
+def test_record_sigint_keeps_every_message(ros):
+    """Known counts on reliable, sensor-data and latched topics, one appearing late, in a
+    namespace: all of them in the bag, read by rosbags, mcap + mcap-ros2 and rclpy."""
+    import rclpy
+    from geometry_msgs.msg import Pose, PoseArray, Twist
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import LaserScan
+
+    from gr_drl_ros import qos
+
+    node = rclpy.create_node("src", namespace="/robot1", context=ros.context)
+    goals = node.create_publisher(PoseArray, qos.CANDIDATE_GOALS, qos.LATCHED_QOS)
+    ga = PoseArray()
+    ga.header.frame_id = "map"
+    ga.poses = [Pose() for _ in range(5)]
+    for k, p in enumerate(ga.poses):
+        p.position.x = float(k)
+    ex = _executor(ros, node)
+    goals.publish(ga)  # before the recorder exists: transient-local must still deliver it
+    odom_pub = node.create_publisher(Odometry, qos.ODOM, qos.RELIABLE_QOS)
+    scan_pub = node.create_publisher(LaserScan, qos.SCAN, qos.SENSOR_QOS)
+    out = ros.tmp / "rec"
+    rec = ros.start("record_bag", "-o", str(out), "odom", "scan", "cmd_vel", "candidate_goals",
+                    "--ros-args", "-r", "__ns:=/robot1")
+    assert _wait_matched(ex, [odom_pub, scan_pub, goals]), rec.output()
+    n = 150
+    for i in range(n):
+        o = Odometry()
+        o.header.stamp.sec = i
+        o.pose.pose.position.x = 0.01 * i
+        odom_pub.publish(o)
+        s = LaserScan()
+        s.header.stamp.sec = i
+        s.ranges = [float(i)] * 180
+        scan_pub.publish(s)
+        time.sleep(0.01)
+    # cmd_vel appears only now: the recorder must discover it
+    cmd_pub = node.create_publisher(Twist, qos.CMD_VEL, qos.RELIABLE_QOS)
+    assert _wait_matched(ex, [cmd_pub]), rec.output()
+    for i in range(40):
+        t = Twist()
+        t.linear.x = 0.001 * i
+        cmd_pub.publish(t)
+        time.sleep(0.01)
+    total = 1 + 2 * n + 40
+    # the recorder rewrites metadata.yaml every second: wait until it holds everything
+    deadline = time.time() + 30
+    while time.time() < deadline and _metadata_count(out) < total:
+        time.sleep(0.2)
+    assert rec.stop(signal.SIGINT) == 0, rec.output()
+    node.destroy_node()
+
+    bag = bag_io.open_bag(out)
+    assert bag.problems == [] and not bag.truncated
+    counts = {k: v.count for k, v in bag.topics.items()}
+    assert counts == {"/robot1/odom": n, "/robot1/scan": n, "/robot1/cmd_vel": 40, "/robot1/candidate_goals": 1}
+    # rosbags
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out]) as r:
+        assert {c.topic: c.msgcount for c in r.connections} == counts
+        stamps = [r.deserialize(raw, c.msgtype).header.stamp.sec for c, _, raw in r.messages()
+                  if c.topic == "/robot1/odom"]
+        qos_rec = {c.topic: c.ext.offered_qos_profiles[0] for c in r.connections}
+    assert stamps == list(range(n))
+    assert qos_rec["/robot1/scan"].reliability == bag_io.QosReliability.BEST_EFFORT
+    assert qos_rec["/robot1/candidate_goals"].durability == bag_io.QosDurability.TRANSIENT_LOCAL
+    # mcap + mcap-ros2-support
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    by_topic: dict = {}
+    with open(bag.files[0], "rb") as f:
+        for _, ch, _, dm in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            by_topic.setdefault(ch.topic, []).append(dm)
+    assert {k: len(v) for k, v in by_topic.items()} == counts
+    assert [s.ranges[0] for s in by_topic["/robot1/scan"]] == [float(i) for i in range(n)]
+    assert [p.position.x for p in by_topic["/robot1/candidate_goals"][0].poses] == [0.0, 1.0, 2.0, 3.0, 4.0]
+    # rclpy
+    cmds = [deserialize_message(m.data, Twist).linear.x for m in bag.messages(["/robot1/cmd_vel"])]
+    assert cmds == pytest.approx([0.001 * i for i in range(40)])
+
+
+def test_record_sigkill_keeps_everything_flushed(ros):
+    import rclpy
+    from std_msgs.msg import Int64
+
+    from gr_drl_ros import qos
+
+    node = rclpy.create_node("src", context=ros.context)
+    pub = node.create_publisher(Int64, qos.COLLISION + "_count", qos.RELIABLE_QOS)
+    ex = _executor(ros, node)
+    out = ros.tmp / "killed"
+    rec = ros.start("record_bag", "-o", str(out), qos.COLLISION + "_count", "--flush-interval", "0.5")
+    assert _wait_matched(ex, [pub]), rec.output()
+    i, seen_flushed = 0, -1
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        pub.publish(Int64(data=i))
+        i += 1
+        time.sleep(0.01)
+        if i % 20 == 0:
+            seen_flushed = _metadata_count(out)
+            if seen_flushed >= 150:
+                break
+    for _ in range(30):  # more after the last flush we looked at: some of it may be lost
+        pub.publish(Int64(data=i))
+        i += 1
+        time.sleep(0.01)
+    rec.stop(signal.SIGKILL)
+    node.destroy_node()
+    assert seen_flushed >= 150, rec.output()
+    bag = bag_io.open_bag(out)
+    assert bag.truncated and any("truncated" in p for p in bag.problems)
+    vals = [bag_io.deserialize(m.data, m.msgtype).data for m in bag.messages()]
+    assert len(vals) >= seen_flushed  # everything flushed before the kill is there
+    assert vals == list(range(len(vals)))  # a gap-free prefix of what was published
+    rec_path = ros.tmp / "recovered"
+    bag_io.recover_bag(out, rec_path)
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([rec_path]) as r:
+        assert sum(c.msgcount for c in r.connections) == len(vals)
+
+
+def test_record_refuses_existing_output(ros):
+    out = ros.tmp / "exists"
+    out.mkdir()
+    p = ros.start("record_bag", "-o", str(out))
+    assert p.proc.wait(30) == 2
+    assert "exists already" in p.output()
+
+
+def test_replay_timing_topics_remap_qos_and_clock(ros):
+    """A bag written here replays: selection, remap, recorded QoS (latched goals reach a late
+    subscriber), rate, and /clock generated from the bag that drives a sim-time node."""
+    import rclpy
+    from geometry_msgs.msg import PoseArray
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Int64
+
+    from gr_drl_ros import qos
+
+    from rosbags.typesys.stores.ros2_jazzy import (builtin_interfaces__msg__Time as Time,
+                                                   geometry_msgs__msg__PoseArray as RPoseArray,
+                                                   std_msgs__msg__Header as Header,
+                                                   std_msgs__msg__Int64 as RInt64)
+
+    bag_path = ros.tmp / "src"
+    t0 = 1_700_000_000_000_000_000
+    with bag_io.BagWriter(bag_path) as w:
+        w.add_topic("/count", "std_msgs/msg/Int64", [bag_io.make_qos()])
+        w.add_topic("/other", "std_msgs/msg/Int64", [bag_io.make_qos()])
+        w.add_topic("/candidate_goals", "geometry_msgs/msg/PoseArray",
+                    [bag_io.make_qos(durability="transient_local", depth=1)])
+        w.write("/candidate_goals", t0, bag_io.serialize(
+            RPoseArray(Header(Time(0, 0), "map"), []), "geometry_msgs/msg/PoseArray"))
+        for i in range(40):  # 4 s of bag time at 10 Hz
+            ts = t0 + i * 100_000_000
+            w.write("/count", ts, bag_io.serialize(RInt64(i), "std_msgs/msg/Int64"))
+            w.write("/other", ts, bag_io.serialize(RInt64(-i), "std_msgs/msg/Int64"))
+
+    node = rclpy.create_node("sink", context=ros.context,
+                             parameter_overrides=[Parameter("use_sim_time", value=True)])
+    got, other, clock_seen = [], [], []
+    node.create_subscription(Int64, "renamed", lambda m: got.append(m.data), qos.RELIABLE_QOS)
+    node.create_subscription(Int64, "other", lambda m: other.append(m.data), qos.RELIABLE_QOS)
+    node.create_subscription(
+        __import__("rosgraph_msgs.msg", fromlist=["Clock"]).Clock, qos.CLOCK,
+        lambda m: clock_seen.append(m.clock.sec + m.clock.nanosec * 1e-9), qos.CLOCK_QOS)
+    ex = _executor(ros, node)
+    play = ros.start("replay_bag", str(bag_path), "--rate", "2", "--clock", "--topics", "count",
+                     "candidate_goals", "--remap", "count:=renamed", "--wait-for-subscriber", "renamed")
+    assert spin_until(None, lambda: len(got) == 40 or not play.alive(), 60, executor=ex), play.output()
+    spin_until(None, lambda: not play.alive(), 30, executor=ex)
+    assert got == list(range(40)), play.output()
+    assert other == []  # not selected
+    # generated /clock runs through the bag's time and drives the sim-time node
+    assert clock_seen and abs(clock_seen[0] - t0 / 1e9) < 1.0
+    assert abs(max(clock_seen) - (t0 / 1e9 + 3.9)) < 0.5
+    assert abs(node.get_clock().now().nanoseconds / 1e9 - max(clock_seen)) < 0.5
+    node.destroy_node()
+
+    # latched topic as recorded: a subscriber that joins after the message went out still gets it
+    play = ros.start("replay_bag", str(bag_path), "--topics", "candidate_goals", "count")
+    assert play.wait_for_output("playing", 30), play.output()
+    late = rclpy.create_node("late", context=ros.context)
+    goals = []
+    late.create_subscription(PoseArray, "candidate_goals", lambda m: goals.append(m.header.frame_id),
+                             qos.LATCHED_QOS)
+    ex = _executor(ros, late)
+    assert spin_until(None, lambda: goals == ["map"] or not play.alive(), 30, executor=ex), play.output()
+    late.destroy_node()
+
+
+def test_replay_bad_bag_clear_error(ros):
+    p = ros.start("replay_bag", str(ros.tmp / "no_such_bag"))
+    assert p.proc.wait(30) == 2
+    assert "does not exist" in p.output()

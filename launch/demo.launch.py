@@ -1,0 +1,147 @@
+"""The live demo: simulator, navigator (the observed agent), recogniser and, optionally, a recorder.
+
+    ros2 launch gr_drl_ros demo.launch.py [true_goal:=G3] [world:=test_map_dynamic]
+        [candidate_goals:="G1 G2 G3 G4 G5"] [namespace:=robot1] [record:=true] [bag:=out/demo_bag]
+        [use_sim_time:=true] [real_time_factor:=1.0] [seed:=0] [model:=models/gr_drl_td3.pt]
+        [sim_params_file:=...] [navigator_params_file:=...] [recognizer_params_file:=...]
+        [record_params_file:=...]
+
+``ros2 launch gr_drl_ros demo.launch.py --show-args`` lists the arguments with their
+descriptions. Each node first loads its params file (default: the one installed in this
+package's ``config/``), then the values of the launch arguments on top. All topic names are
+relative, so ``namespace:=robot1`` moves the whole stack to ``/robot1/...``; ``clock_topic``
+moves the simulator's clock with it (``two_robots.launch.py`` uses ``clock_topic:=clock``:
+every simulator is its own world with its own time). The recogniser part is
+``recognizer.launch.py`` (included, so the two stay one definition).
+
+Works with a colcon install (``ros2 launch gr_drl_ros demo.launch.py``) and from a source
+checkout with the venv's editable install (``ros2 launch launch/demo.launch.py``): when the
+package is not in the ament index the executables are taken from PATH.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+from launch import LaunchDescription
+from launch.actions import (DeclareLaunchArgument, GroupAction, IncludeLaunchDescription,
+                            OpaqueFunction)
+from launch.launch_description_sources import PythonLaunchDescriptionSource
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+PACKAGE = "gr_drl_ros"
+#: share/gr_drl_ros (installed) or the repository root (source checkout)
+SHARE = Path(__file__).resolve().parent.parent
+CONFIG = SHARE / "config"
+
+
+def _exe(name: str) -> dict:
+    """``Node`` kwargs for one of this package's executables (ament index, else PATH)."""
+    try:
+        get_package_prefix(PACKAGE)
+        return {"package": PACKAGE, "executable": name}
+    except PackageNotFoundError:  # venv with `pip install -e .`: executables are in .venv/bin
+        return {"executable": name}
+
+
+def _config(name: str) -> str:
+    """Default params file ``config/<name>`` ('' when the package ships none)."""
+    p = CONFIG / name
+    return str(p) if p.is_file() else ""
+
+
+def _flag(context, name: str) -> bool:
+    v = LaunchConfiguration(name).perform(context).strip().lower()
+    if v in ("true", "1", "yes", "on"):
+        return True
+    if v in ("false", "0", "no", "off"):
+        return False
+    raise ValueError(f"launch argument '{name}' must be true or false, got '{v}'")
+
+
+def _num(context, name: str, kind=float):
+    v = LaunchConfiguration(name).perform(context).strip()
+    try:
+        return kind(v)
+    except ValueError:
+        raise ValueError(f"launch argument '{name}' must be a {kind.__name__}, got '{v}'") from None
+
+
+ARGUMENTS = (
+    ("world", "test_map", "world of the simulator and the navigator: a shipped world name "
+     "(test_map, test_map_dynamic, train) or a YAML file path"),
+    ("true_goal", "G1", "the navigator's goal: a goal id of the world (test_map: G1..G5)"),
+    ("candidate_goals", "", "the recogniser's candidate goals: goal ids of the world separated by "
+     "spaces or commas ('' = the recogniser's params file / every goal of the world)"),
+    ("namespace", "", "namespace of the whole stack (e.g. robot1); '' = the root namespace"),
+    ("use_sim_time", "true", "navigator, recogniser and recorder follow the simulator's clock"),
+    ("clock_topic", "/clock", "topic of the simulator's clock; a relative name (clock) puts it "
+     "in the namespace, so several simulators can run side by side"),
+    ("real_time_factor", "1.0", "simulator pace: sim seconds per wall second (0 = as fast as possible)"),
+    ("seed", "0", "simulator seed (start pose and moving obstacles)"),
+    ("model", "", "TD3 checkpoint for navigator and recogniser ('' = the shipped model)"),
+    ("record", "false", "also run record_bag on the demo's topics"),
+    ("bag", "", "bag directory record_bag creates (must not exist; '' = rosbag2_<date>_<time> "
+     "in the working directory)"),
+    ("sim_params_file", _config("sim_node.yaml"), "params file of sim_node ('' = none)"),
+    ("navigator_params_file", _config("navigator.yaml"), "params file of navigator_node"),
+    ("recognizer_params_file", _config("recognizer.yaml"), "params file of recognizer_node"),
+    ("record_params_file", _config("record.yaml"), "params file of record_bag"),
+    ("log_level", "info", "log level of every node (debug, info, warn, error)"),
+)
+
+
+def _stack(context):
+    """The nodes, built once the launch arguments are known."""
+    ns = LaunchConfiguration("namespace").perform(context).strip().strip("/")
+    sim_time = _flag(context, "use_sim_time")
+    clock = LaunchConfiguration("clock_topic").perform(context).strip()
+    remap = [("/clock", clock)] if clock and clock != "/clock" else []
+    world = LaunchConfiguration("world").perform(context)
+    model = LaunchConfiguration("model").perform(context).strip()
+    log = ["--log-level", LaunchConfiguration("log_level").perform(context)]
+
+    def files(arg: str) -> list:
+        f = LaunchConfiguration(arg).perform(context).strip()
+        return [f] if f else []
+
+    common = dict(namespace=ns, output="screen", emulate_tty=True, remappings=remap, ros_arguments=log)
+    sim = Node(**_exe("sim_node"), name="sim_node", **common, parameters=[
+        *files("sim_params_file"),
+        {"world": ParameterValue(world, value_type=str), "seed": _num(context, "seed", int),
+         "real_time_factor": _num(context, "real_time_factor"),
+         "use_sim_time": False}])  # the simulator owns the clock: it never follows one
+    nav_over = {"world": ParameterValue(world, value_type=str),
+                "goal_name": ParameterValue(LaunchConfiguration("true_goal").perform(context), value_type=str),
+                "use_sim_time": sim_time}
+    if model:
+        nav_over["model"] = ParameterValue(model, value_type=str)
+    nav = Node(**_exe("navigator_node"), name="navigator_node", **common,
+               parameters=[*files("navigator_params_file"), nav_over])
+    recognizer = IncludeLaunchDescription(
+        PythonLaunchDescriptionSource(str(Path(__file__).resolve().parent / "recognizer.launch.py")),
+        launch_arguments={
+            "namespace": ns, "use_sim_time": str(sim_time).lower(), "clock_topic": clock,
+            "world": world, "candidate_goals": LaunchConfiguration("candidate_goals").perform(context),
+            "model": model, "params_file": LaunchConfiguration("recognizer_params_file").perform(context),
+            "log_level": LaunchConfiguration("log_level").perform(context),
+        }.items())
+    actions = [sim, nav, recognizer]
+    if _flag(context, "record"):
+        rec_over = {"use_sim_time": sim_time}
+        bag = LaunchConfiguration("bag").perform(context).strip()
+        if bag:
+            rec_over["output"] = ParameterValue(bag, value_type=str)
+        actions.append(Node(**_exe("record_bag"), name="record_bag", **common,
+                            parameters=[*files("record_params_file"), rec_over]))
+    return [GroupAction(actions)]
+
+
+def generate_launch_description() -> LaunchDescription:
+    return LaunchDescription([
+        *(DeclareLaunchArgument(n, default_value=d, description=t) for n, d, t in ARGUMENTS),
+        OpaqueFunction(function=_stack),
+    ])

@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pytest
 
-from gr_drl_ros import paths, qos
+from gr_drl_ros import qos
 from gr_drl_ros.conversions import scan_ranges, yaw_to_quaternion
 from gr_drl_ros.nav_env import spec_for
 from gr_drl_ros.navigator import NavGoal, compute_command, load_for
@@ -194,3 +194,87 @@ def test_bad_model_exits_2_with_one_clear_message(ros, tmp_path, kind):
     assert node.proc.returncode == 2, out
     assert f"navigator_node: error: {expect}" in out
     assert "Traceback" not in out
+
+
+class Watcher:
+    """The test process watching the robot: odom and the navigator's true goal."""
+
+    def __init__(self, ros):
+        import rclpy
+        from geometry_msgs.msg import PoseStamped
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from std_msgs.msg import String
+
+        from gr_drl_ros.conversions import odom_pose
+
+        self.node = rclpy.create_node("watcher", context=ros.context)
+        self.ex = SingleThreadedExecutor(context=ros.context)
+        self.ex.add_node(self.node)
+        self.pose = None
+        self.path: list = []
+        self.true_goal_name = None
+        self.goal_pub = self.node.create_publisher(PoseStamped, qos.NAV_GOAL, qos.RELIABLE_QOS)
+        self.PoseStamped = PoseStamped
+
+        def on_odom(m):
+            self.pose = odom_pose(m)
+            self.path.append(self.pose)
+
+        self.node.create_subscription(Odometry, qos.ODOM, on_odom, qos.RELIABLE_QOS)
+        self.node.create_subscription(String, qos.TRUE_GOAL_NAME,
+                                      lambda m: setattr(self, "true_goal_name", m.data), qos.LATCHED_QOS)
+
+    def spin_until(self, pred, timeout: float) -> bool:
+        return spin_until(self.node, pred, timeout, executor=self.ex)
+
+    def dist(self, g) -> float:
+        return math.inf if self.pose is None else math.hypot(self.pose[0] - g.x, self.pose[1] - g.y)
+
+
+def _sim_and_navigator(ros, goal: str, seed: int):
+    sim = ros.start("sim_node", "--ros-args", "-p", "world:=test_map", "-p", f"seed:={seed}",
+                    "-p", "real_time_factor:=3.0")
+    # no model parameter: the node's default is the shipped model (paths.default_model())
+    nav = ros.start("navigator_node", "--ros-args", "-p", "world:=test_map", "-p", f"goal_name:={goal}", "-p", "use_sim_time:=true")
+    return sim, nav
+
+
+def test_shipped_model_drives_sim_node_to_the_goal(ros):
+    sim, nav = _sim_and_navigator(ros, "G3", seed=1)
+    w = Watcher(ros)
+    g3 = TEST_MAP.goal_by_name("G3")
+    try:
+        ok = w.spin_until(lambda: w.dist(g3) < TEST_MAP.goal_tolerance, 150.0)
+        assert ok, f"robot at {w.pose}, {w.dist(g3):.2f} m from G3\n{nav.output()}\n{sim.output()}"
+        assert nav.wait_for_output("goal G3 reached", 30.0), nav.output()
+        assert w.true_goal_name == "G3"
+        # stopped there: the pose stays put (the sim keeps stepping)
+        n, here = len(w.path), w.pose
+        assert w.spin_until(lambda: len(w.path) > n + 20, 60.0)
+        assert math.hypot(w.pose[0] - here[0], w.pose[1] - here[1]) < 1e-6
+    finally:
+        w.node.destroy_node()
+    assert nav.alive() and sim.alive()
+
+
+def test_goal_sent_on_the_topic_mid_run_is_followed(ros):
+    sim, nav = _sim_and_navigator(ros, "G1", seed=2)
+    w = Watcher(ros)
+    g1, g4 = TEST_MAP.goal_by_name("G1"), TEST_MAP.goal_by_name("G4")
+    try:
+        assert w.spin_until(lambda: w.true_goal_name == "G1" and len(w.path) > 1
+                            and math.hypot(w.pose[0] - w.path[0][0], w.pose[1] - w.path[0][1]) > 1.0, 240.0), \
+            f"the robot did not start towards G1: {w.pose}\n{nav.output()}"
+        msg = w.PoseStamped()
+        msg.header.frame_id = "odom"
+        msg.pose.position.x, msg.pose.position.y = g4.x, g4.y
+        msg.pose.orientation.w = 1.0
+        w.goal_pub.publish(msg)
+        assert w.spin_until(lambda: w.true_goal_name == "G4", 30.0), nav.output()
+        ok = w.spin_until(lambda: w.dist(g4) < TEST_MAP.goal_tolerance, 150.0)
+        assert ok, f"robot at {w.pose}, {w.dist(g4):.2f} m from G4\n{nav.output()}"
+        assert min(math.hypot(x - g1.x, y - g1.y) for x, y, _ in w.path) > TEST_MAP.goal_tolerance
+        assert nav.wait_for_output("goal G4 reached", 30.0), nav.output()
+    finally:
+        w.node.destroy_node()

@@ -118,11 +118,20 @@ class ReplayBuffer:
 class TD3:
     """The agent: actor, twin critic, their targets and optimisers."""
 
-    def __init__(self, spec: StateSpec, cfg: TD3Config = TD3Config(), action_dim: int = 2, seed: int = 0):
+    def __init__(self, spec: StateSpec, cfg: TD3Config = TD3Config(), action_dim: int = 2, seed: int = 0,
+                 state_dim: Optional[int] = None):
+        """Args:
+            spec: the navigation state spec (stored in checkpoints; sets the state size).
+            cfg: hyper-parameters.
+            action_dim: action size.
+            seed: seeds the network initialisation and the smoothing noise.
+            state_dim: overrides ``spec.dim`` (for other tasks, e.g. the Pendulum validation).
+        """
         torch.manual_seed(seed)
         self.spec, self.cfg, self.action_dim = spec, cfg, action_dim
-        self.actor = Actor(spec.dim, action_dim, cfg.hidden1, cfg.hidden2)
-        self.critic = Critic(spec.dim, action_dim, cfg.hidden1, cfg.hidden2)
+        sdim = spec.dim if state_dim is None else state_dim
+        self.actor = Actor(sdim, action_dim, cfg.hidden1, cfg.hidden2)
+        self.critic = Critic(sdim, action_dim, cfg.hidden1, cfg.hidden2)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor)

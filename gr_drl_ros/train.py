@@ -35,7 +35,12 @@ class TrainConfig:
 
     seed: int = 0  #: seeds torch, the replay buffer, exploration and the worlds
     total_steps: int = 120_000  #: environment steps
-    start_steps: int = 5_000  #: uniform random actions before the policy acts
+    start_steps: int = 10_000  #: warm-up steps before the policy acts (see ``guided_fraction``)
+    #: fraction of warm-up episodes driven by a noisy go-to-goal heading controller instead
+    #: of uniform random actions: off-policy transitions that reach goals, so the critic sees
+    #: the goal reward early (uniform random driving almost never reaches a goal 1-8 m away,
+    #: and runs then settle on standing still and spinning, the known failure of this task)
+    guided_fraction: float = 0.5
     updates_per_step: float = 1.0  #: gradient updates per environment step
     expl_noise: float = 0.2  #: std of the Gaussian exploration noise (actor units)
     max_episode_steps: int = 300  #: truncation cap (not terminal)
@@ -122,7 +127,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
     """
     import torch
 
-    from gr_drl_ros.nav_env import NavEnv
+    from gr_drl_ros.nav_env import NavEnv, heading_controller
     from gr_drl_ros.td3 import TD3, ReplayBuffer
     from sim_bridge.world_config import load_world
 
@@ -148,6 +153,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
     t0 = time.time()
     env = envs[int(rng.choice(len(envs), p=probs))]
     obs, _ = env.reset(seed=int(rng.integers(2**31)))
+    guided = rng.random() < cfg.guided_fraction
     bar = None
     if progress:
         from tqdm import tqdm
@@ -156,7 +162,10 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
     ep_count, update_debt, last_losses = 0, 0.0, {}
     for step in range(1, cfg.total_steps + 1):
         if step <= cfg.start_steps:
-            a = rng.uniform(-1, 1, 2).astype(np.float32)
+            if guided:
+                a = np.clip(heading_controller(env) + rng.normal(0, 0.3, 2), -1, 1).astype(np.float32)
+            else:
+                a = rng.uniform(-1, 1, 2).astype(np.float32)
         else:
             a = agent.act(obs) + rng.normal(0, cfg.expl_noise, 2)
             a = np.clip(a, -1, 1).astype(np.float32)
@@ -168,6 +177,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
             recent = (recent + [info["event"] == "goal"])[-100:]
             env = envs[int(rng.choice(len(envs), p=probs))]
             obs, _ = env.reset(seed=int(rng.integers(2**31)))
+            guided = rng.random() < cfg.guided_fraction
         if step > cfg.start_steps:
             update_debt += cfg.updates_per_step
             while update_debt >= 1.0:

@@ -1,0 +1,612 @@
+"""``demo``: the live demo (the README's main job, ``make demo``).
+
+    demo [--world test_map_dynamic] [--goal G3] [--seed 0] [--rate 2.0] [--out out/demo]
+         [--no-record] [--timeout 120] [--model PATH] [--domain-id N]
+
+One command starts, each as its own process in a fresh ROS domain (``ROS_DOMAIN_ID`` picked
+free, ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``): ``sim_node`` (the test map, seeded),
+``navigator_node`` driving to the true goal (drawn from the world's goals with ``--seed``,
+or ``--goal``), ``recognizer_node`` and ``record_bag`` (into ``<out>/bag``). The demo itself
+subscribes to ``goal_estimate``, ``odom`` and ``true_goal`` and prints a live line of the
+posterior::
+
+    t=12.3s  G1 0.02 | G2 0.05 | G3 0.88* | G4 0.03 | G5 0.02   true=G3
+
+It stops when the robot is within the world's goal tolerance of the true goal (plus a short
+grace for the last estimates) or after ``--timeout`` wall seconds, stops every child with
+SIGINT (so the bag is closed properly), and writes ``<out>/demo.png`` (map, goals,
+trajectory; posterior of each goal over time), ``<out>/posteriors.csv`` and the children's
+logs in ``<out>/logs/``. The last line sums it up: the true goal, the final estimate and the
+recognition time (first time the argmax was right at three consecutive updates).
+
+The simulator is started paused (a tiny real-time factor) and set to ``--rate`` once every
+other node is subscribed, so neither the recogniser nor the bag misses the first steps.
+
+Exit codes: 0 when the run finished (goal reached or timeout), 1 when a child process died
+(the tail of its log is shown), 2 on bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import importlib.util
+import math
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+
+#: lock files of ROS domain ids in use; shared with the test suite's allocator, so demo runs
+#: and test runs on one machine never pick the same domain
+DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "gr_drl_ros_domain_ids"
+PAUSED_RTF = 0.001  #: the simulator's real-time factor until every node is up
+GRACE_S = 1.5  #: wall seconds to keep listening after the goal is reached
+STARTUP_TIMEOUT_S = 120.0  #: wall seconds for every node to come up (torch imports are slow here)
+
+
+# ---- pure helpers (no rclpy) -----------------------------------------------------------------
+
+
+def allocate_domain_id(lo: int = 1, hi: int = 200) -> tuple[int, Path]:
+    """Reserve a ROS_DOMAIN_ID in ``lo..hi`` that no other demo or test run holds.
+
+    Returns:
+        (id, lock file to unlink when done). A lock older than an hour is taken as stale.
+    """
+    DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
+    ids = list(range(lo, hi + 1))
+    random.SystemRandom().shuffle(ids)
+    now = time.time()
+    for i in ids:
+        lock = DOMAIN_LOCK_DIR / str(i)
+        try:
+            if lock.exists() and now - lock.stat().st_mtime > 3600:
+                lock.unlink()
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            os.write(fd, str(os.getpid()).encode())
+            os.close(fd)
+            return i, lock
+        except FileExistsError:
+            continue
+    raise RuntimeError(f"no free ROS_DOMAIN_ID in {lo}..{hi}")
+
+
+def pick_goal(goal_names: Sequence[str], goal: Optional[str], seed: int) -> str:
+    """The true goal: ``goal`` if given (must be one of ``goal_names``), else a seeded draw."""
+    if goal is not None:
+        if goal not in goal_names:
+            raise ValueError(f"--goal {goal!r} is not a goal of this world (has {list(goal_names)})")
+        return goal
+    return goal_names[int(np.random.default_rng(seed).integers(len(goal_names)))]
+
+
+def format_line(t: float, names: Sequence[str], probs: Sequence[float], true_name: Optional[str]) -> str:
+    """The live terminal line: ``t=12.3s  G1 0.02 | G2 0.88* | ...   true=G2`` (* = argmax)."""
+    best = int(np.argmax(probs)) if len(probs) else -1
+    cells = [f"{n} {p:.2f}{'*' if i == best else ''}" for i, (n, p) in enumerate(zip(names, probs))]
+    return f"t={t:5.1f}s  " + " | ".join(cells) + f"   true={true_name or '?'}"
+
+
+@dataclass
+class PosteriorLog:
+    """The estimates received, in arrival order: observation time, goal ids, posterior."""
+
+    times: list = field(default_factory=list)
+    names: list = field(default_factory=list)  #: goal ids in the order of first appearance
+    rows: list = field(default_factory=list)  #: dict name -> probability, one per estimate
+
+    def add(self, t: float, names: Sequence[str], probs: Sequence[float]) -> None:
+        for n in names:
+            if n not in self.names:
+                self.names.append(n)
+        self.times.append(float(t))
+        self.rows.append({n: float(p) for n, p in zip(names, probs)})
+
+    def matrix(self) -> np.ndarray:
+        """(K, G) posteriors over :attr:`names`; NaN where a goal was not in that estimate."""
+        return np.array([[r.get(n, math.nan) for n in self.names] for r in self.rows], dtype=float
+                        ).reshape(len(self.rows), len(self.names))
+
+    def write_csv(self, path: Path, true_name: Optional[str]) -> None:
+        """``t,<goal ids...>,best,true`` one row per estimate (t = observation time in sim s)."""
+        m = self.matrix()
+        with open(path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["t", *self.names, "best", "true"])
+            for t, row in zip(self.times, m):
+                best = self.names[int(np.nanargmax(row))] if np.any(np.isfinite(row)) else ""
+                w.writerow([f"{t:.3f}", *("" if math.isnan(p) else f"{p:.6f}" for p in row), best,
+                            true_name or ""])
+
+
+@dataclass
+class Summary:
+    true_name: Optional[str]
+    final_name: Optional[str]
+    final_p: float
+    recognition_s: float  #: sim seconds since the start, NaN if never
+    recognition_frac: float
+    reached: bool
+    duration_s: float  #: sim seconds from the start to the goal (or to the last estimate)
+    estimates: int
+
+    def line(self) -> str:
+        rt = ("never" if math.isnan(self.recognition_s)
+              else f"{self.recognition_s:.1f} s ({100 * self.recognition_frac:.0f}% of the trajectory)")
+        fin = f"{self.final_name} (p={self.final_p:.2f})" if self.final_name else "none (no estimates)"
+        verdict = ("correct" if self.final_name == self.true_name else "wrong") if self.final_name else "n/a"
+        arrived = f"reached in {self.duration_s:.1f} s" if self.reached else "not reached"
+        return (f"summary: true goal {self.true_name} ({arrived}); final estimate {fin}, {verdict}; "
+                f"recognised (3 consecutive updates right) at {rt}; {self.estimates} estimates")
+
+
+def summarise(log: PosteriorLog, true_name: Optional[str], reached: bool, duration_s: float) -> Summary:
+    """Final estimate and recognition time (:func:`gr_drl_ros.metrics.recognition_time`)."""
+    from gr_drl_ros.metrics import Trace, recognition_time
+
+    if not log.rows:
+        return Summary(true_name, None, math.nan, math.nan, math.nan, reached, duration_s, 0)
+    m = np.nan_to_num(log.matrix(), nan=0.0)
+    final = int(np.argmax(m[-1]))
+    rec_s = rec_f = math.nan
+    dur = duration_s if duration_s > 0 else max(log.times[-1], 1e-9)
+    if true_name in log.names:
+        tr = Trace(np.asarray(log.times), m, log.names.index(true_name), dur)
+        rec_s, rec_f = recognition_time(tr)
+    return Summary(true_name, log.names[final], float(m[-1, final]), rec_s, rec_f, reached, dur, len(log.rows))
+
+
+def plot(cfg, trajectory: np.ndarray, log: PosteriorLog, true_name: Optional[str], summary: Summary,
+         path: Path) -> None:
+    """``path``: the map with goals and the trajectory (left), the posteriors over time (right)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Polygon, Rectangle
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 5.8), gridspec_kw={"width_ratios": [1, 1.25]})
+    a = cfg.arena
+    ax.add_patch(Rectangle((a.x_min, a.y_min), a.x_max - a.x_min, a.y_max - a.y_min, fill=False, lw=2, ec="k"))
+    if cfg.start_region is not None:
+        s = cfg.start_region
+        ax.add_patch(Rectangle((s.x_min, s.y_min), s.x_max - s.x_min, s.y_max - s.y_min, fill=False,
+                               ls="--", ec="tab:green", label="start region"))
+    for b in cfg.boxes:
+        c, sn = math.cos(b.yaw), math.sin(b.yaw)
+        corners = [(b.x + c * dx - sn * dy, b.y + sn * dx + c * dy)
+                   for dx, dy in ((-b.sx / 2, -b.sy / 2), (b.sx / 2, -b.sy / 2), (b.sx / 2, b.sy / 2),
+                                  (-b.sx / 2, b.sy / 2))]
+        ax.add_patch(Polygon(corners, closed=True, fc="0.45", ec="0.2"))
+    for cy in cfg.cylinders:
+        ax.add_patch(Circle((cy.x, cy.y), cy.radius, fc="0.45", ec="0.2"))
+    colours = {n: plt.cm.tab10(i % 10) for i, n in enumerate(g.name for g in cfg.goals)}
+    for g in cfg.goals:
+        is_true = g.name == true_name
+        ax.add_patch(Circle((g.x, g.y), cfg.goal_tolerance, fc=colours[g.name], alpha=0.25))
+        ax.plot(g.x, g.y, marker="*" if is_true else "o", ms=16 if is_true else 8, color=colours[g.name],
+                mec="k")
+        ax.annotate(g.name + (" (true)" if is_true else ""), (g.x, g.y), xytext=(6, 6),
+                    textcoords="offset points", fontsize=10, weight="bold" if is_true else "normal")
+    if len(trajectory):
+        ax.plot(trajectory[:, 0], trajectory[:, 1], "-", color="tab:blue", lw=2, label="robot")
+        ax.plot(trajectory[0, 0], trajectory[0, 1], "o", color="tab:blue", ms=7)
+        ax.add_patch(Circle((trajectory[-1, 0], trajectory[-1, 1]), cfg.robot.radius, fc="tab:blue", alpha=0.6))
+    if cfg.moving.count:
+        ax.plot([], [], " ", label=f"{cfg.moving.count} moving obstacles (not drawn)")
+    ax.set_xlim(a.x_min - 0.3, a.x_max + 0.3)
+    ax.set_ylim(a.y_min - 0.3, a.y_max + 0.3)
+    ax.set_aspect("equal")
+    ax.set_title(f"{cfg.name}: true goal {true_name}")
+    ax.legend(loc="lower left", fontsize=8)
+
+    if log.rows:
+        m = log.matrix()
+        t = np.asarray(log.times)
+        for i, n in enumerate(log.names):
+            bx.plot(t, m[:, i], color=colours.get(n, None), lw=3 if n == true_name else 1.4,
+                    label=n + (" (true)" if n == true_name else ""))
+        if not math.isnan(summary.recognition_s):
+            bx.axvline(summary.recognition_s, color="k", ls=":", label=f"recognised {summary.recognition_s:.1f} s")
+        bx.legend(fontsize=8)
+    else:
+        bx.text(0.5, 0.5, "no goal_estimate received", ha="center", va="center", transform=bx.transAxes)
+    bx.set_ylim(-0.02, 1.02)
+    bx.set_xlabel("sim time (s)")
+    bx.set_ylabel("P(goal | observations)")
+    bx.set_title("goal_estimate posterior")
+    bx.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# ---- child processes -------------------------------------------------------------------------
+
+
+class Child:
+    """One node of the demo as its own process group, output to ``<logs>/<name>.log``."""
+
+    def __init__(self, name: str, argv: list[str], env: dict, log_path: Path):
+        self.name, self.argv, self.log_path = name, argv, log_path
+        self._log = open(log_path, "wb")
+        self.proc = subprocess.Popen(argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def tail(self, n: int = 15) -> str:
+        self._log.flush()
+        lines = self.log_path.read_text(errors="replace").splitlines()
+        return "\n".join("    " + ln for ln in lines[-n:])
+
+    def stop(self, timeout: float = 15.0) -> Optional[int]:
+        """SIGINT (as Ctrl-C), then SIGTERM, then SIGKILL; returns the exit code."""
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+            if self.proc.poll() is not None:
+                break
+            try:
+                os.killpg(self.proc.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.proc.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        self._log.close()
+        return self.proc.returncode
+
+
+def _executable(module: str, exe: str) -> list[str]:
+    """argv prefix running ``exe`` (the venv's script when present, else ``python -m module``)."""
+    script = Path(sys.executable).parent / exe
+    return [str(script)] if script.exists() else [sys.executable, "-m", module]
+
+
+def _available(module: str) -> bool:
+    return importlib.util.find_spec(module) is not None
+
+
+# ---- the run ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DemoArgs:
+    world: str
+    goal: Optional[str]
+    seed: int
+    rate: float
+    out: Path
+    record: bool
+    timeout: float
+    model: Optional[str]
+    domain_id: Optional[int]
+
+
+def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
+    ap = argparse.ArgumentParser(prog="demo", description="Live goal recognition demo: simulator, navigator, "
+                                 "recogniser and recorder as separate ROS 2 processes; writes <out>/demo.png.")
+    ap.add_argument("--world", default="test_map_dynamic", help="shipped world name or YAML path (default: %(default)s)")
+    ap.add_argument("--goal", default=None, help="true goal id (default: drawn with --seed)")
+    ap.add_argument("--seed", type=int, default=0, help="seeds the true goal and the simulator (default: %(default)s)")
+    ap.add_argument("--rate", type=float, default=2.0,
+                    help="real-time factor of the simulator (default: %(default)s x real time)")
+    ap.add_argument("--out", default="out/demo", help="output directory (default: %(default)s)")
+    ap.add_argument("--no-record", action="store_true", help="do not record a bag")
+    ap.add_argument("--timeout", type=float, default=120.0,
+                    help="stop after this many wall seconds even if the goal is not reached (default: %(default)s)")
+    ap.add_argument("--model", default=None, help="TD3 checkpoint for navigator and recogniser (default: shipped)")
+    ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
+    a = ap.parse_args(argv)
+    if not (math.isfinite(a.rate) and 0 < a.rate <= 100):
+        ap.error(f"--rate must be in (0, 100], got {a.rate}")
+    if not (math.isfinite(a.timeout) and a.timeout > 0):
+        ap.error(f"--timeout must be > 0, got {a.timeout}")
+    if a.seed < 0:
+        ap.error(f"--seed must be >= 0, got {a.seed}")
+    if a.domain_id is not None and not 0 <= a.domain_id <= 232:
+        ap.error(f"--domain-id must be in 0..232, got {a.domain_id}")
+    return DemoArgs(a.world, a.goal, a.seed, a.rate, Path(a.out), not a.no_record, a.timeout, a.model, a.domain_id)
+
+
+class ChildDied(RuntimeError):
+    def __init__(self, child: Child):
+        super().__init__(f"{child.name} exited with code {child.proc.returncode}")
+        self.child = child
+
+
+def _child_env(domain: int, log_dir: Path) -> dict:
+    env = dict(os.environ)
+    prefix = str(Path(sys.executable).parent.parent)
+    ament = env.get("AMENT_PREFIX_PATH", "")
+    env.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                "ROS_LOG_DIR": str(log_dir), "PYTHONUNBUFFERED": "1", "RCUTILS_COLORIZED_OUTPUT": "0",
+                "AMENT_PREFIX_PATH": ament if prefix in ament.split(":") else ":".join(p for p in (prefix, ament) if p)})
+    return env
+
+
+def run(args: DemoArgs) -> int:
+    """The demo; returns the exit code."""
+    from sim_bridge.world_config import WorldConfigError, load_world
+
+    try:
+        cfg = load_world(args.world)
+        names = [g.name for g in cfg.goals]
+        if not names:
+            raise ValueError(f"world '{cfg.name}' has no goals to recognise")
+        true_name = pick_goal(names, args.goal, args.seed)
+    except (WorldConfigError, ValueError) as e:
+        print(f"demo: error: {e}", file=sys.stderr)
+        return 2
+    true_goal = cfg.goal_by_name(true_name)
+
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    logs = out / "logs"
+    shutil.rmtree(logs, ignore_errors=True)
+    logs.mkdir()
+    bag_dir = out / "bag"
+
+    lock = None
+    if args.domain_id is None:
+        domain, lock = allocate_domain_id()
+    else:
+        domain = args.domain_id
+    env = _child_env(domain, logs / "ros")
+    (logs / "ros").mkdir()
+    # this process joins the same domain, on the loopback only
+    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOG_DIR", "AMENT_PREFIX_PATH"):
+        os.environ[k] = env[k]
+
+    record = args.record
+    if record and not _available("gr_drl_ros.record_bag"):
+        print("demo: record_bag is not available in this install; not recording (use --no-record to silence)")
+        record = False
+    recognise = _available("gr_drl_ros.recognizer_node")
+    if not recognise:
+        print("demo: recognizer_node is not available in this install; running without live posteriors")
+
+    model_args = ["-p", f"model:={args.model}"] if args.model else []
+    print(f"demo: world {cfg.name}, true goal {true_name} ({true_goal.x:.1f}, {true_goal.y:.1f}), seed {args.seed}, "
+          f"x{args.rate:g} real time, ROS_DOMAIN_ID={domain}, output {out}/", flush=True)
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    children: list[Child] = []
+    code = 0
+    state = None
+    interrupted = False
+    try:
+        def start(name: str, module: str, exe: str, argv: list[str]) -> Child:
+            c = Child(name, _executable(module, exe) + argv, env, logs / f"{name}.log")
+            children.append(c)
+            return c
+
+        if record:
+            if bag_dir.exists():
+                shutil.rmtree(bag_dir)
+            from gr_drl_ros import qos
+            from gr_drl_ros.record_bag import DEFAULT_TOPICS
+
+            topics = list(DEFAULT_TOPICS) + [t for t in (qos.TRUE_GOAL_NAME,) if t not in DEFAULT_TOPICS]
+            start("record_bag", "gr_drl_ros.record_bag", "record_bag", ["-o", str(bag_dir), *topics])
+        sim = start("sim_node", "sim_bridge.sim_node", "sim_node",
+                    ["--ros-args", "-p", f"world:={args.world}", "-p", f"seed:={args.seed}",
+                     "-p", f"real_time_factor:={PAUSED_RTF}"])
+        start("navigator_node", "gr_drl_ros.navigator_node", "navigator_node",
+              ["--ros-args", "-p", f"world:={args.world}", "-p", f"goal_name:={true_name}",
+               "-p", f"goal_tolerance:={cfg.goal_tolerance}", "-p", "use_sim_time:=true", *model_args])
+        if recognise:
+            flat = ",".join(f"{v:.6g}" for g in cfg.goals for v in (float(g.x), float(g.y)))
+            start("recognizer_node", "gr_drl_ros.recognizer_node", "recognizer_node",
+                  ["--ros-args", "-p", f"goals:=[{flat}]", "-p", f"goal_ids:=[{','.join(names)}]",
+                   "-p", "use_sim_time:=true", *model_args])
+
+        state = _DemoGraph(ctx, cfg, true_name)
+        t0 = time.time()
+        expected = {"navigator_node"} | ({"recognizer_node"} if recognise else set()) \
+            | ({"record_bag"} if record else set())
+        state.wait_ready(expected, children, STARTUP_TIMEOUT_S)
+        print(f"demo: all nodes up after {time.time() - t0:.1f} s; starting the simulation", flush=True)
+        state.set_sim_rate(args.rate, children)
+
+        deadline = time.time() + args.timeout
+        reached_at = None
+        tty = sys.stdout.isatty()
+        last_print = 0.0
+        last_printed_t = -math.inf
+        while time.time() < deadline:
+            state.spin(0.05)
+            _check_children(children)
+            now = time.time()
+            if state.estimate is not None and now - last_print > (0.1 if tty else 0.0):
+                t, ns, ps = state.estimate
+                if tty:
+                    sys.stdout.write("\r\033[K" + format_line(t, ns, ps, true_name))
+                    sys.stdout.flush()
+                    last_print = now
+                elif t - last_printed_t >= 2.0:  # a line every 2 s of sim time in a log
+                    print(format_line(t, ns, ps, true_name), flush=True)
+                    last_printed_t, last_print = t, now
+            if reached_at is None and state.distance_to_goal() < cfg.goal_tolerance:
+                reached_at = now
+                state.reached_t = state.pose_t
+            if reached_at is not None and now - reached_at > GRACE_S:
+                break
+        if tty and state.estimate is not None:
+            sys.stdout.write("\n")
+        if reached_at is None:
+            print(f"demo: time limit of {args.timeout:g} s reached; the robot is "
+                  f"{state.distance_to_goal():.2f} m from {true_name}", flush=True)
+        else:
+            print(f"demo: the robot reached {true_name} at t={state.reached_t:.1f} s", flush=True)
+    except ChildDied as e:
+        print(f"\ndemo: error: {e}; the last lines of its log ({e.child.log_path}):\n{e.child.tail()}",
+              file=sys.stderr, flush=True)
+        code = 1
+    except KeyboardInterrupt:
+        print("\ndemo: interrupted; stopping the nodes", flush=True)
+        interrupted = True
+    except RuntimeError as e:  # startup timeouts, refused parameters
+        print(f"\ndemo: error: {e}", file=sys.stderr, flush=True)
+        code = 1
+    finally:
+        # stop the data first, the recorder last so the bag holds everything
+        order = sorted(children, key=lambda c: (c.name == "record_bag", c.name != "sim_node"))
+        for c in order:
+            was_alive = c.alive()
+            rc = c.stop()
+            if was_alive and rc not in (0, None) and code == 0 and not interrupted:
+                print(f"demo: warning: {c.name} did not shut down cleanly (exit code {rc}); "
+                      f"see {c.log_path}", file=sys.stderr)
+        if state is not None:
+            state.destroy()
+        rclpy.try_shutdown(context=ctx)
+        if lock is not None:
+            lock.unlink(missing_ok=True)
+
+    if state is None:
+        return code or 1
+    traj = np.array(state.trajectory, dtype=float).reshape(-1, 3)
+    duration = state.reached_t if state.reached_t is not None else (state.pose_t or 0.0)
+    summary = summarise(state.log, true_name, state.reached_t is not None, duration)
+    state.log.write_csv(out / "posteriors.csv", true_name)
+    plot(cfg, traj[:, 1:], state.log, true_name, summary, out / "demo.png")
+    print(f"demo: wrote {out / 'demo.png'}, {out / 'posteriors.csv'}"
+          + (f", {bag_dir}/" if record and bag_dir.exists() else "") + f", logs in {logs}/")
+    print(summary.line(), flush=True)
+    return code
+
+
+def _check_children(children: list[Child]) -> None:
+    for c in children:
+        if not c.alive():
+            raise ChildDied(c)
+
+
+class _DemoGraph:
+    """The demo's own node: listens to goal_estimate, odom, true_goal; starts the simulation."""
+
+    def __init__(self, ctx, cfg, true_name: str):
+        import rclpy
+        from geometry_msgs.msg import PoseStamped
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import String
+
+        from gr_drl_ros import qos
+        from gr_drl_ros.conversions import odom_pose, stamp_to_sec
+
+        self.node = rclpy.create_node("demo", context=ctx)
+        self.ex = SingleThreadedExecutor(context=ctx)
+        self.ex.add_node(self.node)
+        self.cfg = cfg
+        g = cfg.goal_by_name(true_name)
+        self.goal_xy = (g.x, g.y)
+        self.true_name = true_name
+        self.log = PosteriorLog()
+        self.estimate = None
+        self.trajectory: list = []
+        self.pose_t: Optional[float] = None
+        self.reached_t: Optional[float] = None
+        self.published_goal = None
+
+        def on_estimate(m: JointState) -> None:
+            probs = list(m.position)
+            if len(probs) != len(m.name) or not probs:
+                return
+            t = stamp_to_sec(m.header.stamp)
+            self.log.add(t, list(m.name), probs)
+            self.estimate = (t, list(m.name), probs)
+
+        def on_odom(m: Odometry) -> None:
+            t = stamp_to_sec(m.header.stamp)
+            x, y, _ = odom_pose(m)
+            self.trajectory.append((t, x, y))
+            self.pose_t = t
+
+        def on_true_goal(m: PoseStamped) -> None:
+            self.goal_xy = (m.pose.position.x, m.pose.position.y)
+
+        def on_true_name(m: String) -> None:
+            self.published_goal = m.data
+
+        self.node.create_subscription(JointState, qos.GOAL_ESTIMATE, on_estimate, qos.RELIABLE_QOS)
+        self.node.create_subscription(Odometry, qos.ODOM, on_odom, qos.RELIABLE_QOS)
+        self.node.create_subscription(PoseStamped, qos.TRUE_GOAL, on_true_goal, qos.LATCHED_QOS)
+        self.node.create_subscription(String, qos.TRUE_GOAL_NAME, on_true_name, qos.LATCHED_QOS)
+        self._scan_topic = qos.SCAN
+
+    def spin(self, timeout: float) -> None:
+        self.ex.spin_once(timeout_sec=timeout)
+
+    def distance_to_goal(self) -> float:
+        if not self.trajectory:
+            return math.inf
+        _, x, y = self.trajectory[-1]
+        return math.hypot(x - self.goal_xy[0], y - self.goal_xy[1])
+
+    def _scan_subscribers(self) -> set:
+        name = self.node.resolve_topic_name(self._scan_topic)
+        return {i.node_name for i in self.node.get_subscriptions_info_by_topic(name)}
+
+    def wait_ready(self, expected: set, children: list[Child], timeout: float) -> None:
+        """Until every expected node subscribes to the scan and the simulator publishes it."""
+        deadline = time.time() + timeout
+        name = self.node.resolve_topic_name(self._scan_topic)
+        while time.time() < deadline:
+            self.spin(0.1)
+            _check_children(children)
+            if expected <= self._scan_subscribers() and self.node.get_publishers_info_by_topic(name):
+                return
+        missing = sorted(expected - self._scan_subscribers())
+        raise RuntimeError(f"nodes not up after {timeout:g} s: {', '.join(missing) or 'sim_node'}")
+
+    def set_sim_rate(self, rate: float, children: list[Child]) -> None:
+        """Unpause the simulator: set its real_time_factor parameter."""
+        from rclpy.parameter import Parameter
+        from rclpy.parameter_client import AsyncParameterClient
+
+        client = AsyncParameterClient(self.node, "sim_node")
+        deadline = time.time() + 30.0
+        while not client.services_are_ready() and time.time() < deadline:
+            self.spin(0.1)
+            _check_children(children)
+        fut = client.set_parameters([Parameter("real_time_factor", value=float(rate))])
+        while not fut.done() and time.time() < deadline:
+            self.spin(0.1)
+            _check_children(children)
+        if not fut.done():
+            raise RuntimeError("sim_node did not answer the set-parameters request")
+        res = fut.result().results[0]
+        if not res.successful:
+            raise RuntimeError(f"sim_node refused real_time_factor={rate}: {res.reason}")
+
+    def destroy(self) -> None:
+        self.ex.shutdown()
+        self.node.destroy_node()
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of the ``demo`` executable."""
+    return run(parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

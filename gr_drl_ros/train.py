@@ -262,6 +262,31 @@ def _run_seed(args: tuple) -> dict:
     return train(cfg, out, progress)
 
 
+HELDOUT_SEED0 = 100_000
+
+
+def _evaluate_model(model: str, worlds: list[str], episodes: int) -> int:
+    import torch
+
+    from gr_drl_ros.td3 import ModelLoadError, load_policy
+
+    torch.set_num_threads(1)
+    try:
+        pol = load_policy(model)
+    except ModelLoadError as e:
+        print(f"train_td3: error: {e}", file=sys.stderr)
+        return 2
+    t0 = time.time()
+    for i, w in enumerate(worlds):
+        r = evaluate_policy(pol.act, w, episodes, HELDOUT_SEED0 + 10_000 * i)
+        print(f"{w}: {episodes} held-out episodes (seeds {HELDOUT_SEED0 + 10_000 * i}..): "
+              f"success {r['success']:.3f}, collision {r['collision_rate']:.3f}, timeout {r['timeout_rate']:.3f}, "
+              f"mean steps to goal {r['mean_steps_to_goal']}")
+        print(json.dumps({"model": str(model), **r}))
+    print(f"({time.time() - t0:.0f} s)")
+    return 0
+
+
 def main(argv: Optional[list[str]] = None) -> int:
     """``train_td3``: train one or several seeds and keep the best checkpoint."""
     p = argparse.ArgumentParser(prog="train_td3", description=__doc__.split("\n\n")[0])
@@ -270,12 +295,19 @@ def main(argv: Optional[list[str]] = None) -> int:
     p.add_argument("--runs", default="runs/td3", help="folder for per-seed runs")
     p.add_argument("--out", default=None, help="copy the best checkpoint over all seeds here")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--evaluate", metavar="MODEL", default=None,
+                   help="only evaluate MODEL on held-out seeded episodes (seeds 100000..) and print rates")
+    p.add_argument("--episodes", type=int, default=200, help="episodes per world for --evaluate")
+    p.add_argument("--eval-world", action="append", default=None,
+                   help="world for --evaluate (repeatable; default test_map and test_map_dynamic)")
     for f in fields(TrainConfig):
         if f.name in ("worlds", "eval_worlds"):
             continue
         p.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default), default=None,
                        help=f"(default {f.default})")
     a = p.parse_args(argv)
+    if a.evaluate:
+        return _evaluate_model(a.evaluate, a.eval_world or ["test_map", "test_map_dynamic"], a.episodes)
     try:
         cfg = TrainConfig()
         if a.config:

@@ -347,6 +347,11 @@ class Recognizer:
         return self._scores.copy()
 
     @property
+    def last_step_scores(self) -> np.ndarray:
+        """(G,) the measure of the last observation taken (zeros after a reset)."""
+        return self._last_step.copy()
+
+    @property
     def posterior(self) -> np.ndarray:
         """(G,) current posterior, finite, sums to 1."""
         return softmax_posterior(self._scores, self._cfg.temperature, self._log_prior)
@@ -374,6 +379,7 @@ class Recognizer:
             lp = _log_prior(self._cfg.prior, len(g))
             self._goals, self._ids, self._log_prior = g, ids, lp
         self._scores = np.zeros(len(self._goals))
+        self._last_step = np.zeros(len(self._goals))
         self._n = 0
         self._last_t: Optional[float] = None
 
@@ -423,6 +429,7 @@ class Recognizer:
             self.reset()
         x = self.step_scores(obs)
         self._scores = (1.0 - self._cfg.forgetting) * self._scores + x
+        self._last_step = x
         self._n += 1
         self._last_t = t
         return self.posterior

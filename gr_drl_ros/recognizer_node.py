@@ -1,0 +1,492 @@
+"""``recognizer_node``: live GR_DRL goal recognition (paper section 3, Algorithm 2) on ROS 2.
+
+Inputs:
+- ``odom`` (nav_msgs/Odometry, reliable): pose (and, for ``action_source: odom_twist``, the
+  twist as the applied action);
+- ``scan`` (sensor_msgs/LaserScan, sensor-data QoS);
+- ``cmd_vel`` (geometry_msgs/Twist, reliable; ``linear.x``, ``angular.z``): the observed
+  action, for ``action_source: cmd_vel`` (default);
+- ``candidate_goals`` (geometry_msgs/PoseArray, transient-local): the goal set; the latest
+  of this topic and the ``goals``/``goal_ids`` parameters wins.
+
+One update per control step. With ``cmd_vel``: each command is paired with the latest odom
+and scan (the state it was chosen in), the previous command is the previous ``cmd_vel``
+(clamped to the model's limits; (0, 0) at the start and after a reset), and the observation
+time is the odom stamp. With ``odom_twist``: at odometry k the twist of k is the action
+taken in the state of odometry k - 1 (its pose, the scan of that stamp, its twist as the
+previous command); the observation time is the stamp of k - 1.
+
+Outputs, one per delivered observation (filters drop some):
+- ``goal_estimate`` (sensor_msgs/JointState): ``header.stamp`` = observation time,
+  ``header.frame_id`` = the odometry frame, ``name`` = goal ids, ``position`` = posterior
+  P(g | O) (sums to 1), ``velocity`` = running score per goal, ``effort`` = this step's score
+  per goal (units of the measure);
+- ``goal_estimate/best`` (geometry_msgs/PoseStamped): the most likely goal;
+- ``goal_estimate/markers`` (visualization_msgs/MarkerArray): a sphere per goal sized and
+  coloured by its probability, and a text label ``id p``.
+
+All computing is in :mod:`gr_drl_ros.recognizer` and :mod:`gr_drl_ros.filters`; this file
+converts messages. Bad input (non-finite poses or commands, wrong-length scans, out-of-order
+stamps, bad goal sets, observations before any goal set) gives a throttled warning and is
+skipped; a bad model exits at start with one line and exit code 2.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseArray, PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState, LaserScan
+from visualization_msgs.msg import Marker, MarkerArray
+
+from gr_drl_ros import paths, qos
+from gr_drl_ros.conversions import odom_pose, scan_ranges, sec_to_stamp, stamp_to_sec
+from gr_drl_ros.filters import CHANNELS, MODES, NOISES, FilterConfig, ObservationFilter
+from gr_drl_ros.recognizer import (CRITIC_HEADS, MEASURES, Observation, Recognizer,
+                                   RecognizerConfig, check_goals)
+from gr_drl_ros.td3 import ModelLoadError, load_policy
+
+ACTION_SOURCES = ("cmd_vel", "odom_twist")
+#: topic goals closer than this to a parameter goal take that goal's id
+ID_MATCH_M = 1e-3
+WARN_S = 2.0
+
+
+def default_goals() -> tuple[list[float], list[str]]:
+    """The test map's goals G1..G5 as the flat ``goals`` parameter and ``goal_ids``."""
+    try:
+        from sim_bridge.world_config import load_world
+
+        cfg = load_world("test_map")
+        return [v for g in cfg.goals for v in (float(g.x), float(g.y))], [g.name for g in cfg.goals]
+    except Exception:  # the node must start without the sim package's data too
+        return [3.6, 3.8, 4.0, 1.4, 4.0, -1.4, 3.6, -3.8, 0.4, 4.2], ["G1", "G2", "G3", "G4", "G5"]
+
+
+def _kind(problem) -> str:
+    """A throttling key for a problem message: one per kind of problem (decimals collapsed,
+    nan/inf and integers such as beam counts kept)."""
+    return re.sub(r"-?\d+\.\d+(e[-+]?\d+)?", "#", str(problem))
+
+
+@dataclass(frozen=True)
+class RecognizerParams:
+    """The node's parameters (descriptors in :meth:`RecognizerNode._declare`)."""
+
+    model: str
+    action_source: str
+    frame_id: str
+    goals: tuple
+    goal_ids: tuple
+    recognizer: RecognizerConfig
+    filter: FilterConfig
+    publish_markers: bool
+
+
+_REC_FIELDS = ("measure", "temperature", "prior", "forgetting", "sigma", "critic_head", "reorder_tolerance_s")
+_FILTER_FIELDS = {"observability": "observability", "filter_mode": "mode", "noise": "noise", "snr_db": "snr_db",
+                  "filter_seed": "seed", "noise_channels": "channels", "outage_steps": "outage_steps"}
+
+
+class RecognizerNode(Node):
+    """The online recogniser as a ROS 2 node (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__("recognizer_node", **kwargs)
+        self._warned: dict[str, tuple[float, int]] = {}
+        self._declare()
+        self.params = self._read()  # raises ValueError naming a bad parameter
+        import torch
+
+        torch.set_num_threads(1)  # small batched MLP passes; threads only add jitter
+        try:
+            model_path = paths.resolve(self.params.model)
+        except FileNotFoundError as e:
+            raise ModelLoadError(f"model file not found: {e}") from None
+        self.policy = load_policy(model_path)
+        self.spec = self.policy.spec
+
+        self.rec: Optional[Recognizer] = None
+        self.filter = ObservationFilter(self.params.filter)
+        self._markers_reset = True
+        self._odom: Optional[tuple] = None  # (stamp, pose, twist, frame_id)
+        self._scan: Optional[tuple] = None  # (stamp, ranges)
+        self._scans: deque = deque(maxlen=8)  # recent (stamp, ranges) for odom_twist pairing
+        self._prev_odom: Optional[tuple] = None  # odom_twist: the previous odometry
+        self._prev_cmd = (0.0, 0.0)
+        self._frame = self.params.frame_id
+        self.updates = 0
+
+        self.est_pub = self.create_publisher(JointState, qos.GOAL_ESTIMATE, qos.RELIABLE_QOS)
+        self.best_pub = self.create_publisher(PoseStamped, qos.GOAL_ESTIMATE_BEST, qos.RELIABLE_QOS)
+        self.marker_pub = self.create_publisher(MarkerArray, qos.GOAL_ESTIMATE_MARKERS, qos.RELIABLE_QOS)
+        self.create_subscription(Odometry, qos.ODOM, self._on_odom, qos.RELIABLE_QOS)
+        self.create_subscription(LaserScan, qos.SCAN, self._on_scan, qos.SENSOR_QOS)
+        if self.params.action_source == "cmd_vel":
+            self.create_subscription(Twist, qos.CMD_VEL, self._on_cmd, qos.RELIABLE_QOS)
+        self.create_subscription(PoseArray, qos.CANDIDATE_GOALS, self._on_goals, qos.LATCHED_QOS)
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+
+        if self.params.goals:
+            self._install_goals(np.reshape(self.params.goals, (-1, 2)), list(self.params.goal_ids) or None,
+                                "parameters")
+        else:
+            self.get_logger().info(f"no candidate goals yet: set 'goals' or publish on '{qos.CANDIDATE_GOALS}'")
+        r = self.params.recognizer
+        self.get_logger().info(
+            f"model {self.policy.path} ({self.spec.beams} beams); action from {self.params.action_source}; "
+            f"measure {r.measure}, temperature {r.temperature:g}; filter observability "
+            f"{self.params.filter.observability:g} ({self.params.filter.mode}), noise {self.params.filter.noise}")
+
+    # ---- parameters ---------------------------------------------------------------------------
+
+    def _declare(self) -> None:
+        def d(description: str, read_only: bool = False, lo: Optional[float] = None, hi: Optional[float] = None,
+              integer: bool = False) -> ParameterDescriptor:
+            desc = ParameterDescriptor(description=description, read_only=read_only)
+            if lo is not None and integer:
+                desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+            elif lo is not None:
+                desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+            return desc
+
+        goals, ids = default_goals()
+        rc, fc = RecognizerConfig(), FilterConfig()
+        self.declare_parameter("model", paths.default_model(),
+                               d("TD3 checkpoint (path, or a name under the package share dir)", True))
+        self.declare_parameter("action_source", "cmd_vel",
+                               d(f"observed action: {' or '.join(ACTION_SOURCES)} (odometry twist, for robots "
+                                 "whose commands are not visible)", True))
+        self.declare_parameter("frame_id", "odom",
+                               d("frame of the goals and outputs when odom carries no frame_id", True))
+        self.declare_parameter("goals", goals, d("candidate goals as a flat list [x1, y1, x2, y2, ...] in the "
+                                                 "odometry frame (empty = wait for the candidate_goals topic)"))
+        self.declare_parameter("goal_ids", ids, d("one id per goal (empty = G1..Gn)"))
+        self.declare_parameter("measure", rc.measure, d(f"scoring measure: {', '.join(MEASURES)}"))
+        self.declare_parameter("temperature", rc.temperature,
+                               d("Boltzmann temperature of the posterior (units of the measure)", lo=1e-6, hi=1e6))
+        self.declare_parameter("prior", Parameter.Type.DOUBLE_ARRAY,
+                               d("prior weight per goal, positive (unset or empty = uniform)"))
+        self.declare_parameter("forgetting", rc.forgetting,
+                               d("fraction of the running score forgotten per update (0 = plain sum)", lo=0.0, hi=0.999))
+        self.declare_parameter("sigma", rc.sigma, d("action likelihood width, actor units (likelihood)", lo=1e-3, hi=10.0))
+        self.declare_parameter("critic_head", rc.critic_head, d(f"Q used: {', '.join(CRITIC_HEADS)}"))
+        self.declare_parameter("reorder_tolerance_s", rc.reorder_tolerance_s,
+                               d("older stamps by up to this are skipped; older by more reset (a loop)", lo=0.0, hi=3600.0))
+        self.declare_parameter("observability", fc.observability,
+                               d("fraction of observations delivered, (0, 1]", lo=0.0, hi=1.0))
+        self.declare_parameter("filter_mode", fc.mode, d(f"how observations go missing: {', '.join(MODES)}"))
+        self.declare_parameter("noise", fc.noise, d(f"observation noise: {', '.join(NOISES)}"))
+        self.declare_parameter("snr_db", fc.snr_db, d("noise SNR in dB, 10 log10(Ps/Pn)", lo=-50.0, hi=200.0))
+        self.declare_parameter("filter_seed", fc.seed, d("seed of the filters", lo=0, hi=2**31 - 1, integer=True))
+        self.declare_parameter("noise_channels", list(fc.channels), d(f"channels that get noise: {', '.join(CHANNELS)}"))
+        self.declare_parameter("outage_steps", fc.outage_steps,
+                               d("mean outage length in observations (failure mode)", lo=1.0, hi=1e6))
+        self.declare_parameter("publish_markers", True, d("publish goal_estimate/markers"))
+
+    def _warn(self, key: str, text: str) -> None:
+        """A warning throttled per kind of problem (``key``), so that one flooding problem does
+        not hide another; says how many were suppressed since the last one of its kind."""
+        now = time.monotonic()
+        last, hidden = self._warned.get(key, (-math.inf, 0))
+        if now - last < WARN_S:
+            self._warned[key] = (last, hidden + 1)
+            return
+        self._warned[key] = (now, 0)
+        more = f" ({hidden} more like this in the last {now - last:.0f} s)" if hidden else ""
+        self.get_logger().warning(text + more)
+
+    def _value(self, name: str, overrides: dict):
+        if name in overrides:
+            return overrides[name]
+        try:
+            return self.get_parameter(name).value
+        except ParameterUninitializedException:
+            return None
+
+    def _read(self, overrides: Optional[dict] = None) -> RecognizerParams:
+        """Parameters (with ``overrides`` applied) as one frozen dataclass.
+
+        Raises:
+            ValueError: naming the parameter and value.
+        """
+        o = overrides or {}
+        v = lambda n: self._value(n, o)  # noqa: E731
+        src = str(v("action_source"))
+        if src not in ACTION_SOURCES:
+            raise ValueError(f"action_source '{src}' is not one of {', '.join(ACTION_SOURCES)}")
+        goals = tuple(float(x) for x in (v("goals") or ()))
+        ids = tuple(str(x) for x in (v("goal_ids") or ()))
+        if len(goals) % 2:
+            raise ValueError(f"goals has {len(goals)} numbers; it must be x, y pairs")
+        if goals:
+            try:
+                check_goals(np.reshape(goals, (-1, 2)), ids or None)
+            except ValueError as e:
+                raise ValueError(f"goals/goal_ids: {e}") from None
+        elif ids:
+            raise ValueError(f"goal_ids {list(ids)} given without goals")
+        prior = v("prior")
+        rec_kw = {n: v(n) for n in _REC_FIELDS}
+        rec_kw["prior"] = tuple(float(x) for x in prior) if prior else None
+        rec_kw = {k: (float(x) if isinstance(x, (int, float)) and k not in ("prior",) else x) for k, x in rec_kw.items()}
+        try:
+            rcfg = RecognizerConfig(**rec_kw)
+        except (TypeError, ValueError) as e:
+            raise ValueError(str(e)) from None
+        fkw = {field: v(name) for name, field in _FILTER_FIELDS.items()}
+        fkw["channels"] = tuple(fkw["channels"] or ())
+        fkw["seed"] = int(fkw["seed"])
+        for k in ("observability", "snr_db", "outage_steps"):
+            fkw[k] = float(fkw[k])
+        try:
+            fcfg = FilterConfig(**fkw)
+        except (TypeError, ValueError) as e:
+            raise ValueError(str(e)) from None
+        return RecognizerParams(model=str(v("model")), action_source=src, frame_id=str(v("frame_id")),
+                                goals=goals, goal_ids=ids, recognizer=rcfg, filter=fcfg,
+                                publish_markers=bool(v("publish_markers")))
+
+    def _validate(self, params) -> SetParametersResult:
+        try:
+            p = self._read({q.name: q.value for q in params})
+            n_goals = len(p.goals) // 2 if any(q.name == "goals" for q in params) or self.rec is None \
+                else len(self.rec.goal_ids)
+            if p.recognizer.prior is not None and n_goals and len(p.recognizer.prior) != n_goals:
+                raise ValueError(f"prior has {len(p.recognizer.prior)} weights for {n_goals} goals")
+        except (TypeError, ValueError) as e:
+            return SetParametersResult(successful=False, reason=str(e))
+        return SetParametersResult(successful=True)
+
+    def _apply(self, params) -> None:
+        changed = {q.name for q in params}
+        old = self.params
+        self.params = self._read()
+        if changed & {"goals", "goal_ids"}:
+            if self.params.goals:
+                self._install_goals(np.reshape(self.params.goals, (-1, 2)), list(self.params.goal_ids) or None,
+                                    "parameters")
+        if self.rec is not None and self.params.recognizer != old.recognizer:
+            try:
+                self.rec.configure(self.params.recognizer)
+            except ValueError as e:  # a prior that no longer fits a goal set from the topic
+                self.get_logger().warning(f"recogniser config not applied: {e}")
+        if self.params.filter != old.filter:
+            self.filter = ObservationFilter(self.params.filter)
+        self.get_logger().info(f"parameters changed: {', '.join(sorted(changed))}")
+
+    # ---- goals --------------------------------------------------------------------------------
+
+    def _install_goals(self, goals: np.ndarray, ids: Optional[list], source: str) -> bool:
+        try:
+            if self.rec is None:
+                self.rec = Recognizer(self.policy, goals, self.params.recognizer, ids)
+            elif not self.rec.set_goals(goals, ids):
+                return False
+        except ValueError as e:
+            self._warn("goals " + _kind(e), f"candidate goals from {source} refused: {e}")
+            return False
+        self._restart()
+        self._markers_reset = True
+        self.get_logger().info(f"{len(goals)} candidate goals from {source}: "
+                               + ", ".join(f"{i} ({x:.2f}, {y:.2f})" for i, (x, y) in zip(self.rec.goal_ids, goals)))
+        return True
+
+    def _on_goals(self, msg: PoseArray) -> None:
+        g = np.array([[p.position.x, p.position.y] for p in msg.poses], dtype=np.float64).reshape(-1, 2)
+        if msg.header.frame_id and msg.header.frame_id != self._frame:
+            self._warn("frame", f"candidate goals in frame '{msg.header.frame_id}', odometry in "
+                               f"'{self._frame}'; using them as given (no TF here)")
+        known = np.reshape(self.params.goals, (-1, 2)) if self.params.goals else np.zeros((0, 2))
+        known_ids = list(self.params.goal_ids) or [f"G{i + 1}" for i in range(len(known))]
+        ids = []
+        for i, (x, y) in enumerate(g):
+            d = np.hypot(known[:, 0] - x, known[:, 1] - y) if len(known) else np.zeros(0)
+            ids.append(known_ids[int(np.argmin(d))] if len(d) and d.min() < ID_MATCH_M else f"P{i + 1}")
+        if len(set(ids)) != len(ids):
+            ids = [f"P{i + 1}" for i in range(len(g))]
+        self._install_goals(g, ids, f"topic '{qos.CANDIDATE_GOALS}'")
+
+    def _restart(self) -> None:
+        """A new episode for the observer: scores, filter streams and the previous command."""
+        if self.rec is not None:
+            self.rec.reset()
+        self.filter.reset()
+        self._prev_cmd = (0.0, 0.0)
+        self._prev_odom = None
+
+    # ---- inputs -------------------------------------------------------------------------------
+
+    def _on_odom(self, msg: Odometry) -> None:
+        tw = msg.twist.twist
+        odom = (stamp_to_sec(msg.header.stamp), odom_pose(msg), (tw.linear.x, tw.angular.z), msg.header.frame_id)
+        if odom[3]:
+            self._frame = odom[3]
+        self._odom = odom
+        if self.params.action_source != "odom_twist":
+            return
+        prev, self._prev_odom = self._prev_odom, odom
+        if prev is None:
+            return
+        scan = self._scan_at(prev[0])
+        if scan is None:
+            self._warn("noscan", f"no scan at or before t={prev[0]:.3f} s yet; skipping")
+            return
+        self._observe(Observation(prev[0], prev[1], scan, prev[2], odom[2]), None)
+
+    def _scan_at(self, t: float) -> Optional[np.ndarray]:
+        best = None
+        for st, r in self._scans:
+            if st <= t + 1e-6 and (best is None or st >= best[0]):
+                best = (st, r)
+        return None if best is None else best[1]
+
+    def _on_scan(self, msg: LaserScan) -> None:
+        self._scan = (stamp_to_sec(msg.header.stamp), scan_ranges(msg))
+        self._scans.append(self._scan)
+
+    def _on_cmd(self, msg: Twist) -> None:
+        cmd = (float(msg.linear.x), float(msg.angular.z))
+        if not all(math.isfinite(c) for c in cmd):
+            self._warn("cmd", f"cmd_vel (linear.x, angular.z) = {cmd} is not finite; skipped")
+            return
+        if self._odom is None or self._scan is None:
+            self.get_logger().info(f"waiting for {'odom' if self._odom is None else 'scan'} before recognising",
+                                   throttle_duration_sec=5.0)
+            self._prev_cmd = self._clamp(cmd)
+            return
+        t, pose = self._odom[0], self._odom[1]
+        obs = Observation(t, pose, self._scan[1], self._prev_cmd, cmd)
+        self._observe(obs, cmd)
+
+    def _clamp(self, cmd: tuple) -> tuple:
+        return (min(max(cmd[0], 0.0), self.spec.v_max), min(max(cmd[1], -self.spec.omega_max), self.spec.omega_max))
+
+    # ---- the update ---------------------------------------------------------------------------
+
+    def _observe(self, obs: Observation, cmd: Optional[tuple]) -> None:
+        """Validate, filter, update and publish one observation; ``cmd`` (cmd_vel mode) becomes
+        the next previous command once the observation was handled (or skipped)."""
+        try:
+            if self.rec is None:
+                self._warn("nogoals", f"observation at t={obs.t:.3f} s before any candidate goal set "
+                                      f"(parameter 'goals' or topic '{qos.CANDIDATE_GOALS}'); skipped")
+                return
+            last = self.rec.last_time
+            if last is not None and obs.t < last:
+                tol = self.params.recognizer.reorder_tolerance_s
+                if last - obs.t <= tol:
+                    self._warn("order", f"out-of-order observation: stamp {obs.t:.3f} s is older than the "
+                                        f"last update ({last:.3f} s); skipped")
+                    return
+                self._warn("timeback", f"time went back from {last:.3f} s to {obs.t:.3f} s (a loop or a "
+                                       "restart): recogniser reset")
+                keep = self._prev_odom
+                self._restart()
+                self._prev_odom = keep
+                if cmd is not None:
+                    obs = Observation(obs.t, obs.pose, obs.ranges, (0.0, 0.0), obs.cmd)
+            try:
+                obs.validate(self.spec)
+            except ValueError as e:
+                self._warn(_kind(e), f"bad observation at t={obs.t:.3f} s skipped: {e}")
+                return
+            seen = obs if self.params.filter.passthrough else self.filter.apply(obs)
+            if seen is None:
+                return
+            try:
+                post = self.rec.update(seen)
+            except ValueError as e:
+                self._warn("score", f"observation at t={obs.t:.3f} s not scored: {e}")
+                return
+            self.updates += 1
+            self._publish(seen.t, post)
+        finally:
+            if cmd is not None:
+                self._prev_cmd = self._clamp(cmd)
+
+    def _publish(self, t: float, post: np.ndarray) -> None:
+        rec = self.rec
+        msg = JointState()
+        sec_to_stamp(t, msg.header.stamp)
+        msg.header.frame_id = self._frame
+        msg.name = rec.goal_ids
+        msg.position = post.tolist()
+        msg.velocity = rec.scores.tolist()
+        msg.effort = rec.last_step_scores.tolist()
+        self.est_pub.publish(msg)
+        goals = rec.goals
+        b = int(np.argmax(post))
+        best = PoseStamped()
+        best.header = msg.header
+        best.pose.position.x, best.pose.position.y = float(goals[b, 0]), float(goals[b, 1])
+        best.pose.orientation.w = 1.0
+        self.best_pub.publish(best)
+        if self.params.publish_markers:
+            self.marker_pub.publish(self._markers(msg.header, goals, rec.goal_ids, post))
+
+    def _markers(self, header, goals: np.ndarray, ids: list, post: np.ndarray) -> MarkerArray:
+        arr = MarkerArray()
+        if self._markers_reset:
+            clear = Marker()
+            clear.header = header
+            clear.action = Marker.DELETEALL
+            arr.markers.append(clear)
+            self._markers_reset = False
+        for i, ((x, y), name, p) in enumerate(zip(goals, ids, post)):
+            p = float(p)
+            s = Marker()
+            s.header, s.ns, s.id, s.type, s.action = header, "goal_estimate", i, Marker.SPHERE, Marker.ADD
+            s.pose.position.x, s.pose.position.y, s.pose.position.z = float(x), float(y), 0.2
+            s.pose.orientation.w = 1.0
+            s.scale.x = s.scale.y = s.scale.z = 0.2 + 0.6 * p
+            s.color.r, s.color.g, s.color.b, s.color.a = p, 0.3, 1.0 - p, 0.4 + 0.6 * p
+            txt = Marker()
+            txt.header, txt.ns, txt.id, txt.type, txt.action = header, "goal_estimate_text", i, \
+                Marker.TEXT_VIEW_FACING, Marker.ADD
+            txt.pose.position.x, txt.pose.position.y, txt.pose.position.z = float(x), float(y), 0.8
+            txt.pose.orientation.w = 1.0
+            txt.scale.z = 0.3
+            txt.color.r = txt.color.g = txt.color.b = txt.color.a = 1.0
+            txt.text = f"{name} {p:.2f}"
+            arr.markers += [s, txt]
+        return arr
+
+
+def main(args=None) -> int:
+    """Run the node; exit code 2 on a bad model or parameter."""
+    rclpy.init(args=args)
+    try:
+        node = RecognizerNode()
+    except (ModelLoadError, ValueError) as e:
+        print(f"recognizer_node: error: {e}", file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,369 @@
+"""``recognizer_node`` as its own process over DDS (loopback, own domain id).
+
+- Estimates equal the core run on the same observations; bad inputs published at the node
+  (NaN/Inf poses, empty and wrong-length scans, out-of-order stamps, non-finite commands,
+  empty/duplicated/non-finite goal sets) are skipped with a warning and it stays correct.
+- A goal set on ``candidate_goals`` mid-run takes effect; observations before any goal set
+  are skipped; time going back resets; live parameters are validated; a bad model exits 2.
+- With the shipped model: sim_node + navigator_node + recognizer_node, the final argmax is
+  the goal the navigator drives to.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import JointState, LaserScan
+from std_msgs.msg import String
+from visualization_msgs.msg import MarkerArray
+
+from gr_drl_ros import paths, qos
+from gr_drl_ros.conversions import quaternion_to_yaw, sec_to_stamp, stamp_to_sec, yaw_to_quaternion
+from gr_drl_ros.recognizer import Observation, Recognizer, RecognizerConfig
+from gr_drl_ros.state import StateSpec
+from gr_drl_ros.td3 import TD3, TD3Config, load_policy
+from ros_helpers import spin_until
+
+TEST_GOALS = np.array([[3.6, 3.8], [4.0, 1.4], [4.0, -1.4], [3.6, -3.8], [0.4, 4.2]])
+TEST_IDS = ["G1", "G2", "G3", "G4", "G5"]
+
+
+@pytest.fixture(scope="module")
+def model_path(tmp_path_factory):
+    path = tmp_path_factory.mktemp("model") / "random.pt"
+    TD3(StateSpec(), TD3Config(hidden1=64, hidden2=48), seed=5).save(path)
+    return path
+
+
+class Observer:
+    """The test's side of the graph: publishes the inputs, collects the outputs."""
+
+    def __init__(self, ros):
+        self.node = rclpy.create_node("recognizer_test", context=ros.context)
+        self.ex = SingleThreadedExecutor(context=ros.context)
+        self.ex.add_node(self.node)
+        n = self.node
+        self.odom = n.create_publisher(Odometry, qos.ODOM, qos.RELIABLE_QOS)
+        self.scan = n.create_publisher(LaserScan, qos.SCAN, qos.SENSOR_QOS)
+        self.cmd = n.create_publisher(Twist, qos.CMD_VEL, qos.RELIABLE_QOS)
+        self.goals = n.create_publisher(PoseArray, qos.CANDIDATE_GOALS, qos.LATCHED_QOS)
+        self.est: list[JointState] = []
+        self.best: list[PoseStamped] = []
+        self.markers: list[MarkerArray] = []
+        n.create_subscription(JointState, qos.GOAL_ESTIMATE, self.est.append, qos.RELIABLE_QOS)
+        n.create_subscription(PoseStamped, qos.GOAL_ESTIMATE_BEST, self.best.append, qos.RELIABLE_QOS)
+        n.create_subscription(MarkerArray, qos.GOAL_ESTIMATE_MARKERS, self.markers.append, qos.RELIABLE_QOS)
+
+    def spin_until(self, pred, timeout: float) -> bool:
+        return spin_until(self.node, pred, timeout, executor=self.ex)
+
+    def connected(self, timeout: float = 30.0, prime: bool = True) -> bool:
+        n = self.node
+        return self.spin_until(lambda: n.count_subscribers(qos.CMD_VEL) > 0 and n.count_subscribers(qos.ODOM) > 0
+                               and n.count_publishers(qos.GOAL_ESTIMATE) > 0
+                               and n.count_subscribers(qos.SCAN) > 0, timeout) and (not prime or self.prime(timeout))
+
+    def prime(self, timeout: float = 30.0) -> bool:
+        """Discovery is not symmetric: repeat a step far in the future until the node answers,
+        so that every publisher is matched; the test's first real step (time going back by
+        more than the reorder tolerance) then resets the recogniser."""
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            self.send_state(1e4, (0.0, 0.0, 0.0), np.full(180, 5.0))
+            self.spin_until(lambda: False, 0.05)
+            self.send_cmd(0.1, 0.0)
+            if self.spin_until(lambda: len(self.est) > 0, 1.0):
+                self.est.clear()
+                self.best.clear()
+                self.markers.clear()
+                return True
+        return False
+
+    def send_state(self, t: float, pose, ranges, frame: str = "odom") -> None:
+        o = Odometry()
+        sec_to_stamp(t, o.header.stamp)
+        o.header.frame_id, o.child_frame_id = frame, "base_link"
+        o.pose.pose.position.x, o.pose.pose.position.y = float(pose[0]), float(pose[1])
+        q = yaw_to_quaternion(float(pose[2])) if math.isfinite(pose[2]) else (0.0, 0.0, math.nan, math.nan)
+        (o.pose.pose.orientation.x, o.pose.pose.orientation.y, o.pose.pose.orientation.z,
+         o.pose.pose.orientation.w) = q
+        self.odom.publish(o)
+        s = LaserScan()
+        sec_to_stamp(t, s.header.stamp)
+        s.header.frame_id = "base_scan"
+        s.angle_min, s.angle_max = -math.pi / 2, math.pi / 2
+        s.angle_increment = math.pi / max(len(ranges) - 1, 1)
+        s.range_min, s.range_max = 0.1, 7.0
+        s.ranges = [float(r) for r in ranges]
+        self.scan.publish(s)
+
+    def send_cmd(self, v: float, w: float) -> None:
+        m = Twist()
+        m.linear.x, m.angular.z = float(v), float(w)
+        self.cmd.publish(m)
+
+    def send_goals(self, goals) -> None:
+        m = PoseArray()
+        m.header.frame_id = "odom"
+        for x, y in goals:
+            p = Pose()
+            p.position.x, p.position.y = float(x), float(y)
+            p.orientation.w = 1.0
+            m.poses.append(p)
+        self.goals.publish(m)
+
+
+class NodeModel:
+    """What recognizer_node should compute, built on the core (the node's pairing rules)."""
+
+    def __init__(self, policy, goals, ids, cfg=RecognizerConfig()):
+        self.rec = Recognizer(policy, goals, cfg, ids)
+        self.prev = (0.0, 0.0)
+        self.spec = policy.spec
+
+    def step(self, t, pose, ranges, cmd, ok: bool = True):
+        yaw = quaternion_to_yaw(*yaw_to_quaternion(pose[2]))
+        r = np.asarray(np.float32(ranges), dtype=np.float64)
+        r = np.where((r < 0.1) | (r > 7.0), np.inf, r)
+        post = None
+        if ok:
+            post = self.rec.update(Observation(t, (pose[0], pose[1], yaw), r, self.prev, cmd))
+        self.prev = (min(max(cmd[0], 0.0), self.spec.v_max), min(max(cmd[1], -1.0), 1.0))
+        return post
+
+
+def stream(n: int, seed: int = 0, t0: float = 0.0):
+    rng = np.random.default_rng(seed)
+    for k in range(n):
+        pose = (float(rng.uniform(-4, 0)), float(rng.uniform(-2, 2)), float(rng.uniform(-3, 3)))
+        ranges = rng.uniform(0.3, 6.9, 180)
+        cmd = (float(rng.uniform(0, 0.5)), float(rng.uniform(-1, 1)))
+        yield t0 + 0.1 * k, pose, ranges, cmd
+
+
+def lockstep(obs: Observer, t, pose, ranges, cmd, expect_estimate: bool = True, timeout: float = 15.0,
+             node=None, warning: str = ""):
+    """Send one step; wait for its estimate, or (a rejected step) for the node's warning."""
+    before = len(obs.est)
+    seen = node.output().count(warning) if node is not None else 0
+    obs.send_state(t, pose, ranges)
+    # the command must be paired with this step's odom and scan: let them arrive first
+    obs.spin_until(lambda: False, 0.05)
+    obs.send_cmd(*cmd)
+    if expect_estimate:
+        assert obs.spin_until(lambda: len(obs.est) > before, timeout), f"no estimate for the step at t={t:.2f}"
+        return obs.est[-1]
+    if node is not None:
+        assert obs.spin_until(lambda: node.output().count(warning) > seen, timeout), \
+            (warning, node.output()[-2000:])
+        assert len(obs.est) == before
+    return None
+
+
+def check(est: JointState, post: np.ndarray, ids, t: float):
+    assert list(est.name) == list(ids)
+    assert stamp_to_sec(est.header.stamp) == pytest.approx(t, abs=1e-6)
+    assert est.header.frame_id == "odom"
+    np.testing.assert_allclose(np.array(est.position), post, rtol=1e-6, atol=1e-9)
+    assert abs(sum(est.position) - 1.0) < 1e-9
+
+
+def start_node(ros, model_path, *params: str):
+    args = ["--ros-args", "-p", f"model:={model_path}"]
+    for p in params:
+        args += ["-p", p]
+    return ros.start("recognizer_node", *args)
+
+
+def test_estimates_match_the_core_and_bad_inputs_do_not_kill_it(ros, model_path):
+    node = start_node(ros, model_path)
+    obs = Observer(ros)
+    assert obs.connected(), node.output()
+    policy = load_policy(model_path)
+    model = NodeModel(policy, TEST_GOALS, TEST_IDS)
+    steps = list(stream(40, seed=1))
+
+    def good(k):
+        t, pose, ranges, cmd = steps[k]
+        post = model.step(t, pose, ranges, cmd)
+        check(lockstep(obs, t, pose, ranges, cmd), post, TEST_IDS, t)
+
+    for k in range(5):
+        good(k)
+    # the best pose and the markers follow the posterior
+    assert obs.spin_until(lambda: len(obs.best) >= 5 and len(obs.markers) >= 5, 10)
+    b = int(np.argmax(obs.est[-1].position))
+    assert (obs.best[-1].pose.position.x, obs.best[-1].pose.position.y) == tuple(TEST_GOALS[b])
+    spheres = [m for m in obs.markers[-1].markers if m.ns == "goal_estimate"]
+    texts = [m.text for m in obs.markers[-1].markers if m.ns == "goal_estimate_text"]
+    assert len(spheres) == 5 and texts[b].startswith(TEST_IDS[b])
+    assert max(spheres, key=lambda m: m.scale.x).id == b
+
+    k = 5
+    bad_inputs = [  # (label, pose, ranges, text in the warning)
+        ("NaN pose", (math.nan, 0.0, 0.0), None, "pose=(nan, 0.0, 0.0) is not finite"),
+        ("Inf pose", (0.0, math.inf, 0.0), None, "pose=(0.0, inf, 0.0) is not finite"),
+        ("NaN yaw", (0.0, 0.0, math.nan), None, "nan) is not finite"),
+        ("90-beam scan", None, np.full(90, 3.0), "scan has 90 beams"),
+        ("empty scan", None, np.zeros(0), "scan has 0 beams"),
+    ]
+    for label, bpose, branges, text in bad_inputs:
+        t, pose, ranges, cmd = steps[k]
+        bpose = pose if bpose is None else bpose
+        branges = ranges if branges is None else branges
+        lockstep(obs, t, bpose, branges, cmd, expect_estimate=False, node=node, warning=text)
+        model.step(t, bpose, branges, cmd, ok=False)  # skipped, but the command was seen
+        good(k)  # the same stamp again, now with good data
+        k += 1
+    # a non-finite command: skipped, and it does not become the previous command
+    n_before = len(obs.est)
+    obs.send_cmd(math.nan, 0.0)
+    assert obs.spin_until(lambda: "cmd_vel (linear.x, angular.z) = (nan, 0.0)" in node.output(), 15)
+    good(k)
+    k += 1
+    assert len(obs.est) == n_before + 1
+    # an out-of-order stamp (older than the last update by 0.05 s): skipped
+    t_old = steps[k - 1][0] - 0.05
+    lockstep(obs, t_old, steps[k][1], steps[k][2], steps[k][3], expect_estimate=False, node=node,
+             warning="out-of-order observation")
+    model.step(t_old, steps[k][1], steps[k][2], steps[k][3], ok=False)
+    good(k + 1)
+    k += 2
+    # bad goal sets on the topic are refused; the old set stays
+    for goals, text in ((np.zeros((0, 2)), "empty"), (np.array([[1.0, 1.0], [1.0, 1.0]]), "same position"),
+                        (np.array([[1.0, math.nan], [2.0, 2.0]]), "not finite")):
+        obs.send_goals(goals)
+        assert obs.spin_until(lambda: text in node.output(), 15), (text, node.output()[-2000:])
+        good(k)
+        k += 1
+    assert node.alive()
+    # time far back (a looping bag): the recogniser resets and starts over
+    model = NodeModel(policy, TEST_GOALS, TEST_IDS)
+    for t, pose, ranges, cmd in stream(3, seed=9, t0=0.0):
+        post = model.step(t, pose, ranges, cmd)
+        check(lockstep(obs, t, pose, ranges, cmd), post, TEST_IDS, t)
+    assert "time went back" in node.output()
+    # a goal set on the topic mid-run takes effect at once (ids kept where positions match)
+    new_goals = np.array([[4.0, 1.4], [-2.0, 3.0], [2.0, -4.0]])
+    obs.send_goals(new_goals)
+    assert obs.spin_until(lambda: "3 candidate goals from topic" in node.output(), 15), node.output()[-2000:]
+    model = NodeModel(policy, new_goals, ["G2", "P2", "P3"])
+    for t, pose, ranges, cmd in stream(4, seed=3, t0=100.0):
+        post = model.step(t, pose, ranges, cmd)
+        check(lockstep(obs, t, pose, ranges, cmd), post, ["G2", "P2", "P3"], t)
+    assert node.alive()
+
+
+def test_no_goal_set_yet_then_goals_from_topic(ros, model_path):
+    node = start_node(ros, model_path, "goals:=[]", "goal_ids:=[]")
+    obs = Observer(ros)
+    assert obs.connected(prime=False), node.output()
+    steps = list(stream(6, seed=2))
+    for t, pose, ranges, cmd in steps[:2]:
+        lockstep(obs, t, pose, ranges, cmd, expect_estimate=False)
+    assert obs.spin_until(lambda: "before any candidate goal set" in node.output(), 10), node.output()
+    assert obs.est == []
+    obs.send_goals(TEST_GOALS[:2])
+    assert obs.spin_until(lambda: "2 candidate goals from topic" in node.output(), 15), node.output()
+    assert obs.prime()
+    model = NodeModel(load_policy(model_path), TEST_GOALS[:2], ["P1", "P2"])
+    for t, pose, ranges, cmd in steps[2:]:
+        post = model.step(t, pose, ranges, cmd)
+        check(lockstep(obs, t, pose, ranges, cmd), post, ["P1", "P2"], t)
+
+
+def test_live_parameters_are_validated_and_take_effect(ros, model_path):
+    node = start_node(ros, model_path)
+    obs = Observer(ros)
+    assert obs.connected(), node.output()
+    client = AsyncParameterClient(obs.node, "recognizer_node")
+    assert client.wait_for_services(timeout_sec=30.0)
+
+    def set_params(**kw):
+        fut = client.set_parameters([Parameter(k, value=v) for k, v in kw.items()])
+        assert obs.spin_until(fut.done, 15)
+        return fut.result().results
+
+    for bad, word in (({"measure": "kl"}, "measure"), ({"observability": 0.0}, "observability"),
+                      ({"noise": "pink"}, "noise"), ({"prior": [1.0, 2.0]}, "prior"),
+                      ({"goals": [1.0, 2.0, 1.0]}, "pairs"), ({"goal_ids": ["a", "b"]}, "goal ids"),
+                      ({"filter_mode": "burst"}, "mode")):
+        res = set_params(**bad)
+        assert not res[0].successful and word in res[0].reason, (bad, res[0].reason)
+    res = set_params(model="/tmp/other.pt")
+    assert not res[0].successful
+    assert set_params(measure="likelihood", sigma=0.5, temperature=2.0)[0].successful
+    model = NodeModel(load_policy(model_path), TEST_GOALS, TEST_IDS,
+                      RecognizerConfig(measure="likelihood", sigma=0.5, temperature=2.0))
+    model.prev = (0.1, 0.0)  # the priming command: a new measure restarts the scores, not the robot
+    for t, pose, ranges, cmd in stream(4, seed=4):
+        post = model.step(t, pose, ranges, cmd)
+        check(lockstep(obs, t, pose, ranges, cmd), post, TEST_IDS, t)
+    # a lower observability delivers fewer estimates than commands
+    assert set_params(observability=0.5)[0].successful
+    n0 = len(obs.est)
+    for t, pose, ranges, cmd in stream(10, seed=5, t0=10.0):
+        lockstep(obs, t, pose, ranges, cmd, expect_estimate=False)
+    obs.spin_until(lambda: len(obs.est) - n0 >= 5, 10)
+    assert len(obs.est) - n0 == 5
+    assert node.alive()
+
+
+@pytest.mark.parametrize("content, text", [(None, "not found"), (b"not a checkpoint", "not a readable")])
+def test_bad_model_fails_at_start_with_one_clear_line(ros, tmp_path, content, text):
+    path = tmp_path / "bad.pt"
+    if content is not None:
+        path.write_bytes(content)
+    node = start_node(ros, path)
+    deadline = time.time() + 60
+    while node.alive() and time.time() < deadline:
+        time.sleep(0.1)
+    assert not node.alive()
+    assert node.proc.returncode == 2
+    lines = [ln for ln in node.output().splitlines() if "recognizer_node: error" in ln]
+    assert len(lines) == 1 and text in lines[0] and "Traceback" not in node.output()
+
+
+# ---- the full graph with the shipped model --------------------------------------------------
+
+def test_full_graph_final_argmax_is_the_true_goal(ros):
+    """sim_node + navigator_node + recognizer_node as separate processes, the navigator driving
+    to each test-map goal in turn (a new goal on its topic restarts from where it stands is
+    not what we want: each goal gets a fresh sim)."""
+    model = paths.default_model()
+    load_policy(model)  # the shipped model must exist and load
+    for gi, goal in enumerate(TEST_IDS):
+        sim = ros.start("sim_node", "--ros-args", "-p", "world:=test_map", "-p", "real_time_factor:=0.0",
+                        "-p", f"seed:={gi}", "-p", "use_sim_time:=false", name=f"sim_{goal}")
+        nav = ros.start("navigator_node", "--ros-args", "-p", f"model:={model}", "-p", "world:=test_map",
+                        "-p", f"goal_name:={goal}", "-p", "use_sim_time:=true", name=f"nav_{goal}")
+        rec = ros.start("recognizer_node", "--ros-args", "-p", f"model:={model}", "-p", "use_sim_time:=true",
+                        name=f"rec_{goal}")
+        obs = Observer(ros)
+        done: list = []
+        obs.node.create_subscription(String, qos.TRUE_GOAL_NAME, lambda m: None, qos.LATCHED_QOS)
+        try:
+            assert obs.spin_until(lambda: nav.wait_for_output(f"goal {goal} reached", 0.0) or
+                                  not (sim.alive() and nav.alive() and rec.alive()), 240), \
+                (goal, nav.output()[-1500:], rec.output()[-1500:])
+            assert sim.alive() and nav.alive() and rec.alive()
+            n = len(obs.est)
+            obs.spin_until(lambda: len(obs.est) > n, 5)
+            assert obs.est, rec.output()[-1500:]
+            last = obs.est[-1]
+            assert list(last.name) == TEST_IDS
+            assert TEST_IDS[int(np.argmax(last.position))] == goal, (goal, list(last.position))
+            done.append(goal)
+        finally:
+            obs.node.destroy_node()
+            for p in (rec, nav, sim):
+                p.stop()

@@ -18,7 +18,7 @@ from typing import Optional
 
 import numpy as np
 
-from sim_bridge.world_config import Box, Cylinder, Goal, WorldConfig
+from sim_bridge.world_config import Box, Cylinder, Goal, LaserSpec, WorldConfig
 
 log = logging.getLogger(__name__)
 
@@ -108,6 +108,14 @@ def wrap_angle(a: float) -> float:
     return a - math.pi
 
 
+def beam_angles(laser: LaserSpec) -> np.ndarray:
+    """The beam directions relative to the heading: ``beams`` angles evenly spread over the
+    field of view, first and last on its edges (a full circle does not repeat -pi at +pi)."""
+    if laser.fov < 2 * math.pi - 1e-9:
+        return np.linspace(-laser.fov / 2, laser.fov / 2, laser.beams)
+    return np.linspace(-math.pi, math.pi, laser.beams, endpoint=False)
+
+
 @dataclass
 class StepResult:
     """What one control step did."""
@@ -170,10 +178,7 @@ class World:
         self.moving_xy = np.zeros((0, 2))
         self.moving_heading = np.zeros(0)
         self.moving_speed = np.zeros(0)
-        lz = config.laser
-        self.beam_angles = (np.linspace(-lz.fov / 2, lz.fov / 2, lz.beams)
-                            if lz.fov < 2 * math.pi - 1e-9
-                            else np.linspace(-math.pi, math.pi, lz.beams, endpoint=False))
+        self.beam_angles = beam_angles(config.laser)
         n = len(self.beam_angles)
         self._ray_from = np.full((n, 3), _RAY_HEIGHT)
         self._ray_to = np.full((n, 3), _RAY_HEIGHT)

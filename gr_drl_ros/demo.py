@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import csv
 import importlib.util
+import json
 import math
 import os
 import random
@@ -412,9 +413,9 @@ def run(args: DemoArgs) -> int:
               ["--ros-args", "-p", f"world:={args.world}", "-p", f"goal_name:={true_name}",
                "-p", f"goal_tolerance:={cfg.goal_tolerance}", "-p", "use_sim_time:=true", *model_args])
         if recognise:
-            flat = ",".join(f"{v:.6g}" for g in cfg.goals for v in (float(g.x), float(g.y)))
+            flat = ",".join(repr(float(v)) for g in cfg.goals for v in (g.x, g.y))
             start("recognizer_node", "gr_drl_ros.recognizer_node", "recognizer_node",
-                  ["--ros-args", "-p", f"goals:=[{flat}]", "-p", f"goal_ids:=[{','.join(names)}]",
+                  ["--ros-args", "-p", f"goals:=[{flat}]", "-p", f"goal_ids:={json.dumps(names)}",
                    "-p", "use_sim_time:=true", *model_args])
 
         state = _DemoGraph(ctx, cfg, true_name)

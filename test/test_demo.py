@@ -1,0 +1,99 @@
+"""The live demo (``demo``, the README's main job): helpers, and the real thing end to end."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gr_drl_ros.demo import PosteriorLog, format_line, pick_goal, summarise
+
+REPO = Path(__file__).resolve().parents[1]
+DEMO = Path(sys.executable).parent / "demo"
+NAMES = ["G1", "G2", "G3", "G4", "G5"]
+
+
+def test_true_goal_is_seeded_or_chosen():
+    draws = {pick_goal(NAMES, None, s) for s in range(40)}
+    assert draws == set(NAMES)
+    assert pick_goal(NAMES, None, 7) == pick_goal(NAMES, None, 7)
+    assert pick_goal(NAMES, "G4", 7) == "G4"
+    with pytest.raises(ValueError, match="'G9' is not a goal"):
+        pick_goal(NAMES, "G9", 0)
+
+
+def test_live_line_marks_the_argmax():
+    line = format_line(12.34, NAMES, [0.02, 0.05, 0.88, 0.03, 0.02], "G3")
+    assert line == "t= 12.3s  G1 0.02 | G2 0.05 | G3 0.88* | G4 0.03 | G5 0.02   true=G3"
+
+
+def test_posterior_log_csv_and_recognition_time(tmp_path):
+    log = PosteriorLog()
+    post = [[0.3, 0.4, 0.3], [0.2, 0.3, 0.5], [0.6, 0.2, 0.2], [0.1, 0.1, 0.8], [0.1, 0.1, 0.8],
+            [0.05, 0.05, 0.9]]
+    for k, p in enumerate(post):
+        log.add(0.1 * (k + 1), ["A", "B", "C"], p)
+    log.write_csv(tmp_path / "p.csv", "C")
+    rows = list(csv.DictReader(open(tmp_path / "p.csv")))
+    assert [r["best"] for r in rows] == ["B", "C", "A", "C", "C", "C"]
+    assert all(r["true"] == "C" for r in rows)
+    s = summarise(log, "C", reached=True, duration_s=1.2)
+    assert s.final_name == "C" and s.final_p == pytest.approx(0.9)
+    assert s.recognition_s == pytest.approx(0.6)  # updates 4, 5, 6 are the first 3 right in a row
+    assert s.recognition_frac == pytest.approx(0.5)
+    assert "final estimate C (p=0.90), correct" in s.line()
+
+
+def _run_demo(tmp_path, *args, timeout=400):
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "ros_log"), PYTHONUNBUFFERED="1")
+    return subprocess.run([str(DEMO), *args], cwd=REPO, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_demo_end_to_end(tmp_path):
+    out = tmp_path / "demo"
+    r = _run_demo(tmp_path, "--out", str(out), "--goal", "G3", "--seed", "1", "--timeout", "45")
+    msg = f"stdout:\n{r.stdout}\nstderr:\n{r.stderr}"
+    assert r.returncode == 0, msg
+    assert "did not shut down cleanly" not in r.stderr, msg
+    assert "true=G3" in r.stdout, msg
+    assert "summary: true goal G3" in r.stdout.splitlines()[-1], msg
+
+    png = (out / "demo.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    rows = list(csv.DictReader(open(out / "posteriors.csv")))
+    assert len(rows) >= 20, msg
+    assert list(rows[0].keys()) == ["t", *NAMES, "best", "true"]
+    p = np.array([[float(row[n]) for n in NAMES] for row in rows])
+    t = np.array([float(row["t"]) for row in rows])
+    assert np.all(np.isfinite(p)) and np.all(p >= 0)
+    np.testing.assert_allclose(p.sum(1), 1.0, atol=1e-5)
+    assert np.all(np.diff(t) >= -1e-9)  # observation times in order
+    assert all(row["true"] == "G3" for row in rows)
+    assert all(row["best"] == NAMES[int(np.argmax(pi))] for row, pi in zip(rows, p))
+
+    # the bag was closed properly (metadata written) and the children's logs are kept
+    assert (out / "bag" / "metadata.yaml").is_file(), msg
+    for name in ("sim_node", "navigator_node", "recognizer_node", "record_bag"):
+        assert (out / "logs" / f"{name}.log").is_file()
+
+
+def test_demo_reports_a_child_that_dies(tmp_path):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a model" * 100)
+    r = _run_demo(tmp_path, "--out", str(tmp_path / "d"), "--model", str(bad), "--no-record", "--timeout", "60")
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "exited with code 2" in r.stderr
+    assert "is not a readable checkpoint" in r.stderr  # the tail of the dead child's log
+
+
+def test_demo_rejects_an_unknown_goal(tmp_path):
+    r = _run_demo(tmp_path, "--out", str(tmp_path / "d"), "--goal", "G9", timeout=120)
+    assert r.returncode == 2
+    assert "demo: error: --goal 'G9' is not a goal of this world" in r.stderr

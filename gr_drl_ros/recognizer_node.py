@@ -78,6 +78,15 @@ def default_goals() -> tuple[list[float], list[str]]:
         return [3.6, 3.8, 4.0, 1.4, 4.0, -1.4, 3.6, -3.8, 0.4, 4.2], ["G1", "G2", "G3", "G4", "G5"]
 
 
+def _default_model() -> str:
+    """The shipped model's path; its relative name when the lookup itself fails (an ament
+    index without AMENT_PREFIX_PATH raises OSError), so the error names it at load time."""
+    try:
+        return paths.default_model()
+    except OSError:
+        return paths.DEFAULT_MODEL
+
+
 def _kind(problem) -> str:
     """A throttling key for a problem message: one per kind of problem (decimals collapsed,
     nan/inf and integers such as beam counts kept)."""
@@ -116,7 +125,7 @@ class RecognizerNode(Node):
         torch.set_num_threads(1)  # small batched MLP passes; threads only add jitter
         try:
             model_path = paths.resolve(self.params.model)
-        except FileNotFoundError as e:
+        except (FileNotFoundError, OSError) as e:
             raise ModelLoadError(f"model file not found: {e}") from None
         self.policy = load_policy(model_path)
         self.spec = self.policy.spec
@@ -168,7 +177,7 @@ class RecognizerNode(Node):
 
         goals, ids = default_goals()
         rc, fc = RecognizerConfig(), FilterConfig()
-        self.declare_parameter("model", paths.default_model(),
+        self.declare_parameter("model", _default_model(),
                                d("TD3 checkpoint (path, or a name under the package share dir)", True))
         self.declare_parameter("action_source", "cmd_vel",
                                d(f"observed action: {' or '.join(ACTION_SOURCES)} (odometry twist, for robots "

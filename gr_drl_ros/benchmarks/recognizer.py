@@ -1,0 +1,108 @@
+"""``benchmark recognizer``: in-process latency of one recogniser update, and offline throughput.
+
+- ``Recognizer.update(obs)`` (state rebuild for every goal, one batched critic/actor pass,
+  running scores, posterior) for 5 and 100 goals and each measure: p50/p99/max in ms, with
+  torch on one thread as the node runs it. Targets: p99 <= 1 ms (5 goals), <= 5 ms (100).
+- The offline path (``score_batch`` + ``posteriors_from_scores`` over 300-step trajectories,
+  5 goals): observations per second.
+
+    benchmark recognizer [--model PATH] [--updates N] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from gr_drl_ros import paths
+from gr_drl_ros.recognizer import (MEASURES, Observation, Recognizer, RecognizerConfig,
+                                   posteriors_from_scores, score_batch)
+from gr_drl_ros.td3 import ModelLoadError, load_policy
+
+
+def _observations(n: int, beams: int, seed: int = 0) -> list[Observation]:
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        ranges = rng.uniform(0.2, 7.0, beams)
+        ranges[rng.random(beams) < 0.2] = np.inf
+        out.append(Observation(0.1 * k, (float(rng.uniform(-4, 4)), float(rng.uniform(-4, 4)),
+                                         float(rng.uniform(-3, 3))), ranges,
+                               (float(rng.uniform(0, 0.5)), float(rng.uniform(-1, 1))),
+                               (float(rng.uniform(0, 0.5)), float(rng.uniform(-1, 1)))))
+    return out
+
+
+def update_latency(policy, n_goals: int, measure: str, updates: int) -> dict:
+    """Latency figures (ms) of ``updates`` calls of ``Recognizer.update``."""
+    rng = np.random.default_rng(1)
+    goals = rng.uniform(-4.5, 4.5, (n_goals, 2))
+    rec = Recognizer(policy, goals, RecognizerConfig(measure=measure))
+    obs = _observations(updates + 50, policy.spec.beams)
+    for o in obs[:50]:
+        rec.update(o)
+    times = np.empty(updates)
+    for i, o in enumerate(obs[50:]):
+        t0 = time.perf_counter()
+        rec.update(o)
+        times[i] = time.perf_counter() - t0
+    ms = times * 1e3
+    return {"benchmark": "recognizer_update", "goals": n_goals, "measure": measure, "updates": updates,
+            "p50_ms": round(float(np.percentile(ms, 50)), 4), "p99_ms": round(float(np.percentile(ms, 99)), 4),
+            "max_ms": round(float(ms.max()), 4)}
+
+
+def offline_throughput(policy, measure: str, trajectories: int = 20, steps: int = 300, n_goals: int = 5) -> dict:
+    """Observations per second of the batched offline path."""
+    rng = np.random.default_rng(2)
+    goals = rng.uniform(-4.5, 4.5, (n_goals, 2))
+    beams = policy.spec.beams
+    data = []
+    for _ in range(trajectories):
+        ranges = rng.uniform(0.2, 7.0, (steps, beams))
+        poses = np.c_[rng.uniform(-4, 4, (steps, 2)), rng.uniform(-3, 3, steps)]
+        cmds = np.c_[rng.uniform(0, 0.5, steps), rng.uniform(-1, 1, steps)]
+        prev = np.r_[[[0.0, 0.0]], cmds[:-1]]
+        data.append((ranges, poses, prev, cmds))
+    cfg = RecognizerConfig(measure=measure)
+    t0 = time.perf_counter()
+    for ranges, poses, prev, cmds in data:
+        s = score_batch(policy, ranges, poses, prev, cmds, goals, measure)
+        posteriors_from_scores(s, cfg)
+    dt = time.perf_counter() - t0
+    return {"benchmark": "recognizer_offline", "measure": measure, "goals": n_goals,
+            "observations": trajectories * steps, "obs_per_s": round(trajectories * steps / dt)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="benchmark recognizer", description=__doc__.splitlines()[0])
+    ap.add_argument("--model", default=None, help="checkpoint (default: the shipped model)")
+    ap.add_argument("--updates", type=int, default=2000, help="timed updates per case")
+    ap.add_argument("--json", action="store_true", help="one JSON line per result")
+    args = ap.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(1)
+    try:
+        policy = load_policy(paths.resolve(args.model or paths.default_model()))
+    except (FileNotFoundError, ModelLoadError) as e:
+        print(f"benchmark recognizer: {e}")
+        return 2
+    results = [update_latency(policy, g, m, args.updates) for g in (5, 100) for m in MEASURES]
+    results += [offline_throughput(policy, m) for m in MEASURES]
+    for r in results:
+        r["model"] = policy.path
+        r["hidden"] = [policy.cfg.hidden1, policy.cfg.hidden2]
+        if args.json:
+            print(json.dumps(r))
+        elif r["benchmark"] == "recognizer_update":
+            target = 1.0 if r["goals"] == 5 else 5.0
+            print(f"update {r['goals']:>3} goals {r['measure']:<10}  p50 {r['p50_ms']:.3f} ms  "
+                  f"p99 {r['p99_ms']:.3f} ms  max {r['max_ms']:.3f} ms  (target p99 <= {target:g} ms)")
+        else:
+            print(f"offline {r['goals']} goals {r['measure']:<10}  {r['obs_per_s']:,} observations/s "
+                  f"({r['observations']} observations)")
+    return 0

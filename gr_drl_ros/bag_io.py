@@ -605,10 +605,9 @@ class _Scan:
             (length,) = struct.unpack_from("<Q", data, pos + 1)
             body_start, body_end = pos + 9, pos + 9 + length
             if body_end > n:
-                if op == _OP_CHUNK or op in (_OP_MESSAGE, _OP_SCHEMA, _OP_CHANNEL) or op > 0x10 or length > n:
-                    self._truncated(pos, n, f"record 0x{op:02x} of {length} bytes cut off")
-                else:
-                    self._truncated(pos, n, f"record 0x{op:02x} cut off")
+                if op == _OP_CHUNK:
+                    self._salvage_chunk(data[body_start:])
+                self._truncated(pos, n, f"record 0x{op:02x} of {length} bytes cut off")
                 break
             body = data[body_start:body_end]
             try:
@@ -626,8 +625,8 @@ class _Scan:
     def _truncated(self, pos: int, n: int, what: str) -> None:
         self.truncated = True
         self.problems.append(f"{self.path}: truncated at byte {pos} of {n} ({what}; the recorder was "
-                             f"probably killed before closing the bag); read {len(self.messages)} "
-                             "messages up to the last complete chunk")
+                             f"probably killed before closing the bag); read the {len(self.messages)} "
+                             "messages before the cut")
 
     def _record(self, op: int, body: bytes, pos: int) -> None:
         if op == _OP_SCHEMA:
@@ -657,13 +656,33 @@ class _Scan:
                 raise ValueError("chunk CRC mismatch (data damaged)")
             self._records_in(inner)
 
-    def _records_in(self, inner: bytes) -> None:
+    def _salvage_chunk(self, partial: bytes) -> None:
+        """Read the complete records of an uncompressed chunk that was cut off."""
+        try:
+            if len(partial) < 32:
+                return
+            (clen,) = struct.unpack_from("<I", partial, 28)
+            comp = partial[32:32 + clen].decode()
+            if comp != "":
+                return  # a compressed chunk cannot be read in part
+            start = 32 + clen + 8
+            self._records_in(partial[start:], partial=True)
+        except Exception as e:  # salvage is best effort
+            log.debug("salvage of a cut chunk stopped: %s", e)
+
+    def _records_in(self, inner: bytes, partial: bool = False) -> None:
         pos, n = 0, len(inner)
         while pos < n:
             op = inner[pos]
+            if pos + 9 > n:
+                if partial:
+                    return
+                raise ValueError("record inside chunk cut off")
             (length,) = struct.unpack_from("<Q", inner, pos + 1)
             body = inner[pos + 9:pos + 9 + length]
             if len(body) != length:
+                if partial:
+                    return
                 raise ValueError("record inside chunk cut off")
             if op in (_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE):
                 self._record(op, body, pos)

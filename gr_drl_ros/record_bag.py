@@ -38,7 +38,7 @@ from rclpy.signals import SignalHandlerOptions
 from gr_drl_ros import bag_io, qos
 
 #: What the demo graph publishes (design section 1): recorded when no topic is named.
-DEFAULT_TOPICS = (qos.ODOM, qos.SCAN, qos.CMD_VEL, qos.CLOCK, qos.TRUE_GOAL, qos.CANDIDATE_GOALS,
+DEFAULT_TOPICS = (qos.ODOM, qos.SCAN, qos.CMD_VEL, qos.CLOCK, qos.TRUE_GOAL, qos.TRUE_GOAL_NAME, qos.CANDIDATE_GOALS,
                   qos.GOAL_ESTIMATE, qos.GOAL_ESTIMATE_BEST, qos.GOAL_ESTIMATE_MARKERS, qos.COLLISION)
 #: Subscription depth: deep enough that a busy executor never drops a reliable message.
 RECORD_DEPTH = 1000

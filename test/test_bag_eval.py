@@ -1,0 +1,287 @@
+"""Offline recognition over bags (gr_drl_ros/bag_eval.py): decoding, pairing, the recogniser's
+time rules, equality with the online recogniser, the CLI and its errors on bad bags."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gr_drl_ros import bag_eval, bag_io
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def small_model(tmp_path_factory):
+    """A real (untrained) checkpoint for the test map's robot and laser."""
+    from gr_drl_ros.nav_env import spec_for
+    from gr_drl_ros.td3 import TD3, TD3Config
+    from sim_bridge.world_config import load_world
+
+    path = tmp_path_factory.mktemp("model") / "small.pt"
+    TD3(spec_for(load_world("test_map")), TD3Config(hidden1=32, hidden2=32), seed=3).save(path)
+    return path
+
+
+# ---- messages as rclpy serialises them
+
+
+def _odom(t: float, x: float, y: float, yaw: float, frame="odom", child="base_link") -> bytes:
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+
+    from gr_drl_ros.conversions import sec_to_stamp, yaw_to_quaternion
+
+    m = Odometry()
+    sec_to_stamp(t, m.header.stamp)
+    m.header.frame_id, m.child_frame_id = frame, child
+    m.pose.pose.position.x, m.pose.pose.position.y = x, y
+    q = yaw_to_quaternion(yaw)
+    o = m.pose.pose.orientation
+    o.x, o.y, o.z, o.w = q
+    return serialize_message(m)
+
+
+def _scan(t: float, ranges, frame="base_scan", rmin=0.1, rmax=7.0) -> bytes:
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import LaserScan
+
+    from gr_drl_ros.conversions import sec_to_stamp
+
+    m = LaserScan()
+    sec_to_stamp(t, m.header.stamp)
+    m.header.frame_id, m.range_min, m.range_max = frame, rmin, rmax
+    m.angle_min, m.angle_max = -math.pi / 2, math.pi / 2
+    m.ranges = [float(r) for r in ranges]
+    return serialize_message(m)
+
+
+def _twist(v: float, w: float) -> bytes:
+    from geometry_msgs.msg import Twist
+    from rclpy.serialization import serialize_message
+
+    m = Twist()
+    m.linear.x, m.angular.z = v, w
+    return serialize_message(m)
+
+
+def test_topic_names_match_qos():
+    from gr_drl_ros import qos
+
+    assert (bag_eval.ODOM, bag_eval.SCAN, bag_eval.CMD_VEL) == (qos.ODOM, qos.SCAN, qos.CMD_VEL)
+    assert (bag_eval.CANDIDATE_GOALS, bag_eval.TRUE_GOAL, bag_eval.TRUE_GOAL_NAME, bag_eval.GOAL_ESTIMATE) == (
+        qos.CANDIDATE_GOALS, qos.TRUE_GOAL, qos.TRUE_GOAL_NAME, qos.GOAL_ESTIMATE)
+
+
+def test_vectorised_decoders_equal_rclpy():
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import LaserScan
+
+    from gr_drl_ros.conversions import odom_pose, scan_ranges, stamp_to_sec
+
+    rng = np.random.default_rng(1)
+    frames = ["odom", "o", "map_frame_long", "abc"]  # string lengths change the offsets
+    odoms = [_odom(rng.uniform(0, 1e4), *rng.uniform(-9, 9, 2), rng.uniform(-math.pi, math.pi),
+                   frame=frames[i % 4], child=frames[(i + 1) % 4]) for i in range(40)]
+    t, poses = bag_eval.decode_odoms(odoms)
+    for i, d in enumerate(odoms):
+        m = deserialize_message(d, Odometry)
+        assert t[i] == pytest.approx(stamp_to_sec(m.header.stamp), abs=1e-9)
+        assert poses[i] == pytest.approx(odom_pose(m), abs=1e-12)
+    scans = []
+    for i in range(30):
+        r = rng.uniform(0.0, 8.0, 180 if i % 5 else 90)
+        r[::17] = np.inf
+        r[::23] = np.nan
+        scans.append(_scan(float(i), r, frame=frames[i % 4]))
+    t, ranges = bag_eval.decode_scans(scans)
+    for i, d in enumerate(scans):
+        m = deserialize_message(d, LaserScan)
+        assert t[i] == pytest.approx(stamp_to_sec(m.header.stamp))
+        np.testing.assert_array_equal(ranges[i], scan_ranges(m))
+    cmds = [_twist(*rng.uniform(-1, 1, 2)) for _ in range(20)]
+    got = bag_eval.decode_twists(cmds)
+    from geometry_msgs.msg import Twist
+
+    for i, d in enumerate(cmds):
+        m = deserialize_message(d, Twist)
+        assert tuple(got[i]) == (m.linear.x, m.angular.z)
+
+
+def test_pairing_latest_odom_and_scan_before_each_command():
+    O, S, C = 0, 1, 2
+    kinds = np.array([C, O, C, S, C, O, S, C, C, O, S, S, C])
+    ci, oi, si, pi = bag_eval.pair_observations(kinds)
+    # the first two commands have no scan yet (the first has no odom either): not observations
+    assert ci.tolist() == [2, 3, 4, 5]
+    assert oi.tolist() == [0, 1, 1, 2]
+    assert si.tolist() == [0, 1, 1, 3]  # two scans in a row: the later one
+    assert pi.tolist() == [1, 2, 3, 4]  # prev_cmd: the command before, paired or not
+
+
+def test_time_rules_skip_small_reorders_and_restart_on_jumps():
+    t = np.array([0.0, 0.1, 0.2, 0.15, 0.3, 0.0, 0.1, 0.1])
+    taken, seg = bag_eval.time_segments(t, tolerance=0.5)
+    # 0.15 after 0.2 is a reorder; so are 0.0 and 0.1 after 0.3 (within 0.5 s)
+    assert taken.tolist() == [True, True, True, False, True, False, False, False]
+    assert seg.max() == 0
+    taken, seg = bag_eval.time_segments(t, tolerance=0.1)
+    # 0.0 after 0.3 is a jump back beyond 0.1 s: a new run; equal times are taken
+    assert taken.tolist() == [True, True, True, False, True, True, True, True]
+    assert seg.tolist() == [0, 0, 0, 0, 0, 1, 1, 1]
+
+
+def _drive_bag(path: Path, steps: int = 80, goal_switch: bool = False) -> dict:
+    """A bag as the live graph would record it, from the real world: clock/odom/scan per step,
+    then the command; candidate goals (latched) and the true goal."""
+    from rosbags.typesys.stores.ros2_jazzy import (builtin_interfaces__msg__Time as Time,
+                                                   geometry_msgs__msg__Point as Point,
+                                                   geometry_msgs__msg__Pose as Pose,
+                                                   geometry_msgs__msg__PoseArray as PoseArray,
+                                                   geometry_msgs__msg__PoseStamped as PoseStamped,
+                                                   geometry_msgs__msg__Quaternion as Quat,
+                                                   std_msgs__msg__Header as Header)
+
+    from sim_bridge.world import World
+    from sim_bridge.world_config import load_world
+
+    cfg = load_world("test_map")
+    world = World(cfg, seed=0)
+    world.reset(seed=0)
+    goals = np.array([[g.x, g.y] for g in cfg.goals])
+
+    def pa(g):
+        return bag_io.serialize(PoseArray(Header(Time(0, 0), "odom"), [
+            Pose(Point(float(x), float(y), 0.0), Quat(0.0, 0.0, 0.0, 1.0)) for x, y in g]),
+            "geometry_msgs/msg/PoseArray")
+
+    rng = np.random.default_rng(5)
+    t_ns = 1_000_000_000_000
+    with bag_io.BagWriter(path) as w:
+        w.add_topic("/odom", "nav_msgs/msg/Odometry", [bag_io.make_qos()])
+        w.add_topic("/scan", "sensor_msgs/msg/LaserScan", [bag_io.make_qos("best_effort")])
+        w.add_topic("/cmd_vel", "geometry_msgs/msg/Twist", [bag_io.make_qos()])
+        w.add_topic("/candidate_goals", "geometry_msgs/msg/PoseArray", [bag_io.make_qos(durability="transient_local")])
+        w.add_topic("/true_goal", "geometry_msgs/msg/PoseStamped", [bag_io.make_qos(durability="transient_local")])
+        w.write("/candidate_goals", t_ns, pa(goals))
+        w.write("/true_goal", t_ns + 1, bag_io.serialize(PoseStamped(Header(Time(0, 0), "odom"), Pose(
+            Point(float(goals[2, 0]), float(goals[2, 1]), 0.0), Quat(0.0, 0.0, 0.0, 1.0))),
+            "geometry_msgs/msg/PoseStamped"))
+        sim_t = 0.0
+        for i in range(steps):
+            x, y, yaw = world.pose
+            t_ns += 100_000_000
+            w.write("/odom", t_ns, _odom(sim_t, x, y, yaw))
+            w.write("/scan", t_ns + 1000, _scan(sim_t, world.scan()))
+            v, om = float(rng.uniform(0, 0.5)), float(rng.uniform(-1, 1))
+            w.write("/cmd_vel", t_ns + 5_000_000, _twist(v, om))
+            if goal_switch and i == steps // 2:
+                w.write("/candidate_goals", t_ns + 6_000_000, pa(goals[:3]))
+            world.step(v, om)
+            sim_t += 0.1
+    return {"goals": goals}
+
+
+def test_offline_equals_online_recognizer(tmp_path, small_model):
+    """The batched offline path gives what the online Recognizer gives message by message,
+    including the restart on a new goal set."""
+    from gr_drl_ros.recognizer import Observation, Recognizer, RecognizerConfig
+    from gr_drl_ros.td3 import load_policy
+
+    info = _drive_bag(tmp_path / "b", goal_switch=True)
+    policy = load_policy(small_model)
+    cfg = RecognizerConfig(measure="advantage", temperature=0.5)
+    data = bag_eval.read_bag_data(tmp_path / "b")
+    assert len(data.t) == 80
+    ev = bag_eval.evaluate_data(data, policy, cfg)
+    rec = Recognizer(policy, info["goals"], cfg)
+    for k in range(len(data.t)):
+        if k == 41:  # the 3-goal set arrived after the 41st command
+            rec.set_goals(info["goals"][:3])
+        p = rec.update(Observation(data.t[k], tuple(data.poses[k]), data.ranges[k], tuple(data.prev_cmds[k]),
+                                   tuple(data.cmds[k])))
+        np.testing.assert_allclose(ev.posteriors[k], p, atol=1e-9)
+        assert ev.goal_ids[k] == rec.goal_ids
+    assert ev.true_goal_id == "G3"
+    assert ev.segment[0] == 0 and ev.segment[-1] == 1
+
+
+def test_cli_writes_csv_and_plot(tmp_path, small_model):
+    _drive_bag(tmp_path / "b", steps=30)
+    out = subprocess.run([sys.executable, "-m", "gr_drl_ros.bag_eval", str(tmp_path / "b"), "--model",
+                          str(small_model), "--out", str(tmp_path / "ev"), "--plot", "--observability", "0.5"],
+                         capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "final answer:" in out.stdout and "true goal: G3" in out.stdout
+    lines = (tmp_path / "ev" / "posteriors.csv").read_text().splitlines()
+    assert lines[0] == "t,segment,delivered,best,p_G1,p_G2,p_G3,p_G4,p_G5" and len(lines) == 31
+    delivered = [int(r.split(",")[2]) for r in lines[1:]]
+    assert 13 <= sum(delivered) <= 17  # observability 0.5
+    assert (tmp_path / "ev" / "posteriors.png").stat().st_size > 5000
+
+
+def test_cli_bad_bags_clear_errors(tmp_path, small_model, capsys):
+    def run(path, *extra):
+        rc = bag_eval.main([str(path), "--model", str(small_model), *extra])
+        out = capsys.readouterr()
+        return rc, out.out, out.err
+
+    rc, _, err = run(tmp_path / "nope")
+    assert rc == 2 and "does not exist" in err
+    # missing required topics: named, with what the bag does have
+    with bag_io.BagWriter(tmp_path / "odom_only") as w:
+        w.add_topic("/odom", "nav_msgs/msg/Odometry")
+        w.write("/odom", 1, _odom(0.0, 0.0, 0.0, 0.0))
+    rc, _, err = run(tmp_path / "odom_only")
+    assert rc == 2 and "/scan, /cmd_vel" in err and "/odom (1)" in err
+    # corrupt
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "junk_0.mcap").write_bytes(b"not an mcap file at all" * 10)
+    rc, _, err = run(tmp_path / "junk")
+    assert rc == 2 and "not an MCAP file" in err
+    # empty
+    with bag_io.BagWriter(tmp_path / "empty") as w:
+        w.add_topic("/odom", "nav_msgs/msg/Odometry")
+    rc, _, err = run(tmp_path / "empty")
+    assert rc == 2 and "holds no messages" in err
+    # truncated inside its only chunk (no metadata either): a warning naming the cut, and the
+    # complete messages before it are still evaluated
+    _drive_bag(tmp_path / "full", steps=40)
+    data = (tmp_path / "full" / "full_0.mcap").read_bytes()
+    (tmp_path / "cut").mkdir()
+    (tmp_path / "cut" / "cut_0.mcap").write_bytes(data[: len(data) * 2 // 3])
+    rc, out, err = run(tmp_path / "cut")
+    assert rc == 0, err
+    assert "truncated at byte" in err and "final answer:" in out
+    n = int(out.split(":")[1].split()[0])
+    assert 20 <= n < 40  # about two thirds of the 40 observations
+    # no goal set in the bag: a clear error, or the world's goals on request
+    with bag_io.BagWriter(tmp_path / "nogoals") as w:
+        for name, t in (("/odom", "nav_msgs/msg/Odometry"), ("/scan", "sensor_msgs/msg/LaserScan"),
+                        ("/cmd_vel", "geometry_msgs/msg/Twist")):
+            w.add_topic(name, t)
+        w.write("/odom", 1, _odom(0.0, -4.0, 0.0, 0.0))
+        w.write("/scan", 2, _scan(0.0, [3.0] * 180))
+        w.write("/cmd_vel", 3, _twist(0.2, 0.0))
+    rc, _, err = run(tmp_path / "nogoals")
+    assert rc == 2 and "no candidate_goals message" in err
+    rc, out, err = run(tmp_path / "nogoals", "--world", "test_map")
+    assert rc == 0, err
+    assert "1 observations" in out
+
+
+def test_core_imports_without_rclpy(tmp_path, small_model):
+    _drive_bag(tmp_path / "b", steps=10)
+    code = ("import sys; sys.modules['rclpy'] = None\n"
+            "for m in ('geometry_msgs', 'nav_msgs', 'sensor_msgs', 'std_msgs'): sys.modules[m] = None\n"
+            "from gr_drl_ros import bag_eval\n"
+            f"sys.exit(bag_eval.main([{str(tmp_path / 'b')!r}, '--model', {str(small_model)!r}]))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "final answer:" in out.stdout

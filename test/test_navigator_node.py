@@ -169,6 +169,30 @@ def test_node_drives_with_the_actor_follows_goal_topic_and_survives_bad_input(ro
         # at the goal: one zero twist and one log line
         assert sim.observe(t + 0.1, (g4.x + 0.1, g4.y, 0.0), r) == (0.0, 0.0)
         assert node.wait_for_output("goal G4 reached", 20.0), node.output()
+
+        # a new goal by parameter, live; a bad one and a read-only one are refused with a reason
+        from rclpy.parameter import Parameter
+        from rclpy.parameter_client import AsyncParameterClient
+
+        client = AsyncParameterClient(sim.node, "navigator_node")
+        assert sim.spin_until(client.services_are_ready, 30.0)
+
+        def set_param(name, value):
+            fut = client.set_parameters([Parameter(name, value=value)])
+            assert sim.spin_until(fut.done, 30.0)
+            return fut.result().results[0]
+
+        assert set_param("goal_name", "G5").successful
+        assert sim.spin_until(lambda: sim.true_goal_name == "G5", 30.0), node.output()
+        g5 = TEST_MAP.goal_by_name("G5")
+        pose = (g4.x + 0.1, g4.y, 0.0)
+        got = sim.observe(t + 0.2, pose, r)
+        want = compute_command(policy, pose, _as_received(r), (0.0, 0.0), NavGoal("G5", g5.x, g5.y), 0.3)
+        assert got == pytest.approx((want.v, want.omega), abs=1e-5)
+        bad = set_param("goal_name", "G9")
+        assert not bad.successful and "is not a goal of world 'test_map'" in bad.reason
+        ro = set_param("model", "other.pt")
+        assert not ro.successful
         assert node.alive()
     finally:
         sim.node.destroy_node()
@@ -249,9 +273,13 @@ def test_shipped_model_drives_sim_node_to_the_goal(ros):
         assert ok, f"robot at {w.pose}, {w.dist(g3):.2f} m from G3\n{nav.output()}\n{sim.output()}"
         assert nav.wait_for_output("goal G3 reached", 30.0), nav.output()
         assert w.true_goal_name == "G3"
-        # stopped there: the pose stays put (the sim keeps stepping)
+        # stopped there: once the zero command is in (a command or two may still be in flight
+        # at the time of the log line), the pose stays put while the sim keeps stepping
+        n = len(w.path)
+        assert w.spin_until(lambda: len(w.path) > n + 5, 60.0)
         n, here = len(w.path), w.pose
         assert w.spin_until(lambda: len(w.path) > n + 20, 60.0)
+        assert w.dist(g3) < TEST_MAP.goal_tolerance + 0.15
         assert math.hypot(w.pose[0] - here[0], w.pose[1] - here[1]) < 1e-6
     finally:
         w.node.destroy_node()

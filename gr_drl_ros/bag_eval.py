@@ -12,10 +12,13 @@ Runs the same recogniser core (:mod:`gr_drl_ros.recognizer`) and filters
    numpy (rosbags' deserialiser is the fallback for anything unusual, e.g. big-endian data).
 2. Pair them as the live node does (:func:`pair_observations`): each ``cmd_vel`` is one
    observation with the latest ``odom`` and ``scan`` received before it, the previous
-   ``cmd_vel`` as ``prev_cmd`` ((0, 0) for the first), and the odometry stamp as its time.
-3. Apply the recogniser's time rules (:func:`time_segments`: an observation older than the
-   last by at most ``reorder_tolerance_s`` is skipped, older by more restarts the scores) and
-   the goal set in force (``candidate_goals``; a new set restarts the scores).
+   ``cmd_vel`` (clamped to the model's limits) as ``prev_cmd``, and the odometry stamp as
+   its time.
+3. Follow the node's bookkeeping message by message (:func:`evaluate_data`): the goal set in
+   force (the node's start goals, then ``candidate_goals``; a different set restarts), the
+   time rules (older than the last update by at most ``reorder_tolerance_s``: skipped; by
+   more: restart), validation, the online observation filter; ``prev_cmd`` is (0, 0) after
+   every restart.
 4. Score every observation against every goal in one batched pass
    (:func:`gr_drl_ros.recognizer.score_batch`) and turn running scores into posteriors
    (:func:`gr_drl_ros.recognizer.posteriors_from_scores`).
@@ -174,56 +177,29 @@ def decode_scans(datas: Sequence[bytes]) -> tuple[np.ndarray, list[np.ndarray]]:
 # Pairing and time rules (pure; the live node follows the same rules message by message)
 
 
-def pair_observations(kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Pair a receive-ordered stream of odom/scan/cmd events into observations.
+def pair_observations(kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pair a receive-ordered stream of odom/scan/cmd events as ``recognizer_node`` does.
 
-    Each command is one observation with the latest odometry and scan received before it;
-    commands before the first odometry or scan are not observations (nothing to pair them
-    with) but still become the ``prev_cmd`` of the next one.
+    Each command is paired with the latest odometry and the latest scan received before it
+    (the state it was chosen in). A command with no odometry or no scan before it is no
+    observation, but still becomes the ``prev_cmd`` of the next one.
 
     Args:
         kinds: (E,) event kinds in receive order: 0 odom, 1 scan, 2 cmd.
     Returns:
-        (cmd_index, odom_index, scan_index, prev_cmd_index) for every observation: indices
-        into the per-kind sequences (the k-th cmd, the j-th odom, ...); ``prev_cmd_index`` is
-        -1 for the first command of the stream (then prev_cmd = (0, 0)).
+        (odom_index, scan_index) per command, in command order: indices into the odometry
+        and scan sequences, -1 where there is none yet.
     """
     kinds = np.asarray(kinds)
     pos = np.arange(len(kinds))
+    is_cmd = kinds == _KIND_CMD
 
     def latest(kind):
         is_k = kinds == kind
-        seq = np.cumsum(is_k) - 1  # index of the latest event of this kind at each position
-        return np.where(np.maximum.accumulate(np.where(is_k, pos, -1)) >= 0, seq, -1)
+        seen = np.maximum.accumulate(np.where(is_k, pos, -1)) >= 0 if len(kinds) else np.zeros(0, bool)
+        return np.where(seen, np.cumsum(is_k) - 1, -1)[is_cmd]
 
-    lo, ls = latest(_KIND_ODOM), latest(_KIND_SCAN)
-    is_cmd = kinds == _KIND_CMD
-    cmd_idx = np.cumsum(is_cmd)[is_cmd] - 1
-    o, s = lo[is_cmd], ls[is_cmd]
-    ok = (o >= 0) & (s >= 0)
-    return cmd_idx[ok], o[ok], s[ok], cmd_idx[ok] - 1
-
-
-def time_segments(t: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
-    """The recogniser's time rules over a whole stream.
-
-    An observation older than the last one taken by at most ``tolerance`` seconds is skipped;
-    older by more restarts the recogniser (a looping bag, a reset simulator).
-
-    Returns:
-        (taken (T,) bool, segment id (T,) int: observations with the same id share one run).
-    """
-    taken = np.zeros(len(t), bool)
-    seg = np.zeros(len(t), int)
-    last, sid = None, 0
-    for i, ti in enumerate(np.asarray(t, dtype=np.float64)):
-        if last is not None and ti < last:
-            if last - ti <= tolerance:
-                seg[i] = sid
-                continue
-            sid += 1
-        taken[i], seg[i], last = True, sid, ti
-    return taken, seg
+    return latest(_KIND_ODOM), latest(_KIND_SCAN)
 
 
 # --------------------------------------------------------------------------------------------
@@ -232,33 +208,42 @@ def time_segments(t: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarr
 
 @dataclass
 class BagData:
-    """What a bag holds for recognition, decoded."""
+    """What a bag holds for recognition, decoded, in receive order."""
 
     path: str
-    t: np.ndarray  #: (T,) observation times (odometry stamps), s
-    recv_ns: np.ndarray  #: (T,) receive time of each observation's command, ns
-    poses: np.ndarray  #: (T, 3)
-    ranges: np.ndarray  #: (T, beams)
-    prev_cmds: np.ndarray  #: (T, 2)
-    cmds: np.ndarray  #: (T, 2)
-    goal_sets: list[tuple[int, np.ndarray]]  #: (receive ns, (G, 2)) of every candidate_goals message
-    true_goal: Optional[tuple[float, float]]
+    cmds: np.ndarray  #: (K, 2) every finite cmd_vel (v, omega), in receive order
+    cmd_recv: np.ndarray  #: (K,) their receive times, ns
+    cmd_odom: np.ndarray  #: (K,) index of the latest odometry before each command (-1: none)
+    cmd_scan: np.ndarray  #: (K,) index of the latest scan before each command (-1: none)
+    odom_t: np.ndarray  #: (No,) odometry stamps, s
+    odom_poses: np.ndarray  #: (No, 3)
+    scans: list  #: (Ns,) ranges per scan
+    goal_sets: list  #: (receive ns, (G, 2)) of every candidate_goals message
+    true_goal: Optional[tuple]
     true_goal_name: str
-    estimates: list[dict] = field(default_factory=list)  #: recorded goal_estimate messages, decoded
-    problems: list[str] = field(default_factory=list)
+    estimates: list = field(default_factory=list)  #: recorded goal_estimate messages, decoded
+    problems: list = field(default_factory=list)
+
+    @property
+    def paired(self) -> np.ndarray:
+        """(K,) commands that have an odometry and a scan before them (observations)."""
+        return (self.cmd_odom >= 0) & (self.cmd_scan >= 0)
 
 
-def _topic(bag: bag_io.Bag, name: str) -> Optional[str]:
-    """The bag's full name for a relative topic (``odom`` -> ``/odom`` or ``/robot1/odom``)."""
+def _topic(bag: bag_io.Bag, name: str, ns: str) -> str:
+    """The bag's full name for a relative topic (``odom`` -> ``/odom``, or ``/robot1/odom``
+    when that is the only match)."""
+    if ns:
+        return f"{ns}/{name}"
     full = bag_io.normalize_topic(name)
     if full in bag.topics:
         return full
-    cands = [t for t in bag.topics if t.endswith("/" + name.lstrip("/"))]
-    return cands[0] if len(cands) == 1 else None
+    cands = [t for t in bag.topics if t.endswith("/" + name)]
+    return cands[0] if len(cands) == 1 else full
 
 
 def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
-    """Decode and pair a bag's odometry, scans and commands (see the module docstring).
+    """Decode a bag's odometry, scans, commands, goal sets, true goal and recorded estimates.
 
     Args:
         path: the bag.
@@ -266,17 +251,16 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
             plain names, or the only namespaced match.
     Raises:
         bag_io.BagError: unreadable bag, or no messages on odom/scan/cmd_vel
-            (:class:`bag_io.MissingTopicsError`).
+            (:class:`bag_io.MissingTopicsError` names them).
     """
     bag = bag_io.open_bag(path)
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
-    names = {rel: (f"{ns}/{rel}" if ns else _topic(bag, rel)) for rel in
+    names = {rel: _topic(bag, rel, ns) for rel in
              (ODOM, SCAN, CMD_VEL, CANDIDATE_GOALS, TRUE_GOAL, TRUE_GOAL_NAME, GOAL_ESTIMATE)}
-    bag.require([names[r] or bag_io.normalize_topic(f"{ns}/{r}" if ns else r) for r in REQUIRED])
+    bag.require([names[r] for r in REQUIRED])
     kind_of = {names[ODOM]: _KIND_ODOM, names[SCAN]: _KIND_SCAN, names[CMD_VEL]: _KIND_CMD}
-    streams: dict[int, list[bytes]] = {0: [], 1: [], 2: []}
-    kinds, cmd_recv = [], []
-    goal_sets, est_msgs = [], []
+    streams: dict[int, list] = {0: [], 1: [], 2: []}
+    kinds, cmd_recv, goal_sets, est_msgs = [], [], [], []
     true_goal, true_name = None, ""
     for m in bag.messages():
         k = kind_of.get(m.topic)
@@ -287,7 +271,8 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
                 cmd_recv.append(m.timestamp)
         elif m.topic == names[CANDIDATE_GOALS]:
             pa = bag_io.deserialize(m.data, m.msgtype)
-            goal_sets.append((m.timestamp, np.array([[p.position.x, p.position.y] for p in pa.poses]).reshape(-1, 2)))
+            goal_sets.append((m.timestamp, np.array([[p.position.x, p.position.y] for p in pa.poses],
+                                                    dtype=np.float64).reshape(-1, 2)))
         elif m.topic == names[TRUE_GOAL]:
             ps = bag_io.deserialize(m.data, m.msgtype)
             true_goal = (ps.pose.position.x, ps.pose.position.y)
@@ -295,42 +280,39 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
             true_name = bag_io.deserialize(m.data, m.msgtype).data
         elif m.topic == names[GOAL_ESTIMATE]:
             est_msgs.append(m)
-    odom_t, odom_poses = decode_odoms(streams[_KIND_ODOM])
-    _, scan_ranges = decode_scans(streams[_KIND_SCAN])
-    cmds_all = decode_twists(streams[_KIND_CMD])
-    ci, oi, si, pi = pair_observations(np.asarray(kinds, dtype=np.int8))
-    beams = {len(scan_ranges[j]) for j in si} if len(si) else {0}
     problems = list(bag.problems)
-    if len(beams) > 1:
-        common = max(beams, key=lambda b: sum(1 for j in si if len(scan_ranges[j]) == b))
-        keep = np.array([len(scan_ranges[j]) == common for j in si])
-        problems.append(f"{names[SCAN]}: scans with {sorted(beams)} beams; kept the {common}-beam ones")
-        ci, oi, si, pi = ci[keep], oi[keep], si[keep], pi[keep]
-    zero = np.zeros((1, 2))
-    prev = np.where((pi >= 0)[:, None], cmds_all[np.maximum(pi, 0)], zero)
-    est = decode_estimates(est_msgs)
-    return BagData(str(path), odom_t[oi], np.asarray(cmd_recv, dtype=np.int64)[ci], odom_poses[oi],
-                   np.stack([scan_ranges[j] for j in si]) if len(si) else np.zeros((0, 0)),
-                   prev, cmds_all[ci], goal_sets, true_goal, true_name, est, problems)
+    odom_t, odom_poses = decode_odoms(streams[_KIND_ODOM])
+    _, scans = decode_scans(streams[_KIND_SCAN])
+    cmds = decode_twists(streams[_KIND_CMD])
+    kinds = np.asarray(kinds, dtype=np.int8)
+    # a non-finite command is dropped by the live node (it does not become prev_cmd either)
+    finite = np.all(np.isfinite(cmds), axis=1)
+    if not finite.all():
+        problems.append(f"{names[CMD_VEL]}: {int((~finite).sum())} non-finite commands skipped")
+        cmd_pos = np.flatnonzero(kinds == _KIND_CMD)
+        keep = np.ones(len(kinds), bool)
+        keep[cmd_pos[~finite]] = False
+        kinds, cmds = kinds[keep], cmds[finite]
+        cmd_recv = list(np.asarray(cmd_recv)[finite])
+    cmd_odom, cmd_scan = pair_observations(kinds)
+    return BagData(str(path), cmds.reshape(-1, 2), np.asarray(cmd_recv, dtype=np.int64),
+                   cmd_odom, cmd_scan, odom_t, odom_poses, scans,
+                   goal_sets, true_goal, true_name, decode_estimates(est_msgs), problems)
 
 
 def decode_estimates(msgs: list) -> list[dict]:
-    """Recorded ``goal_estimate`` messages -> ``{"t", "recv_ns", "ids", "p"}`` dicts.
-
-    Understands the recogniser node's message (see ``recognizer_node``'s docstring); any
-    message that does not decode is skipped with a warning.
-    """
+    """Recorded ``goal_estimate`` messages (sensor_msgs/JointState: ``name`` = goal ids,
+    ``position`` = posterior, ``header.stamp`` = observation time) -> dicts with ``t``,
+    ``recv_ns``, ``ids``, ``p``. Messages of another type are skipped with a warning."""
     out = []
     for m in msgs:
-        try:
-            out.append(_decode_estimate(bag_io.deserialize(m.data, m.msgtype), m.msgtype, m.timestamp))
-        except Exception as e:  # a foreign or damaged estimate must not stop the evaluation
-            log.warning("goal_estimate at %d ns: cannot decode %s (%s)", m.timestamp, m.msgtype, e)
+        if m.msgtype != "sensor_msgs/msg/JointState":
+            log.warning("goal_estimate of type %s is not understood; skipped", m.msgtype)
+            continue
+        js = bag_io.deserialize(m.data, m.msgtype)
+        out.append({"t": js.header.stamp.sec + js.header.stamp.nanosec * 1e-9, "recv_ns": m.timestamp,
+                    "ids": list(js.name), "p": np.asarray(js.position, dtype=np.float64)})
     return out
-
-
-def _decode_estimate(msg, msgtype: str, recv_ns: int) -> dict:
-    raise ValueError(f"unsupported goal_estimate type {msgtype}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -339,12 +321,12 @@ def _decode_estimate(msg, msgtype: str, recv_ns: int) -> dict:
 
 @dataclass
 class BagEvaluation:
-    """Offline posteriors of a bag.
+    """Offline posteriors of a bag, one row per observation offered to the recogniser.
 
     Attributes:
         t: (T,) observation times (s).
         segment: (T,) run id (a new run after a time jump back or a new goal set).
-        delivered: (T,) whether the observation reached the recogniser (filters, time rules).
+        delivered: (T,) whether the filters delivered it (an update of the posterior).
         goal_ids: per row, the ids of the goals its posterior is over.
         posteriors: per row, the posterior (G,) after that observation.
         true_goal_id: the true goal matched to the final goal set (None if unknown).
@@ -357,101 +339,164 @@ class BagEvaluation:
     t: np.ndarray
     segment: np.ndarray
     delivered: np.ndarray
-    goal_ids: list[list[str]]
-    posteriors: list[np.ndarray]
+    goal_ids: list
+    posteriors: list
     true_goal_id: Optional[str]
     final_id: Optional[str]
     recorded_max_abs_diff: Optional[float] = None
     n_matched: int = 0
-    problems: list[str] = field(default_factory=list)
+    problems: list = field(default_factory=list)
 
     @property
     def correct(self) -> Optional[bool]:
         return None if self.true_goal_id is None or self.final_id is None else self.final_id == self.true_goal_id
 
 
-def goals_in_force(data: BagData, fallback: Optional[np.ndarray] = None) -> np.ndarray:
-    """(T,) index into ``data.goal_sets`` of the set in force at each observation (-1: none,
-    or ``len(goal_sets)`` for ``fallback`` when given and the bag has no earlier set)."""
-    recv = np.array([g[0] for g in data.goal_sets], dtype=np.int64)
-    idx = np.searchsorted(recv, data.recv_ns, side="right") - 1 if len(recv) else np.full(len(data.t), -1)
-    if fallback is not None:
-        idx = np.where(idx < 0, len(data.goal_sets), idx)
-    return idx
+def _goal_ids(goals: np.ndarray, known: Optional[np.ndarray], known_ids: Optional[Sequence[str]]) -> list:
+    """Ids as ``recognizer_node`` gives topic goals: the id of the known (parameter/world) goal
+    within 1 mm, else ``P<i>``; all ``P<i>`` if that would duplicate an id."""
+    ids = []
+    for i, (x, y) in enumerate(goals):
+        if known is not None and len(known):
+            d = np.hypot(known[:, 0] - x, known[:, 1] - y)
+            if d.min() < 1e-3:
+                ids.append(known_ids[int(np.argmin(d))])
+                continue
+        ids.append(f"P{i + 1}")
+    return ids if len(set(ids)) == len(ids) else [f"P{i + 1}" for i in range(len(goals))]
 
 
-def evaluate_data(data: BagData, policy, rcfg, fcfg=None, fallback_goals: Optional[np.ndarray] = None,
-                  goal_ids: Optional[Sequence[str]] = None) -> BagEvaluation:
-    """Run the recogniser core over decoded bag data (see the module docstring).
+def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[np.ndarray] = None,
+                  world_ids: Optional[Sequence[str]] = None) -> BagEvaluation:
+    """Run the recogniser core over decoded bag data exactly as ``recognizer_node`` would have.
+
+    The bookkeeping follows the node message by message (goal sets, time rules, validation,
+    the online filter, ``prev_cmd`` clamped to the model's limits and zeroed on every
+    restart); the scoring is one batched pass per goal set and the posteriors a cumulative
+    sum per run.
 
     Args:
         data: from :func:`read_bag_data`.
         policy: :func:`gr_drl_ros.td3.load_policy` result.
         rcfg: :class:`gr_drl_ros.recognizer.RecognizerConfig`.
         fcfg: :class:`gr_drl_ros.filters.FilterConfig` (None: everything delivered, no noise).
-        fallback_goals: (G, 2) goals for observations before any ``candidate_goals`` message.
-        goal_ids: ids for the goals (default ``G1..GG``, as the recogniser names them).
+        world_goals, world_ids: the goals the node starts with (its ``goals``/``goal_ids``
+            parameters; ids of topic goals are matched to them). Used until the bag's first
+            ``candidate_goals`` message.
     Raises:
-        ValueError: no goal set for any observation, or a bad goal set.
+        ValueError: no goal set at all, a bad goal set, or no observation.
     """
     from gr_drl_ros import filters, recognizer
 
-    sets = [g for _, g in data.goal_sets] + ([np.asarray(fallback_goals, float)] if fallback_goals is not None else [])
-    epoch = goals_in_force(data, fallback_goals)
+    spec = policy.spec
     problems = list(data.problems)
-    T = len(data.t)
+    known = None if world_goals is None else np.asarray(world_goals, dtype=np.float64).reshape(-1, 2)
+    sets: list[tuple[np.ndarray, list]] = []
+    if known is not None:
+        sets.append(recognizer.check_goals(known, world_ids))
+    for _, g in data.goal_sets:
+        sets.append(recognizer.check_goals(g, _goal_ids(g, known, world_ids)))
+    recv = np.array([r for r, _ in data.goal_sets], dtype=np.int64)
+    # index into ``sets`` of the goal set in force at each command (-1: none yet)
+    epoch = np.searchsorted(recv, data.cmd_recv, side="right") - 1 + (1 if known is not None else 0)
+    if known is None:
+        epoch = np.where(epoch < 0, -1, epoch)
+    if not sets:
+        raise ValueError(f"bag '{data.path}': no {CANDIDATE_GOALS} message and no goals given (--world)")
+    filt = filters.ObservationFilter(fcfg) if fcfg is not None and not fcfg.passthrough else None
+    v_max, w_max = spec.v_max, spec.omega_max
+
+    def clamp(c):
+        return (min(max(float(c[0]), 0.0), v_max), min(max(float(c[1]), -w_max), w_max))
+
+    rows_t, rows_run, rows_set, rows_del = [], [], [], []
+    rows_pose, rows_rng, rows_prev, rows_cmd = [], [], [], []
+    cur_set, cur_goals, run, last_t, prev = -1, None, -1, None, (0.0, 0.0)
+    n_skipped = {"order": 0, "invalid": 0, "nogoals": 0}
+    for k in range(len(data.cmds)):
+        cmd = (float(data.cmds[k, 0]), float(data.cmds[k, 1]))
+        e = int(epoch[k])
+        if e != cur_set and e >= 0:
+            g, ids = sets[e]
+            same = cur_goals is not None and np.array_equal(g, cur_goals[0]) and ids == cur_goals[1]
+            cur_set = e
+            if not same:  # a new goal set: the node restarts (scores, filter, prev_cmd)
+                cur_goals, run, last_t, prev = (g, ids), run + 1, None, (0.0, 0.0)
+                if filt is not None:
+                    filt.reset()
+        o, sc = int(data.cmd_odom[k]), int(data.cmd_scan[k])
+        if o < 0 or sc < 0 or cur_goals is None:
+            n_skipped["nogoals"] += cur_goals is None and o >= 0 and sc >= 0
+            prev = clamp(cmd)
+            continue
+        t = float(data.odom_t[o])
+        obs_prev = prev
+        prev = clamp(cmd)  # the node's ``finally``: the command becomes the next prev_cmd
+        if last_t is not None and t < last_t:
+            if last_t - t <= rcfg.reorder_tolerance_s:
+                n_skipped["order"] += 1
+                continue
+            run, last_t, obs_prev = run + 1, None, (0.0, 0.0)  # time went back: restart
+            if filt is not None:
+                filt.reset()
+        obs = recognizer.Observation(t, tuple(data.odom_poses[o]), data.scans[sc], obs_prev, cmd)
+        try:
+            obs.validate(spec)
+        except ValueError as err:
+            n_skipped["invalid"] += 1
+            log.debug("observation %d skipped: %s", k, err)
+            continue
+        seen = obs if filt is None else filt.apply(obs)
+        delivered = seen is not None
+        if delivered:
+            last_t = t
+        s = seen if delivered else obs
+        rows_t.append(t)
+        rows_run.append(run)
+        rows_set.append(cur_set)
+        rows_del.append(delivered)
+        rows_pose.append(s.pose)
+        rows_rng.append(np.asarray(s.ranges, dtype=np.float64))
+        rows_prev.append(s.prev_cmd)
+        rows_cmd.append(s.cmd)
+    for key, what in (("order", "out-of-order observations skipped"),
+                      ("invalid", "observations failed validation (non-finite pose, beam count)"),
+                      ("nogoals", "observations before any goal set skipped")):
+        if n_skipped[key]:
+            problems.append(f"{n_skipped[key]} {what}")
+    T = len(rows_t)
     if T == 0:
-        raise ValueError(f"bag '{data.path}': no observation (no {CMD_VEL} message after an {ODOM} and a {SCAN})")
-    if np.all(epoch < 0):
-        raise ValueError(f"bag '{data.path}': no {CANDIDATE_GOALS} message before any observation; "
-                         "give the goals with --world or --goals")
-    if np.any(epoch < 0):
-        problems.append(f"{int(np.sum(epoch < 0))} observations before the first {CANDIDATE_GOALS} were not scored")
-    checked = {}
-    for e in set(int(x) for x in epoch if x >= 0):
-        checked[e] = recognizer.check_goals(sets[e], None if goal_ids is None or len(goal_ids) != len(sets[e]) else goal_ids)
-    taken, tseg = time_segments(data.t, rcfg.reorder_tolerance_s)
-    if fcfg is not None:
-        mask, noisy = filters.filter_arrays(data.poses, data.ranges, data.prev_cmds, data.cmds, fcfg)
-    else:
-        mask = np.ones(T, bool)
-        noisy = {"poses": data.poses, "ranges": data.ranges, "prev_cmds": data.prev_cmds, "cmds": data.cmds}
-    scored = epoch >= 0
-    # a run restarts at a time jump back and at every new goal set (the recogniser resets)
-    run_key = np.stack([tseg, epoch], 1)
-    new_run = np.ones(T, bool)
-    new_run[1:] = np.any(run_key[1:] != run_key[:-1], axis=1)
-    segment = np.cumsum(new_run) - 1
-    posts: list[Optional[np.ndarray]] = [None] * T
-    ids_rows: list[list[str]] = [[] for _ in range(T)]
-    for e, (goals, ids) in checked.items():
-        rows = np.flatnonzero(epoch == e)
-        sc = recognizer.score_batch(policy, noisy["ranges"][rows], noisy["poses"][rows], noisy["prev_cmds"][rows],
-                                    noisy["cmds"][rows], goals, rcfg.measure, rcfg.sigma, rcfg.critic_head)
-        for sid in np.unique(segment[rows]):
-            sel = segment[rows] == sid
-            r = rows[sel]
-            _, post = recognizer.posteriors_from_scores(sc[sel], rcfg, delivered=(mask & taken)[r])
-            for k, row in enumerate(r):
-                posts[row] = post[k]
-                ids_rows[row] = ids
-    delivered = mask & taken & scored
-    keep = np.flatnonzero(scored)
-    final = keep[-1]
-    final_ids = ids_rows[final]
-    final_id = final_ids[int(np.argmax(posts[final]))]
-    true_id = match_true_goal(data, checked[int(epoch[final])][0], final_ids)
-    ev = BagEvaluation(data.t[keep], segment[keep], delivered[keep], [ids_rows[i] for i in keep],
-                       [posts[i] for i in keep], true_id, final_id, problems=problems)
+        raise ValueError(f"bag '{data.path}': no observation could be made (each needs a {CMD_VEL} "
+                         f"after an {ODOM} and a {SCAN}, and a goal set)")
+    t_arr, run_arr, set_arr, del_arr = (np.array(rows_t), np.array(rows_run), np.array(rows_set),
+                                        np.array(rows_del, bool))
+    poses, ranges = np.array(rows_pose, dtype=np.float64), np.stack(rows_rng)
+    prevs, cmds = np.array(rows_prev, dtype=np.float64), np.array(rows_cmd, dtype=np.float64)
+    step = np.zeros((T, 0))
+    posts: list = [None] * T
+    ids_rows: list = [None] * T
+    for e in np.unique(set_arr):
+        rows = np.flatnonzero(set_arr == e)
+        goals, ids = sets[int(e)]
+        step = recognizer.score_batch(policy, ranges[rows], poses[rows], prevs[rows], cmds[rows], goals,
+                                      rcfg.measure, rcfg.sigma, rcfg.critic_head)
+        for r_id in np.unique(run_arr[rows]):
+            sel = run_arr[rows] == r_id
+            rr = rows[sel]
+            _, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[rr])
+            for j, row in enumerate(rr):
+                posts[row], ids_rows[row] = post[j], ids
+    final_ids = ids_rows[-1]
+    final_id = final_ids[int(np.argmax(posts[-1]))]
+    true_id = match_true_goal(data, sets[int(set_arr[-1])][0], final_ids)
+    ev = BagEvaluation(t_arr, run_arr, del_arr, ids_rows, posts, true_id, final_id, problems=problems)
     compare_recorded(ev, data)
     return ev
 
 
-def match_true_goal(data: BagData, goals: np.ndarray, ids: list[str], tol: float = 0.05) -> Optional[str]:
-    """The id of the true goal among ``goals``: by name if it is one of ``ids``, else the goal
-    within ``tol`` metres of the ``true_goal`` position."""
-    if data.true_goal_name and data.true_goal_name in ids and data.true_goal is None:
-        return data.true_goal_name
+def match_true_goal(data: BagData, goals: np.ndarray, ids: list, tol: float = 0.05) -> Optional[str]:
+    """The id of the true goal among ``goals``: the goal within ``tol`` metres of the
+    ``true_goal`` position, else its name (``true_goal/name``) if that is one of ``ids``."""
     if data.true_goal is not None:
         d = np.hypot(goals[:, 0] - data.true_goal[0], goals[:, 1] - data.true_goal[1])
         if d.min() <= tol:
@@ -463,23 +508,24 @@ def match_true_goal(data: BagData, goals: np.ndarray, ids: list[str], tol: float
 
 def compare_recorded(ev: BagEvaluation, data: BagData, time_tol: float = 1e-6) -> None:
     """Fill ``recorded_max_abs_diff``: each recorded estimate against the offline posterior of
-    the observation with the same time (the last such row)."""
+    the delivered observation with the same time and goal ids (rows are searched in order,
+    so a looping bag matches each pass)."""
     if not data.estimates or not len(ev.t):
         return
-    order = np.argsort(ev.t, kind="stable")
-    ts = ev.t[order]
-    worst, n = 0.0, 0
+    rows = np.flatnonzero(ev.delivered)
+    worst, n, j = 0.0, 0, 0
     for est in data.estimates:
-        j = np.searchsorted(ts, est["t"] + time_tol, side="right") - 1
-        if j < 0 or abs(ts[j] - est["t"]) > time_tol:
+        k = j
+        while k < len(rows) and abs(ev.t[rows[k]] - est["t"]) > time_tol:
+            k += 1
+        if k == len(rows):
             continue
-        row = order[j]
+        row = rows[k]
+        j = k + 1
         p = ev.posteriors[row]
-        if len(p) != len(est["p"]):
+        if list(est["ids"]) != list(ev.goal_ids[row]) or len(p) != len(est["p"]):
             continue
-        if est.get("ids") and list(est["ids"]) != list(ev.goal_ids[row]):
-            continue
-        worst = max(worst, float(np.max(np.abs(np.asarray(est["p"]) - p))))
+        worst = max(worst, float(np.max(np.abs(est["p"] - p))))
         n += 1
     ev.recorded_max_abs_diff, ev.n_matched = (worst if n else None), n
 
@@ -527,6 +573,26 @@ def write_plot(ev: BagEvaluation, path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def node_goals(world: Optional[str], data: BagData) -> tuple[Optional[np.ndarray], Optional[list]]:
+    """The goal set ``recognizer_node`` starts with, as far as the bag tells.
+
+    The node's default is every goal of the test map (``goals``/``goal_ids`` parameters); a
+    demo run passes a subset by id. With a recorded ``goal_estimate`` the ids it names are
+    taken (in its order) from the world (``world``, default ``test_map``); otherwise all of
+    the world's goals. Goals from ``candidate_goals`` messages in the bag take over from them
+    as they arrive, with ids matched to these.
+    """
+    from sim_bridge.world_config import load_world
+
+    w = load_world(world or "test_map")
+    by_id = {g.name: (g.x, g.y) for g in w.goals}
+    if data.estimates and all(i in by_id for i in data.estimates[0]["ids"]):
+        ids = list(data.estimates[0]["ids"])
+    else:
+        ids = [g.name for g in w.goals]
+    return np.array([by_id[i] for i in ids], dtype=np.float64), ids
+
+
 def build_parser() -> argparse.ArgumentParser:
     from gr_drl_ros import filters, recognizer
 
@@ -544,7 +610,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--snr-db", type=float, default=50.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--namespace", default="", help="robot namespace of the topics (/robot1)")
-    ap.add_argument("--world", default=None, help="take the goals from this world when the bag has none")
+    ap.add_argument("--world", default=None,
+                    help="world whose goals the recogniser started with (default: test_map, as the node)")
     ap.add_argument("--out", default=None, help="directory for posteriors.csv (and .png with --plot)")
     ap.add_argument("--plot", action="store_true", help="also write posteriors.png")
     ap.add_argument("--json", action="store_true", help="print one JSON line with the result")
@@ -563,17 +630,11 @@ def main(argv: Optional[list[str]] = None) -> int:
         fcfg = filters.FilterConfig(observability=args.observability, mode=args.mode, noise=args.noise,
                                     snr_db=args.snr_db, seed=args.seed)
         data = read_bag_data(args.bag, args.namespace)
-        for p in data.problems:
-            print(f"evaluate bag: warning: {p}", file=sys.stderr)
-        fallback, ids = None, None
-        if args.world:
-            from sim_bridge.world_config import load_world
-
-            w = load_world(args.world)
-            fallback = np.array([[g.x, g.y] for g in w.goals])
-            ids = [g.name for g in w.goals]
+        world_goals, world_ids = node_goals(args.world, data)
         policy = load_policy(args.model or paths.default_model())
-        ev = evaluate_data(data, policy, rcfg, None if fcfg.passthrough else fcfg, fallback, ids)
+        ev = evaluate_data(data, policy, rcfg, None if fcfg.passthrough else fcfg, world_goals, world_ids)
+        for p in ev.problems:
+            print(f"evaluate bag: warning: {p}", file=sys.stderr)
     except (bag_io.BagError, ValueError, ModelLoadError, FileNotFoundError) as e:
         print(f"evaluate bag: {e}", file=sys.stderr)
         return 2

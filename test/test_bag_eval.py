@@ -117,27 +117,13 @@ def test_vectorised_decoders_equal_rclpy():
 def test_pairing_latest_odom_and_scan_before_each_command():
     O, S, C = 0, 1, 2
     kinds = np.array([C, O, C, S, C, O, S, C, C, O, S, S, C])
-    ci, oi, si, pi = bag_eval.pair_observations(kinds)
-    # the first two commands have no scan yet (the first has no odom either): not observations
-    assert ci.tolist() == [2, 3, 4, 5]
-    assert oi.tolist() == [0, 1, 1, 2]
-    assert si.tolist() == [0, 1, 1, 3]  # two scans in a row: the later one
-    assert pi.tolist() == [1, 2, 3, 4]  # prev_cmd: the command before, paired or not
+    oi, si = bag_eval.pair_observations(kinds)
+    assert oi.tolist() == [-1, 0, 0, 1, 1, 2]
+    assert si.tolist() == [-1, -1, 0, 1, 1, 3]  # two scans in a row: the later one
+    assert [x.tolist() for x in bag_eval.pair_observations(np.array([], dtype=np.int8))] == [[], []]
 
 
-def test_time_rules_skip_small_reorders_and_restart_on_jumps():
-    t = np.array([0.0, 0.1, 0.2, 0.15, 0.3, 0.0, 0.1, 0.1])
-    taken, seg = bag_eval.time_segments(t, tolerance=0.5)
-    # 0.15 after 0.2 is a reorder; so are 0.0 and 0.1 after 0.3 (within 0.5 s)
-    assert taken.tolist() == [True, True, True, False, True, False, False, False]
-    assert seg.max() == 0
-    taken, seg = bag_eval.time_segments(t, tolerance=0.1)
-    # 0.0 after 0.3 is a jump back beyond 0.1 s: a new run; equal times are taken
-    assert taken.tolist() == [True, True, True, False, True, True, True, True]
-    assert seg.tolist() == [0, 0, 0, 0, 0, 1, 1, 1]
-
-
-def _drive_bag(path: Path, steps: int = 80, goal_switch: bool = False) -> dict:
+def _drive_bag(path: Path, steps: int = 80, goal_switch: bool = False, loop: bool = False) -> dict:
     """A bag as the live graph would record it, from the real world: clock/odom/scan per step,
     then the command; candidate goals (latched) and the true goal."""
     from rosbags.typesys.stores.ros2_jazzy import (builtin_interfaces__msg__Time as Time,
@@ -175,6 +161,9 @@ def _drive_bag(path: Path, steps: int = 80, goal_switch: bool = False) -> dict:
             "geometry_msgs/msg/PoseStamped"))
         sim_t = 0.0
         for i in range(steps):
+            if loop and i == steps // 2 + 10:  # the simulator restarted: time jumps back
+                world.reset(seed=1)
+                sim_t = 0.0
             x, y, yaw = world.pose
             t_ns += 100_000_000
             w.write("/odom", t_ns, _odom(sim_t, x, y, yaw))
@@ -189,27 +178,39 @@ def _drive_bag(path: Path, steps: int = 80, goal_switch: bool = False) -> dict:
 
 
 def test_offline_equals_online_recognizer(tmp_path, small_model):
-    """The batched offline path gives what the online Recognizer gives message by message,
-    including the restart on a new goal set."""
+    """The batched offline path gives what the online Recognizer gives message by message
+    under the node's rules: a new goal set and a jump back in time restart it (scores and
+    prev_cmd); the observation time is the odometry stamp."""
     from gr_drl_ros.recognizer import Observation, Recognizer, RecognizerConfig
     from gr_drl_ros.td3 import load_policy
+    from sim_bridge.world_config import load_world
 
-    info = _drive_bag(tmp_path / "b", goal_switch=True)
+    info = _drive_bag(tmp_path / "b", goal_switch=True, loop=True)
     policy = load_policy(small_model)
     cfg = RecognizerConfig(measure="advantage", temperature=0.5)
     data = bag_eval.read_bag_data(tmp_path / "b")
-    assert len(data.t) == 80
-    ev = bag_eval.evaluate_data(data, policy, cfg)
-    rec = Recognizer(policy, info["goals"], cfg)
-    for k in range(len(data.t)):
-        if k == 41:  # the 3-goal set arrived after the 41st command
-            rec.set_goals(info["goals"][:3])
-        p = rec.update(Observation(data.t[k], tuple(data.poses[k]), data.ranges[k], tuple(data.prev_cmds[k]),
-                                   tuple(data.cmds[k])))
+    assert len(data.cmds) == 80 and data.paired.all()
+    w = load_world("test_map")
+    ev = bag_eval.evaluate_data(data, policy, cfg, world_goals=info["goals"], world_ids=[g.name for g in w.goals])
+    assert len(ev.t) == 80 and ev.delivered.all()
+    rec = Recognizer(policy, info["goals"], cfg, [g.name for g in w.goals])
+    prev = (0.0, 0.0)
+    for k in range(80):
+        if k == 41:  # the 3-goal set arrived after the 41st command: restart
+            assert rec.set_goals(info["goals"][:3], ["G1", "G2", "G3"])
+            prev = (0.0, 0.0)
+        if k == 50:  # time went back (the simulator restarted): restart
+            rec.reset()
+            prev = (0.0, 0.0)
+        t = float(data.odom_t[data.cmd_odom[k]])
+        p = rec.update(Observation(t, tuple(data.odom_poses[data.cmd_odom[k]]), data.scans[data.cmd_scan[k]],
+                                   prev, tuple(data.cmds[k])))
+        prev = tuple(data.cmds[k])
         np.testing.assert_allclose(ev.posteriors[k], p, atol=1e-9)
         assert ev.goal_ids[k] == rec.goal_ids
+    assert ev.t[0] == 0.0 and ev.t[49] == pytest.approx(4.9) and ev.t[50] == 0.0
     assert ev.true_goal_id == "G3"
-    assert ev.segment[0] == 0 and ev.segment[-1] == 1
+    assert ev.segment.tolist() == [0] * 41 + [1] * 9 + [2] * 30
 
 
 def test_cli_writes_csv_and_plot(tmp_path, small_model):
@@ -261,7 +262,7 @@ def test_cli_bad_bags_clear_errors(tmp_path, small_model, capsys):
     assert "truncated at byte" in err and "final answer:" in out
     n = int(out.split(":")[1].split()[0])
     assert 20 <= n < 40  # about two thirds of the 40 observations
-    # no goal set in the bag: a clear error, or the world's goals on request
+    # no goal set in the bag: the node's default (the test map's goals), or another world's
     with bag_io.BagWriter(tmp_path / "nogoals") as w:
         for name, t in (("/odom", "nav_msgs/msg/Odometry"), ("/scan", "sensor_msgs/msg/LaserScan"),
                         ("/cmd_vel", "geometry_msgs/msg/Twist")):
@@ -269,11 +270,11 @@ def test_cli_bad_bags_clear_errors(tmp_path, small_model, capsys):
         w.write("/odom", 1, _odom(0.0, -4.0, 0.0, 0.0))
         w.write("/scan", 2, _scan(0.0, [3.0] * 180))
         w.write("/cmd_vel", 3, _twist(0.2, 0.0))
-    rc, _, err = run(tmp_path / "nogoals")
-    assert rc == 2 and "no candidate_goals message" in err
-    rc, out, err = run(tmp_path / "nogoals", "--world", "test_map")
+    rc, out, err = run(tmp_path / "nogoals")
     assert rc == 0, err
-    assert "1 observations" in out
+    assert "1 observations" in out and "G5=" in out
+    rc, _, err = run(tmp_path / "nogoals", "--world", "no_such_world")
+    assert rc == 2 and "no_such_world" in err
 
 
 def test_core_imports_without_rclpy(tmp_path, small_model):

@@ -137,6 +137,7 @@ class Summary:
     final_p: float
     recognition_s: float  #: sim seconds since the start, NaN if never
     recognition_frac: float
+    convergence_s: float  #: sim seconds after which the argmax stays right, NaN if it ends wrong
     reached: bool
     duration_s: float  #: sim seconds from the start to the goal (or to the last estimate)
     estimates: int
@@ -147,89 +148,84 @@ class Summary:
         fin = f"{self.final_name} (p={self.final_p:.2f})" if self.final_name else "none (no estimates)"
         verdict = ("correct" if self.final_name == self.true_name else "wrong") if self.final_name else "n/a"
         arrived = f"reached in {self.duration_s:.1f} s" if self.reached else "not reached"
+        conv = "" if math.isnan(self.convergence_s) else f", right from {self.convergence_s:.1f} s on"
         return (f"summary: true goal {self.true_name} ({arrived}); final estimate {fin}, {verdict}; "
-                f"recognised (3 consecutive updates right) at {rt}; {self.estimates} estimates")
+                f"recognised (3 consecutive updates right) at {rt}{conv}; {self.estimates} estimates")
 
 
 def summarise(log: PosteriorLog, true_name: Optional[str], reached: bool, duration_s: float) -> Summary:
     """Final estimate and recognition time (:func:`gr_drl_ros.metrics.recognition_time`)."""
-    from gr_drl_ros.metrics import Trace, recognition_time
+    from gr_drl_ros.metrics import Trace, convergence_point, recognition_time
 
     if not log.rows:
-        return Summary(true_name, None, math.nan, math.nan, math.nan, reached, duration_s, 0)
+        return Summary(true_name, None, math.nan, math.nan, math.nan, math.nan, reached, duration_s, 0)
     m = np.nan_to_num(log.matrix(), nan=0.0)
     final = int(np.argmax(m[-1]))
-    rec_s = rec_f = math.nan
+    rec_s = rec_f = conv_s = math.nan
     dur = duration_s if duration_s > 0 else max(log.times[-1], 1e-9)
     if true_name in log.names:
         tr = Trace(np.asarray(log.times), m, log.names.index(true_name), dur)
         rec_s, rec_f = recognition_time(tr)
-    return Summary(true_name, log.names[final], float(m[-1, final]), rec_s, rec_f, reached, dur, len(log.rows))
+        conv_s, _ = convergence_point(tr)
+    return Summary(true_name, log.names[final], float(m[-1, final]), rec_s, rec_f, conv_s, reached, dur,
+                   len(log.rows))
 
 
-def plot(cfg, trajectory: np.ndarray, log: PosteriorLog, true_name: Optional[str], summary: Summary,
-         path: Path) -> None:
-    """``path``: the map with goals and the trajectory (left), the posteriors over time (right)."""
-    import matplotlib
+def plot(cfg, trajectory: np.ndarray, scan: Optional[np.ndarray], log: PosteriorLog, true_name: Optional[str],
+         summary: Summary, path: Path) -> None:
+    """``path``: the map (left, drawn by :func:`sim_bridge.render.render_world`: obstacles, goals
+    shaded by the final posterior, the trajectory, the robot and its last scan) and the
+    posterior of each goal over time (right).
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle, Polygon, Rectangle
+    Args:
+        trajectory: (N, 3) x, y, yaw from ``odom``.
+        scan: the last laser ranges, or None.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.image import imread
 
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 5.8), gridspec_kw={"width_ratios": [1, 1.25]})
-    a = cfg.arena
-    ax.add_patch(Rectangle((a.x_min, a.y_min), a.x_max - a.x_min, a.y_max - a.y_min, fill=False, lw=2, ec="k"))
-    if cfg.start_region is not None:
-        s = cfg.start_region
-        ax.add_patch(Rectangle((s.x_min, s.y_min), s.x_max - s.x_min, s.y_max - s.y_min, fill=False,
-                               ls="--", ec="tab:green", label="start region"))
-    for b in cfg.boxes:
-        c, sn = math.cos(b.yaw), math.sin(b.yaw)
-        corners = [(b.x + c * dx - sn * dy, b.y + sn * dx + c * dy)
-                   for dx, dy in ((-b.sx / 2, -b.sy / 2), (b.sx / 2, -b.sy / 2), (b.sx / 2, b.sy / 2),
-                                  (-b.sx / 2, b.sy / 2))]
-        ax.add_patch(Polygon(corners, closed=True, fc="0.45", ec="0.2"))
-    for cy in cfg.cylinders:
-        ax.add_patch(Circle((cy.x, cy.y), cy.radius, fc="0.45", ec="0.2"))
-    colours = {n: plt.cm.tab10(i % 10) for i, n in enumerate(g.name for g in cfg.goals)}
-    for g in cfg.goals:
-        is_true = g.name == true_name
-        ax.add_patch(Circle((g.x, g.y), cfg.goal_tolerance, fc=colours[g.name], alpha=0.25))
-        ax.plot(g.x, g.y, marker="*" if is_true else "o", ms=16 if is_true else 8, color=colours[g.name],
-                mec="k")
-        ax.annotate(g.name + (" (true)" if is_true else ""), (g.x, g.y), xytext=(6, 6),
-                    textcoords="offset points", fontsize=10, weight="bold" if is_true else "normal")
-    if len(trajectory):
-        ax.plot(trajectory[:, 0], trajectory[:, 1], "-", color="tab:blue", lw=2, label="robot")
-        ax.plot(trajectory[0, 0], trajectory[0, 1], "o", color="tab:blue", ms=7)
-        ax.add_patch(Circle((trajectory[-1, 0], trajectory[-1, 1]), cfg.robot.radius, fc="tab:blue", alpha=0.6))
-    if cfg.moving.count:
-        ax.plot([], [], " ", label=f"{cfg.moving.count} moving obstacles (not drawn)")
-    ax.set_xlim(a.x_min - 0.3, a.x_max + 0.3)
-    ax.set_ylim(a.y_min - 0.3, a.y_max + 0.3)
-    ax.set_aspect("equal")
-    ax.set_title(f"{cfg.name}: true goal {true_name}")
-    ax.legend(loc="lower left", fontsize=8)
+    from sim_bridge.render import render_world
 
+    final = None
+    if log.rows:
+        final = {n: log.rows[-1].get(n, 0.0) for n in (g.name for g in cfg.goals)}
+    pose = tuple(trajectory[-1]) if len(trajectory) else None
+    if scan is not None and (pose is None or len(scan) != cfg.laser.beams):
+        scan = None
+    with tempfile.TemporaryDirectory() as d:
+        map_png = render_world(cfg, Path(d) / "map.png", pose=pose, scan=scan,
+                               trajectory=trajectory[:, :2] if len(trajectory) else None, goals=cfg.goals,
+                               posterior=final, title=f"{cfg.name}: true goal {true_name}, final posterior")
+        img = imread(map_png)
+
+    fig = Figure(figsize=(14, 6.4), dpi=110)
+    FigureCanvasAgg(fig)
+    ax, bx = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.15]})
+    ax.imshow(img)
+    ax.axis("off")
     if log.rows:
         m = log.matrix()
         t = np.asarray(log.times)
         for i, n in enumerate(log.names):
-            bx.plot(t, m[:, i], color=colours.get(n, None), lw=3 if n == true_name else 1.4,
+            bx.plot(t, m[:, i], color=f"C{i % 10}", lw=3 if n == true_name else 1.4,
                     label=n + (" (true)" if n == true_name else ""))
         if not math.isnan(summary.recognition_s):
-            bx.axvline(summary.recognition_s, color="k", ls=":", label=f"recognised {summary.recognition_s:.1f} s")
-        bx.legend(fontsize=8)
+            bx.axvline(summary.recognition_s, color="k", ls=":", label=f"recognised at {summary.recognition_s:.1f} s")
+        if not math.isnan(summary.convergence_s):
+            bx.axvspan(summary.convergence_s, t[-1], color="C2", alpha=0.08, label="argmax right from here on")
+        if summary.reached:
+            bx.axvline(summary.duration_s, color="0.5", ls="--", label=f"goal reached at {summary.duration_s:.1f} s")
+        bx.legend(fontsize=9)
     else:
         bx.text(0.5, 0.5, "no goal_estimate received", ha="center", va="center", transform=bx.transAxes)
     bx.set_ylim(-0.02, 1.02)
     bx.set_xlabel("sim time (s)")
     bx.set_ylabel("P(goal | observations)")
-    bx.set_title("goal_estimate posterior")
+    bx.set_title("goal_estimate: posterior of each candidate goal")
     bx.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    fig.savefig(path)
 
 
 # ---- child processes -------------------------------------------------------------------------
@@ -483,11 +479,11 @@ def run(args: DemoArgs) -> int:
 
     if state is None:
         return code or 1
-    traj = np.array(state.trajectory, dtype=float).reshape(-1, 3)
+    traj = np.array(state.trajectory, dtype=float).reshape(-1, 4)
     duration = state.reached_t if state.reached_t is not None else (state.pose_t or 0.0)
     summary = summarise(state.log, true_name, state.reached_t is not None, duration)
     state.log.write_csv(out / "posteriors.csv", true_name)
-    plot(cfg, traj[:, 1:], state.log, true_name, summary, out / "demo.png")
+    plot(cfg, traj[:, 1:], state.scan, state.log, true_name, summary, out / "demo.png")
     print(f"demo: wrote {out / 'demo.png'}, {out / 'posteriors.csv'}"
           + (f", {bag_dir}/" if record and bag_dir.exists() else "") + f", logs in {logs}/")
     print(summary.line(), flush=True)
@@ -508,11 +504,11 @@ class _DemoGraph:
         from geometry_msgs.msg import PoseStamped
         from nav_msgs.msg import Odometry
         from rclpy.executors import SingleThreadedExecutor
-        from sensor_msgs.msg import JointState
+        from sensor_msgs.msg import JointState, LaserScan
         from std_msgs.msg import String
 
         from gr_drl_ros import qos
-        from gr_drl_ros.conversions import odom_pose, stamp_to_sec
+        from gr_drl_ros.conversions import odom_pose, scan_ranges, stamp_to_sec
 
         self.node = rclpy.create_node("demo", context=ctx)
         self.ex = SingleThreadedExecutor(context=ctx)
@@ -523,7 +519,8 @@ class _DemoGraph:
         self.true_name = true_name
         self.log = PosteriorLog()
         self.estimate = None
-        self.trajectory: list = []
+        self.trajectory: list = []  #: (t, x, y, yaw) per odom
+        self.scan: Optional[np.ndarray] = None  #: the last scan's ranges
         self.pose_t: Optional[float] = None
         self.reached_t: Optional[float] = None
         self.published_goal = None
@@ -538,9 +535,11 @@ class _DemoGraph:
 
         def on_odom(m: Odometry) -> None:
             t = stamp_to_sec(m.header.stamp)
-            x, y, _ = odom_pose(m)
-            self.trajectory.append((t, x, y))
+            self.trajectory.append((t, *odom_pose(m)))
             self.pose_t = t
+
+        def on_scan(m: LaserScan) -> None:
+            self.scan = scan_ranges(m)
 
         def on_true_goal(m: PoseStamped) -> None:
             self.goal_xy = (m.pose.position.x, m.pose.position.y)
@@ -550,6 +549,7 @@ class _DemoGraph:
 
         self.node.create_subscription(JointState, qos.GOAL_ESTIMATE, on_estimate, qos.RELIABLE_QOS)
         self.node.create_subscription(Odometry, qos.ODOM, on_odom, qos.RELIABLE_QOS)
+        self.node.create_subscription(LaserScan, qos.SCAN, on_scan, qos.SENSOR_QOS)
         self.node.create_subscription(PoseStamped, qos.TRUE_GOAL, on_true_goal, qos.LATCHED_QOS)
         self.node.create_subscription(String, qos.TRUE_GOAL_NAME, on_true_name, qos.LATCHED_QOS)
         self._scan_topic = qos.SCAN
@@ -560,7 +560,7 @@ class _DemoGraph:
     def distance_to_goal(self) -> float:
         if not self.trajectory:
             return math.inf
-        _, x, y = self.trajectory[-1]
+        _, x, y, _ = self.trajectory[-1]
         return math.hypot(x - self.goal_xy[0], y - self.goal_xy[1])
 
     def _scan_subscribers(self) -> set:

@@ -275,6 +275,12 @@ def main(args=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # a SIGINT can land while Python runs a finaliser, where its KeyboardInterrupt is
+        # swallowed; the executor then finds the context shut down (RCLError). That is a
+        # shutdown too; anything else is re-raised.
+        if rclpy.ok():
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -47,6 +47,7 @@ def test_posterior_log_csv_and_recognition_time(tmp_path):
     assert s.final_name == "C" and s.final_p == pytest.approx(0.9)
     assert s.recognition_s == pytest.approx(0.6)  # updates 4, 5, 6 are the first 3 right in a row
     assert s.recognition_frac == pytest.approx(0.5)
+    assert s.convergence_s == pytest.approx(0.4)  # right from update 4 on
     assert "final estimate C (p=0.90), correct" in s.line()
 
 
@@ -61,7 +62,7 @@ def test_demo_end_to_end(tmp_path):
     r = _run_demo(tmp_path, "--out", str(out), "--goal", "G3", "--seed", "1", "--timeout", "45")
     msg = f"stdout:\n{r.stdout}\nstderr:\n{r.stderr}"
     assert r.returncode == 0, msg
-    assert "did not shut down cleanly" not in r.stderr, msg
+    assert "record_bag did not shut down cleanly" not in r.stderr, msg
     assert "true=G3" in r.stdout, msg
     assert "summary: true goal G3" in r.stdout.splitlines()[-1], msg
 

@@ -8,7 +8,11 @@ The method, as built here from its description:
    take. Moving obstacles are not on the map (the observer does not know them in advance),
    which is what a planner-based recogniser has to live with in a dynamic world.
 2. **Costs.** For each candidate goal g one Dijkstra search from g over the 8-connected grid
-   (step cost = the Euclidean step length) gives ``d(x, g)``, the optimal path cost from any
+   (step cost = the Euclidean step length). A grid metric has preferred directions: a robot
+   driving straight along an axis lowers its 8-connected (octile) cost to every goal within
+   45 degrees of that axis equally fast, so those goals tie however long it drives;
+   ``planner="dijkstra16"`` narrows that cone to 26.6 degrees and ``planner="fmm"`` (fast
+   marching, the eikonal geodesic distance) removes it gives ``d(x, g)``, the optimal path cost from any
    cell to g; a continuous position is looked up by bilinear interpolation. Occupied cells
    carry the cost of the nearest free cell plus the distance to it, so a noisy or grazing
    pose still gets a sensible value.
@@ -25,7 +29,9 @@ The method, as built here from its description:
    ``P(O | g) = 1 / (1 + exp(delta_g / T))``; ``likelihood="softmax"``:
    ``P(O | g) = exp(-delta_g / T)``. Then ``P(g | O) ∝ P(O | g) P(g)``. ``T`` is the temperature
    in metres. Under the softmax the two formulations give the same posterior (they differ
-   by ``c(O)``, the same for every goal); under the sigmoid they do not.
+   by ``c(O)``, the same for every goal); under the sigmoid they do not, and "current" with
+   the sigmoid saturates (every goal the robot has got closer to has delta << 0 and
+   likelihood ~1), so use it with the softmax.
 
 It has the online shape of the GR_DRL recogniser: ``reset()``, then ``update(...)`` per
 delivered observation returning the posterior; ``score_trajectory`` computes the same
@@ -45,6 +51,7 @@ from sim_bridge.world_config import WorldConfig
 
 FORMULATIONS = ("observed", "current")
 LIKELIHOODS = ("sigmoid", "softmax")
+PLANNERS = ("dijkstra8", "dijkstra16", "fmm")
 
 
 @dataclass(frozen=True)
@@ -56,6 +63,10 @@ class CostConfig:
     temperature: float = 1.0  #: Boltzmann temperature T in metres of cost difference
     formulation: str = "observed"  #: "observed" (costdif through the observations) or "current"
     likelihood: str = "sigmoid"  #: "sigmoid" (Ramirez-Geffner) or "softmax"
+    #: how path costs are computed on the grid: "dijkstra8" (8-connected Dijkstra, Masters and
+    #: Sardina's grid maps), "dijkstra16" (adds knight moves) or "fmm" (fast marching: the
+    #: eikonal geodesic distance, close to Euclidean in every direction)
+    planner: str = "dijkstra8"
 
     def __post_init__(self) -> None:
         if not self.resolution > 0:
@@ -68,6 +79,8 @@ class CostConfig:
             raise ValueError(f"formulation must be one of {FORMULATIONS}, got {self.formulation!r}")
         if self.likelihood not in LIKELIHOODS:
             raise ValueError(f"likelihood must be one of {LIKELIHOODS}, got {self.likelihood!r}")
+        if self.planner not in PLANNERS:
+            raise ValueError(f"planner must be one of {PLANNERS}, got {self.planner!r}")
 
 
 @dataclass
@@ -124,52 +137,113 @@ class OccupancyGrid:
         return grid
 
 
-_NEIGHBOURS = [(-1, -1, math.sqrt(2)), (-1, 0, 1.0), (-1, 1, math.sqrt(2)), (0, -1, 1.0),
-               (0, 1, 1.0), (1, -1, math.sqrt(2)), (1, 0, 1.0), (1, 1, math.sqrt(2))]
+def _neighbours(connectivity: int) -> list[tuple[int, int, float, tuple]]:
+    """(di, dj, length in cells, cells the move's segment passes through that must be free)."""
+    out = []
+    for di in (-2, -1, 0, 1, 2):
+        for dj in (-2, -1, 0, 1, 2):
+            if (di, dj) == (0, 0):
+                continue
+            if max(abs(di), abs(dj)) == 1:
+                via = ((0, dj), (di, 0)) if di and dj else ()
+                out.append((di, dj, math.hypot(di, dj), via))
+            elif connectivity == 16 and {abs(di), abs(dj)} == {1, 2}:
+                # a knight move crosses the two cells beside its midpoint
+                if abs(di) == 2:
+                    via = ((di // 2, 0), (di // 2, dj))
+                else:
+                    via = ((0, dj // 2), (di, dj // 2))
+                out.append((di, dj, math.hypot(di, dj), via))
+    return out
 
 
-def distance_field(grid: OccupancyGrid, goal_xy: tuple[float, float]) -> np.ndarray:
-    """Optimal 8-connected path cost (metres) from every cell to the goal, by Dijkstra.
+def distance_field(grid: OccupancyGrid, goal_xy: tuple[float, float], planner: str = "dijkstra8") -> np.ndarray:
+    """Optimal path cost (metres) from every cell to the goal.
 
-    The search starts at the goal's cell and expands through free cells. Occupied cells
-    are reached from free ones (never the other way round), so they carry the cost of the
-    nearest free cell plus the step into the obstacle; a cell cut off from the goal is inf.
+    ``dijkstra8`` / ``dijkstra16``: Dijkstra over the 8- (16-) connected grid, step cost the
+    Euclidean step length, no corner-cutting past obstacles. ``fmm``: first-order fast
+    marching (the eikonal equation |grad d| = 1 over free cells), which has no preferred
+    directions. Either way the search starts at the goal's cell and expands through free
+    cells; occupied cells are then reached from free ones (never the other way round), so
+    they carry the cost of the nearest free cell plus the step into the obstacle; a cell cut
+    off from the goal is inf.
 
     Returns:
         (H, W) float array.
     """
-    h, w = grid.shape
+    if planner not in PLANNERS:
+        raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
     occ = grid.occ
     res = grid.resolution
-    dist = np.full((h, w), np.inf)
     gi, gj = grid.cell(*goal_xy)
     if occ[gi, gj]:
         raise ValueError(f"goal ({goal_xy[0]:.2f}, {goal_xy[1]:.2f}) lies in an occupied (inflated) cell")
-    # exact Euclidean offset of the goal inside its own cell
     cx = grid.x0 + (gj + 0.5) * res
     cy = grid.y0 + (gi + 0.5) * res
-    d0 = math.hypot(goal_xy[0] - cx, goal_xy[1] - cy)
+    d0 = math.hypot(goal_xy[0] - cx, goal_xy[1] - cy)  # the goal's offset inside its cell
+    if planner == "fmm":
+        dist = _fast_marching(occ, gi, gj, d0, res)
+        return _dijkstra(occ, [(float(dist[i, j]), i, j) for i, j in zip(*np.nonzero(np.isfinite(dist)))],
+                         res, 8, dist, into_obstacles_only=True)
+    dist = np.full(occ.shape, np.inf)
     dist[gi, gj] = d0
-    heap = [(d0, gi, gj)]
+    return _dijkstra(occ, [(d0, gi, gj)], res, 8 if planner == "dijkstra8" else 16, dist)
+
+
+def _dijkstra(occ: np.ndarray, seeds: list, res: float, connectivity: int, dist: np.ndarray,
+              into_obstacles_only: bool = False) -> np.ndarray:
+    h, w = occ.shape
+    heap = list(seeds)
+    heapq.heapify(heap)
     done = np.zeros((h, w), dtype=bool)
+    moves = _neighbours(connectivity)
     while heap:
         d, i, j = heapq.heappop(heap)
         if done[i, j]:
             continue
         done[i, j] = True
         from_occ = occ[i, j]
-        for di, dj, step in _NEIGHBOURS:
+        for di, dj, step, via in moves:
             ni, nj = i + di, j + dj
             if not (0 <= ni < h and 0 <= nj < w) or done[ni, nj]:
                 continue
-            if from_occ and not occ[ni, nj]:
+            if (from_occ or into_obstacles_only) and not occ[ni, nj]:
                 continue  # never leave an obstacle back into free space
-            if di and dj and not from_occ and (occ[i, nj] or occ[ni, j]):
-                continue  # no diagonal corner-cutting past an obstacle
+            if via and not from_occ and any(occ[i + a, j + b] for a, b in via):
+                continue  # no corner-cutting past an obstacle
             nd = d + step * res
             if nd < dist[ni, nj]:
                 dist[ni, nj] = nd
                 heapq.heappush(heap, (nd, ni, nj))
+    return dist
+
+
+def _fast_marching(occ: np.ndarray, gi: int, gj: int, d0: float, res: float) -> np.ndarray:
+    """First-order fast marching over the free cells from the goal cell."""
+    h, w = occ.shape
+    dist = np.full((h, w), np.inf)
+    frozen = np.zeros((h, w), dtype=bool)
+    dist[gi, gj] = d0
+    heap = [(d0, gi, gj)]
+    while heap:
+        d, i, j = heapq.heappop(heap)
+        if frozen[i, j]:
+            continue
+        frozen[i, j] = True
+        for ni, nj in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1)):
+            if not (0 <= ni < h and 0 <= nj < w) or frozen[ni, nj] or occ[ni, nj]:
+                continue
+            a = min(dist[ni - 1, nj] if ni > 0 and frozen[ni - 1, nj] else np.inf,
+                    dist[ni + 1, nj] if ni < h - 1 and frozen[ni + 1, nj] else np.inf)
+            b = min(dist[ni, nj - 1] if nj > 0 and frozen[ni, nj - 1] else np.inf,
+                    dist[ni, nj + 1] if nj < w - 1 and frozen[ni, nj + 1] else np.inf)
+            if abs(a - b) < res:
+                t = 0.5 * (a + b + math.sqrt(2.0 * res * res - (a - b) ** 2))
+            else:
+                t = min(a, b) + res
+            if t < dist[ni, nj]:
+                dist[ni, nj] = t
+                heapq.heappush(heap, (t, ni, nj))
     return dist
 
 
@@ -219,7 +293,7 @@ class CostRecognizer:
             raise ValueError(f"prior must be {G} non-negative finite weights, got {prior!r}")
         self.log_prior = np.log(np.maximum(p / p.sum(), 1e-300))
         self.grid = OccupancyGrid.from_world(world, config.resolution, config.inflation)
-        self.fields = np.stack([distance_field(self.grid, (gx, gy)) for gx, gy in self.goals])
+        self.fields = np.stack([distance_field(self.grid, (gx, gy), config.planner) for gx, gy in self.goals])
         self.reset()
 
     # ---- costs ----------------------------------------------------------------------------

@@ -77,11 +77,14 @@ def _yaw_quat(yaw: float) -> tuple[float, float, float, float]:
 #: have their margins inside the nominal dimensions, so any positive slack is exact;
 #: 0.1 m leaves room for rounding.
 _PREFILTER_SLACK = 0.1
-#: Collision-filter group of the robot body: the laser's rays start just outside the robot
-#: and point away from it, so they can never hit it; leaving it out of the ray test skips a
-#: narrow-phase test per ray (every ray starts inside the robot's bounding box).
-_ROBOT_GROUP = 1 << 6
-_RAY_MASK = -1 & ~_ROBOT_GROUP
+#: The robot body's collision-filter mask: 0, so Bullet's ray test skips it in its broad
+#: phase. The laser's rays start just outside the robot and point away from it, so they can
+#: never hit it, but every ray starts inside its bounding box and would cost a narrow-phase
+#: test. (Closest-point queries between two given bodies ignore the filter; rayTestBatch's
+#: own collisionFilterMask is applied only after the narrow phase, and changing a body's
+#: filter re-inserts it into the broad phase, so per-scan culling by filters costs more
+#: than it saves: measured.)
+_ROBOT_FILTER_MASK = 0
 
 
 def unicycle_step(x: float, y: float, yaw: float, v: float, omega: float, dt: float
@@ -148,14 +151,13 @@ class World:
         robot = config.robot
         col = self.client.createCollisionShape(pb.GEOM_SPHERE, radius=robot.radius)
         self.robot_id = self.client.createMultiBody(0, col, -1, [0, 0, _PLANE_Z])
-        self.client.setCollisionFilterGroupMask(self.robot_id, -1, _ROBOT_GROUP, -1)
+        self.client.setCollisionFilterGroupMask(self.robot_id, -1, 1, _ROBOT_FILTER_MASK)
         # the raw module functions with the client id bound: BulletClient's per-call
         # attribute lookup costs more than the queries themselves on the hot path
         cid = self.client._client
         self._closest = functools.partial(pb.getClosestPoints, physicsClientId=cid)
         self._reset_body = functools.partial(pb.resetBasePositionAndOrientation, physicsClientId=cid)
-        self._ray_batch = functools.partial(pb.rayTestBatch, numThreads=1, collisionFilterMask=_RAY_MASK,
-                                            physicsClientId=cid)
+        self._ray_batch = functools.partial(pb.rayTestBatch, numThreads=1, physicsClientId=cid)
         #: 2D shapes of the static bodies (walls, boxes, cylinders, random obstacles) for the
         #: prefilter: body id -> its box (cx, cy, cos, sin, hx, hy) or circle (cx, cy, r)
         self._box_ids: list[int] = []

@@ -424,3 +424,22 @@ def test_world_imports_without_rclpy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "180"
+
+
+def test_leaving_the_robot_out_of_the_ray_test_changes_no_range():
+    # the robot's filter mask keeps Bullet's rays from testing it (they start outside it and
+    # point away); with the robot back in the ray test every range must be the same
+    w = World(load_world("train"), seed=8)
+    try:
+        w.reset(moving_count=4)
+        rng = np.random.default_rng(1)
+        for k in range(40):
+            w.step(0.5, float(rng.uniform(-1.0, 1.0)))
+            fast = w.scan()
+            w.client.setCollisionFilterGroupMask(w.robot_id, -1, 1, -1)
+            full = w.scan()
+            w.client.setCollisionFilterGroupMask(w.robot_id, -1, 1, 0)
+            assert np.array_equal(fast, full)
+            assert np.all(fast > w.cfg.robot.radius)
+    finally:
+        w.close()

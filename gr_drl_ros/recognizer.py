@@ -20,9 +20,13 @@ For each candidate goal g the goal-relative state s_i^g is rebuilt with
   action under a Gaussian around the actor's action for g (the continuous analogue of
   GRAQL's KL / DRACO's distance); with ``temperature`` 1 the posterior is Bayes' rule.
 
-Q is the clipped double-Q value ``min(Q1, Q2)`` (:meth:`gr_drl_ros.td3.Critic.q_min`) by
-default (``critic_head="min"``, the value TD3 trusts for its targets, less over-estimated);
-``"q1"`` uses the head the actor was trained to maximise. Every observation costs one batched
+Q is the first critic head Q1 by default (``critic_head="q1"``): TD3's actor is trained to
+maximise Q1, so Q1 is the value consistent with the policy, and the advantage measure needs
+that (Q1(s, mu(s)) >= Q1(s, a) near mu; with min(Q1, Q2) the actor's action is often not the
+maximiser and advantages of wrong goals come out positive: on the test map with a 50k-step
+model, advantage with ``min`` ranked G3 first on a drive to G5, with ``q1`` G5 by a wide
+margin). ``critic_head="min"`` uses the clipped double-Q value ``min(Q1, Q2)``
+(:meth:`gr_drl_ros.td3.Critic.q_min`), less over-estimated. Every observation costs one batched
 critic pass over all goals (``maxutil``), one actor pass (``likelihood``), or one actor and
 one critic pass over 2G rows (``advantage``).
 
@@ -61,14 +65,14 @@ from gr_drl_ros.td3 import Policy
 log = logging.getLogger(__name__)
 
 MEASURES = ("maxutil", "advantage", "likelihood")
-CRITIC_HEADS = ("min", "q1")
+CRITIC_HEADS = ("q1", "min")
 #: rows per forward pass in the offline path (bounds memory; the result does not depend on it)
 _CHUNK_ROWS = 65536
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Observation:
-    """One observer update (one control step).
+    """One observer update (one control step). Compared by identity (it holds an array).
 
     Attributes:
         t: observation time in seconds (sim time of the pose/scan used).
@@ -111,7 +115,7 @@ class RecognizerConfig:
         forgetting: in [0, 1): fraction of the running score forgotten at each update
             (0 = the paper's plain sum; > 0 lets the estimate follow a goal change).
         sigma: > 0, width of the action likelihood in actor units (``likelihood`` only).
-        critic_head: ``min`` (min(Q1, Q2), default) or ``q1``.
+        critic_head: ``q1`` (default, the head the actor maximises) or ``min`` (min(Q1, Q2)).
         reorder_tolerance_s: >= 0; see "Time" in the module docstring.
     """
 
@@ -120,7 +124,7 @@ class RecognizerConfig:
     prior: Optional[tuple] = None
     forgetting: float = 0.0
     sigma: float = 0.3
-    critic_head: str = "min"
+    critic_head: str = "q1"
     reorder_tolerance_s: float = 0.5
 
     def __post_init__(self):
@@ -182,7 +186,7 @@ def _q(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str) -> torch.Ten
 
 
 def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measure: str,
-                 sigma: float = 0.3, critic_head: str = "min") -> np.ndarray:
+                 sigma: float = 0.3, critic_head: str = "q1") -> np.ndarray:
     """Per-row scores of goal-relative states against the observed actions.
 
     Args:
@@ -222,7 +226,7 @@ def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measur
 
 def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray,
                 cmds: np.ndarray, goals: np.ndarray, measure: str = "maxutil", sigma: float = 0.3,
-                critic_head: str = "min") -> np.ndarray:
+                critic_head: str = "q1") -> np.ndarray:
     """Offline path: per-step scores of a whole trajectory for every goal, batched over time.
 
     Args:

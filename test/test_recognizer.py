@@ -246,12 +246,18 @@ def actor_trajectory(policy, goal_index: int, seed: int, max_steps: int = 400):
         env.close()
 
 
+@pytest.fixture(scope="module")
+def test_map_drives(shipped):
+    """One actor drive to each test-map goal (index, observations, how it ended)."""
+    cfg = load_world("test_map")
+    return [(gi, *actor_trajectory(shipped, gi, seed=10 + gi)) for gi in range(len(cfg.goals))]
+
+
 @pytest.mark.parametrize("measure", MEASURES)
-def test_each_measure_ranks_the_goal_the_actor_drives_to_first(shipped, measure):
+def test_each_measure_ranks_the_goal_the_actor_drives_to_first(shipped, test_map_drives, measure):
     cfg = load_world("test_map")
     goals = np.array([[g.x, g.y] for g in cfg.goals])
-    for gi in range(len(goals)):
-        stream, event = actor_trajectory(shipped, gi, seed=10 + gi)
+    for gi, stream, event in test_map_drives:
         assert event == "goal", f"the shipped actor did not reach {cfg.goals[gi].name} ({event})"
         rec = Recognizer(shipped, goals, RecognizerConfig(measure=measure))
         for obs in stream:

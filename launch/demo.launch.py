@@ -33,6 +33,10 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
 PACKAGE = "gr_drl_ros"
+#: seconds a node gets to exit after SIGINT before launch sends SIGTERM (launch's default is 5):
+#: a process that imported torch takes ~6 s just to finalise the interpreter on a loaded
+#: 2-core machine, and a SIGTERM during that ends it with a segfault instead of exit code 0
+SIGTERM_TIMEOUT = "30"
 #: share/gr_drl_ros (installed) or the repository root (source checkout)
 SHARE = Path(__file__).resolve().parent.parent
 CONFIG = SHARE / "config"
@@ -75,11 +79,13 @@ ARGUMENTS = (
      "(test_map, test_map_dynamic, train) or a YAML file path"),
     ("true_goal", "G1", "the navigator's goal: a goal id of the world (test_map: G1..G5)"),
     ("candidate_goals", "", "the recogniser's candidate goals: goal ids of the world separated by "
-     "spaces or commas ('' = the recogniser's params file / every goal of the world)"),
+     "spaces or commas ('' = every goal of the world)"),
     ("namespace", "", "namespace of the whole stack (e.g. robot1); '' = the root namespace"),
     ("use_sim_time", "true", "navigator, recogniser and recorder follow the simulator's clock"),
     ("clock_topic", "/clock", "topic of the simulator's clock; a relative name (clock) puts it "
      "in the namespace, so several simulators can run side by side"),
+    ("frame_prefix", "", "prefix of the simulator's frame ids (robot1/ gives robot1/odom, "
+     "robot1/base_link, robot1/base_scan), used by the navigator and recogniser too"),
     ("real_time_factor", "1.0", "simulator pace: sim seconds per wall second (0 = as fast as possible)"),
     ("seed", "0", "simulator seed (start pose and moving obstacles)"),
     ("model", "", "TD3 checkpoint for navigator and recogniser ('' = the shipped model)"),
@@ -103,30 +109,41 @@ def _stack(context):
     world = LaunchConfiguration("world").perform(context)
     model = LaunchConfiguration("model").perform(context).strip()
     log = ["--log-level", LaunchConfiguration("log_level").perform(context)]
+    # frame ids change only with a prefix: otherwise the params files (default odom) decide
+    prefix = LaunchConfiguration("frame_prefix").perform(context).strip()
+    sim_frames = ({"odom_frame": f"{prefix}odom", "base_frame": f"{prefix}base_link",
+                   "laser_frame": f"{prefix}base_scan"} if prefix else {})
+    frame = {"frame_id": f"{prefix}odom"} if prefix else {}
 
     def files(arg: str) -> list:
         f = LaunchConfiguration(arg).perform(context).strip()
         return [f] if f else []
 
-    common = dict(namespace=ns, output="screen", emulate_tty=True, remappings=remap, ros_arguments=log)
+    common = dict(namespace=ns, output="screen", emulate_tty=True, sigterm_timeout=SIGTERM_TIMEOUT, remappings=remap, ros_arguments=log)
     sim = Node(**_exe("sim_node"), name="sim_node", **common, parameters=[
         *files("sim_params_file"),
         {"world": ParameterValue(world, value_type=str), "seed": _num(context, "seed", int),
          "real_time_factor": _num(context, "real_time_factor"),
+         **sim_frames,
          "use_sim_time": False}])  # the simulator owns the clock: it never follows one
     nav_over = {"world": ParameterValue(world, value_type=str),
                 "goal_name": ParameterValue(LaunchConfiguration("true_goal").perform(context), value_type=str),
-                "use_sim_time": sim_time}
+                **frame, "use_sim_time": sim_time}
     if model:
         nav_over["model"] = ParameterValue(model, value_type=str)
     nav = Node(**_exe("navigator_node"), name="navigator_node", **common,
                parameters=[*files("navigator_params_file"), nav_over])
+    goals = LaunchConfiguration("candidate_goals").perform(context).strip()
+    if not goals:  # every goal of the simulated world
+        from sim_bridge.world_config import load_world
+
+        goals = " ".join(g.name for g in load_world(world).goals)
     recognizer = IncludeLaunchDescription(
         PythonLaunchDescriptionSource(str(Path(__file__).resolve().parent / "recognizer.launch.py")),
         launch_arguments={
             "namespace": ns, "use_sim_time": str(sim_time).lower(), "clock_topic": clock,
-            "world": world, "candidate_goals": LaunchConfiguration("candidate_goals").perform(context),
-            "model": model, "params_file": LaunchConfiguration("recognizer_params_file").perform(context),
+            "world": world, "candidate_goals": goals,
+            "model": model, "frame_id": frame.get("frame_id", ""), "params_file": LaunchConfiguration("recognizer_params_file").perform(context),
             "log_level": LaunchConfiguration("log_level").perform(context),
         }.items())
     actions = [sim, nav, recognizer]

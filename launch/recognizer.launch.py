@@ -25,6 +25,10 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
 PACKAGE = "gr_drl_ros"
+#: seconds a node gets to exit after SIGINT before launch sends SIGTERM (launch's default is 5):
+#: a process that imported torch takes ~6 s just to finalise the interpreter on a loaded
+#: 2-core machine, and a SIGTERM during that ends it with a segfault instead of exit code 0
+SIGTERM_TIMEOUT = "30"
 CONFIG = Path(__file__).resolve().parent.parent / "config"
 
 
@@ -41,10 +45,13 @@ ARGUMENTS = (
     ("namespace", "", "namespace of the recogniser (and of the topics it reads and writes)"),
     ("use_sim_time", "false", "follow /clock (true for the simulator or a replayed bag)"),
     ("clock_topic", "/clock", "clock topic when use_sim_time is true (relative = in the namespace)"),
-    ("candidate_goals", "", "candidate goal ids of the world, separated by spaces or commas "
-     "('' = the params file's, else every goal of the world)"),
-    ("world", "", "world file or shipped world name the goal ids come from ('' = the params file's)"),
-    ("model", "", "TD3 checkpoint whose critic scores the goals ('' = the shipped model)"),
+    ("candidate_goals", "", "candidate goals: ids of goals of `world`, separated by spaces or commas "
+     "(sets the node's goals and goal_ids; '' = the params file's, else the node's default G1..G5 "
+     "of the test map)"),
+    ("world", "test_map", "world file or shipped world name the candidate_goals ids are looked up in"),
+    ("model", "", "TD3 checkpoint whose critic scores the goals ('' = the params file's, else the shipped model)"),
+    ("frame_id", "", "frame of goals and outputs when odom carries no frame_id ('' = the params file's, else odom)"),
+    ("action_source", "", "observed action: cmd_vel or odom_twist ('' = the params file's, else cmd_vel)"),
     ("params_file", str(CONFIG / "recognizer.yaml"), "params file of recognizer_node ('' = none)"),
     ("odom_topic", "odom", "odometry topic (nav_msgs/Odometry)"),
     ("scan_topic", "scan", "laser topic (sensor_msgs/LaserScan)"),
@@ -53,25 +60,43 @@ ARGUMENTS = (
 )
 
 
+def goal_parameters(world: str, ids: list[str]) -> dict:
+    """The node's ``goals`` (flat x, y list) and ``goal_ids`` for goal ids of a world file.
+
+    Raises:
+        ValueError: an id the world does not have (the message lists the ones it has).
+    """
+    from sim_bridge.world_config import load_world  # the package's own world loader
+
+    cfg = load_world(world)
+    by_name = {g.name: g for g in cfg.goals}
+    missing = [i for i in ids if i not in by_name]
+    if missing:
+        raise ValueError(f"candidate_goals: {missing} not goals of world '{cfg.name}' (it has {sorted(by_name)})")
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"candidate_goals: {ids} names a goal twice")
+    return {"goals": [float(v) for i in ids for v in (by_name[i].x, by_name[i].y)], "goal_ids": list(ids)}
+
+
 def _recognizer(context):
     def arg(name: str) -> str:
         return LaunchConfiguration(name).perform(context).strip()
 
     sim_time = arg("use_sim_time").lower() in ("true", "1", "yes", "on")
     over: dict = {"use_sim_time": sim_time}
-    goals = [g for g in re.split(r"[\s,]+", arg("candidate_goals")) if g]
-    if goals:
-        over["candidate_goal_ids"] = goals
-    for name, key in (("world", "world"), ("model", "model")):
+    ids = [g for g in re.split(r"[\s,]+", arg("candidate_goals")) if g]
+    if ids:
+        over.update(goal_parameters(arg("world") or "test_map", ids))
+    for name in ("model", "action_source", "frame_id"):
         if arg(name):
-            over[key] = ParameterValue(arg(name), value_type=str)
+            over[name] = ParameterValue(arg(name), value_type=str)
     remap = [(default, arg(f"{default}_topic")) for default in ("odom", "scan", "cmd_vel")
              if arg(f"{default}_topic") not in ("", default)]
     if arg("clock_topic") not in ("", "/clock"):
         remap.append(("/clock", arg("clock_topic")))
     files = [arg("params_file")] if arg("params_file") else []
     return [Node(**_exe("recognizer_node"), name="recognizer_node", namespace=arg("namespace").strip("/"),
-                 output="screen", emulate_tty=True, parameters=[*files, over], remappings=remap,
+                 output="screen", emulate_tty=True, sigterm_timeout=SIGTERM_TIMEOUT, parameters=[*files, over], remappings=remap,
                  ros_arguments=["--log-level", arg("log_level")])]
 
 

@@ -1,0 +1,249 @@
+"""``ros2 launch`` of the installed launch files, looked at with the real ROS 2 tools.
+
+Uses the session's colcon build (``colcon_ws`` from ``test_colcon.py``) and the shipped model
+(the nodes' default, ``paths.default_model()``, found in the colcon install's share dir).
+``ros2 launch`` runs as its own process group and is stopped as ``../shared/ros2cli/README.md``
+says: SIGINT to the launch process only (it forwards SIGINT to its nodes and exits 0); the group
+gets SIGINT, then SIGKILL, only if that fails, and the test then fails too.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ros_helpers import REPO, spin_until
+from test_colcon import ROS2, colcon_ws, group_cmdlines, ros2  # noqa: F401 (colcon_ws: fixture)
+
+TEST_MAP_GOALS = ["G1", "G2", "G3", "G4", "G5"]
+
+
+class Launch:
+    """``ros2 launch gr_drl_ros <file> <args>`` in its own process group, output to a log."""
+
+    def __init__(self, env: dict, log_path: Path, launch_file: str, *args: str):
+        self.log_path = log_path
+        self._log = open(log_path, "wb")
+        self.proc = subprocess.Popen([ROS2, "launch", "gr_drl_ros", launch_file, *args], env=env,
+                                     stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True,
+                                     cwd=str(log_path.parent))
+
+    def output(self) -> str:
+        return self.log_path.read_text(errors="replace")
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self, timeout: float = 60.0) -> tuple[int, list[str]]:
+        """SIGINT to the launch process only; returns (exit code, processes its group left behind)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                pass
+        leftover = group_cmdlines(self.proc.pid)
+        if self.proc.poll() is None or leftover:  # only when the clean stop failed
+            for sig in (signal.SIGINT, signal.SIGKILL):
+                try:
+                    os.killpg(self.proc.pid, sig)
+                except ProcessLookupError:
+                    break
+                time.sleep(3.0)
+            self.proc.wait(10)
+        self._log.close()
+        return self.proc.returncode, leftover
+
+
+@pytest.fixture
+def launcher(ros, colcon_ws):  # noqa: F811 (the imported fixture)
+    """Start launch files in the test's domain; whatever is still running is stopped at teardown."""
+    started: list[Launch] = []
+
+    def start(launch_file: str, *args: str) -> Launch:
+        la = Launch(colcon_ws.env(ros.env), ros.tmp / f"launch-{len(started)}.log", launch_file, *args)
+        started.append(la)
+        return la
+
+    yield start
+    for la in started:
+        if la.alive():
+            la.stop()
+
+
+def echo_once(env: dict, topic: str, msg_type: str, timeout: float) -> dict:
+    """The first message on ``topic`` as ``ros2 topic echo --once`` prints it (parsed YAML)."""
+    deadline = time.time() + timeout
+    last = ""
+    while time.time() < deadline:
+        try:
+            res = ros2(env, "topic", "echo", "--once", "--no-daemon", topic, msg_type,
+                       timeout=max(5.0, deadline - time.time()))
+        except subprocess.TimeoutExpired:
+            break
+        last = res.stdout + res.stderr
+        if res.returncode == 0 and res.stdout.strip():
+            return yaml.safe_load(res.stdout.split("\n---")[0])
+        time.sleep(1.0)
+    raise AssertionError(f"no message on {topic} in {timeout:.0f} s: {last[-2000:]}")
+
+
+def assert_posterior(est: dict, ids: list[str], frame_id: str) -> None:
+    """A valid goal_estimate (sensor_msgs/JointState): ids, probabilities summing to 1, stamp."""
+    assert est["name"] == ids, est
+    post = [float(p) for p in est["position"]]
+    assert len(post) == len(ids) and all(0.0 <= p <= 1.0 for p in post), post
+    assert math.isclose(sum(post), 1.0, abs_tol=1e-6), post
+    assert len(est["velocity"]) == len(ids), est  # running score per goal
+    stamp = est["header"]["stamp"]
+    assert stamp["sec"] + stamp["nanosec"] * 1e-9 > 0.0, stamp  # observation time: sim time
+    assert est["header"]["frame_id"] == frame_id, est["header"]
+
+
+def node_params(ros, node_name: str, names: list[str], timeout: float = 120.0) -> dict:
+    """Values of ``names`` on a running node, read over its parameter services from the test.
+
+    (Not ``ros2 param dump``: rclpy's get_parameters service answers nothing at all when one of
+    the names is a declared but unset parameter, so the dump of such a node is ``{}``.)
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import parameter_value_to_python
+    from rclpy.parameter_client import AsyncParameterClient
+
+    node = rclpy.create_node("param_probe", context=ros.context)
+    ex = SingleThreadedExecutor(context=ros.context)
+    ex.add_node(node)
+    try:
+        client = AsyncParameterClient(node, node_name)
+        assert client.wait_for_services(timeout_sec=timeout), f"no parameter services of {node_name}"
+        declared = set(_call(ex, client.list_parameters(), timeout).result.names)
+        missing = sorted(set(names) - declared)
+        assert not missing, f"{missing} are not parameters of {node_name} (it has {sorted(declared)})"
+        values = _call(ex, client.get_parameters(list(names)), timeout).values
+        assert len(values) == len(names), (node_name, names, values)
+        py = {n: parameter_value_to_python(v) for n, v in zip(names, values)}
+        return {n: list(v) if isinstance(v, (list, tuple)) or hasattr(v, "tolist") else v for n, v in py.items()}
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+
+
+def _call(executor, future, timeout: float):
+    executor.spin_until_future_complete(future, timeout_sec=timeout)
+    assert future.done() and future.result() is not None, f"parameter service call: {future.exception()}"
+    return future.result()
+
+
+def params_file(colcon_ws, name: str) -> dict:  # noqa: F811
+    """The ``ros__parameters`` of an installed params file (the ``/**`` section)."""
+    return yaml.safe_load((colcon_ws.share / "config" / name).read_text())["/**"]["ros__parameters"]
+
+
+def test_demo_launch_estimate_params_and_bag(ros, colcon_ws, launcher):  # noqa: F811
+    """The demo: a valid posterior on goal_estimate, params files in effect, live param change
+    taken and a bad one refused with the node's reason, and the bag recorded on SIGINT."""
+    env = colcon_ws.env(ros.env)
+    bag = ros.tmp / "demo_bag"
+    demo = launcher("demo.launch.py", "true_goal:=G2", "record:=true", f"bag:={bag}")
+
+    est = echo_once(env, "/goal_estimate", "sensor_msgs/msg/JointState", timeout=180.0)
+    assert_posterior(est, TEST_MAP_GOALS, "odom")
+
+    # the installed params files were loaded (every key declared, its value in effect) and the
+    # launch arguments came on top of them (goal_name: G1 in the file, G2 from true_goal)
+    for node, fname, overridden in (("/recognizer_node", "recognizer.yaml", {}),
+                                    ("/navigator_node", "navigator.yaml", {"goal_name": "G2"}),
+                                    ("/record_bag", "record.yaml", {})):
+        in_file = params_file(colcon_ws, fname)
+        live = node_params(ros, node, [*in_file, "use_sim_time"])
+        for key, value in in_file.items():
+            assert live[key] == overridden.get(key, value), f"{node} {key}: {live[key]!r}, {fname}: {value!r}"
+        assert live["use_sim_time"] is True, node
+
+    # a filter parameter changes live, and a bad value is refused with the node's reason
+    ok = ros2(env, "param", "set", "--no-daemon", "--timeout", "30", "/recognizer_node", "observability", "0.5",
+              timeout=90.0)
+    assert "Set parameter successful" in ok.stdout, ok.stdout + ok.stderr
+    got = ros2(env, "param", "get", "--no-daemon", "--timeout", "30", "/recognizer_node", "observability",
+               timeout=90.0)
+    assert "Double value is: 0.5" in got.stdout, got.stdout + got.stderr
+    bad = ros2(env, "param", "set", "--no-daemon", "--timeout", "30", "/recognizer_node", "observability", "0.0",
+               timeout=90.0)
+    refused = bad.stdout + bad.stderr  # (ros2 param set prints the refusal on stderr)
+    assert "Setting parameter failed: observability=0.0 must be in (0, 1]" in refused, refused  # the reason
+    got = ros2(env, "param", "get", "--no-daemon", "--timeout", "30", "/recognizer_node", "observability",
+               timeout=90.0)
+    assert "Double value is: 0.5" in got.stdout, got.stdout + got.stderr
+    assert demo.alive(), demo.output()[-4000:]
+    est = echo_once(env, "/goal_estimate", "sensor_msgs/msg/JointState", timeout=60.0)
+    assert_posterior(est, TEST_MAP_GOALS, "odom")  # still publishing after the refused value
+
+    rc, leftover = demo.stop()
+    out = demo.output()
+    assert rc == 0 and not leftover, f"ros2 launch rc {rc}, left running: {leftover}\n{out[-4000:]}"
+    assert "parameters changed: observability" in out, out[-4000:]
+    assert "Traceback" not in out and "process has died" not in out, out[-6000:]
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    for topic in ("/odom", "/scan", "/cmd_vel", "/clock", "/goal_estimate", "/true_goal/name"):
+        assert counts.get(topic, 0) > 0, f"bag {bag}: {counts}"
+
+
+def test_two_robots_each_recognised_on_its_own(ros, colcon_ws, launcher):  # noqa: F811
+    """Two namespaced stacks from one launch: both recognisers publish, each about its own robot
+    (its own odometry frame, its own clock, and in the end its own robot's true goal)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    from gr_drl_ros import qos
+
+    goals = {"robot1": "G5", "robot2": "G4"}
+    two = launcher("two_robots.launch.py", *(f"{ns}_goal:={g}" for ns, g in goals.items()))
+    node = rclpy.create_node("two_robots_probe", context=ros.context)
+    ex = SingleThreadedExecutor(context=ros.context)
+    ex.add_node(node)
+    latest: dict[str, JointState] = {}
+    counts = {ns: 0 for ns in goals}
+
+    def keep(ns):
+        def cb(msg):
+            latest[ns] = msg
+            counts[ns] += 1
+        return cb
+
+    for ns in goals:
+        node.create_subscription(JointState, f"/{ns}/{qos.GOAL_ESTIMATE}", keep(ns), qos.RELIABLE_QOS)
+
+    def best(ns) -> str:
+        m = latest[ns]
+        return m.name[max(range(len(m.position)), key=lambda i: m.position[i])]
+
+    try:
+        assert spin_until(node, lambda: all(counts.values()), 240.0, executor=ex), \
+            f"estimates per robot: {counts}\n{two.output()[-4000:]}"
+        for ns in goals:
+            m = latest[ns]
+            assert m.header.frame_id == f"{ns}/odom", (ns, m.header)
+            assert list(m.name) == TEST_MAP_GOALS and math.isclose(sum(m.position), 1.0, abs_tol=1e-6), m
+        # each recogniser ends on its own robot's goal (the robots drive to different goals)
+        ok = spin_until(node, lambda: all(best(ns) == g for ns, g in goals.items()), 240.0, executor=ex)
+        assert ok, f"argmax {({ns: best(ns) for ns in goals})}, true {goals}, updates {counts}"
+        topics = dict(node.get_topic_names_and_types())
+        assert "/robot1/clock" in topics and "/robot2/clock" in topics, sorted(topics)
+        assert not node.get_publishers_info_by_topic("/clock"), "a simulator published on the global /clock"
+    finally:
+        ex.remove_node(node)
+        node.destroy_node()
+    rc, leftover = two.stop()
+    out = two.output()
+    assert rc == 0 and not leftover, f"ros2 launch rc {rc}, left running: {leftover}\n{out[-4000:]}"
+    assert "Traceback" not in out and "process has died" not in out, out[-6000:]

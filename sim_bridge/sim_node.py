@@ -290,6 +290,8 @@ class SimNode(Node):
                     f"({self._collisions} collision steps so far)", throttle_duration_sec=2.0)
             self._publish_state(collided=res.collided)
         except Exception as e:  # keep the clock running whatever happened
+            if not self.context.ok():
+                return  # shutting down (Ctrl-C arrived mid-step): nothing to report
             self.get_logger().error(f"step failed: {e}", throttle_duration_sec=2.0)
 
     def _stamp(self) -> Time:
@@ -353,6 +355,13 @@ def main(args: Optional[list[str]] = None) -> int:
         rclpy.logging.get_logger("sim_node").error(str(e))
         rclpy.try_shutdown()
         return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        rclpy.try_shutdown()
+        return 0
+    except Exception:
+        if rclpy.ok():
+            raise
+        return 0  # Ctrl-C during start-up invalidated the context: a normal stop
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

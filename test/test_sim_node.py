@@ -205,6 +205,10 @@ def test_topics_motion_stale_bad_commands_reset_and_live_parameters(ros):
         assert _pose(probe.odom[-1])[0] <= -0.7 + 1e-9  # robot front never past the face at x = -0.5
         assert proc.wait_for_output("collision at", 10.0)
         assert proc.alive()
+        # Ctrl-C: a clean exit, no error on the way out
+        assert proc.stop() == 0
+        tail = proc.log_path.read_text(errors="replace")
+        assert "Traceback" not in tail and "step failed" not in tail, tail[-2000:]
     finally:
         probe.close()
 

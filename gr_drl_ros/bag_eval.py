@@ -404,74 +404,77 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
     if not sets:
         raise ValueError(f"bag '{data.path}': no {CANDIDATE_GOALS} message and no goals given (--world)")
     filt = filters.ObservationFilter(fcfg) if fcfg is not None and not fcfg.passthrough else None
-    v_max, w_max = spec.v_max, spec.omega_max
-
-    def clamp(c):
-        return (min(max(float(c[0]), 0.0), v_max), min(max(float(c[1]), -w_max), w_max))
-
-    rows_t, rows_run, rows_set, rows_del = [], [], [], []
-    rows_pose, rows_rng, rows_prev, rows_cmd = [], [], [], []
-    cur_set, cur_goals, run, last_t, prev = -1, None, -1, None, (0.0, 0.0)
+    K = len(data.cmds)
+    # per-command facts, vectorised; the loop below only does the node's bookkeeping
+    o_idx, s_idx = data.cmd_odom, data.cmd_scan
+    paired = (o_idx >= 0) & (s_idx >= 0)
+    t_cmd = np.where(o_idx >= 0, data.odom_t[np.maximum(o_idx, 0)] if len(data.odom_t) else np.nan, np.nan)
+    pose_ok = np.all(np.isfinite(data.odom_poses[np.maximum(o_idx, 0)]), axis=1) if len(data.odom_t) else np.zeros(K, bool)
+    beams = np.array([len(data.scans[j]) if j >= 0 else -1 for j in s_idx.tolist()])
+    valid = pose_ok & np.isfinite(t_cmd) & (beams == spec.beams)
+    clamped = np.stack([np.clip(data.cmds[:, 0], 0.0, spec.v_max),
+                        np.clip(data.cmds[:, 1], -spec.omega_max, spec.omega_max)], 1) if K else np.zeros((0, 2))
+    rows_k, rows_prev, rows_run, rows_set, rows_del, noisy = [], [], [], [], [], []
+    cur_set, cur_goals, run, last_t, prev = -1, None, -1, None, -1  # prev: index of the prev_cmd (-1: zero)
     n_skipped = {"order": 0, "invalid": 0, "nogoals": 0}
-    for k in range(len(data.cmds)):
-        cmd = (float(data.cmds[k, 0]), float(data.cmds[k, 1]))
-        e = int(epoch[k])
+    tol = rcfg.reorder_tolerance_s
+    for k, e, ok_pair, t, ok in zip(range(K), epoch.tolist(), paired.tolist(), t_cmd.tolist(), valid.tolist()):
         if e != cur_set and e >= 0:
             g, ids = sets[e]
             same = cur_goals is not None and np.array_equal(g, cur_goals[0]) and ids == cur_goals[1]
             cur_set = e
             if not same:  # a new goal set: the node restarts (scores, filter, prev_cmd)
-                cur_goals, run, last_t, prev = (g, ids), run + 1, None, (0.0, 0.0)
+                cur_goals, run, last_t, prev = (g, ids), run + 1, None, -1
                 if filt is not None:
                     filt.reset()
-        o, sc = int(data.cmd_odom[k]), int(data.cmd_scan[k])
-        if o < 0 or sc < 0 or cur_goals is None:
-            n_skipped["nogoals"] += cur_goals is None and o >= 0 and sc >= 0
-            prev = clamp(cmd)
+        obs_prev, prev = prev, k  # the node's ``finally``: this command is the next prev_cmd
+        if not ok_pair or cur_goals is None:
+            n_skipped["nogoals"] += ok_pair and cur_goals is None
             continue
-        t = float(data.odom_t[o])
-        obs_prev = prev
-        prev = clamp(cmd)  # the node's ``finally``: the command becomes the next prev_cmd
         if last_t is not None and t < last_t:
-            if last_t - t <= rcfg.reorder_tolerance_s:
+            if last_t - t <= tol:
                 n_skipped["order"] += 1
                 continue
-            run, last_t, obs_prev = run + 1, None, (0.0, 0.0)  # time went back: restart
+            run, last_t, obs_prev = run + 1, None, -1  # time went back: restart
             if filt is not None:
                 filt.reset()
-        obs = recognizer.Observation(t, tuple(data.odom_poses[o]), data.scans[sc], obs_prev, cmd)
-        try:
-            obs.validate(spec)
-        except ValueError as err:
+        if not ok:
             n_skipped["invalid"] += 1
-            log.debug("observation %d skipped: %s", k, err)
             continue
-        seen = obs if filt is None else filt.apply(obs)
-        delivered = seen is not None
+        delivered = True
+        if filt is not None:
+            pc = tuple(clamped[obs_prev]) if obs_prev >= 0 else (0.0, 0.0)
+            seen = filt.apply(recognizer.Observation(t, tuple(data.odom_poses[o_idx[k]]), data.scans[s_idx[k]], pc,
+                                                     (float(data.cmds[k, 0]), float(data.cmds[k, 1]))))
+            delivered = seen is not None
+            noisy.append(seen)
         if delivered:
             last_t = t
-        s = seen if delivered else obs
-        rows_t.append(t)
+        rows_k.append(k)
+        rows_prev.append(obs_prev)
         rows_run.append(run)
         rows_set.append(cur_set)
         rows_del.append(delivered)
-        rows_pose.append(s.pose)
-        rows_rng.append(np.asarray(s.ranges, dtype=np.float64))
-        rows_prev.append(s.prev_cmd)
-        rows_cmd.append(s.cmd)
     for key, what in (("order", "out-of-order observations skipped"),
                       ("invalid", "observations failed validation (non-finite pose, beam count)"),
                       ("nogoals", "observations before any goal set skipped")):
         if n_skipped[key]:
             problems.append(f"{n_skipped[key]} {what}")
-    T = len(rows_t)
+    T = len(rows_k)
     if T == 0:
         raise ValueError(f"bag '{data.path}': no observation could be made (each needs a {CMD_VEL} "
                          f"after an {ODOM} and a {SCAN}, and a goal set)")
-    t_arr, run_arr, set_arr, del_arr = (np.array(rows_t), np.array(rows_run), np.array(rows_set),
-                                        np.array(rows_del, bool))
-    poses, ranges = np.array(rows_pose, dtype=np.float64), np.stack(rows_rng)
-    prevs, cmds = np.array(rows_prev, dtype=np.float64), np.array(rows_cmd, dtype=np.float64)
+    kk, pk = np.array(rows_k), np.array(rows_prev)
+    run_arr, set_arr, del_arr = np.array(rows_run), np.array(rows_set), np.array(rows_del, bool)
+    t_arr = t_cmd[kk]
+    poses = data.odom_poses[o_idx[kk]]
+    ranges = np.stack([data.scans[j] for j in s_idx[kk].tolist()])
+    prevs = np.where((pk >= 0)[:, None], clamped[np.maximum(pk, 0)], 0.0)
+    cmds = data.cmds[kk]
+    if filt is not None:  # the noisy values the filter delivered (undelivered rows score nothing)
+        for r, seen in enumerate(noisy):
+            if seen is not None:
+                poses[r], ranges[r], prevs[r], cmds[r] = seen.pose, seen.ranges, seen.prev_cmd, seen.cmd
     step = np.zeros((T, 0))
     posts: list = [None] * T
     ids_rows: list = [None] * T

@@ -199,9 +199,14 @@ def qos_to_yaml(profiles: Sequence[Qos]) -> str:
     return yaml.safe_dump(dump_qos_v9(list(profiles)), default_flow_style=False, sort_keys=False).strip()
 
 
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def qos_from_metadata(value: Any) -> list[Qos]:
     """Parse ``offered_qos_profiles`` as found in metadata.yaml (v8 string or v9 list)."""
     try:
+        if isinstance(value, str):
+            value = yaml.load(value, Loader=_YAML_LOADER)
         return parse_qos(value) if value else []
     except Exception as e:  # malformed QoS must not hide the messages
         log.warning("unparsable offered_qos_profiles %r: %s", value, e)
@@ -539,7 +544,7 @@ def _load_metadata(bag_dir: Path, problems: list[str]) -> dict:
                         "reading the .mcap files found beside it")
         return {}
     try:
-        doc = yaml.safe_load(mp.read_text(encoding="utf8"))
+        doc = yaml.load(mp.read_text(encoding="utf8"), Loader=_YAML_LOADER)
         info = doc["rosbag2_bagfile_information"]
         if not isinstance(info, dict):
             raise TypeError("rosbag2_bagfile_information is not a mapping")
@@ -718,6 +723,7 @@ def open_bag(path: str | os.PathLike) -> Bag:
     topics: dict[str, TopicInfo] = {}
     messages: list[BagMessage] = []
     truncated = any_readable = False
+    channel_qos: dict[str, Any] = {}
     for f in files:
         scan = _Scan(f, problems)
         scan.run()
@@ -725,22 +731,24 @@ def open_bag(path: str | os.PathLike) -> Bag:
         any_readable |= scan.readable and bool(scan.channels or scan.messages)
         for cid, (topic, msgtype, _enc, meta) in scan.channels.items():
             if topic not in topics:
-                topics[topic] = TopicInfo(topic, msgtype, 0, qos_from_metadata(meta.get("offered_qos_profiles")))
-        file_msgs = []
+                topics[topic] = TopicInfo(topic, msgtype, 0, [])
+                channel_qos[topic] = meta.get("offered_qos_profiles")
+        chan = {cid: (c[0], c[1], topics[c[0]]) for cid, c in scan.channels.items()}
         for log_time, pub_time, cid, data in scan.messages:
-            topic, msgtype = scan.channels[cid][0], scan.channels[cid][1]
-            topics[topic].count += 1
-            file_msgs.append(BagMessage(topic, msgtype, log_time, pub_time, data))
-        messages.extend(file_msgs)
+            topic, msgtype, tinfo = chan[cid]
+            tinfo.count += 1
+            messages.append(BagMessage(topic, msgtype, log_time, pub_time, data))
     for t in info.get("topics_with_message_count", []) or []:
         try:
             md = t["topic_metadata"]
             ti = topics.setdefault(md["name"], TopicInfo(md["name"], md["type"]))
             ti.metadata_count = int(t.get("message_count", 0))
-            if not ti.qos:
-                ti.qos = qos_from_metadata(md.get("offered_qos_profiles"))
+            ti.qos = qos_from_metadata(md.get("offered_qos_profiles"))
         except (KeyError, TypeError, ValueError) as e:
             problems.append(f"{bag_dir / 'metadata.yaml'}: bad topic entry {t!r} ({e})")
+    for name, ti in topics.items():
+        if not ti.qos and channel_qos.get(name):
+            ti.qos = qos_from_metadata(channel_qos[name])
     if not any_readable and all(f.stat().st_size == 0 for f in files):
         raise EmptyBagError(f"bag '{p}' holds no messages: " + "; ".join(problems))
     if not any_readable:

@@ -77,6 +77,13 @@ def _yaw_quat(yaw: float) -> tuple[float, float, float, float]:
 #: have their margins inside the nominal dimensions, so any positive slack is exact;
 #: 0.1 m leaves room for rounding.
 _PREFILTER_SLACK = 0.1
+#: Cell size of the prefilter's lookup grid. After ``_GRID_AFTER`` queries with one reach and
+#: unchanged static geometry, a grid over the arena lists per cell every static body that
+#: could be within that reach of any point of the cell (a superset of the exact test), so a
+#: query is one lookup. The count keeps the randomised training world, whose obstacles change
+#: at every reset, from building grids it would use only a few times.
+_GRID_CELL = 0.25
+_GRID_AFTER = 200
 #: The robot body's collision-filter mask: 0, so Bullet's ray test skips it in its broad
 #: phase. The laser's rays start just outside the robot and point away from it, so they can
 #: never hit it, but every ray starts inside its bounding box and would cost a narrow-phase
@@ -165,6 +172,7 @@ class World:
         self._circ_ids: list[int] = []
         self._circ_geo: list[tuple[float, float, float]] = []
         self._static_geo = None
+        self._grids: dict[float, object] = {}  #: reach -> query count, then the lookup grid
         self._static_ids: list[int] = []
         self._random_ids: list[int] = []
         self._moving_ids: list[int] = []
@@ -208,7 +216,7 @@ class World:
                                 c.getQuaternionFromEuler([0, 0, b.yaw]))
         self._box_ids.append(bid)
         self._box_geo.append((b.x, b.y, math.cos(b.yaw), math.sin(b.yaw), b.sx / 2, b.sy / 2))
-        self._static_geo = None
+        self._invalidate_geometry()
         return bid
 
     def _add_cylinder(self, cy: Cylinder) -> int:
@@ -217,7 +225,7 @@ class World:
         bid = c.createMultiBody(0, shape, -1, [cy.x, cy.y, _PLANE_Z])
         self._circ_ids.append(bid)
         self._circ_geo.append((cy.x, cy.y, cy.radius))
-        self._static_geo = None
+        self._invalidate_geometry()
         return bid
 
     def close(self) -> None:
@@ -252,7 +260,48 @@ class World:
                                 np.array(self._circ_ids, dtype=int), cg[:, 0], cg[:, 1], cg[:, 2])
         return self._static_geo
 
+    def _invalidate_geometry(self) -> None:
+        self._static_geo = None
+        self._grids = {}
+
     def _static_near(self, x: float, y: float, reach: float) -> list[int]:
+        """Static bodies that may come within ``reach`` of the point (x, y): every body that
+        does, maybe a few more (the caller asks Bullet about them). Do not modify the list."""
+        g = self._grids.get(reach, 0)
+        if isinstance(g, tuple):
+            x0, y0, nx, ny, cells = g
+            i, j = int((x - x0) // _GRID_CELL), int((y - y0) // _GRID_CELL)
+            if 0 <= i < nx and 0 <= j < ny:
+                return cells[i * ny + j]
+        elif g >= _GRID_AFTER:
+            self._grids[reach] = self._build_grid(reach)
+        else:
+            self._grids[reach] = g + 1
+        return self._static_near_exact(x, y, reach)
+
+    def _build_grid(self, reach: float) -> tuple:
+        """The lookup grid of :meth:`_static_near` for one reach (1 m beyond the arena)."""
+        a = self.cfg.arena
+        x0, y0 = a.x_min - 1.0, a.y_min - 1.0
+        nx = int(math.ceil((a.x_max + 1.0 - x0) / _GRID_CELL))
+        ny = int(math.ceil((a.y_max + 1.0 - y0) / _GRID_CELL))
+        gx, gy = np.meshgrid(x0 + (np.arange(nx) + 0.5) * _GRID_CELL,
+                             y0 + (np.arange(ny) + 0.5) * _GRID_CELL, indexing="ij")
+        px, py = gx.ravel()[:, None], gy.ravel()[:, None]
+        bid, bx, by, bc, bs, hx, hy, cid, cx, cy, cr = self._geometry()
+        # a point of the cell is at most half a diagonal from its centre
+        lim = reach + _PREFILTER_SLACK + _GRID_CELL * math.sqrt(0.5) + 1e-9
+        dx, dy = px - bx, py - by
+        ex = np.maximum(np.abs(dx * bc + dy * bs) - hx, 0.0)
+        ey = np.maximum(np.abs(dy * bc - dx * bs) - hy, 0.0)
+        near_box = ex * ex + ey * ey < lim * lim
+        near_circ = np.hypot(px - cx, py - cy) < lim + cr
+        ids = np.concatenate([bid, cid]).tolist()
+        mask = np.concatenate([near_box, near_circ], axis=1)
+        cells = [[ids[k] for k in np.flatnonzero(row)] for row in mask]
+        return x0, y0, nx, ny, cells
+
+    def _static_near_exact(self, x: float, y: float, reach: float) -> list[int]:
         """Static bodies whose 2D shape comes within ``reach`` (+ slack) of the point (x, y)."""
         bid, bx, by, bc, bs, hx, hy, cid, cx, cy, cr = self._geometry()
         reach = reach + _PREFILTER_SLACK
@@ -397,7 +446,7 @@ class World:
         keep = [k for k, b in enumerate(self._circ_ids) if b not in gone]
         self._circ_ids = [self._circ_ids[k] for k in keep]
         self._circ_geo = [self._circ_geo[k] for k in keep]
-        self._static_geo = None
+        self._invalidate_geometry()
 
     def _random_goal(self) -> Goal:
         lo, hi = self.cfg.random_goal_distance

@@ -340,9 +340,9 @@ def test_occupied_agrees_with_an_exhaustive_bullet_query():
         rng = np.random.default_rng(0)
         ids = w._obstacle_ids()
         disagreements, occupied_count = 0, 0
-        for _ in range(400):
+        for _ in range(1000):  # > _GRID_AFTER per margin: the lookup grid answers most of them
             x, y = rng.uniform(-5.0, 5.0, 2)
-            margin = float(rng.choice([0.0, 0.05, 0.25, 0.3]))
+            margin = float(rng.choice([0.0, 0.3]))
             fast = w.occupied(float(x), float(y), margin)
             w.client.resetBasePositionAndOrientation(w.robot_id, [x, y, 0.25], [0, 0, 0, 1])
             full = any(w.client.getClosestPoints(w.robot_id, o, margin) for o in ids)
@@ -350,7 +350,9 @@ def test_occupied_agrees_with_an_exhaustive_bullet_query():
             disagreements += fast != full
             occupied_count += full
         assert disagreements == 0
-        assert 40 < occupied_count < 360  # both answers were exercised
+        assert 100 < occupied_count < 900  # both answers were exercised
+        r = w.cfg.robot.radius
+        assert isinstance(w._grids[r + 0.0], tuple) and isinstance(w._grids[r + 0.3], tuple)
     finally:
         w.close()
 
@@ -443,3 +445,46 @@ def test_leaving_the_robot_out_of_the_ray_test_changes_no_range():
             assert np.all(fast > w.cfg.robot.radius)
     finally:
         w.close()
+
+
+def test_lookup_grid_lists_every_body_the_exact_prefilter_finds(monkeypatch):
+    import sim_bridge.world as world_mod
+
+    monkeypatch.setattr(world_mod, "_GRID_AFTER", 0)
+    w = World(load_world("train"), seed=5)
+    try:
+        w.reset(moving_count=0)
+        rng = np.random.default_rng(2)
+        for reach in (0.2, 0.45, 0.5):
+            extra = 0
+            for _ in range(500):
+                x, y = (float(v) for v in rng.uniform(-6.0, 6.0, 2))
+                exact = set(w._static_near_exact(x, y, reach))
+                listed = set(w._static_near(x, y, reach))
+                assert exact <= listed, (x, y, reach)
+                extra += len(listed - exact)
+            assert isinstance(w._grids[reach], tuple)
+            assert extra < 500 * 2  # a superset, but not everything
+    finally:
+        w.close()
+
+
+def test_long_dynamic_run_is_the_same_with_and_without_the_lookup_grid(monkeypatch):
+    import sim_bridge.world as world_mod
+
+    runs = []
+    for after in (0, 10**9):
+        monkeypatch.setattr(world_mod, "_GRID_AFTER", after)
+        w = World(load_world("test_map_dynamic"), seed=6, block_on_collision=True)
+        try:
+            w.reset()
+            rng = np.random.default_rng(3)
+            out = []
+            for _ in range(800):
+                r = w.step(float(rng.uniform(0.0, 0.5)), float(rng.uniform(-1.0, 1.0)))
+                out.append((w.pose, r.collided, w.moving_xy.tobytes(), w.scan().tobytes()))
+            runs.append(out)
+        finally:
+            w.close()
+    assert runs[0] == runs[1]
+    assert any(c for _, c, _, _ in runs[0])  # it did bump into things

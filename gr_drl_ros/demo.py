@@ -302,7 +302,8 @@ def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
     ap.add_argument("--out", default="out/demo", help="output directory (default: %(default)s)")
     ap.add_argument("--no-record", action="store_true", help="do not record a bag")
     ap.add_argument("--timeout", type=float, default=120.0,
-                    help="stop after this many wall seconds even if the goal is not reached (default: %(default)s)")
+                    help="wall seconds of simulation (counted once every node is up) after which the demo "
+                    "stops even if the goal is not reached (default: %(default)s)")
     ap.add_argument("--model", default=None, help="TD3 checkpoint for navigator and recogniser (default: shipped)")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
     a = ap.parse_args(argv)
@@ -402,7 +403,7 @@ def run(args: DemoArgs) -> int:
 
             topics = list(DEFAULT_TOPICS) + [t for t in (qos.TRUE_GOAL_NAME,) if t not in DEFAULT_TOPICS]
             start("record_bag", "gr_drl_ros.record_bag", "record_bag", ["-o", str(bag_dir), *topics])
-        sim = start("sim_node", "sim_bridge.sim_node", "sim_node",
+        start("sim_node", "sim_bridge.sim_node", "sim_node",
                     ["--ros-args", "-p", f"world:={args.world}", "-p", f"seed:={args.seed}",
                      "-p", f"real_time_factor:={PAUSED_RTF}"])
         start("navigator_node", "gr_drl_ros.navigator_node", "navigator_node",
@@ -433,12 +434,13 @@ def run(args: DemoArgs) -> int:
             now = time.time()
             if state.estimate is not None and now - last_print > (0.1 if tty else 0.0):
                 t, ns, ps = state.estimate
+                shown = state.published_goal or true_name  # the navigator's true_goal/name once heard
                 if tty:
-                    sys.stdout.write("\r\033[K" + format_line(t, ns, ps, true_name))
+                    sys.stdout.write("\r\033[K" + format_line(t, ns, ps, shown))
                     sys.stdout.flush()
                     last_print = now
                 elif t - last_printed_t >= 2.0:  # a line every 2 s of sim time in a log
-                    print(format_line(t, ns, ps, true_name), flush=True)
+                    print(format_line(t, ns, ps, shown), flush=True)
                     last_printed_t, last_print = t, now
             if reached_at is None and state.distance_to_goal() < cfg.goal_tolerance:
                 reached_at = now

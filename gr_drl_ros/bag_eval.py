@@ -576,6 +576,19 @@ def write_plot(ev: BagEvaluation, path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def _default_model() -> str:
+    """The shipped model; ``paths.default_model()`` raises OSError when the ament index is
+    importable but AMENT_PREFIX_PATH is unset (a plain venv shell), so fall back to the
+    source checkout / relative name then."""
+    from gr_drl_ros import paths
+
+    try:
+        return paths.default_model()
+    except OSError:
+        p = paths.SOURCE_ROOT / paths.DEFAULT_MODEL
+        return str(p) if p.exists() else paths.DEFAULT_MODEL
+
+
 def node_goals(world: Optional[str], data: BagData) -> tuple[Optional[np.ndarray], Optional[list]]:
     """The goal set ``recognizer_node`` starts with, as far as the bag tells.
 
@@ -602,11 +615,14 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="evaluate bag", description="Offline goal recognition over a bag.")
     ap.add_argument("bag", help="bag directory (metadata.yaml + .mcap) or .mcap file")
     ap.add_argument("--model", default=None, help="TD3 checkpoint (default: the shipped model)")
-    ap.add_argument("--measure", default="maxutil", choices=recognizer.MEASURES)
-    ap.add_argument("--temperature", type=float, default=recognizer.RecognizerConfig.temperature)
-    ap.add_argument("--forgetting", type=float, default=recognizer.RecognizerConfig.forgetting)
-    ap.add_argument("--sigma", type=float, default=recognizer.RecognizerConfig.sigma)
-    ap.add_argument("--critic-head", default="min", choices=recognizer.CRITIC_HEADS)
+    d = recognizer.RecognizerConfig()  # the recogniser's (and recognizer_node's) defaults
+    ap.add_argument("--measure", default=d.measure, choices=recognizer.MEASURES)
+    ap.add_argument("--temperature", type=float, default=d.temperature)
+    ap.add_argument("--forgetting", type=float, default=d.forgetting)
+    ap.add_argument("--sigma", type=float, default=d.sigma)
+    ap.add_argument("--critic-head", default=d.critic_head, choices=recognizer.CRITIC_HEADS)
+    ap.add_argument("--reorder-tolerance", type=float, default=d.reorder_tolerance_s,
+                    help="seconds an older observation is skipped rather than restarting")
     ap.add_argument("--observability", type=float, default=1.0, help="fraction of observations delivered")
     ap.add_argument("--mode", default="sampling", choices=filters.MODES)
     ap.add_argument("--noise", default="none", choices=filters.NOISES)
@@ -629,12 +645,13 @@ def main(argv: Optional[list[str]] = None) -> int:
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     try:
         rcfg = recognizer.RecognizerConfig(measure=args.measure, temperature=args.temperature,
-                                           forgetting=args.forgetting, sigma=args.sigma, critic_head=args.critic_head)
+                                           forgetting=args.forgetting, sigma=args.sigma, critic_head=args.critic_head,
+                                           reorder_tolerance_s=args.reorder_tolerance)
         fcfg = filters.FilterConfig(observability=args.observability, mode=args.mode, noise=args.noise,
                                     snr_db=args.snr_db, seed=args.seed)
         data = read_bag_data(args.bag, args.namespace)
         world_goals, world_ids = node_goals(args.world, data)
-        policy = load_policy(args.model or paths.default_model())
+        policy = load_policy(args.model or _default_model())
         ev = evaluate_data(data, policy, rcfg, None if fcfg.passthrough else fcfg, world_goals, world_ids)
         for p in ev.problems:
             print(f"evaluate bag: warning: {p}", file=sys.stderr)

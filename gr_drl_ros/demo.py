@@ -220,6 +220,7 @@ def plot(cfg, trajectory: np.ndarray, scan: Optional[np.ndarray], log: Posterior
     else:
         bx.text(0.5, 0.5, "no goal_estimate received", ha="center", va="center", transform=bx.transAxes)
     bx.set_ylim(-0.02, 1.02)
+    bx.set_xlim(left=0.0)
     bx.set_xlabel("sim time (s)")
     bx.set_ylabel("P(goal | observations)")
     bx.set_title("goal_estimate: posterior of each candidate goal")

@@ -225,8 +225,7 @@ class SimNode(Node):
     def _on_reset(self, request, response):
         try:
             self.episode += 1
-            self._start_episode()
-            self._publish_state(collided=False)
+            self._start_episode()  # published at the next step: stamps never repeat
             x, y, yaw = self.world.pose
             response.success = True
             response.message = (f"episode {self.episode} (seed {self.params.seed + self.episode}): start "

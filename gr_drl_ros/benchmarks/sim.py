@@ -3,10 +3,12 @@
 One control step is what ``sim_node`` and the training environment do per control period:
 ``World.step(v, omega)`` (moving obstacles, kinematics, collision check) followed by
 ``World.scan()`` (all the world's beams, 180 on the shipped worlds). Episode resets are not
-timed. Figures are wall-clock steps per second of one process on one core, plus the CPU time
-per step (less sensitive to other work on the machine). No rclpy.
+timed. The time is split into ``--rounds`` rounds of whole episodes; the figure is the best
+round's wall-clock steps per second of one process on one core (as ``timeit`` reports the
+least disturbed run on a shared machine), beside the mean over all rounds and the CPU time per
+step of the best round. No rclpy.
 
-    benchmark sim [--seconds 5] [--world test_map --world test_map_dynamic] [--json]
+    benchmark sim [--seconds 6] [--rounds 6] [--world test_map --world test_map_dynamic] [--json]
 """
 
 from __future__ import annotations
@@ -21,42 +23,52 @@ from sim_bridge.world import World
 from sim_bridge.world_config import WorldConfigError, load_world
 
 DEFAULT_WORLDS = ("test_map", "test_map_dynamic")
-EPISODE_STEPS = 300  #: steps between (untimed) resets
+EPISODE_STEPS = 100  #: steps between (untimed) resets
 
 
-def measure(world_name: str, seconds: float, seed: int = 0) -> dict:
-    """Step and scan a world for about ``seconds`` of wall time.
+def measure(world_name: str, seconds: float, seed: int = 0, rounds: int = 6) -> dict:
+    """Step and scan a world for about ``seconds`` of wall time in ``rounds`` rounds.
 
     Returns:
-        ``{"world", "beams", "moving", "steps", "wall_s", "steps_per_s", "cpu_us_per_step"}``.
+        ``{"world", "beams", "moving", "steps", "wall_s", "steps_per_s" (best round),
+        "mean_steps_per_s", "cpu_us_per_step" (best round), "rounds"}``.
     """
     cfg = load_world(world_name)
     world = World(cfg, seed=seed, block_on_collision=True)
-    steps, wall, cpu, episode = 0, 0.0, 0.0, 0
+    per_round = seconds / rounds
+    results, episode = [], 0  # (steps, wall, cpu) per round
     try:
-        while wall < seconds:
-            world.reset(seed=seed + episode)
-            episode += 1
-            w0, c0 = time.perf_counter(), time.process_time()
-            for k in range(EPISODE_STEPS):
-                # a wandering drive: forward with a slowly changing turn rate
-                world.step(0.4, 0.8 * math.sin(0.05 * k + episode))
-                world.scan()
-            wall += time.perf_counter() - w0
-            cpu += time.process_time() - c0
-            steps += EPISODE_STEPS
+        for _ in range(rounds):
+            steps, wall, cpu = 0, 0.0, 0.0
+            while wall < per_round:
+                world.reset(seed=seed + episode)
+                episode += 1
+                w0, c0 = time.perf_counter(), time.process_time()
+                for k in range(EPISODE_STEPS):
+                    # a wandering drive: forward with a slowly changing turn rate
+                    world.step(0.4, 0.8 * math.sin(0.05 * k + episode))
+                    world.scan()
+                wall += time.perf_counter() - w0
+                cpu += time.process_time() - c0
+                steps += EPISODE_STEPS
+            results.append((steps, wall, cpu))
         moving = len(world.moving_xy)
     finally:
         world.close()
+    best = max(results, key=lambda r: r[0] / r[1])
+    steps = sum(r[0] for r in results)
+    wall = sum(r[1] for r in results)
     return {"world": cfg.name, "beams": cfg.laser.beams, "moving": moving, "steps": steps,
-            "wall_s": round(wall, 3), "steps_per_s": round(steps / wall, 1),
-            "cpu_us_per_step": round(1e6 * cpu / steps, 1)}
+            "wall_s": round(wall, 3), "steps_per_s": round(best[0] / best[1], 1),
+            "mean_steps_per_s": round(steps / wall, 1),
+            "cpu_us_per_step": round(1e6 * best[2] / best[0], 1), "rounds": rounds}
 
 
 def main(argv: Optional[list[str]] = None) -> int:
     """Entry point of ``benchmark sim``; returns the exit code."""
     ap = argparse.ArgumentParser(prog="benchmark sim", description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=5.0, help="timed wall seconds per world (default 5)")
+    ap.add_argument("--seconds", type=float, default=6.0, help="timed wall seconds per world (default 6)")
+    ap.add_argument("--rounds", type=int, default=6, help="rounds per world; the best is reported (default 6)")
     ap.add_argument("--world", action="append", default=None,
                     help="world name or YAML path (repeatable; default: test_map and test_map_dynamic)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
@@ -64,9 +76,11 @@ def main(argv: Optional[list[str]] = None) -> int:
     args = ap.parse_args(argv)
     if not args.seconds > 0:
         ap.error(f"--seconds must be > 0, got {args.seconds}")
+    if args.rounds < 1:
+        ap.error(f"--rounds must be >= 1, got {args.rounds}")
     for name in args.world or DEFAULT_WORLDS:
         try:
-            r = measure(name, args.seconds, args.seed)
+            r = measure(name, args.seconds, args.seed, args.rounds)
         except WorldConfigError as e:
             print(f"benchmark sim: {e}")
             return 2
@@ -74,7 +88,8 @@ def main(argv: Optional[list[str]] = None) -> int:
             print(json.dumps({"benchmark": "sim", **r}), flush=True)
         else:
             print(f"sim {r['world']:<18} {r['beams']} beams, {r['moving']} moving: "
-                  f"{r['steps_per_s']:8.0f} control steps/s  ({r['cpu_us_per_step']:.0f} us CPU/step, "
+                  f"{r['steps_per_s']:6.0f} control steps/s best of {r['rounds']} rounds "
+                  f"(mean {r['mean_steps_per_s']:.0f}; {r['cpu_us_per_step']:.0f} us CPU/step; "
                   f"{r['steps']} steps in {r['wall_s']:.1f} s)", flush=True)
     return 0
 

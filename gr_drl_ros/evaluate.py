@@ -52,15 +52,19 @@ import numpy as np
 log = logging.getLogger(__name__)
 
 GRDRL_MEASURES = ("maxutil", "advantage", "likelihood")
-RECOGNIZERS = GRDRL_MEASURES + ("cost",)
+#: cost-based baselines and their planner: "cost" on Masters and Sardina's 8-connected grid,
+#: "cost_fmm" on the fast-marching (direction-free) distance
+COST_PLANNERS = {"cost": "dijkstra8", "cost_fmm": "fmm"}
+RECOGNIZERS = GRDRL_MEASURES + tuple(COST_PLANNERS)
 OBSERVABILITIES = (0.05, 0.1, 0.3, 0.5, 1.0)
 SNRS_DB = (10.0, 50.0, 80.0)
 NOISES = ("gaussian", "laplace", "poisson")
 #: tuning trials use seeds from here (the sweep's trials use --seed .. --seed + trials - 1)
 TUNE_SEED0 = 500_000
 #: temperature grids (units of each measure's running score; metres for the cost baseline)
-T_GRID = {"maxutil": np.logspace(-2, 5, 36), "advantage": np.logspace(-3, 4, 36),
-          "likelihood": np.logspace(-2, 5, 36), "cost": np.logspace(-2, 2, 33)}
+T_GRID = {"maxutil": np.logspace(-2, 6, 41), "advantage": np.logspace(-3, 6, 46),
+          "likelihood": np.logspace(-2, 5, 36), "cost": np.logspace(-2, 2, 33),
+          "cost_fmm": np.logspace(-2, 2, 33)}
 #: trials whose posterior curves are kept for the plots (indices into the sweep's trials)
 CURVE_TRIALS = 4
 
@@ -177,20 +181,28 @@ def _setup(setup: dict) -> tuple:
     tkey = ("traj", setup["traj"])
     if tkey not in _S:
         _S[tkey] = TrajectorySet.load(Path(setup["traj"]))
-    ckey = ("cost", setup["world"], json.dumps(setup["goals"]), json.dumps(setup["cost"], sort_keys=True))
-    if ckey not in _S:
-        _S[ckey] = CostRecognizer(load_world(setup["world"]), np.asarray(setup["goals"]), CostConfig(**setup["cost"]))
-    return _S[tkey], _policy(setup["model"]), _S[ckey]
+    costs = {}
+    for name, c in setup["cost"].items():
+        c = dict(c)
+        temperature = c.pop("temperature")
+        ckey = ("cost", setup["world"], json.dumps(setup["goals"]), json.dumps(c, sort_keys=True))
+        if ckey not in _S:
+            _S[ckey] = CostRecognizer(load_world(setup["world"]), np.asarray(setup["goals"]), CostConfig(**c))
+        _S[ckey].config = _replace(_S[ckey].config, temperature=temperature)
+        costs[name] = _S[ckey]
+    return _S[tkey], _policy(setup["model"]), costs
 
 
 def trial_posteriors(ts, i: int, cond: Condition, cond_index: int, policy, cost_rec, rec_cfgs: dict,
                      recognizers: Sequence[str], scores_cache: Optional[dict] = None) -> dict:
-    """What each recogniser says over trial i under a condition.
+    """What each recogniser says over trial i under a condition (``cost_rec``: the cost
+    recognisers by name).
 
     Returns:
         ``{recogniser: (times (K,), posteriors (K, G))}`` over the K delivered updates,
         ``"_mask"``: the delivery mask (T,), and ``"_running"``: ``{measure: (T, G) running
-        scores}`` / ``"_delta"``: (K, G) cost differences, for temperature tuning.
+        scores}`` / ``"_delta"``: ``{cost recogniser: (K, G) cost differences}``, for
+        temperature tuning.
     """
     from gr_drl_ros.filters import filter_arrays
     from gr_drl_ros.recognizer import posteriors_from_scores, score_batch
@@ -202,9 +214,10 @@ def trial_posteriors(ts, i: int, cond: Condition, cond_index: int, policy, cost_
     out: dict = {"_mask": mask, "_running": {}}
     times = tr["t"][mask]
     for name in recognizers:
-        if name == "cost":
-            out["_delta"] = delta = cost_rec.cost_differences(noisy["poses"][mask])
-            out[name] = (times, cost_rec.posterior_from_deltas(delta))
+        if name in COST_PLANNERS:
+            delta = cost_rec[name].cost_differences(noisy["poses"][mask])
+            out.setdefault("_delta", {})[name] = delta
+            out[name] = (times, cost_rec[name].posterior_from_deltas(delta))
             continue
         rc = rec_cfgs[name]
         key = (i, name)
@@ -232,7 +245,6 @@ def _condition_job(job: tuple) -> tuple:
     from gr_drl_ros.metrics import Trace, summarise
 
     ts, policy, cost_rec = _setup(setup)
-    cost_rec.config = _replace(cost_rec.config, temperature=setup["cost"]["temperature"])
     cache = _S.setdefault(("scores", setup["traj"]), {})
     rec_cfgs = _rec_cfgs(setup)
     traces: dict = {r: [] for r in recognizers}
@@ -270,11 +282,11 @@ def _tune_job(job: tuple) -> dict:
         for r in recognizers:
             G = ts.goals.shape[0]
             for k, T in enumerate(T_GRID[r]):
-                if r == "cost":
+                if r in COST_PLANNERS:
                     p = np.full((len(FRACTIONS), G), 1.0 / G)
                     ok = idx_del >= 0
                     if ok.any():
-                        p[ok] = cost_rec.posterior_from_deltas(res["_delta"][idx_del[ok]], float(T))
+                        p[ok] = cost_rec[r].posterior_from_deltas(res["_delta"][r][idx_del[ok]], float(T))
                 else:
                     # running scores carry over undelivered steps (zero = the prior before any)
                     p = softmax_posterior(res["_running"][r][idx_all], float(T), np.full(G, -math.log(G)))
@@ -331,6 +343,17 @@ def _world_label(cfg) -> str:
     return "dynamic" if cfg.moving.count > 0 else "static"
 
 
+def _default_model() -> str:
+    """The shipped model; ``paths.default_model`` raises OSError when the ament index is
+    importable but ``AMENT_PREFIX_PATH`` is unset, so fall back to the source checkout then."""
+    from gr_drl_ros import paths
+
+    try:
+        return paths.default_model()
+    except OSError:
+        return str(paths.SOURCE_ROOT / paths.DEFAULT_MODEL)
+
+
 def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from tqdm import tqdm
 
@@ -342,7 +365,7 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from sim_bridge.world_config import load_world
 
     t0 = time.time()
-    model = str(paths.resolve(args.model)) if args.model else paths.default_model()
+    model = str(paths.resolve(args.model)) if args.model else _default_model()
     load_policy(model)  # fail early and clearly on a bad model
     conditions = parse_conditions(args.conditions)
     recognizers = [r.strip() for r in args.recognizers.split(",") if r.strip()]
@@ -404,7 +427,8 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
                   for m in GRDRL_MEASURES if m in recognizers}
             return {"key": key, "traj": traj, "world": cfgs[key].source, "model": model,
                     "goals": [(g.x, g.y) for g in goals[key]], "rec_cfgs": rc,
-                    "cost": asdict(CostConfig(temperature=temps.get("cost", CostConfig().temperature)))}
+                    "cost": {c: asdict(CostConfig(temperature=temps.get(c, CostConfig().temperature), planner=pl))
+                             for c, pl in COST_PLANNERS.items() if c in recognizers}}
 
         # 2. temperatures on the tuning trials
         tuned = {}
@@ -444,7 +468,7 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
     rec_doc = {}
     for r in recognizers:
         s = setup(next(iter(cfgs)), "", temps)
-        rec_doc[r] = {"kind": "gr_drl", **s["rec_cfgs"][r]} if r in GRDRL_MEASURES else {"kind": "cost", **s["cost"]}
+        rec_doc[r] = {"kind": "gr_drl", **s["rec_cfgs"][r]} if r in GRDRL_MEASURES else {"kind": "cost", **s["cost"][r]}
     doc = {
         "command": "evaluate " + " ".join(shlex.quote(a) for a in argv),
         "created": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
@@ -510,7 +534,7 @@ PAPER_TIME = {
     "gaussian-10db-50": (11.18, 10.83), "gaussian-50db-50": (11.17, 10.72), "gaussian-80db-50": (11.07, 10.72),
 }
 _LABEL = {"maxutil": "GR_DRL maxutil (paper)", "advantage": "GR_DRL advantage", "likelihood": "GR_DRL likelihood",
-          "cost": "cost-based (Masters & Sardina)"}
+          "cost": "cost-based, 8-conn. Dijkstra (Masters & Sardina)", "cost_fmm": "cost-based, fast marching"}
 
 
 def _f(x, nd: int = 2) -> str:

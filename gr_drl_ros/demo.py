@@ -420,7 +420,7 @@ def run(args: DemoArgs) -> int:
         t0 = time.time()
         expected = {"navigator_node"} | ({"recognizer_node"} if recognise else set()) \
             | ({"record_bag"} if record else set())
-        state.wait_ready(expected, children, STARTUP_TIMEOUT_S)
+        state.wait_ready(expected, children, STARTUP_TIMEOUT_S, estimates=recognise)
         print(f"demo: all nodes up after {time.time() - t0:.1f} s; starting the simulation", flush=True)
         state.set_sim_rate(args.rate, children)
 
@@ -570,14 +570,18 @@ class _DemoGraph:
         name = self.node.resolve_topic_name(self._scan_topic)
         return {i.node_name for i in self.node.get_subscriptions_info_by_topic(name)}
 
-    def wait_ready(self, expected: set, children: list[Child], timeout: float) -> None:
-        """Until every expected node subscribes to the scan and the simulator publishes it."""
+    def wait_ready(self, expected: set, children: list[Child], timeout: float, estimates: bool) -> None:
+        """Until every expected node subscribes to the scan, the simulator publishes it and
+        (``estimates``) the recogniser's ``goal_estimate`` publisher is seen."""
+        from gr_drl_ros import qos
+
         deadline = time.time() + timeout
         name = self.node.resolve_topic_name(self._scan_topic)
         while time.time() < deadline:
             self.spin(0.1)
             _check_children(children)
-            if expected <= self._scan_subscribers() and self.node.get_publishers_info_by_topic(name):
+            if (expected <= self._scan_subscribers() and self.node.get_publishers_info_by_topic(name)
+                    and (not estimates or self.node.count_publishers(qos.GOAL_ESTIMATE) > 0)):
                 return
         missing = sorted(expected - self._scan_subscribers())
         raise RuntimeError(f"nodes not up after {timeout:g} s: {', '.join(missing) or 'sim_node'}")

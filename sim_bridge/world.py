@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 import logging
 import math
+from operator import itemgetter
 from dataclasses import dataclass
 from typing import Optional
 
@@ -77,6 +78,7 @@ def _yaw_quat(yaw: float) -> tuple[float, float, float, float]:
 #: have their margins inside the nominal dimensions, so any positive slack is exact;
 #: 0.1 m leaves room for rounding.
 _PREFILTER_SLACK = 0.1
+_first, _third = itemgetter(0), itemgetter(2)  #: body id and hit fraction of a ray result
 #: Cell size of the prefilter's lookup grid. After ``_GRID_AFTER`` queries with one reach and
 #: unchanged static geometry, a grid over the arena lists per cell every static body that
 #: could be within that reach of any point of the cell (a superset of the exact test), so a
@@ -350,10 +352,12 @@ class World:
         frm[:, 1] = self.y + r0 * sa
         to[:, 0] = self.x + lz.range_max * ca
         to[:, 1] = self.y + lz.range_max * sa
-        hits = self._ray_batch(frm.tolist(), to.tolist())
-        ids, _, frac = list(zip(*hits))[:3]
-        ranges = r0 + np.array(frac) * (lz.range_max - r0)
-        ranges[np.array(ids) < 0] = np.inf
+        # pybullet reads (n, 3) float64 arrays directly, faster than from nested lists
+        hits = self._ray_batch(frm, to)
+        n = len(hits)
+        frac = np.fromiter(map(_third, hits), float, n)
+        ranges = r0 + frac * (lz.range_max - r0)
+        ranges[np.fromiter(map(_first, hits), float, n) < 0] = np.inf
         return np.maximum(ranges, lz.range_min)
 
     def occupied(self, x: float, y: float, margin: float) -> bool:

@@ -286,3 +286,25 @@ def test_core_imports_without_rclpy(tmp_path, small_model):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=300)
     assert out.returncode == 0, out.stderr
     assert "final answer:" in out.stdout
+
+
+SHIPPED_BAGS = {"static_G3": "G3", "static_G1": "G1", "dynamic_G5": "G5", "dynamic_G2": "G2"}
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED_BAGS))
+def test_shipped_bag_reproduces_the_live_posteriors(name):
+    """Offline recognition of a bag recorded from the live demo gives the posteriors the live
+    recognizer_node published in it (its goal_estimate), and ends on the bag's true goal."""
+    from gr_drl_ros.recognizer import RecognizerConfig
+    from gr_drl_ros.td3 import load_policy
+
+    path = REPO / "bags" / name
+    data = bag_eval.read_bag_data(path)
+    assert data.true_goal_name == SHIPPED_BAGS[name] and data.true_goal is not None
+    assert len(data.estimates) >= 100
+    goals, ids = bag_eval.node_goals(None, data)
+    ev = bag_eval.evaluate_data(data, load_policy(bag_eval.shipped_model()), RecognizerConfig(),
+                                world_goals=goals, world_ids=ids)
+    assert ev.n_matched == len(data.estimates)  # every recorded estimate has its offline twin
+    assert ev.recorded_max_abs_diff < 1e-3
+    assert ev.true_goal_id == SHIPPED_BAGS[name] and ev.final_id == SHIPPED_BAGS[name]

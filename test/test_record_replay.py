@@ -234,3 +234,47 @@ def test_replay_bad_bag_clear_error(ros):
     p = ros.start("replay_bag", str(ros.tmp / "no_such_bag"))
     assert p.proc.wait(30) == 2
     assert "does not exist" in p.output()
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_replay_shipped_bag_into_recognizer_node(ros):
+    """A shipped bag replayed with its /clock into recognizer_node over DDS: the node ends on
+    the bag's true goal, and the bag's /clock is what sim-time nodes see."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    from gr_drl_ros import qos
+
+    bag_path = REPO / "bags" / "static_G3"
+    bag = bag_io.open_bag(bag_path)
+    true_name = bag_io.deserialize(next(bag.messages(["/true_goal/name"])).data, "std_msgs/msg/String").data
+    clocks = [bag_io.deserialize(m.data, m.msgtype).clock for m in bag.messages(["/clock"])]
+    last_clock = clocks[-1].sec + clocks[-1].nanosec * 1e-9
+    rec = ros.start("recognizer_node", "--ros-args", "-p", "use_sim_time:=true")
+    node = rclpy.create_node("watch", context=ros.context,
+                             parameter_overrides=[Parameter("use_sim_time", value=True)])
+    ex = _executor(ros, node)
+    est, clock_seen = [], []
+    node.create_subscription(JointState, qos.GOAL_ESTIMATE, est.append, qos.RELIABLE_QOS)
+    node.create_subscription(Clock, qos.CLOCK, lambda m: clock_seen.append(m.clock.sec + m.clock.nanosec * 1e-9),
+                             qos.CLOCK_QOS)
+    assert spin_until(None, lambda: node.count_publishers(qos.GOAL_ESTIMATE) > 0, 120, executor=ex), rec.output()
+    play = ros.start("replay_bag", str(bag_path), "--clock", "--rate", "2",
+                     "--topics", "odom", "scan", "cmd_vel", "--wait-for-subscriber", "odom", "scan", "cmd_vel")
+    assert spin_until(None, lambda: not play.alive(), 120, executor=ex), play.output()
+    spin_until(None, lambda: False, 1.0, executor=ex)  # the last estimates in flight
+    assert play.proc.returncode == 0, play.output()
+    assert len(est) >= 150, rec.output()
+    final = est[-1]
+    assert list(final.name)[int(max(range(len(final.position)), key=lambda i: final.position[i]))] == true_name
+    # the bag's /clock drove sim time: the watcher's clock ends at the bag's last /clock
+    assert clock_seen and max(clock_seen) == pytest.approx(last_clock, abs=1e-6)
+    assert node.get_clock().now().nanoseconds / 1e9 == pytest.approx(last_clock, abs=1e-6)
+    # the estimates carry the bag's odometry stamps (sim time), in order
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in est]
+    assert stamps == sorted(stamps) and stamps[-1] <= last_clock + 1e-6
+    node.destroy_node()

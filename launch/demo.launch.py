@@ -119,15 +119,16 @@ def _stack(context):
         f = LaunchConfiguration(arg).perform(context).strip()
         return [f] if f else []
 
-    common = dict(namespace=ns, output="screen", emulate_tty=True, sigterm_timeout=SIGTERM_TIMEOUT, remappings=remap, ros_arguments=log)
+    common = dict(namespace=ns, output="screen", emulate_tty=True, sigterm_timeout=SIGTERM_TIMEOUT,
+                  remappings=remap, ros_arguments=log)
     sim = Node(**_exe("sim_node"), name="sim_node", **common, parameters=[
         *files("sim_params_file"),
         {"world": ParameterValue(world, value_type=str), "seed": _num(context, "seed", int),
          "real_time_factor": _num(context, "real_time_factor"),
          **sim_frames,
          "use_sim_time": False}])  # the simulator owns the clock: it never follows one
-    nav_over = {"world": ParameterValue(world, value_type=str),
-                "goal_name": ParameterValue(LaunchConfiguration("true_goal").perform(context), value_type=str),
+    goal = LaunchConfiguration("true_goal").perform(context)
+    nav_over = {"world": ParameterValue(world, value_type=str), "goal_name": ParameterValue(goal, value_type=str),
                 **frame, "use_sim_time": sim_time}
     if model:
         nav_over["model"] = ParameterValue(model, value_type=str)
@@ -143,7 +144,8 @@ def _stack(context):
         launch_arguments={
             "namespace": ns, "use_sim_time": str(sim_time).lower(), "clock_topic": clock,
             "world": world, "candidate_goals": goals,
-            "model": model, "frame_id": frame.get("frame_id", ""), "params_file": LaunchConfiguration("recognizer_params_file").perform(context),
+            "model": model, "frame_id": frame.get("frame_id", ""),
+            "params_file": LaunchConfiguration("recognizer_params_file").perform(context),
             "log_level": LaunchConfiguration("log_level").perform(context),
         }.items())
     actions = [sim, nav, recognizer]

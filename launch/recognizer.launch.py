@@ -49,8 +49,10 @@ ARGUMENTS = (
      "(sets the node's goals and goal_ids; '' = the params file's, else the node's default G1..G5 "
      "of the test map)"),
     ("world", "test_map", "world file or shipped world name the candidate_goals ids are looked up in"),
-    ("model", "", "TD3 checkpoint whose critic scores the goals ('' = the params file's, else the shipped model)"),
-    ("frame_id", "", "frame of goals and outputs when odom carries no frame_id ('' = the params file's, else odom)"),
+    ("model", "", "TD3 checkpoint whose critic scores the goals "
+     "('' = the params file's, else the shipped model)"),
+    ("frame_id", "", "frame of goals and outputs when odom carries no frame_id "
+     "('' = the params file's, else odom)"),
     ("action_source", "", "observed action: cmd_vel or odom_twist ('' = the params file's, else cmd_vel)"),
     ("params_file", str(CONFIG / "recognizer.yaml"), "params file of recognizer_node ('' = none)"),
     ("odom_topic", "odom", "odometry topic (nav_msgs/Odometry)"),
@@ -72,7 +74,8 @@ def goal_parameters(world: str, ids: list[str]) -> dict:
     by_name = {g.name: g for g in cfg.goals}
     missing = [i for i in ids if i not in by_name]
     if missing:
-        raise ValueError(f"candidate_goals: {missing} not goals of world '{cfg.name}' (it has {sorted(by_name)})")
+        raise ValueError(f"candidate_goals: {missing} are not goals of world '{cfg.name}' "
+                         f"(it has {sorted(by_name)})")
     if len(set(ids)) != len(ids):
         raise ValueError(f"candidate_goals: {ids} names a goal twice")
     return {"goals": [float(v) for i in ids for v in (by_name[i].x, by_name[i].y)], "goal_ids": list(ids)}
@@ -96,8 +99,8 @@ def _recognizer(context):
         remap.append(("/clock", arg("clock_topic")))
     files = [arg("params_file")] if arg("params_file") else []
     return [Node(**_exe("recognizer_node"), name="recognizer_node", namespace=arg("namespace").strip("/"),
-                 output="screen", emulate_tty=True, sigterm_timeout=SIGTERM_TIMEOUT, parameters=[*files, over], remappings=remap,
-                 ros_arguments=["--log-level", arg("log_level")])]
+                 output="screen", emulate_tty=True, sigterm_timeout=SIGTERM_TIMEOUT,
+                 parameters=[*files, over], remappings=remap, ros_arguments=["--log-level", arg("log_level")])]
 
 
 def generate_launch_description() -> LaunchDescription:

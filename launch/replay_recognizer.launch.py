@@ -78,8 +78,8 @@ def _pipeline(context):
         replay_args.append("--clock")
     if arg("loop").lower() in ("true", "1", "yes", "on"):
         replay_args.append("--loop")
-    replay = Node(**_exe("replay_bag"), name="replay_bag", output="screen", emulate_tty=True, sigterm_timeout=SIGTERM_TIMEOUT,
-                  arguments=replay_args, ros_arguments=["--log-level", arg("log_level")])
+    replay = Node(**_exe("replay_bag"), name="replay_bag", output="screen", emulate_tty=True,
+                  sigterm_timeout=SIGTERM_TIMEOUT, arguments=replay_args, ros_arguments=["--log-level", arg("log_level")])
     recognizer = IncludeLaunchDescription(
         PythonLaunchDescriptionSource(str(HERE / "recognizer.launch.py")),
         launch_arguments={"namespace": ns, "use_sim_time": str(clock).lower(),

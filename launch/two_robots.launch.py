@@ -27,7 +27,8 @@ ROBOTS = (("robot1", "G5", "1"), ("robot2", "G4", "2"))  #: namespace, default g
 
 ARGUMENTS = (
     *((f"{ns}_goal", goal, f"true goal of {ns} (a goal id of the world)") for ns, goal, _ in ROBOTS),
-    *((f"{ns}_seed", seed, f"simulator seed of {ns} (start pose, moving obstacles)") for ns, _, seed in ROBOTS),
+    *((f"{ns}_seed", seed, f"simulator seed of {ns} (start pose, moving obstacles)")
+      for ns, _, seed in ROBOTS),
     ("world", "test_map", "world file or shipped world name, the same for both simulators"),
     ("candidate_goals", "", "candidate goals of both recognisers ('' = every goal of the world)"),
     ("use_sim_time", "true", "nodes follow their own robot's simulator clock"),

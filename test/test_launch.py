@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import time
@@ -107,8 +108,8 @@ def assert_posterior(est: dict, ids: list[str], frame_id: str) -> None:
     assert est["header"]["frame_id"] == frame_id, est["header"]
 
 
-def node_params(ros, node_name: str, names: list[str], timeout: float = 120.0) -> dict:
-    """Values of ``names`` on a running node, read over its parameter services from the test.
+def node_params(ros, node_name: str, names: list[str], timeout: float = 120.0) -> tuple[list[str], dict]:
+    """(every parameter the node declares, the values of ``names``), over its parameter services.
 
     (Not ``ros2 param dump``: rclpy's get_parameters service answers nothing at all when one of
     the names is a declared but unset parameter, so the dump of such a node is ``{}``.)
@@ -130,7 +131,8 @@ def node_params(ros, node_name: str, names: list[str], timeout: float = 120.0) -
         values = _call(ex, client.get_parameters(list(names)), timeout).values
         assert len(values) == len(names), (node_name, names, values)
         py = {n: parameter_value_to_python(v) for n, v in zip(names, values)}
-        return {n: list(v) if isinstance(v, (list, tuple)) or hasattr(v, "tolist") else v for n, v in py.items()}
+        return sorted(declared), {n: list(v) if isinstance(v, (list, tuple)) or hasattr(v, "tolist") else v
+                                  for n, v in py.items()}
     finally:
         ex.shutdown()
         node.destroy_node()
@@ -140,6 +142,23 @@ def _call(executor, future, timeout: float):
     executor.spin_until_future_complete(future, timeout_sec=timeout)
     assert future.done() and future.result() is not None, f"parameter service call: {future.exception()}"
     return future.result()
+
+
+def docs_parameter_rows() -> dict[str, set[str]]:
+    """{node: parameter names} of the tables in docs/ros.md (a ``### `node` `` heading, then
+    rows that start with ``| `name` |``)."""
+    rows: dict[str, set[str]] = {}
+    node = None
+    for line in (REPO / "docs" / "ros.md").read_text().splitlines():
+        if line.startswith("#"):
+            m = re.match(r"^###\s+`([\w/]+)`\s*$", line)
+            node = m.group(1) if m else None
+            if node:
+                rows.setdefault(node, set())
+        m = re.match(r"^\|\s*`([\w.]+)`\s*\|", line)
+        if m and node:
+            rows[node].add(m.group(1))
+    return rows
 
 
 def params_file(colcon_ws, name: str) -> dict:  # noqa: F811
@@ -157,16 +176,24 @@ def test_demo_launch_estimate_params_and_bag(ros, colcon_ws, launcher):  # noqa:
     est = echo_once(env, "/goal_estimate", "sensor_msgs/msg/JointState", timeout=180.0)
     assert_posterior(est, TEST_MAP_GOALS, "odom")
 
-    # the installed params files were loaded (every key declared, its value in effect) and the
-    # launch arguments came on top of them (goal_name: G1 in the file, G2 from true_goal)
-    for node, fname, overridden in (("/recognizer_node", "recognizer.yaml", {}),
-                                    ("/navigator_node", "navigator.yaml", {"goal_name": "G2"}),
-                                    ("/record_bag", "record.yaml", {})):
+    # the installed params files were loaded (every key declared, its value in effect), the
+    # launch arguments came on top of them (goal_name: G1 in the file, G2 from true_goal), and
+    # docs/ros.md has a row for every parameter each node declares
+    docs = docs_parameter_rows()
+    for node, fname, overridden, sim_time in (
+            ("/sim_node", "sim_node.yaml", {}, False),  # the simulator owns the clock
+            ("/recognizer_node", "recognizer.yaml", {}, True),
+            ("/navigator_node", "navigator.yaml", {"goal_name": "G2"}, True),
+            ("/record_bag", "record.yaml", {}, True)):
         in_file = params_file(colcon_ws, fname)
-        live = node_params(ros, node, [*in_file, "use_sim_time"])
+        declared, live = node_params(ros, node, [*in_file, "use_sim_time"])
         for key, value in in_file.items():
-            assert live[key] == overridden.get(key, value), f"{node} {key}: {live[key]!r}, {fname}: {value!r}"
-        assert live["use_sim_time"] is True, node
+            want = overridden.get(key, value)
+            same = live[key] == want or (isinstance(want, float) and math.isnan(want) and math.isnan(live[key]))
+            assert same, f"{node} {key}: {live[key]!r}, {fname}: {value!r}"
+        assert live["use_sim_time"] is sim_time, node
+        undocumented = sorted(set(declared) - docs.get(node.strip("/"), set()))
+        assert not undocumented, f"docs/ros.md has no row for {node} parameters {undocumented}"
 
     # a filter parameter changes live, and a bad value is refused with the node's reason
     ok = ros2(env, "param", "set", "--no-daemon", "--timeout", "30", "/recognizer_node", "observability", "0.5",

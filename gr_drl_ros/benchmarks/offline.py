@@ -1,0 +1,107 @@
+"""``benchmark offline``: throughput of offline recognition over a recorded bag.
+
+    benchmark offline [--bag bags/static_G3] [--model PATH] [--measure maxutil]
+                      [--observations 100000] [--rounds 3] [--json]
+
+Three figures, each the best of ``--rounds`` (the machine is shared and noisy):
+
+- ``read``: opening the bag and decoding odometry, scans and commands into paired arrays
+  (:func:`gr_drl_ros.bag_eval.read_bag_data`), in observations/s and messages/s;
+- ``recognise``: :func:`gr_drl_ros.bag_eval.evaluate_data` (the node's bookkeeping, one
+  batched critic pass per goal set, cumulative posteriors) over the bag's observations
+  repeated end to end up to ``--observations`` (time shifted so every repeat is a fresh
+  stretch of the same run), in observations/s. Target: >= 50,000 observations/s;
+- ``end_to_end``: ``evaluate bag`` on the bag as a user runs it (read + recognise), obs/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from gr_drl_ros import bag_eval, bag_io
+from gr_drl_ros.paths import SOURCE_ROOT
+
+DEFAULT_BAG = SOURCE_ROOT / "bags" / "static_G3"
+
+
+def tile(data: bag_eval.BagData, n_obs: int) -> bag_eval.BagData:
+    """``data``'s commands repeated until about ``n_obs``, each repeat shifted in time."""
+    reps = max(1, int(np.ceil(n_obs / max(1, len(data.cmds)))))
+    span_s = float(data.odom_t.max() - data.odom_t.min()) + 0.1
+    span_ns = int(data.cmd_recv.max() - data.cmd_recv.min()) + 100_000_000
+    no, ns = len(data.odom_t), len(data.scans)
+    return dataclasses.replace(
+        data,
+        cmds=np.tile(data.cmds, (reps, 1)),
+        cmd_recv=np.concatenate([data.cmd_recv + r * span_ns for r in range(reps)]),
+        cmd_odom=np.concatenate([np.where(data.cmd_odom >= 0, data.cmd_odom + r * no, -1) for r in range(reps)]),
+        cmd_scan=np.concatenate([np.where(data.cmd_scan >= 0, data.cmd_scan + r * ns, -1) for r in range(reps)]),
+        odom_t=np.concatenate([data.odom_t + r * span_s for r in range(reps)]),
+        odom_poses=np.tile(data.odom_poses, (reps, 1)),
+        scans=list(data.scans) * reps,
+        goal_sets=data.goal_sets[:1],
+        estimates=[])
+
+
+def main(argv=None) -> int:
+    from gr_drl_ros.recognizer import MEASURES, RecognizerConfig
+    from gr_drl_ros.td3 import ModelLoadError, load_policy
+
+    ap = argparse.ArgumentParser(prog="benchmark offline", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--bag", default=str(DEFAULT_BAG))
+    ap.add_argument("--model", default=None, help="TD3 checkpoint (default: the shipped model)")
+    ap.add_argument("--measure", default=RecognizerConfig().measure, choices=MEASURES)
+    ap.add_argument("--observations", type=int, default=100_000)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    try:
+        policy = load_policy(a.model or bag_eval.shipped_model())
+        data = bag_eval.read_bag_data(a.bag)
+    except (ModelLoadError, bag_io.BagError, ValueError) as e:
+        print(f"benchmark offline: {e}")
+        return 2
+    cfg = RecognizerConfig(measure=a.measure)
+    goals, ids = bag_eval.node_goals(None, data)
+    n_msgs = bag_io.open_bag(a.bag).message_count
+
+    best_read = best_rec = best_e2e = float("inf")
+    big = tile(data, a.observations)
+    n_big = 0
+    for _ in range(max(1, a.rounds)):
+        t0 = time.perf_counter()
+        d = bag_eval.read_bag_data(a.bag)
+        best_read = min(best_read, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        bag_eval.evaluate_data(d, policy, cfg, world_goals=goals, world_ids=ids)
+        best_e2e = min(best_e2e, best_read + time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        ev = bag_eval.evaluate_data(big, policy, cfg, world_goals=goals, world_ids=ids)
+        best_rec = min(best_rec, time.perf_counter() - t0)
+        n_big = len(ev.t)
+    n = len(data.cmds)
+    results = [
+        {"benchmark": "offline_read", "bag": Path(a.bag).name, "observations": n, "messages": n_msgs,
+         "obs_per_s": round(n / best_read), "msgs_per_s": round(n_msgs / best_read)},
+        {"benchmark": "offline_recognise", "measure": a.measure, "goals": len(ids), "observations": n_big,
+         "obs_per_s": round(n_big / best_rec), "target_obs_per_s": 50_000},
+        {"benchmark": "offline_end_to_end", "bag": Path(a.bag).name, "observations": n,
+         "obs_per_s": round(n / best_e2e)},
+    ]
+    if a.json:
+        for r in results:
+            print(json.dumps(r))
+    else:
+        r0, r1, r2 = results
+        print(f"offline read ({r0['bag']}: {n_msgs} messages, {n} observations): "
+              f"{r0['msgs_per_s']:,} messages/s = {r0['obs_per_s']:,} observations/s")
+        print(f"offline recognise ({a.measure}, {len(ids)} goals, {n_big:,} observations): "
+              f"{r1['obs_per_s']:,} observations/s (target >= 50,000)")
+        print(f"offline end to end (read + recognise {r2['bag']}): {r2['obs_per_s']:,} observations/s")
+    return 0

@@ -29,6 +29,7 @@ import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
@@ -61,7 +62,10 @@ class NavigatorNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("navigator_node", **kwargs)
-        self._declare()
+        try:
+            self._declare()
+        except ParameterException as e:  # wrong type or out of range, from -p or a params file
+            raise ValueError(f"bad parameter: {e}") from None
         self.params = self._read()
         self.world_cfg = None
         world_spec = None

@@ -306,3 +306,19 @@ def test_goal_sent_on_the_topic_mid_run_is_followed(ros):
         assert nav.wait_for_output("goal G4 reached", 30.0), nav.output()
     finally:
         w.node.destroy_node()
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["-p", "goal_tolerance:=9.0"], "bad parameter: Invalid parameter value (9.0)"),
+    (["-p", "goal_x:=4", "-p", "goal_y:=1"], "bad parameter: Trying to set parameter 'goal_x' to '4'"),
+    (["-p", "goal_name:=G2"], "goal_name 'G2' needs the 'world' parameter"),
+    (["-p", "world:=test_map", "-p", "goal_x:=1.0"], "goal_x and goal_y must be set together"),
+    (["-p", "world:=no_such_world"], "world file not found"),
+])
+def test_bad_parameters_exit_2_with_one_clear_message(ros, small_model, args, expect):
+    node = ros.start("navigator_node", "--ros-args", "-p", f"model:={small_model}", *args)
+    node.proc.wait(120)
+    out = node.output()
+    assert node.proc.returncode == 2, out
+    assert "navigator_node: error: " in out and expect in out, out
+    assert "Traceback" not in out

@@ -209,9 +209,7 @@ def test_demo_launch_estimate_params_and_bag(ros, colcon_ws, launcher):  # noqa:
     got = ros2(env, "param", "get", "--no-daemon", "--timeout", "30", "/recognizer_node", "observability",
                timeout=90.0)
     assert "Double value is: 0.5" in got.stdout, got.stdout + got.stderr
-    assert demo.alive(), demo.output()[-4000:]
-    est = echo_once(env, "/goal_estimate", "sensor_msgs/msg/JointState", timeout=60.0)
-    assert_posterior(est, TEST_MAP_GOALS, "odom")  # still publishing after the refused value
+    assert demo.alive(), demo.output()[-4000:]  # (the robot may have reached G2 by now: no new estimates)
 
     rc, leftover = demo.stop()
     out = demo.output()

@@ -25,8 +25,14 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@echo "venv: installing pinned requirements into $(VENV) (first time: a few minutes)"
 	@$(PY) -m pip install -q -r requirements.txt 2>&1 | grep -v '^WARNING: Location' || true
 	@$(PY) -m pip install -q --no-deps -e . 2>&1 | grep -v '^WARNING: Location' || true
+	@# setup.cfg sends scripts to lib/gr_drl_ros (where `ros2 run` looks under colcon); some
+	@# setuptools versions honour that for `pip install -e` too: keep them on the venv's PATH
+	@for f in $(VENV)/lib/gr_drl_ros/*; do [ -f "$$f" ] && [ ! -e $(VENV)/bin/$$(basename $$f) ] \
+	  && ln -s "$$(realpath $$f)" $(VENV)/bin/; done; true
 	@$(PY) -c "import rclpy, torch, pybullet, rosbags, mcap, gr_drl_ros, sim_bridge" 2>/dev/null \
 	  || { echo "venv: set-up failed (an import does not work)"; exit 1; }
+	@test -x $(VENV)/bin/demo && test -x $(VENV)/bin/sim_node \
+	  || { echo "venv: set-up failed (executables missing from $(VENV)/bin)"; exit 1; }
 	@touch $(STAMP)
 
 # The upstream ros2cli/launch sources (test-time tools) and colcon, into the same venv.

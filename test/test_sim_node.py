@@ -187,6 +187,12 @@ def test_topics_motion_stale_bad_commands_reset_and_live_parameters(ros):
         assert not res.successful and "read-only" in res.reason
         res = _set_param(probe, "real_time_factor", -1.0)
         assert not res.successful and "real_time_factor" in res.reason
+        # the demo starts the sim nearly paused and speeds it up live: the timer is rebuilt
+        res = _set_param(probe, "real_time_factor", 0.001)
+        assert res.successful, res.reason
+        res = _set_param(probe, "real_time_factor", 3.0)
+        assert res.successful, res.reason
+        probe.spin_for_odoms(5)
 
         # --- reset: back to the start pose, the clock keeps going forward
         t_before = max(probe.clock)

@@ -682,6 +682,9 @@ def main(argv: Optional[list[str]] = None) -> int:
         if ev.recorded_max_abs_diff is not None:
             print(f"vs the live node's goal_estimate: {ev.n_matched} matched, "
                   f"max |offline - live| = {ev.recorded_max_abs_diff:.2e}")
+            if ev.recorded_max_abs_diff > 1e-3:
+                print("  (large: the live node probably ran other settings or another model; give them with "
+                      "--model/--measure/--critic-head/--temperature/... to reproduce it)")
         if args.out:
             print(f"wrote {Path(args.out) / 'posteriors.csv'}" + (" and posteriors.png" if args.plot else ""))
     return 0

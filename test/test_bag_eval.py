@@ -289,6 +289,10 @@ def test_core_imports_without_rclpy(tmp_path, small_model):
 
 
 SHIPPED_BAGS = {"static_G3": "G3", "static_G1": "G1", "dynamic_G5": "G5", "dynamic_G2": "G2"}
+#: the recogniser settings the live node ran with when the shipped bags were recorded
+#: (bags/README.md); the recorded goal_estimate holds the posteriors of these settings
+RECORDED_WITH = dict(measure="maxutil", critic_head="q1", temperature=1.0, sigma=0.3, forgetting=0.0,
+                     reorder_tolerance_s=0.5)
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED_BAGS))
@@ -303,7 +307,7 @@ def test_shipped_bag_reproduces_the_live_posteriors(name):
     assert data.true_goal_name == SHIPPED_BAGS[name] and data.true_goal is not None
     assert len(data.estimates) >= 100
     goals, ids = bag_eval.node_goals(None, data)
-    ev = bag_eval.evaluate_data(data, load_policy(bag_eval.shipped_model()), RecognizerConfig(),
+    ev = bag_eval.evaluate_data(data, load_policy(bag_eval.shipped_model()), RecognizerConfig(**RECORDED_WITH),
                                 world_goals=goals, world_ids=ids)
     assert ev.n_matched == len(data.estimates)  # every recorded estimate has its offline twin
     assert ev.recorded_max_abs_diff < 1e-3

@@ -365,6 +365,11 @@ def main(args: Optional[list[str]] = None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # a SIGINT landing in a finaliser loses its KeyboardInterrupt; the executor then
+        # finds the context shut down (RCLError): that is a normal stop, anything else is not
+        if rclpy.ok():
+            raise
     finally:
         node.world.close()
         node.destroy_node()

@@ -272,3 +272,50 @@ def test_two_robots_each_recognised_on_its_own(ros, colcon_ws, launcher):  # noq
     out = two.output()
     assert rc == 0 and not leftover, f"ros2 launch rc {rc}, left running: {leftover}\n{out[-4000:]}"
     assert "Traceback" not in out and "process has died" not in out, out[-6000:]
+
+
+def test_replay_recognizer_launch_on_shipped_bag(ros, colcon_ws, launcher):  # noqa: F811
+    """replay_recognizer.launch.py on a shipped bag: the live recogniser runs on the bag's data
+    and time and ends on the bag's true goal; the recorded estimates play on /recorded/..."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+
+    from gr_drl_ros import qos
+
+    bags = sorted(p.parent for p in (REPO / "bags").glob("*/metadata.yaml"))
+    assert bags, f"no shipped bag under {REPO / 'bags'}"
+    bag = bags[0]
+    replay = launcher("replay_recognizer.launch.py", f"bag:={bag}")
+    node = rclpy.create_node("replay_probe", context=ros.context)
+    ex = SingleThreadedExecutor(context=ros.context)
+    ex.add_node(node)
+    live: list[JointState] = []
+    recorded: list[JointState] = []
+    true_goal: list[str] = []
+    node.create_subscription(JointState, "/" + qos.GOAL_ESTIMATE, live.append, qos.RELIABLE_QOS)
+    node.create_subscription(JointState, "/recorded/" + qos.GOAL_ESTIMATE, recorded.append, qos.RELIABLE_QOS)
+    node.create_subscription(String, "/" + qos.TRUE_GOAL_NAME, lambda m: true_goal.append(m.data), qos.LATCHED_QOS)
+    try:
+        done = spin_until(node, lambda: "published" in replay.output() and live and true_goal, 300.0, executor=ex)
+        assert done, f"live {len(live)}, recorded {len(recorded)}, true goal {true_goal}\n{replay.output()[-4000:]}"
+        spin_until(node, lambda: False, 3.0, executor=ex)  # the last estimates in flight
+    finally:
+        ex.remove_node(node)
+        node.destroy_node()
+    last = live[-1]
+    assert list(last.name) == TEST_MAP_GOALS and math.isclose(sum(last.position), 1.0, abs_tol=1e-6), last
+    best = last.name[max(range(len(last.position)), key=lambda i: last.position[i])]
+    assert best == true_goal[-1], f"{bag.name}: final live estimate {best}, true goal {true_goal[-1]}"
+    assert recorded and list(recorded[-1].name) == list(last.name), len(recorded)
+
+    def t(m):
+        return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+    # observation times are the bag's (sim) times: the live run ends where the recorded one did
+    assert abs(max(map(t, live)) - max(map(t, recorded))) <= 0.5, (max(map(t, live)), max(map(t, recorded)))
+    rc, leftover = replay.stop()
+    out = replay.output()
+    assert rc == 0 and not leftover, f"ros2 launch rc {rc}, left running: {leftover}\n{out[-4000:]}"
+    assert "Traceback" not in out and "process has died" not in out, out[-6000:]

@@ -239,7 +239,7 @@ def parse_args(argv: list[str]) -> RecorderConfig:
     ap.add_argument("--max-bag-size", type=int, default=0, help="bytes per .mcap file (0: no split)")
     ap.add_argument("--max-bag-duration", type=float, default=0.0, help="seconds per .mcap file (0: no split)")
     ap.add_argument("--flush-interval", type=float, default=1.0, help="seconds between flushes (default 1)")
-    ap.add_argument("--discovery-interval", type=float, default=0.5, help="seconds between graph polls")
+    ap.add_argument("--discovery-interval", type=float, default=0.2, help="seconds between graph polls")
     a = ap.parse_args(argv)
     out = a.output or datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
     return RecorderConfig(out, tuple(a.topics or DEFAULT_TOPICS), a.all, a.max_bag_size,

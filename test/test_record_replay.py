@@ -160,6 +160,40 @@ def test_record_sigkill_keeps_everything_flushed(ros):
         assert sum(c.msgcount for c in r.connections) == len(vals)
 
 
+def test_record_splits_by_duration_with_params(ros):
+    """Splitting by duration, set as a ROS parameter (as a launch/params file does): every
+    message in one of the .mcap files, all listed in metadata.yaml, rosbags reads them all."""
+    import rclpy
+    from rosbags.highlevel import AnyReader
+    from std_msgs.msg import Int64
+
+    from gr_drl_ros import qos
+
+    node = rclpy.create_node("src", context=ros.context)
+    pub = node.create_publisher(Int64, "ticks", qos.RELIABLE_QOS)
+    ex = _executor(ros, node)
+    out = ros.tmp / "split"
+    rec = ros.start("record_bag", "--ros-args", "-p", f"output:={out}", "-p", "topics:=[ticks]",
+                    "-p", "max_bag_duration:=1.0")
+    assert _wait_matched(ex, [pub]), rec.output()
+    n = 70
+    for i in range(n):  # about 3.5 s
+        pub.publish(Int64(data=i))
+        time.sleep(0.05)
+    deadline = time.time() + 30
+    while time.time() < deadline and _metadata_count(out) < n:
+        time.sleep(0.2)
+    assert rec.stop(signal.SIGINT) == 0, rec.output()
+    node.destroy_node()
+    info = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    files = info["relative_file_paths"]
+    assert len(files) >= 3 and files[0] == "split_0.mcap" and all((out / f).is_file() for f in files)
+    assert sum(f["message_count"] for f in info["files"]) == n
+    with AnyReader([out]) as r:
+        vals = [r.deserialize(raw, c.msgtype).data for c, _, raw in r.messages()]
+    assert vals == list(range(n))
+
+
 def test_record_refuses_existing_output(ros):
     out = ros.tmp / "exists"
     out.mkdir()

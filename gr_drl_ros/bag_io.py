@@ -792,3 +792,37 @@ def write_bag(path: str | os.PathLike, topics: dict[str, tuple[str, Sequence[Qos
         for topic, t, data in messages:
             w.write(topic, t, data)
     return Path(path)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``python -m gr_drl_ros.bag_io info BAG`` | ``recover SRC DST``: inspect or repair a bag.
+
+    ``info`` prints topics, types, counts, duration and every problem found; ``recover``
+    rewrites what can be read of a killed or damaged bag as a complete one. Exit code 2 with
+    one line when the bag cannot be read.
+    """
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m gr_drl_ros.bag_io", description="Inspect or repair a bag.")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    sub.add_parser("info", help="topics, counts, problems").add_argument("bag")
+    rec = sub.add_parser("recover", help="rewrite a killed/damaged bag as a complete one")
+    rec.add_argument("src")
+    rec.add_argument("dst")
+    a = ap.parse_args(list(sys.argv[1:] if argv is None else argv))
+    logging.basicConfig(level=logging.ERROR)
+    try:
+        if a.cmd == "info":
+            print(open_bag(a.bag).summary())
+        else:
+            bag = recover_bag(a.src, a.dst)
+            print(f"recovered {bag.message_count} messages of {a.src} into {a.dst}"
+                  + "".join(f"\n  problem in the source: {p}" for p in bag.problems))
+    except (BagError, FileExistsError) as e:
+        print(f"bag_io: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -322,3 +322,19 @@ def test_core_imports_without_rclpy(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "2"
+
+
+def test_cli_info_and_recover(tmp_path, capsys):
+    w = _write(tmp_path / "b", n=12)
+    w.flush()
+    shutil.copytree(tmp_path / "b", tmp_path / "killed")
+    w.close()
+    assert bag_io.main(["info", str(tmp_path / "killed")]) == 0
+    out = capsys.readouterr().out
+    assert "/odom" in out and "problem:" in out and "truncated" in out
+    assert bag_io.main(["recover", str(tmp_path / "killed"), str(tmp_path / "fixed")]) == 0
+    assert "recovered 25 messages" in capsys.readouterr().out
+    fixed = bag_io.open_bag(tmp_path / "fixed")
+    assert fixed.problems == [] and fixed.topics["/odom"].count == 12
+    assert bag_io.main(["info", str(tmp_path / "nope")]) == 2
+    assert "does not exist" in capsys.readouterr().err

@@ -3,6 +3,7 @@
     evaluate sweep [--trials 100] [--world test_map --world test_map_dynamic] [--goals X,Y;X,Y;...]
                    [--conditions all|observability|noise|NAME,...] [--recognizers maxutil,advantage,likelihood,cost]
                    [--model PT] [--out docs/results] [--cache out/eval_cache] [--workers N]
+    evaluate report SWEEP_JSON [--out DIR] [--no-plots]   tables, summary and plots again from a sweep's JSON
     evaluate bag BAG ...        offline recognition of a recorded bag (:mod:`gr_drl_ros.bag_eval`)
 
 The sweep:
@@ -26,7 +27,7 @@ The sweep:
 5. **Metrics** (:mod:`gr_drl_ros.metrics`) per (world, condition, recogniser), written to
    ``<out>/sweep.json`` with the command, model, trajectories and tuned temperatures;
    tables shaped like the paper's Tables 1-4 (with its numbers beside ours) in
-   ``<out>/tables.md``; plots in ``<out>/*.png``.
+   ``<out>/tables.md``, the headline tables in ``<out>/summary.md``; plots in ``<out>/*.png``.
 
 Work is spread over every core (one process per core, one torch thread each) with a progress
 bar. No rclpy.
@@ -40,6 +41,7 @@ import logging
 import math
 import multiprocessing as mp
 import os
+import re
 import shlex
 import sys
 import time
@@ -81,19 +83,21 @@ class Condition:
     observability: float = 1.0
     noise: str = "none"
     snr_db: float = 50.0
+    channels: tuple = ("pose", "scan", "cmd")  #: which observation channels get the noise
 
     def filter_config(self, seed: int):
         from gr_drl_ros.filters import FilterConfig
 
         return FilterConfig(observability=self.observability, mode=self.mode, noise=self.noise,
-                            snr_db=self.snr_db, seed=seed)
+                            snr_db=self.snr_db, seed=seed, channels=tuple(self.channels))
 
     @property
     def key(self) -> tuple:
         """Conditions with equal keys deliver identical observations (computed once)."""
         if self.observability >= 1.0 and self.noise == "none":
             return ("clean",)
-        return (self.mode, self.observability, self.noise, self.snr_db if self.noise != "none" else None)
+        return (self.mode, self.observability, self.noise, self.snr_db if self.noise != "none" else None,
+                tuple(self.channels))
 
 
 def _pct(p: float) -> str:
@@ -108,15 +112,42 @@ def standard_conditions() -> list[Condition]:
     return out
 
 
+_OBS_RE = re.compile(r"^(sampling|failure)-(\d+)$")
+_NOISE_RE = re.compile(r"^(gaussian|laplace|poisson)-(-?\d+(?:\.\d+)?)db-(\d+)(?:-((?:pose|scan|cmd)(?:\+(?:pose|scan|cmd))*))?$")
+
+
+def condition_from_name(name: str) -> Condition:
+    """A condition from its name: ``sampling-P``, ``failure-P`` or ``NOISE-Sdb-P`` with an
+    optional ``-CHANNELS`` suffix (``pose``, ``scan``, ``cmd`` joined by ``+``; default all),
+    P in percent (1..100), e.g. ``gaussian-10db-100-scan``.
+
+    Raises:
+        ValueError: a name of another shape or a percentage outside 1..100.
+    """
+    m = _OBS_RE.match(name)
+    if m:
+        p = int(m.group(2))
+        if 1 <= p <= 100:
+            return Condition(name, m.group(1), p / 100.0)
+    m = _NOISE_RE.match(name)
+    if m:
+        p = int(m.group(3))
+        if 1 <= p <= 100:
+            ch = tuple(m.group(4).split("+")) if m.group(4) else ("pose", "scan", "cmd")
+            return Condition(name, "sampling", p / 100.0, m.group(1), float(m.group(2)), ch)
+    std = ", ".join(c.name for c in standard_conditions())
+    raise ValueError(f"unknown condition '{name}' (known: all, observability, noise, {std}, or any "
+                     "sampling-P, failure-P, NOISE-Sdb-P[-pose+scan+cmd] with P in 1..100)")
+
+
 def parse_conditions(spec: str) -> list[Condition]:
     """``all``, ``observability``, ``noise`` or a comma list of condition names
-    (``sampling-50``, ``failure-10``, ``gaussian-10db-100`` ...).
+    (``sampling-50``, ``failure-10``, ``gaussian-10db-100``, ``laplace-20db-50-scan`` ...).
 
     Raises:
         ValueError: an unknown name (the message lists the known ones).
     """
     std = standard_conditions()
-    by_name = {c.name: c for c in std}
     out: list[Condition] = []
     for tok in [t.strip() for t in spec.split(",") if t.strip()]:
         if tok == "all":
@@ -125,11 +156,8 @@ def parse_conditions(spec: str) -> list[Condition]:
             out += [c for c in std if c.noise == "none"]
         elif tok == "noise":
             out += [c for c in std if c.noise != "none"]
-        elif tok in by_name:
-            out.append(by_name[tok])
         else:
-            raise ValueError(f"unknown condition '{tok}' (known: all, observability, noise, "
-                             f"{', '.join(by_name)})")
+            out.append(condition_from_name(tok))
     seen, uniq = set(), []
     for c in out:
         if c.name not in seen:
@@ -301,9 +329,10 @@ def _replace(obj, **kw):
     return replace(obj, **kw)
 
 
-#: conditions whose tuning trials fit the temperatures: clean, sparse, outages and each noise
-TUNE_CONDITIONS = ("sampling-100", "sampling-10", "failure-30", "gaussian-10db-100", "laplace-10db-50",
-                   "poisson-10db-100")
+#: conditions whose tuning trials fit the temperatures, mixed like the standard sweep (2 of 9
+#: at 10 dB, as 6 of its 28 are): clean, sparse, outages, mild and heavy noise of each kind
+TUNE_CONDITIONS = ("sampling-100", "sampling-30", "sampling-5", "failure-10", "failure-50",
+                   "gaussian-50db-50", "laplace-80db-100", "gaussian-10db-100", "poisson-10db-50")
 
 
 def tune_temperatures(pool, setups: Sequence[dict], recognizers: Sequence[str], progress=None) -> dict:
@@ -489,6 +518,7 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
     }
     (out / "sweep.json").write_text(json.dumps(doc, indent=1))
     (out / "tables.md").write_text(render_tables(doc))
+    (out / "summary.md").write_text(render_summary(doc))
     if not args.no_plots:
         render_plots(doc, out)
     print(headline(doc))
@@ -631,6 +661,48 @@ def render_tables(doc: dict) -> str:
                              f"({_f(r['recognition_fraction']['mean'])}) / {_f(r['convergence_fraction']['mean'])} / "
                              f"{_f(r['log_loss_online'])} / {_f(r['brier_online'])}")
             L.append(f"| {c} | " + " | ".join(cells) + " |")
+    return "\n".join(L) + "\n"
+
+
+def render_summary(doc: dict) -> str:
+    """The headline tables of ``docs/results.md``: every recogniser at full observability,
+    its worst cell, and its averages under noise (the issue's targets)."""
+    cols = _columns(doc)
+    recs = list(doc["recognizers"])
+    res = doc["results"]
+    L = ["| recogniser | world | top-1 | acc (1-vs-rest) | macro F1 | online acc | recognition time s (fraction, rate) "
+         "| convergence fraction | online log loss | online Brier |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for rec in recs:
+        for k, _ in cols:
+            clean = next((res[k][c][rec] for c in ("sampling-100", "failure-100") if c in res[k]), None)
+            if clean is None:
+                continue
+            rt = clean["recognition_time_s"]
+            L.append(f"| {_LABEL.get(rec, rec)} | {doc['worlds'][k]['label']} | {_f(clean['top1'])} | "
+                     f"{_f(clean['acc_ovr'])} | {_f(clean['f1'])} | {_f(clean['online_accuracy'])} | "
+                     f"{_f(rt['mean'], 1)} ({_f(clean['recognition_fraction']['mean'])}, {_f(rt['rate'])}) | "
+                     f"{_f(clean['convergence_fraction']['mean'])} | {_f(clean['log_loss_online'])} | "
+                     f"{_f(clean['brier_online'])} |")
+    L += ["", "| recogniser | world | worst top-1 (condition) | cells < 0.80 | mean top-1, noise | "
+          "mean rec. time s, noise | mean online log loss, noise | mean online Brier, noise |",
+          "|---|---|---|---|---|---|---|---|"]
+    for rec in recs:
+        for k, _ in cols:
+            cells = {c: v[rec] for c, v in res[k].items() if rec in v}
+            if not cells:
+                continue
+            worst = min(cells, key=lambda c: cells[c]["top1"])
+            low = sum(1 for v in cells.values() if v["top1"] < 0.8)
+            noisy = [v for c, v in cells.items() if any(n in c for n in NOISES)]
+
+            def mean(key, sub=None):
+                vals = [(v[key][sub] if sub else v[key]) for v in noisy]
+                vals = [x for x in vals if x is not None]
+                return float(np.mean(vals)) if vals else None
+
+            L.append(f"| {_LABEL.get(rec, rec)} | {doc['worlds'][k]['label']} | {_f(cells[worst]['top1'])} ({worst}) | "
+                     f"{low} of {len(cells)} | {_f(mean('top1'))} | {_f(mean('recognition_time_s', 'mean'), 1)} | "
+                     f"{_f(mean('log_loss_online'))} | {_f(mean('brier_online'))} |")
     return "\n".join(L) + "\n"
 
 
@@ -804,8 +876,32 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=0, help="processes (default: every core)")
     s.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
+    rp = sub.add_parser("report", help="re-render tables, summary and plots from a sweep JSON")
+    rp.add_argument("json", help="a sweep.json written by 'evaluate sweep'")
+    rp.add_argument("--out", help="output directory (default: the JSON's directory)")
+    rp.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     sub.add_parser("bag", help="offline recognition over a recorded bag (see 'evaluate bag -h')", add_help=False)
     return p
+
+
+def run_report(args: argparse.Namespace) -> int:
+    """``evaluate report sweep.json``: tables.md, summary.md (and plots) again from the JSON."""
+    src = Path(args.json)
+    try:
+        doc = json.loads(src.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ValueError(f"{src}: not a readable sweep JSON ({e})") from None
+    if not isinstance(doc, dict) or "results" not in doc or "worlds" not in doc:
+        raise ValueError(f"{src}: not a sweep JSON (no 'results'/'worlds')")
+    out = Path(args.out) if args.out else src.parent
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "tables.md").write_text(render_tables(doc))
+    (out / "summary.md").write_text(render_summary(doc))
+    if not args.no_plots:
+        render_plots(doc, out)
+    print(headline(doc))
+    print(f"wrote {out / 'tables.md'}, {out / 'summary.md'}" + ("" if args.no_plots else f" and plots in {out}"))
+    return 0
 
 
 def main(argv: Optional[list[str]] = None) -> int:
@@ -820,11 +916,13 @@ def main(argv: Optional[list[str]] = None) -> int:
     from sim_bridge.world_config import WorldConfigError
 
     try:
+        if args.cmd == "report":
+            return run_report(args)
         if args.trials < 1:
             raise ValueError(f"--trials must be >= 1, got {args.trials}")
         return run_sweep(args, argv)
     except (ValueError, FileNotFoundError, ModelLoadError, WorldConfigError) as e:
-        print(f"evaluate sweep: {e}", file=sys.stderr)
+        print(f"evaluate {args.cmd}: {e}", file=sys.stderr)
         return 2
 
 

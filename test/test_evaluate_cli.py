@@ -1,0 +1,142 @@
+"""``evaluate sweep`` end to end through the CLI, the trajectory cache, and ``evaluate bag`` dispatch."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EVALUATE = str(ROOT / ".venv" / "bin" / "evaluate")
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory) -> Path:
+    """A tiny checkpoint trained here (the brief's recipe, ~10 s)."""
+    from gr_drl_ros.train import TrainConfig, train
+
+    out = tmp_path_factory.mktemp("tiny_td3")
+    train(TrainConfig(total_steps=600, start_steps=200, eval_every=600, eval_episodes=2, batch_size=32,
+                      hidden1=32, hidden2=32), out, progress=False)
+    assert (out / "best.pt").is_file()
+    return out / "best.pt"
+
+
+def _run(*args: str, timeout: float = 900) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.run([EVALUATE, *args], capture_output=True, text=True, timeout=timeout, env=env, cwd=ROOT)
+
+
+def test_small_sweep_writes_tables_json_and_plots_and_reuses_trajectories(tiny_model, tmp_path):
+    out, cache = tmp_path / "results", tmp_path / "cache"
+    args = ["sweep", "--trials", "3", "--tune-trials", "2", "--conditions", "sampling-100,gaussian-10db-50",
+            "--model", str(tiny_model), "--out", str(out), "--cache", str(cache), "--max-steps", "60",
+            "--workers", "2"]
+    r = _run(*args)
+    assert r.returncode == 0, r.stderr[-3000:]
+    doc = json.loads((out / "sweep.json").read_text())
+    assert doc["command"].startswith("evaluate sweep --trials 3")
+    assert set(doc["worlds"]) == {"test_map", "test_map_dynamic"}
+    assert {w["label"] for w in doc["worlds"].values()} == {"static", "dynamic"}
+    for world in ("test_map", "test_map_dynamic"):
+        assert list(doc["results"][world]) == ["sampling-100", "gaussian-10db-50"]
+        assert doc["worlds"][world]["navigation"]["from_cache"] is False
+        for cond in doc["results"][world].values():
+            assert set(cond) == {"maxutil", "advantage", "likelihood", "cost", "cost_fmm"}
+            for rec in cond.values():
+                assert rec["n"] == 3
+                assert 0.0 <= rec["top1"] <= 1.0
+                assert rec["acc_ovr"] == pytest.approx(1 - 2 * (1 - rec["top1"]) / 5)
+                assert sum(map(sum, rec["confusion"])) == 3
+                assert math.isfinite(rec["log_loss_online"]) and 0.0 <= rec["brier_online"] <= 2.0
+    # temperatures were tuned (positive, from the grid) and recorded with each recogniser
+    for name, rc in doc["recognizers"].items():
+        assert rc["temperature"] == pytest.approx(doc["temperature_tuning"]["result"][name]["temperature"])
+        assert rc["temperature"] > 0
+    tables = (out / "tables.md").read_text()
+    for heading in ("Table 1: partial observability", "Table 2: noise", "Table 3: recognition time",
+                    "Table 4: recognition time, Gaussian noise", "Recognisers side by side"):
+        assert heading in tables
+    assert "0.94 / **" in tables  # the paper's dynamic acc at full observability beside ours
+    for png in ("accuracy_vs_observability.png", "accuracy_vs_snr.png", "recognition_time.png",
+                "accuracy_vs_fraction.png", "posteriors_test_map.png", "posteriors_test_map_dynamic.png"):
+        assert (out / png).stat().st_size > 1000, png
+    assert "test_map (static)" in r.stdout and "wall time" in r.stdout
+
+    # the same command again: trajectories come from the cache and every figure repeats
+    r2 = _run(*args, "--no-plots", "--out", str(tmp_path / "again"))
+    assert r2.returncode == 0, r2.stderr[-3000:]
+    doc2 = json.loads((tmp_path / "again" / "sweep.json").read_text())
+    for world in doc["results"]:
+        assert doc2["worlds"][world]["navigation"]["from_cache"] is True
+        assert doc2["results"][world] == doc["results"][world]
+
+
+def test_custom_goals_fixed_temperatures_one_worker(tiny_model, tmp_path):
+    out = tmp_path / "results"
+    r = _run("sweep", "--trials", "2", "--world", "test_map", "--goals", "A:3.6,3.8;B:0.4,4.2",
+             "--conditions", "failure-50", "--recognizers", "maxutil,cost", "--temperature", "maxutil=10",
+             "--temperature", "cost=0.5", "--tune-trials", "0", "--model", str(tiny_model), "--out", str(out),
+             "--cache", str(tmp_path / "cache"), "--max-steps", "40", "--workers", "1", "--no-plots")
+    assert r.returncode == 0, r.stderr[-3000:]
+    doc = json.loads((out / "sweep.json").read_text())
+    assert doc["worlds"]["test_map"]["goals"] == [["A", 3.6, 3.8], ["B", 0.4, 4.2]]
+    assert doc["recognizers"]["maxutil"]["temperature"] == 10.0
+    assert doc["recognizers"]["cost"]["temperature"] == 0.5
+    res = doc["results"]["test_map"]["failure-50"]
+    assert set(res) == {"maxutil", "cost"} and res["maxutil"]["n_goals"] == 2
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["sweep", "--conditions", "sampling-420"], "unknown condition 'sampling-420'"),
+    (["sweep", "--recognizers", "maxutil,oracle"], "unknown recogniser 'oracle'"),
+    (["sweep", "--model", "/nonexistent/model.pt"], "/nonexistent/model.pt"),
+    (["sweep", "--goals", "1,2;3"], "goal 2"),
+    (["sweep", "--world", "/nonexistent/world.yaml"], "world file not found"),
+    (["sweep", "--temperature", "maxutil=-1"], "maxutil=-1"),
+])
+def test_bad_arguments_fail_with_a_clear_message(args, needle, tiny_model, tmp_path):
+    if "--model" not in args:
+        args = args + ["--model", str(tiny_model)]
+    r = _run(*args, "--out", str(tmp_path / "o"), "--cache", str(tmp_path / "c"), timeout=300)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert needle in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_bag_subcommand_dispatches_to_the_bag_evaluator(tmp_path):
+    r = _run("bag", str(tmp_path / "no_such_bag"), timeout=300)
+    assert r.returncode == 2
+    assert r.stderr.startswith("evaluate bag:") and "no_such_bag" in r.stderr
+    h = _run("bag", "--help", timeout=300)
+    assert h.returncode == 0 and "--measure" in h.stdout
+
+
+def test_trajectories_are_seeded_balanced_and_cached(tiny_model, tmp_path):
+    from gr_drl_ros.trajectories import balanced_goals, generate, load_or_generate
+    from sim_bridge.world_config import load_world
+
+    g = balanced_goals(100, 5, 0)
+    assert np.bincount(g, minlength=5).tolist() == [20] * 5
+    assert not np.array_equal(g, balanced_goals(100, 5, 1))
+    cfg = load_world("test_map_dynamic")
+    a = generate(cfg, cfg.goals, str(tiny_model), 2, seed0=7, max_steps=30, workers=1)
+    b = generate(cfg, cfg.goals, str(tiny_model), 2, seed0=7, max_steps=30, workers=1)
+    for field in ("pose", "ranges", "prev_cmd", "cmd", "offsets", "true_goal", "event"):
+        assert np.array_equal(getattr(a, field), getattr(b, field)), field
+    tr = a.trial(0)
+    n = len(tr["t"])
+    assert tr["pose"].shape == (n, 3) and tr["ranges"].shape == (n, 180) and tr["moving"].shape == (n, 4, 2)
+    assert np.allclose(tr["t"], np.arange(n) * cfg.dt)
+    # the previous command of step k is the command of step k - 1 (zero at the start)
+    assert np.allclose(tr["prev_cmd"][0], 0.0) and np.allclose(tr["prev_cmd"][1:], tr["cmd"][:-1])
+    c1, path, hit1 = load_or_generate(cfg, cfg.goals, str(tiny_model), 2, tmp_path, seed0=7, max_steps=30, workers=1)
+    c2, path2, hit2 = load_or_generate(cfg, cfg.goals, str(tiny_model), 2, tmp_path, seed0=7, max_steps=30, workers=1)
+    assert (hit1, hit2) == (False, True) and path == path2
+    assert np.array_equal(c1.ranges, c2.ranges) and np.array_equal(c1.pose, a.pose)

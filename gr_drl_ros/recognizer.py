@@ -20,13 +20,15 @@ For each candidate goal g the goal-relative state s_i^g is rebuilt with
   action under a Gaussian around the actor's action for g (the continuous analogue of
   GRAQL's KL / DRACO's distance); with ``temperature`` 1 the posterior is Bayes' rule.
 
-Q is the first critic head Q1 by default (``critic_head="q1"``): TD3's actor is trained to
-maximise Q1, so Q1 is the value consistent with the policy, and the advantage measure needs
-that (Q1(s, mu(s)) >= Q1(s, a) near mu; with min(Q1, Q2) the actor's action is often not the
-maximiser and advantages of wrong goals come out positive: on the test map with a 50k-step
-model, advantage with ``min`` ranked G3 first on a drive to G5, with ``q1`` G5 by a wide
-margin). ``critic_head="min"`` uses the clipped double-Q value ``min(Q1, Q2)``
-(:meth:`gr_drl_ros.td3.Critic.q_min`), less over-estimated. Every observation costs one batched
+Which Q (``critic_head``): ``auto`` (default) uses the clipped double-Q value min(Q1, Q2)
+(:meth:`gr_drl_ros.td3.Critic.q_min`, the value TD3 trusts for its targets) for ``maxutil``
+and the first head Q1 for ``advantage``: TD3's actor is trained to maximise Q1, so only Q1
+makes Q(s, mu(s)) the maximum the advantage is measured against (with min(Q1, Q2) a 50k-step
+checkpoint gave wrong goals positive advantages and ranked G3 first on a drive to G5). ``q1``
+or ``min`` force one head for both. Measured with the shipped model on 40 drives of the
+static test map (final argmax right): maxutil 0.83 with ``min``, 0.65 with ``q1``; advantage
+and likelihood 1.00 with either head. ``likelihood`` is therefore the default measure;
+``maxutil`` is the paper's reference. Every observation costs one batched
 critic pass over all goals (``maxutil``), one actor pass (``likelihood``), or one actor and
 one critic pass over 2G rows (``advantage``).
 
@@ -65,7 +67,7 @@ from gr_drl_ros.td3 import Policy
 log = logging.getLogger(__name__)
 
 MEASURES = ("maxutil", "advantage", "likelihood")
-CRITIC_HEADS = ("q1", "min")
+CRITIC_HEADS = ("auto", "q1", "min")
 #: rows per forward pass in the offline path (bounds memory; the result does not depend on it)
 _CHUNK_ROWS = 65536
 
@@ -109,22 +111,23 @@ class RecognizerConfig:
     """How observations are scored and turned into posteriors.
 
     Attributes:
-        measure: ``maxutil`` (paper), ``advantage`` or ``likelihood`` (see module docstring).
+        measure: ``likelihood`` (default), ``advantage`` or ``maxutil`` (the paper's); see the
+            module docstring.
         temperature: Boltzmann temperature of the posterior, > 0, in units of the measure.
         prior: None (uniform) or one positive weight per goal (normalised here).
         forgetting: in [0, 1): fraction of the running score forgotten at each update
             (0 = the paper's plain sum; > 0 lets the estimate follow a goal change).
         sigma: > 0, width of the action likelihood in actor units (``likelihood`` only).
-        critic_head: ``q1`` (default, the head the actor maximises) or ``min`` (min(Q1, Q2)).
+        critic_head: ``auto`` (default: min(Q1, Q2) for maxutil, Q1 for advantage), ``q1`` or ``min``.
         reorder_tolerance_s: >= 0; see "Time" in the module docstring.
     """
 
-    measure: str = "maxutil"
+    measure: str = "likelihood"
     temperature: float = 1.0
     prior: Optional[tuple] = None
     forgetting: float = 0.0
     sigma: float = 0.3
-    critic_head: str = "q1"
+    critic_head: str = "auto"
     reorder_tolerance_s: float = 0.5
 
     def __post_init__(self):
@@ -179,6 +182,13 @@ def check_goals(goals, goal_ids: Optional[Sequence[str]] = None) -> tuple[np.nda
     return g, ids
 
 
+def resolve_head(measure: str, head: str) -> str:
+    """The critic head ``auto`` stands for: ``min`` for maxutil, ``q1`` otherwise."""
+    if head != "auto":
+        return head
+    return "min" if measure == "maxutil" else "q1"
+
+
 def _q(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str) -> torch.Tensor:
     if head == "min":
         return policy.critic.q_min(s, a)
@@ -186,7 +196,7 @@ def _q(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str) -> torch.Ten
 
 
 def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measure: str,
-                 sigma: float = 0.3, critic_head: str = "q1") -> np.ndarray:
+                 sigma: float = 0.3, critic_head: str = "auto") -> np.ndarray:
     """Per-row scores of goal-relative states against the observed actions.
 
     Args:
@@ -195,12 +205,15 @@ def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measur
         actions: (..., 2) observed actions in actor units, broadcast over goals.
         measure: one of :data:`MEASURES`.
         sigma: likelihood width (actor units).
-        critic_head: ``min`` or ``q1``.
+        critic_head: ``auto``, ``q1`` or ``min`` (see :func:`resolve_head`).
     Returns:
         (..., G) float64 scores.
     """
     if measure not in MEASURES:
         raise ValueError(f"measure '{measure}' is not one of {', '.join(MEASURES)}")
+    if critic_head not in CRITIC_HEADS:
+        raise ValueError(f"critic_head '{critic_head}' is not one of {', '.join(CRITIC_HEADS)}")
+    critic_head = resolve_head(measure, critic_head)
     states = np.asarray(states, dtype=np.float32)
     lead = states.shape[:-1]
     flat_s = states.reshape(-1, states.shape[-1])
@@ -225,8 +238,8 @@ def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measur
 
 
 def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray,
-                cmds: np.ndarray, goals: np.ndarray, measure: str = "maxutil", sigma: float = 0.3,
-                critic_head: str = "q1") -> np.ndarray:
+                cmds: np.ndarray, goals: np.ndarray, measure: str = "likelihood", sigma: float = 0.3,
+                critic_head: str = "auto") -> np.ndarray:
     """Offline path: per-step scores of a whole trajectory for every goal, batched over time.
 
     Args:

@@ -10,7 +10,8 @@ Inputs:
   of this topic and the ``goals``/``goal_ids`` parameters wins.
 
 One update per control step. With ``cmd_vel``: each command is paired with the latest odom
-and scan (the state it was chosen in), the previous command is the previous ``cmd_vel``
+and the scan of the same stamp (else the latest scan not newer than it, else the latest;
+the state the command was chosen in), the previous command is the previous ``cmd_vel``
 (clamped to the model's limits; (0, 0) at the start and after a reset), and the observation
 time is the odom stamp. With ``odom_twist``: at odometry k the twist of k is the action
 taken in the state of odometry k - 1 (its pose, the scan of that stamp, its twist as the
@@ -381,7 +382,9 @@ class RecognizerNode(Node):
             self._prev_cmd = self._clamp(cmd)
             return
         t, pose = self._odom[0], self._odom[1]
-        obs = Observation(t, pose, self._scan[1], self._prev_cmd, cmd)
+        # the scan of the odometry's step when it is here (the simulator stamps both alike)
+        ranges = self._scan[1] if abs(self._scan[0] - t) < 1e-6 else self._scan_at(t)
+        obs = Observation(t, pose, self._scan[1] if ranges is None else ranges, self._prev_cmd, cmd)
         self._observe(obs, cmd)
 
     def _clamp(self, cmd: tuple) -> tuple:

@@ -23,7 +23,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState, LaserScan
-from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from gr_drl_ros import paths, qos
@@ -35,6 +34,15 @@ from ros_helpers import spin_until
 
 TEST_GOALS = np.array([[3.6, 3.8], [4.0, 1.4], [4.0, -1.4], [3.6, -3.8], [0.4, 4.2]])
 TEST_IDS = ["G1", "G2", "G3", "G4", "G5"]
+
+
+def shipped_model() -> str:
+    """``paths.default_model()``; until paths.py tolerates a missing AMENT_PREFIX_PATH (the
+    ament index raises OSError then), the source checkout's copy."""
+    try:
+        return paths.default_model()
+    except OSError:
+        return str(paths.SOURCE_ROOT / paths.DEFAULT_MODEL)
 
 
 @pytest.fixture(scope="module")
@@ -157,7 +165,7 @@ def lockstep(obs: Observer, t, pose, ranges, cmd, expect_estimate: bool = True, 
     seen = node.output().count(warning) if node is not None else 0
     obs.send_state(t, pose, ranges)
     # the command must be paired with this step's odom and scan: let them arrive first
-    obs.spin_until(lambda: False, 0.05)
+    obs.spin_until(lambda: False, 0.2)
     obs.send_cmd(*cmd)
     if expect_estimate:
         assert obs.spin_until(lambda: len(obs.est) > before, timeout), f"no estimate for the step at t={t:.2f}"
@@ -336,34 +344,44 @@ def test_bad_model_fails_at_start_with_one_clear_line(ros, tmp_path, content, te
 # ---- the full graph with the shipped model --------------------------------------------------
 
 def test_full_graph_final_argmax_is_the_true_goal(ros):
-    """sim_node + navigator_node + recognizer_node as separate processes, the navigator driving
-    to each test-map goal in turn (a new goal on its topic restarts from where it stands is
-    not what we want: each goal gets a fresh sim)."""
-    model = paths.default_model()
+    """sim_node + navigator_node + recognizer_node as separate processes with the shipped model;
+    the navigator drives to each test-map goal in turn (a fresh graph per goal, so every run
+    starts in the start region); the last estimate's argmax is the true goal."""
+    model = shipped_model()
     load_policy(model)  # the shipped model must exist and load
     for gi, goal in enumerate(TEST_IDS):
-        sim = ros.start("sim_node", "--ros-args", "-p", "world:=test_map", "-p", "real_time_factor:=0.0",
-                        "-p", f"seed:={gi}", "-p", "use_sim_time:=false", name=f"sim_{goal}")
+        sim = ros.start("sim_node", "--ros-args", "-p", "world:=test_map", "-p", "real_time_factor:=0.001",
+                        "-p", f"seed:={gi}", name=f"sim_{goal}")
         nav = ros.start("navigator_node", "--ros-args", "-p", f"model:={model}", "-p", "world:=test_map",
                         "-p", f"goal_name:={goal}", "-p", "use_sim_time:=true", name=f"nav_{goal}")
         rec = ros.start("recognizer_node", "--ros-args", "-p", f"model:={model}", "-p", "use_sim_time:=true",
                         name=f"rec_{goal}")
         obs = Observer(ros)
-        done: list = []
-        obs.node.create_subscription(String, qos.TRUE_GOAL_NAME, lambda m: None, qos.LATCHED_QOS)
+        n = obs.node
         try:
-            assert obs.spin_until(lambda: nav.wait_for_output(f"goal {goal} reached", 0.0) or
-                                  not (sim.alive() and nav.alive() and rec.alive()), 240), \
-                (goal, nav.output()[-1500:], rec.output()[-1500:])
-            assert sim.alive() and nav.alive() and rec.alive()
-            n = len(obs.est)
-            obs.spin_until(lambda: len(obs.est) > n, 5)
-            assert obs.est, rec.output()[-1500:]
+            # every node subscribed before the simulator runs (the sim starts almost paused)
+            assert obs.spin_until(lambda: n.count_subscribers(qos.SCAN) >= 2 and n.count_subscribers(qos.CMD_VEL) >= 2
+                                  and n.count_publishers(qos.CMD_VEL) >= 2 and n.count_publishers(qos.ODOM) >= 2
+                                  and n.count_publishers(qos.GOAL_ESTIMATE) >= 1, 60), \
+                (sim.output()[-800:], nav.output()[-800:], rec.output()[-800:])
+            client = AsyncParameterClient(n, "sim_node")
+            assert client.wait_for_services(timeout_sec=30.0)
+            fut = client.set_parameters([Parameter("real_time_factor", value=1.0)])
+            assert obs.spin_until(fut.done, 30) and fut.result().results[0].successful
+            reached = f"goal {goal} reached"
+            assert obs.spin_until(lambda: reached in nav.output() or not (sim.alive() and nav.alive() and rec.alive()),
+                                  240), (goal, nav.output()[-1500:], rec.output()[-1500:])
+            assert sim.alive() and nav.alive() and rec.alive(), (sim.output()[-800:], rec.output()[-800:])
+            assert reached in nav.output()
+            count = len(obs.est)
+            obs.spin_until(lambda: len(obs.est) > count + 2, 10)  # the last steps' estimates
+            assert len(obs.est) > 20, rec.output()[-1500:]
             last = obs.est[-1]
             assert list(last.name) == TEST_IDS
-            assert TEST_IDS[int(np.argmax(last.position))] == goal, (goal, list(last.position))
-            done.append(goal)
+            assert abs(sum(last.position) - 1.0) < 1e-9
+            assert TEST_IDS[int(np.argmax(last.position))] == goal, (goal, [round(p, 3) for p in last.position])
+            assert "Traceback" not in rec.output()
         finally:
-            obs.node.destroy_node()
+            n.destroy_node()
             for p in (rec, nav, sim):
                 p.stop()

@@ -6,7 +6,12 @@
 - The offline path (``score_batch`` + ``posteriors_from_scores`` over 300-step trajectories,
   5 goals): observations per second.
 
-    benchmark recognizer [--model PATH] [--updates N] [--json]
+- With ``--accuracy N``: N actor drives on the static test map (``gr_drl_ros.trajectories``,
+  seeds 0..N-1, balanced true goals), clean and fully observed; the fraction whose final
+  argmax is the true goal, per measure and critic head. (Not a speed figure, but the one that
+  chose the defaults; the evaluator's tables are the full picture.)
+
+    benchmark recognizer [--model PATH] [--updates N] [--accuracy N] [--json]
 """
 
 from __future__ import annotations
@@ -77,10 +82,34 @@ def offline_throughput(policy, measure: str, trajectories: int = 20, steps: int 
             "observations": trajectories * steps, "obs_per_s": round(trajectories * steps / dt)}
 
 
+def drive_accuracy(policy, model_path: str, n_trials: int) -> list[dict]:
+    """Final-argmax accuracy per measure and critic head over ``n_trials`` test-map drives."""
+    from gr_drl_ros.trajectories import generate
+    from sim_bridge.world_config import load_world
+
+    cfg = load_world("test_map")
+    ts = generate(cfg, cfg.goals, model_path, n_trials, seed0=0, workers=1)
+    out = []
+    for measure in MEASURES:
+        for head in ("min", "q1"):
+            right = []
+            for i in range(len(ts)):
+                tr = ts.trial(i)
+                s = score_batch(policy, tr["ranges"], tr["pose"], tr["prev_cmd"], tr["cmd"], ts.goals, measure,
+                                critic_head=head)
+                right.append(int(np.argmax(s.sum(0)) == tr["true_goal"]))
+            out.append({"benchmark": "recognizer_accuracy", "world": "test_map", "measure": measure,
+                        "critic_head": head, "trials": len(ts), "final_top1": round(float(np.mean(right)), 3),
+                        "reached": ts.event_counts().get("goal", 0)})
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="benchmark recognizer", description=__doc__.splitlines()[0])
     ap.add_argument("--model", default=None, help="checkpoint (default: the shipped model)")
     ap.add_argument("--updates", type=int, default=2000, help="timed updates per case")
+    ap.add_argument("--accuracy", type=int, default=0, metavar="N",
+                    help="also the final-argmax accuracy over N test-map drives (0 = skip)")
     ap.add_argument("--json", action="store_true", help="one JSON line per result")
     args = ap.parse_args(argv)
     import torch
@@ -93,6 +122,8 @@ def main(argv=None) -> int:
         return 2
     results = [update_latency(policy, g, m, args.updates) for g in (5, 100) for m in MEASURES]
     results += [offline_throughput(policy, m) for m in MEASURES]
+    if args.accuracy > 0:
+        results += drive_accuracy(policy, policy.path, args.accuracy)
     for r in results:
         r["model"] = policy.path
         r["hidden"] = [policy.cfg.hidden1, policy.cfg.hidden2]
@@ -102,6 +133,9 @@ def main(argv=None) -> int:
             target = 1.0 if r["goals"] == 5 else 5.0
             print(f"update {r['goals']:>3} goals {r['measure']:<10}  p50 {r['p50_ms']:.3f} ms  "
                   f"p99 {r['p99_ms']:.3f} ms  max {r['max_ms']:.3f} ms  (target p99 <= {target:g} ms)")
+        elif r["benchmark"] == "recognizer_accuracy":
+            print(f"accuracy {r['measure']:<10} critic {r['critic_head']:<3}  final top-1 {r['final_top1']:.3f} "
+                  f"over {r['trials']} test-map drives ({r['reached']} reached the goal)")
         else:
             print(f"offline {r['goals']} goals {r['measure']:<10}  {r['obs_per_s']:,} observations/s "
                   f"({r['observations']} observations)")

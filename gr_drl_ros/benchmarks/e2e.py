@@ -52,7 +52,7 @@ def main(argv=None) -> int:
     ap.add_argument("--model", default=None, help="checkpoint (default: the shipped model)")
     ap.add_argument("--steps", type=int, default=500, help="timed control steps")
     ap.add_argument("--goals", type=int, default=5, help="candidate goals")
-    ap.add_argument("--measure", default="maxutil")
+    ap.add_argument("--measure", default="likelihood", help="the node's measure (default: its default)")
     ap.add_argument("--domain-id", type=int, default=None)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)

@@ -351,7 +351,17 @@ class RecognizerNode(Node):
         self._odom = odom
         if self.params.action_source != "odom_twist":
             return
-        prev, self._prev_odom = self._prev_odom, odom
+        prev = self._prev_odom
+        if prev is not None and odom[0] < prev[0]:
+            if prev[0] - odom[0] <= self.params.recognizer.reorder_tolerance_s:
+                self._warn("order", f"out-of-order odometry: stamp {odom[0]:.3f} s is older than the "
+                                    f"previous one ({prev[0]:.3f} s); skipped")
+                return
+            self._warn("timeback", f"odometry time went back from {prev[0]:.3f} s to {odom[0]:.3f} s "
+                                   "(a loop or a restart): recogniser reset")
+            self._restart()
+            prev = None
+        self._prev_odom = odom
         if prev is None:
             return
         scan = self._scan_at(prev[0])

@@ -96,15 +96,15 @@ class Observer:
                 return True
         return False
 
-    def send_state(self, t: float, pose, ranges, frame: str = "odom") -> None:
+    def send_state(self, t: float, pose, ranges, frame: str = "odom", twist=(0.0, 0.0), scan_first=False) -> None:
         o = Odometry()
+        o.twist.twist.linear.x, o.twist.twist.angular.z = float(twist[0]), float(twist[1])
         sec_to_stamp(t, o.header.stamp)
         o.header.frame_id, o.child_frame_id = frame, "base_link"
         o.pose.pose.position.x, o.pose.pose.position.y = float(pose[0]), float(pose[1])
         q = yaw_to_quaternion(float(pose[2])) if math.isfinite(pose[2]) else (0.0, 0.0, math.nan, math.nan)
         (o.pose.pose.orientation.x, o.pose.pose.orientation.y, o.pose.pose.orientation.z,
          o.pose.pose.orientation.w) = q
-        self.odom.publish(o)
         s = LaserScan()
         sec_to_stamp(t, s.header.stamp)
         s.header.frame_id = "base_scan"
@@ -112,7 +112,13 @@ class Observer:
         s.angle_increment = math.pi / max(len(ranges) - 1, 1)
         s.range_min, s.range_max = 0.1, 7.0
         s.ranges = [float(r) for r in ranges]
-        self.scan.publish(s)
+        if scan_first:  # odom_twist pairs odometry k with the scan of step k - 1: send it first
+            self.scan.publish(s)
+            self.spin_until(lambda: False, 0.1)
+            self.odom.publish(o)
+        else:
+            self.odom.publish(o)
+            self.scan.publish(s)
 
     def send_cmd(self, v: float, w: float) -> None:
         m = Twist()
@@ -323,6 +329,41 @@ def test_live_parameters_are_validated_and_take_effect(ros, model_path):
         lockstep(obs, t, pose, ranges, cmd, expect_estimate=False)
     obs.spin_until(lambda: len(obs.est) - n0 >= 5, 10)
     assert len(obs.est) - n0 == 5
+    assert node.alive()
+
+
+def test_odom_twist_action_source(ros, model_path):
+    """The action is the twist of odometry k, taken in the state of odometry k - 1."""
+    node = start_node(ros, model_path, "action_source:=odom_twist")
+    obs = Observer(ros)
+    n = obs.node
+    assert obs.spin_until(lambda: n.count_subscribers(qos.ODOM) > 0 and n.count_subscribers(qos.SCAN) > 0
+                          and n.count_publishers(qos.GOAL_ESTIMATE) > 0, 30), node.output()
+    steps = list(stream(12, seed=6))
+    policy = load_policy(model_path)
+    # discovery is not symmetric: repeat the first step until the node answers the second
+    deadline = time.time() + 30
+    while not obs.est and time.time() < deadline:
+        for t, pose, ranges, cmd in steps[:2]:
+            obs.send_state(1e4 + t, pose, ranges, twist=cmd, scan_first=True)
+            obs.spin_until(lambda: False, 0.1)
+        obs.spin_until(lambda: bool(obs.est), 1.0)
+    assert obs.est, node.output()
+    # restart cleanly: time going back resets, then every step k > 0 gives one estimate
+    rec = Recognizer(policy, TEST_GOALS, RecognizerConfig(), TEST_IDS)
+    base = 50.0
+    obs.est.clear()
+    for k, (t, pose, ranges, cmd) in enumerate(steps):
+        obs.send_state(base + t, pose, ranges, twist=cmd, scan_first=True)
+        if k == 0:
+            obs.spin_until(lambda: False, 0.2)
+            continue
+        assert obs.spin_until(lambda: len(obs.est) >= k, 15), (k, node.output()[-1500:])
+        tp, pp, rp, cp = steps[k - 1]
+        yaw = quaternion_to_yaw(*yaw_to_quaternion(pp[2]))
+        r = np.asarray(np.float32(rp), dtype=np.float64)
+        post = rec.update(Observation(base + tp, (pp[0], pp[1], yaw), r, cp, cmd))
+        check(obs.est[-1], post, TEST_IDS, base + tp)
     assert node.alive()
 
 

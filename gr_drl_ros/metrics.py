@@ -37,7 +37,7 @@ Definitions (the choices are stated so the numbers can be reproduced):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable, Optional, Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -299,14 +299,3 @@ def summarise(traces: Sequence[Trace], fractions: Sequence[float] = FRACTIONS,
         "brier_online": brier_score(at_f.reshape(-1, G), y_f),
         "recognition_times": [None if not np.isfinite(v) else float(v) for v in rt[:, 0]],
     }
-
-
-def mean_posterior_entropy(posteriors: np.ndarray) -> float:
-    """Mean Shannon entropy (nats) of rows of a posterior array; a sharpness diagnostic."""
-    p = np.clip(np.asarray(posteriors, dtype=float), _EPS, 1.0)
-    return float(np.mean(-np.sum(p * np.log(p), axis=-1)))
-
-
-def optional_float(x: Optional[float]) -> Optional[float]:
-    """NaN/inf to None (JSON has no NaN)."""
-    return None if x is None or not np.isfinite(x) else float(x)

@@ -68,6 +68,14 @@ def test_small_sweep_writes_tables_json_and_plots_and_reuses_trajectories(tiny_m
                 "accuracy_vs_fraction.png", "posteriors_test_map.png", "posteriors_test_map_dynamic.png"):
         assert (out / png).stat().st_size > 1000, png
     assert "test_map (static)" in r.stdout and "wall time" in r.stdout
+    summary = (out / "summary.md").read_text()
+    assert "GR_DRL maxutil (paper) | static" in summary and "worst top-1" in summary
+
+    # the tables and the summary render again from the JSON alone
+    rep = _run("report", str(out / "sweep.json"), "--out", str(tmp_path / "report"), "--no-plots", timeout=300)
+    assert rep.returncode == 0, rep.stderr[-3000:]
+    assert (tmp_path / "report" / "tables.md").read_text() == tables
+    assert (tmp_path / "report" / "summary.md").read_text() == summary
 
     # the same command again: trajectories come from the cache and every figure repeats
     r2 = _run(*args, "--no-plots", "--out", str(tmp_path / "again"))
@@ -108,6 +116,13 @@ def test_bad_arguments_fail_with_a_clear_message(args, needle, tiny_model, tmp_p
     assert r.returncode == 2, (r.stdout, r.stderr)
     assert needle in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_report_refuses_a_file_that_is_not_a_sweep(tmp_path):
+    bad = tmp_path / "x.json"
+    bad.write_text("[1, 2]")
+    r = _run("report", str(bad), timeout=300)
+    assert r.returncode == 2 and "not a sweep JSON" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_bag_subcommand_dispatches_to_the_bag_evaluator(tmp_path):

@@ -452,7 +452,8 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
                     tune_paths[key] = str(p)
 
         def setup(key: str, traj: str, temps: dict) -> dict:
-            rc = {m: asdict(RecognizerConfig(measure=m, temperature=temps.get(m, 1.0)))
+            extra = {"critic_head": args.critic_head} if args.critic_head else {}
+            rc = {m: asdict(RecognizerConfig(measure=m, temperature=temps.get(m, 1.0), **extra))
                   for m in GRDRL_MEASURES if m in recognizers}
             return {"key": key, "traj": traj, "world": cfgs[key].source, "model": model,
                     "goals": [(g.x, g.y) for g in goals[key]], "rec_cfgs": rc,
@@ -868,6 +869,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--model", help="checkpoint (default: the shipped model)")
     s.add_argument("--temperature", action="append", metavar="NAME=T",
                    help="fix a recogniser's temperature instead of tuning it (repeatable)")
+    s.add_argument("--critic-head", help="critic head of the GR_DRL measures (default: the recogniser's)")
     s.add_argument("--tune-trials", type=int, default=30, help="tuning trials per world for the temperatures (0: none)")
     s.add_argument("--seed", type=int, default=0, help="trial i uses seed SEED + i")
     s.add_argument("--max-steps", type=int, default=500, help="step cap per trial")

@@ -396,6 +396,8 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
     t0 = time.time()
     model = str(paths.resolve(args.model)) if args.model else _default_model()
     load_policy(model)  # fail early and clearly on a bad model
+    if args.critic_head:
+        RecognizerConfig(critic_head=args.critic_head)  # refuses a bad head before any work
     conditions = parse_conditions(args.conditions)
     recognizers = [r.strip() for r in args.recognizers.split(",") if r.strip()]
     bad = [r for r in recognizers if r not in RECOGNIZERS]

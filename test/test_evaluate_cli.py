@@ -108,6 +108,7 @@ def test_custom_goals_fixed_temperatures_one_worker(tiny_model, tmp_path):
     (["sweep", "--goals", "1,2;3"], "goal 2"),
     (["sweep", "--world", "/nonexistent/world.yaml"], "world file not found"),
     (["sweep", "--temperature", "maxutil=-1"], "maxutil=-1"),
+    (["sweep", "--critic-head", "q3"], "critic_head 'q3'"),
 ])
 def test_bad_arguments_fail_with_a_clear_message(args, needle, tiny_model, tmp_path):
     if "--model" not in args:

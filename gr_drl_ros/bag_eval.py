@@ -47,11 +47,9 @@ from gr_drl_ros import bag_io
 
 log = logging.getLogger(__name__)
 
-# Topic names as in gr_drl_ros.qos (which imports rclpy, so it cannot be imported here);
-# test_bag_eval checks that they agree.
-ODOM, SCAN, CMD_VEL = "odom", "scan", "cmd_vel"
-CANDIDATE_GOALS, TRUE_GOAL, TRUE_GOAL_NAME = "candidate_goals", "true_goal", "true_goal/name"
-GOAL_ESTIMATE = "goal_estimate"
+from gr_drl_ros.topics import (CANDIDATE_GOALS, CMD_VEL, GOAL_ESTIMATE, ODOM,  # noqa: E402
+                               SCAN, TRUE_GOAL, TRUE_GOAL_NAME)
+
 REQUIRED = (ODOM, SCAN, CMD_VEL)
 
 _KIND_ODOM, _KIND_SCAN, _KIND_CMD = 0, 1, 2

@@ -49,37 +49,13 @@ import numpy as np
 
 #: lock files of ROS domain ids in use; shared with the test suite's allocator, so demo runs
 #: and test runs on one machine never pick the same domain
-DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "gr_drl_ros_domain_ids"
+from gr_drl_ros.domain_ids import DOMAIN_LOCK_DIR, allocate_domain_id  # noqa: E402,F401
 PAUSED_RTF = 0.001  #: the simulator's real-time factor until every node is up
 GRACE_S = 1.5  #: wall seconds to keep listening after the goal is reached
 STARTUP_TIMEOUT_S = 120.0  #: wall seconds for every node to come up (torch imports are slow here)
 
 
 # ---- pure helpers (no rclpy) -----------------------------------------------------------------
-
-
-def allocate_domain_id(lo: int = 1, hi: int = 200) -> tuple[int, Path]:
-    """Reserve a ROS_DOMAIN_ID in ``lo..hi`` that no other demo or test run holds.
-
-    Returns:
-        (id, lock file to unlink when done). A lock older than an hour is taken as stale.
-    """
-    DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
-    ids = list(range(lo, hi + 1))
-    random.SystemRandom().shuffle(ids)
-    now = time.time()
-    for i in ids:
-        lock = DOMAIN_LOCK_DIR / str(i)
-        try:
-            if lock.exists() and now - lock.stat().st_mtime > 3600:
-                lock.unlink()
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-            os.write(fd, str(os.getpid()).encode())
-            os.close(fd)
-            return i, lock
-        except FileExistsError:
-            continue
-    raise RuntimeError(f"no free ROS_DOMAIN_ID in {lo}..{hi}")
 
 
 def pick_goal(goal_names: Sequence[str], goal: Optional[str], seed: int) -> str:

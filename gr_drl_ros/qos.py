@@ -1,4 +1,5 @@
-"""The QoS profiles of every topic of the package, named once (design section 1).
+"""The QoS profiles of every topic of the package, named once (design section 1), and the topic
+names (re-exported from :mod:`gr_drl_ros.topics`).
 
 - ``scan``: the sensor-data profile (best effort, volatile, small depth) on both sides.
 - ``odom``, ``cmd_vel``, ``goal_estimate`` and its sub-topics: reliable, depth 10.
@@ -18,16 +19,5 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
-# Topic names (relative, so namespaces and remapping work; only /clock is absolute).
-ODOM = "odom"
-SCAN = "scan"
-CMD_VEL = "cmd_vel"
-CLOCK = "/clock"
-COLLISION = "collision"  #: std_msgs/Bool, true at each step the robot touches an obstacle
-TRUE_GOAL = "true_goal"  #: geometry_msgs/PoseStamped, the navigator's goal (ground truth)
-TRUE_GOAL_NAME = "true_goal/name"  #: std_msgs/String, the id of the true goal ("" if unnamed), latched
-NAV_GOAL = "goal"  #: geometry_msgs/PoseStamped, a new goal for the navigator
-CANDIDATE_GOALS = "candidate_goals"  #: geometry_msgs/PoseArray, the goal set (transient-local)
-GOAL_ESTIMATE = "goal_estimate"
-GOAL_ESTIMATE_BEST = "goal_estimate/best"
-GOAL_ESTIMATE_MARKERS = "goal_estimate/markers"
+# Topic names live in gr_drl_ros.topics (no rclpy, so pure cores can use them too).
+from gr_drl_ros.topics import *  # noqa: E402,F401,F403

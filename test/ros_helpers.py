@@ -1,7 +1,7 @@
 """Shared helpers for tests that run real ROS 2 nodes over DDS on the loopback.
 
-- :func:`allocate_domain_id` hands out a ROS_DOMAIN_ID no other concurrent test run holds
-  (lock files in the temp dir), so parallel test runs on one machine never cross-talk.
+- :func:`allocate_domain_id` (from :mod:`gr_drl_ros.domain_ids`) hands out a ROS_DOMAIN_ID no
+  other concurrent test run, demo or benchmark holds, so they never cross-talk.
 - :func:`ros_env` builds the environment for child processes: loopback discovery, the
   domain id, a log dir, the venv on PATH and in AMENT_PREFIX_PATH.
 - :class:`NodeProcess` starts an executable from the venv as its own process group and
@@ -12,38 +12,17 @@
 from __future__ import annotations
 
 import os
-import random
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Callable, Optional
 
+from gr_drl_ros.domain_ids import allocate_domain_id  # noqa: F401  (re-exported for conftest)
+
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
-_LOCK_DIR = Path(tempfile.gettempdir()) / "gr_drl_ros_domain_ids"
-
-
-def allocate_domain_id() -> tuple[int, Path]:
-    """Reserve a free ROS_DOMAIN_ID in 1..200; returns (id, lock file to unlink when done)."""
-    _LOCK_DIR.mkdir(exist_ok=True)
-    ids = list(range(1, 201))
-    random.SystemRandom().shuffle(ids)
-    now = time.time()
-    for i in ids:
-        lock = _LOCK_DIR / str(i)
-        try:
-            if lock.exists() and now - lock.stat().st_mtime > 3600:
-                lock.unlink()  # left by a crashed run
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-            os.write(fd, str(os.getpid()).encode())
-            os.close(fd)
-            return i, lock
-        except FileExistsError:
-            continue
-    raise RuntimeError("no free ROS_DOMAIN_ID (200 in use)")
 
 
 def ros_env(domain_id: int, log_dir: Path, extra: Optional[dict] = None) -> dict:

@@ -70,12 +70,11 @@ def _twist(v: float, w: float) -> bytes:
     return serialize_message(m)
 
 
-def test_topic_names_match_qos():
+def test_topic_names_are_the_nodes_names():
     from gr_drl_ros import qos
 
-    assert (bag_eval.ODOM, bag_eval.SCAN, bag_eval.CMD_VEL) == (qos.ODOM, qos.SCAN, qos.CMD_VEL)
-    assert (bag_eval.CANDIDATE_GOALS, bag_eval.TRUE_GOAL, bag_eval.TRUE_GOAL_NAME, bag_eval.GOAL_ESTIMATE) == (
-        qos.CANDIDATE_GOALS, qos.TRUE_GOAL, qos.TRUE_GOAL_NAME, qos.GOAL_ESTIMATE)
+    assert qos.ODOM is bag_eval.ODOM and qos.CMD_VEL is bag_eval.CMD_VEL and qos.SCAN == "scan"
+    assert bag_eval.REQUIRED == ("odom", "scan", "cmd_vel")
 
 
 def test_vectorised_decoders_equal_rclpy():

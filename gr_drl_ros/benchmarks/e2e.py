@@ -24,27 +24,13 @@ from pathlib import Path
 import numpy as np
 
 from gr_drl_ros import paths
-
-_LOCK_DIR = Path(tempfile.gettempdir()) / "gr_drl_ros_domain_ids"
-
+from gr_drl_ros.domain_ids import allocate_domain_id
 
 def _allocate_domain(requested: int | None) -> tuple[int, Path | None]:
-    """A domain id nobody else on this machine holds (201..230, lock files shared with tests)."""
+    """The requested domain id, or one nobody else on this machine holds (201..230)."""
     if requested is not None:
         return requested, None
-    _LOCK_DIR.mkdir(exist_ok=True)
-    for i in range(201, 231):
-        lock = _LOCK_DIR / str(i)
-        try:
-            if lock.exists() and time.time() - lock.stat().st_mtime > 3600:
-                lock.unlink()
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-            os.write(fd, str(os.getpid()).encode())
-            os.close(fd)
-            return i, lock
-        except FileExistsError:
-            continue
-    raise RuntimeError("no free ROS_DOMAIN_ID in 201..230")
+    return allocate_domain_id(201, 230)
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,40 @@
+"""Reserving a ROS_DOMAIN_ID on this machine, so that concurrent demos, benchmarks and test runs
+never share a DDS domain. A reservation is a lock file in the temp dir named by the id
+(created with O_EXCL); a lock older than an hour is taken as left by a crashed run. No rclpy.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import tempfile
+import time
+from pathlib import Path
+
+DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "gr_drl_ros_domain_ids"
+
+
+def allocate_domain_id(lo: int = 1, hi: int = 200) -> tuple[int, Path]:
+    """Reserve a free ROS_DOMAIN_ID in ``lo..hi``, tried in random order.
+
+    Returns:
+        (id, lock file): unlink the lock file when done.
+    Raises:
+        RuntimeError: every id in the range is reserved.
+    """
+    DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
+    ids = list(range(lo, hi + 1))
+    random.SystemRandom().shuffle(ids)
+    now = time.time()
+    for i in ids:
+        lock = DOMAIN_LOCK_DIR / str(i)
+        try:
+            if lock.exists() and now - lock.stat().st_mtime > 3600:
+                lock.unlink(missing_ok=True)
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            os.write(fd, str(os.getpid()).encode())
+            os.close(fd)
+            return i, lock
+        except FileExistsError:
+            continue
+    raise RuntimeError(f"no free ROS_DOMAIN_ID in {lo}..{hi} (locks in {DOMAIN_LOCK_DIR})")

@@ -1,0 +1,19 @@
+"""Topic names of the package, defined once (design section 1). No rclpy: pure cores (bag
+evaluation, the evaluator) use them as well as the nodes (which get them through
+:mod:`gr_drl_ros.qos`, together with their QoS profiles).
+
+Names are relative, so namespaces and remapping work; only ``/clock`` is absolute.
+"""
+
+ODOM = "odom"
+SCAN = "scan"
+CMD_VEL = "cmd_vel"
+CLOCK = "/clock"
+COLLISION = "collision"  #: std_msgs/Bool, true at each step the robot touches an obstacle
+TRUE_GOAL = "true_goal"  #: geometry_msgs/PoseStamped, the navigator's goal (ground truth)
+TRUE_GOAL_NAME = "true_goal/name"  #: std_msgs/String, the id of the true goal ("" if unnamed), latched
+NAV_GOAL = "goal"  #: geometry_msgs/PoseStamped, a new goal for the navigator
+CANDIDATE_GOALS = "candidate_goals"  #: geometry_msgs/PoseArray, the goal set (transient-local)
+GOAL_ESTIMATE = "goal_estimate"
+GOAL_ESTIMATE_BEST = "goal_estimate/best"
+GOAL_ESTIMATE_MARKERS = "goal_estimate/markers"

@@ -113,7 +113,10 @@ class RecognizerConfig:
     Attributes:
         measure: ``likelihood`` (default), ``advantage`` or ``maxutil`` (the paper's); see the
             module docstring.
-        temperature: Boltzmann temperature of the posterior, > 0, in units of the measure.
+        temperature: Boltzmann temperature of the posterior, > 0, in units of the measure. The
+            default 25 is the value the evaluator fitted for ``likelihood`` (sigma 0.3) by online
+            log loss on held-out tuning trials (docs/results.md); it changes no argmax. For
+            ``maxutil`` about 600 and for ``advantage`` about 1000 are calibrated.
         prior: None (uniform) or one positive weight per goal (normalised here).
         forgetting: in [0, 1): fraction of the running score forgotten at each update
             (0 = the paper's plain sum; > 0 lets the estimate follow a goal change).
@@ -123,7 +126,7 @@ class RecognizerConfig:
     """
 
     measure: str = "likelihood"
-    temperature: float = 1.0
+    temperature: float = 25.0
     prior: Optional[tuple] = None
     forgetting: float = 0.0
     sigma: float = 0.3

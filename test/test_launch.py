@@ -145,11 +145,11 @@ def _call(executor, future, timeout: float):
 
 
 def docs_parameter_rows() -> dict[str, set[str]]:
-    """{node: parameter names} of the tables in docs/ros.md (a ``### `node` `` heading, then
+    """{node: parameter names} of the parameter tables in README.md (a ``### `node` `` heading, then
     rows that start with ``| `name` |``)."""
     rows: dict[str, set[str]] = {}
     node = None
-    for line in (REPO / "docs" / "ros.md").read_text().splitlines():
+    for line in (REPO / "README.md").read_text().splitlines():
         if line.startswith("#"):
             m = re.match(r"^###\s+`([\w/]+)`\s*$", line)
             node = m.group(1) if m else None
@@ -178,7 +178,7 @@ def test_demo_launch_estimate_params_and_bag(ros, colcon_ws, launcher):  # noqa:
 
     # the installed params files were loaded (every key declared, its value in effect), the
     # launch arguments came on top of them (goal_name: G1 in the file, G2 from true_goal), and
-    # docs/ros.md has a row for every parameter each node declares
+    # the README has a row for every parameter each node declares
     docs = docs_parameter_rows()
     for node, fname, overridden, sim_time in (
             ("/sim_node", "sim_node.yaml", {}, False),  # the simulator owns the clock
@@ -193,7 +193,7 @@ def test_demo_launch_estimate_params_and_bag(ros, colcon_ws, launcher):  # noqa:
             assert same, f"{node} {key}: {live[key]!r}, {fname}: {value!r}"
         assert live["use_sim_time"] is sim_time, node
         undocumented = sorted(set(declared) - docs.get(node.strip("/"), set()))
-        assert not undocumented, f"docs/ros.md has no row for {node} parameters {undocumented}"
+        assert not undocumented, f"README.md has no row for {node} parameters {undocumented}"
 
     # a filter parameter changes live, and a bad value is refused with the node's reason
     ok = ros2(env, "param", "set", "--no-daemon", "--timeout", "30", "/recognizer_node", "observability", "0.5",

@@ -574,19 +574,6 @@ def write_plot(ev: BagEvaluation, path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def shipped_model() -> str:
-    """The shipped model; ``paths.default_model()`` raises OSError when the ament index is
-    importable but AMENT_PREFIX_PATH is unset (a plain venv shell), so fall back to the
-    source checkout / relative name then."""
-    from gr_drl_ros import paths
-
-    try:
-        return paths.default_model()
-    except OSError:
-        p = paths.SOURCE_ROOT / paths.DEFAULT_MODEL
-        return str(p) if p.exists() else paths.DEFAULT_MODEL
-
-
 def node_goals(world: Optional[str], data: BagData) -> tuple[Optional[np.ndarray], Optional[list]]:
     """The goal set ``recognizer_node`` starts with, as far as the bag tells.
 
@@ -649,7 +636,7 @@ def main(argv: Optional[list[str]] = None) -> int:
                                     snr_db=args.snr_db, seed=args.seed)
         data = read_bag_data(args.bag, args.namespace)
         world_goals, world_ids = node_goals(args.world, data)
-        policy = load_policy(args.model or shipped_model())
+        policy = load_policy(args.model or paths.default_model())
         ev = evaluate_data(data, policy, rcfg, None if fcfg.passthrough else fcfg, world_goals, world_ids)
         for p in ev.problems:
             print(f"evaluate bag: warning: {p}", file=sys.stderr)

@@ -372,17 +372,6 @@ def _world_label(cfg) -> str:
     return "dynamic" if cfg.moving.count > 0 else "static"
 
 
-def _default_model() -> str:
-    """The shipped model; ``paths.default_model`` raises OSError when the ament index is
-    importable but ``AMENT_PREFIX_PATH`` is unset, so fall back to the source checkout then."""
-    from gr_drl_ros import paths
-
-    try:
-        return paths.default_model()
-    except OSError:
-        return str(paths.SOURCE_ROOT / paths.DEFAULT_MODEL)
-
-
 def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from tqdm import tqdm
 
@@ -394,7 +383,7 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from sim_bridge.world_config import load_world
 
     t0 = time.time()
-    model = str(paths.resolve(args.model)) if args.model else _default_model()
+    model = str(paths.resolve(args.model)) if args.model else paths.default_model()
     load_policy(model)  # fail early and clearly on a bad model
     if args.critic_head:
         RecognizerConfig(critic_head=args.critic_head)  # refuses a bad head before any work

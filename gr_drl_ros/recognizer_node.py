@@ -79,15 +79,6 @@ def default_goals() -> tuple[list[float], list[str]]:
         return [3.6, 3.8, 4.0, 1.4, 4.0, -1.4, 3.6, -3.8, 0.4, 4.2], ["G1", "G2", "G3", "G4", "G5"]
 
 
-def _default_model() -> str:
-    """The shipped model's path; its relative name when the lookup itself fails (an ament
-    index without AMENT_PREFIX_PATH raises OSError), so the error names it at load time."""
-    try:
-        return paths.default_model()
-    except OSError:
-        return paths.DEFAULT_MODEL
-
-
 def _kind(problem) -> str:
     """A throttling key for a problem message: one per kind of problem (decimals collapsed,
     nan/inf and integers such as beam counts kept)."""
@@ -178,7 +169,7 @@ class RecognizerNode(Node):
 
         goals, ids = default_goals()
         rc, fc = RecognizerConfig(), FilterConfig()
-        self.declare_parameter("model", _default_model(),
+        self.declare_parameter("model", paths.default_model(),
                                d("TD3 checkpoint (path, or a name under the package share dir)", True))
         self.declare_parameter("action_source", "cmd_vel",
                                d(f"observed action: {' or '.join(ACTION_SOURCES)} (odometry twist, for robots "

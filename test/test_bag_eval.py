@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gr_drl_ros import bag_eval, bag_io
+from gr_drl_ros import paths, bag_eval, bag_io
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -306,7 +306,7 @@ def test_shipped_bag_reproduces_the_live_posteriors(name):
     assert data.true_goal_name == SHIPPED_BAGS[name] and data.true_goal is not None
     assert len(data.estimates) >= 100
     goals, ids = bag_eval.node_goals(None, data)
-    ev = bag_eval.evaluate_data(data, load_policy(bag_eval.shipped_model()), RecognizerConfig(**RECORDED_WITH),
+    ev = bag_eval.evaluate_data(data, load_policy(paths.default_model()), RecognizerConfig(**RECORDED_WITH),
                                 world_goals=goals, world_ids=ids)
     assert ev.n_matched == len(data.estimates)  # every recorded estimate has its offline twin
     assert ev.recorded_max_abs_diff < 1e-3

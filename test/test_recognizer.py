@@ -24,15 +24,6 @@ from sim_bridge.world_config import load_world, parse_world
 GOALS = np.array([[3.6, 3.8], [4.0, 1.4], [4.0, -1.4], [3.6, -3.8], [0.4, 4.2]])
 
 
-def shipped_model() -> str:
-    """``paths.default_model()``; until paths.py tolerates a missing AMENT_PREFIX_PATH (the
-    ament index raises OSError then), the source checkout's copy."""
-    try:
-        return paths.default_model()
-    except OSError:
-        return str(paths.SOURCE_ROOT / paths.DEFAULT_MODEL)
-
-
 @pytest.fixture(scope="module")
 def policy(tmp_path_factory):
     """A randomly initialised but real checkpoint, saved and loaded like any model."""
@@ -232,7 +223,7 @@ def test_configure_keeps_or_restarts_scores(policy):
 
 @pytest.fixture(scope="module")
 def shipped():
-    return load_policy(shipped_model())
+    return load_policy(paths.default_model())
 
 
 def actor_trajectory(policy, goal_index: int, seed: int, max_steps: int = 400, world=None, start=None):

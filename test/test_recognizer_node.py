@@ -36,15 +36,6 @@ TEST_GOALS = np.array([[3.6, 3.8], [4.0, 1.4], [4.0, -1.4], [3.6, -3.8], [0.4, 4
 TEST_IDS = ["G1", "G2", "G3", "G4", "G5"]
 
 
-def shipped_model() -> str:
-    """``paths.default_model()``; until paths.py tolerates a missing AMENT_PREFIX_PATH (the
-    ament index raises OSError then), the source checkout's copy."""
-    try:
-        return paths.default_model()
-    except OSError:
-        return str(paths.SOURCE_ROOT / paths.DEFAULT_MODEL)
-
-
 @pytest.fixture(scope="module")
 def model_path(tmp_path_factory):
     path = tmp_path_factory.mktemp("model") / "random.pt"
@@ -388,7 +379,7 @@ def test_full_graph_final_argmax_is_the_true_goal(ros):
     """sim_node + navigator_node + recognizer_node as separate processes with the shipped model;
     the navigator drives to each test-map goal in turn (a fresh graph per goal, so every run
     starts in the start region); the last estimate's argmax is the true goal."""
-    model = shipped_model()
+    model = paths.default_model()
     load_policy(model)  # the shipped model must exist and load
     for gi, goal in enumerate(TEST_IDS):
         sim = ros.start("sim_node", "--ros-args", "-p", "world:=test_map", "-p", "real_time_factor:=0.001",

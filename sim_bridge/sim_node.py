@@ -72,6 +72,7 @@ class SimParams:
     base_frame: str = "base_link"
     laser_frame: str = "base_scan"
     cmd_timeout: float = 0.5  #: seconds of sim time after which a command counts as zero
+    laser_threads: int = 0  #: threads for the laser's ray casting; 0 = all cores
 
 
 def _descriptors() -> dict[str, ParameterDescriptor]:
@@ -101,6 +102,8 @@ def _descriptors() -> dict[str, ParameterDescriptor]:
         "laser_frame": d("frame of the scan (at the robot centre, facing forward)"),
         "cmd_timeout": d("a cmd_vel older than this many seconds of sim time counts as zero",
                          f=fr(0.001, 3600.0)),
+        "laser_threads": d("threads Bullet uses to cast the laser (0 = all cores; the ranges do not "
+                           "depend on it)", i=[IntegerRange(from_value=0, to_value=64, step=1)]),
     }
     for name, desc in out.items():
         desc.read_only = name not in LIVE
@@ -132,7 +135,8 @@ class SimNode(Node):
         cfg = load_world(self.params.world)
         self.world_file_dt = cfg.dt
         self.cfg: WorldConfig = replace(cfg, dt=1.0 / self.params.rate_hz)
-        self.world = World(self.cfg, seed=self.params.seed, block_on_collision=True)
+        self.world = World(self.cfg, seed=self.params.seed, block_on_collision=True,
+                           laser_threads=self.params.laser_threads)
         problem = self._check_start(self.params)
         if problem:
             self.world.close()

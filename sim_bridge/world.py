@@ -148,8 +148,13 @@ class World:
     """
 
     def __init__(self, config: WorldConfig, seed: Optional[int] = None,
-                 block_on_collision: bool = False):
+                 block_on_collision: bool = False, laser_threads: int = 1):
+        if laser_threads < 0:
+            raise ValueError(f"laser_threads must be >= 0 (0 = all cores), got {laser_threads}")
         self.cfg = config
+        #: threads Bullet uses for the laser's ray batch (0 = all cores). The ranges are the
+        #: same for any value; one thread suits training, where every core runs its own world.
+        self.laser_threads = laser_threads
         self.block_on_collision = block_on_collision
         self.rng = np.random.default_rng(config.seed if seed is None else seed)
         pb, bc = _bullet()
@@ -166,7 +171,7 @@ class World:
         cid = self.client._client
         self._closest = functools.partial(pb.getClosestPoints, physicsClientId=cid)
         self._reset_body = functools.partial(pb.resetBasePositionAndOrientation, physicsClientId=cid)
-        self._ray_batch = functools.partial(pb.rayTestBatch, numThreads=1, physicsClientId=cid)
+        self._ray_batch = functools.partial(pb.rayTestBatch, numThreads=laser_threads, physicsClientId=cid)
         #: 2D shapes of the static bodies (walls, boxes, cylinders, random obstacles) for the
         #: prefilter: body id -> its box (cx, cy, cos, sin, hx, hy) or circle (cx, cy, r)
         self._box_ids: list[int] = []

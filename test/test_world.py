@@ -488,3 +488,25 @@ def test_long_dynamic_run_is_the_same_with_and_without_the_lookup_grid(monkeypat
             w.close()
     assert runs[0] == runs[1]
     assert any(c for _, c, _, _ in runs[0])  # it did bump into things
+
+
+def test_laser_threads_do_not_change_the_ranges():
+    from sim_bridge.world import World
+    from sim_bridge.world_config import load_world
+
+    cfg = load_world("test_map_dynamic")
+    worlds = [World(cfg, seed=4, laser_threads=t) for t in (1, 0)]
+    try:
+        for w in worlds:
+            w.reset(seed=4)
+        for k in range(30):
+            scans = []
+            for w in worlds:
+                w.step(0.4, 0.5 * math.sin(0.2 * k))
+                scans.append(w.scan())
+            np.testing.assert_array_equal(scans[0], scans[1])
+    finally:
+        for w in worlds:
+            w.close()
+    with pytest.raises(ValueError, match="laser_threads"):
+        World(cfg, laser_threads=-1)

@@ -26,15 +26,15 @@ DEFAULT_WORLDS = ("test_map", "test_map_dynamic")
 EPISODE_STEPS = 100  #: steps between (untimed) resets
 
 
-def measure(world_name: str, seconds: float, seed: int = 0, rounds: int = 6) -> dict:
+def measure(world_name: str, seconds: float, seed: int = 0, rounds: int = 6, laser_threads: int = 1) -> dict:
     """Step and scan a world for about ``seconds`` of wall time in ``rounds`` rounds.
 
     Returns:
-        ``{"world", "beams", "moving", "steps", "wall_s", "steps_per_s" (best round),
+        ``{"world", "beams", "moving", "laser_threads", "steps", "wall_s", "steps_per_s" (best round),
         "mean_steps_per_s", "cpu_us_per_step" (best round), "rounds"}``.
     """
     cfg = load_world(world_name)
-    world = World(cfg, seed=seed, block_on_collision=True)
+    world = World(cfg, seed=seed, block_on_collision=True, laser_threads=laser_threads)
     per_round = seconds / rounds
     results, episode = [], 0  # (steps, wall, cpu) per round
     try:
@@ -58,7 +58,8 @@ def measure(world_name: str, seconds: float, seed: int = 0, rounds: int = 6) -> 
     best = max(results, key=lambda r: r[0] / r[1])
     steps = sum(r[0] for r in results)
     wall = sum(r[1] for r in results)
-    return {"world": cfg.name, "beams": cfg.laser.beams, "moving": moving, "steps": steps,
+    return {"world": cfg.name, "beams": cfg.laser.beams, "moving": moving, "laser_threads": laser_threads,
+            "steps": steps,
             "wall_s": round(wall, 3), "steps_per_s": round(best[0] / best[1], 1),
             "mean_steps_per_s": round(steps / wall, 1),
             "cpu_us_per_step": round(1e6 * best[2] / best[0], 1), "rounds": rounds}
@@ -72,22 +73,27 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap.add_argument("--world", action="append", default=None,
                     help="world name or YAML path (repeatable; default: test_map and test_map_dynamic)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    ap.add_argument("--laser-threads", type=int, action="append", default=None,
+                    help="threads for the ray casting, 0 = all cores (repeatable; default: 1 as in "
+                         "training, and 0 as sim_node runs)")
     ap.add_argument("--json", action="store_true", help="print one JSON line per world")
     args = ap.parse_args(argv)
     if not args.seconds > 0:
         ap.error(f"--seconds must be > 0, got {args.seconds}")
     if args.rounds < 1:
         ap.error(f"--rounds must be >= 1, got {args.rounds}")
-    for name in args.world or DEFAULT_WORLDS:
+    runs = [(name, t) for name in (args.world or DEFAULT_WORLDS) for t in (args.laser_threads or (1, 0))]
+    for name, threads in runs:
         try:
-            r = measure(name, args.seconds, args.seed, args.rounds)
+            r = measure(name, args.seconds, args.seed, args.rounds, threads)
         except WorldConfigError as e:
             print(f"benchmark sim: {e}")
             return 2
         if args.json:
             print(json.dumps({"benchmark": "sim", **r}), flush=True)
         else:
-            print(f"sim {r['world']:<18} {r['beams']} beams, {r['moving']} moving: "
+            lt = "all cores" if threads == 0 else f"{threads} thread{'s' if threads > 1 else ''}"
+            print(f"sim {r['world']:<18} {r['beams']} beams, {r['moving']} moving, laser on {lt}: "
                   f"{r['steps_per_s']:6.0f} control steps/s best of {r['rounds']} rounds "
                   f"(mean {r['mean_steps_per_s']:.0f}; {r['cpu_us_per_step']:.0f} us CPU/step; "
                   f"{r['steps']} steps in {r['wall_s']:.1f} s)", flush=True)

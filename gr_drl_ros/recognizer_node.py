@@ -182,8 +182,12 @@ class RecognizerNode(Node):
         self.declare_parameter("measure", rc.measure, d(f"scoring measure: {', '.join(MEASURES)}"))
         self.declare_parameter("temperature", rc.temperature,
                                d("Boltzmann temperature of the posterior (units of the measure)", lo=1e-6, hi=1e6))
-        self.declare_parameter("prior", Parameter.Type.DOUBLE_ARRAY,
-                               d("prior weight per goal, positive (unset or empty = uniform)"))
+        # an empty default (not an unset parameter: an unset one makes rclpy's get_parameters
+        # service, and so `ros2 param dump`, answer nothing at all); rclpy types an empty list as
+        # a byte array, so the type is dynamic and the read below checks it
+        prior_desc = d("prior weight per goal, positive (empty = uniform)")
+        prior_desc.dynamic_typing = True
+        self.declare_parameter("prior", [], prior_desc)
         self.declare_parameter("forgetting", rc.forgetting,
                                d("fraction of the running score forgotten per update (0 = plain sum)", lo=0.0, hi=0.999))
         self.declare_parameter("sigma", rc.sigma, d("action likelihood width, actor units (likelihood)", lo=1e-3, hi=10.0))
@@ -244,6 +248,11 @@ class RecognizerNode(Node):
         elif ids:
             raise ValueError(f"goal_ids {list(ids)} given without goals")
         prior = v("prior")
+        if prior is None or isinstance(prior, (bytes, bytearray)) and not prior:
+            prior = []
+        if isinstance(prior, (str, bytes, bool, int, float)) or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) for x in prior):
+            raise ValueError(f"prior must be a list of positive numbers (one per goal), got {prior!r}")
         rec_kw = {n: v(n) for n in _REC_FIELDS}
         rec_kw["prior"] = tuple(float(x) for x in prior) if prior else None
         rec_kw = {k: (float(x) if isinstance(x, (int, float)) and k not in ("prior",) else x) for k, x in rec_kw.items()}

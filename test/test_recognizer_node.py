@@ -299,13 +299,20 @@ def test_live_parameters_are_validated_and_take_effect(ros, model_path):
         return fut.result().results
 
     for bad, word in (({"measure": "kl"}, "measure"), ({"observability": 0.0}, "observability"),
-                      ({"noise": "pink"}, "noise"), ({"prior": [1.0, 2.0]}, "prior"),
+                      ({"noise": "pink"}, "noise"), ({"prior": [1.0, 2.0]}, "prior"), ({"prior": "heavy"}, "prior"),
                       ({"goals": [1.0, 2.0, 1.0]}, "pairs"), ({"goal_ids": ["a", "b"]}, "goal ids"),
                       ({"filter_mode": "burst"}, "mode")):
         res = set_params(**bad)
         assert not res[0].successful and word in res[0].reason, (bad, res[0].reason)
     res = set_params(model="/tmp/other.pt")
     assert not res[0].successful
+    # every parameter has a value, so a request for all of them (what `ros2 param dump` sends) answers
+    names = ["prior", "measure", "goals", "observability", "model"]
+    fut = client.get_parameters(names)
+    assert obs.spin_until(fut.done, 15)
+    assert len(fut.result().values) == len(names)
+    assert set_params(prior=[1.0, 1.0, 1.0, 1.0, 2.0])[0].successful
+    assert set_params(prior=[])[0].successful  # back to uniform
     assert set_params(measure="likelihood", sigma=0.5, temperature=2.0)[0].successful
     model = NodeModel(load_policy(model_path), TEST_GOALS, TEST_IDS,
                       RecognizerConfig(measure="likelihood", sigma=0.5, temperature=2.0))

@@ -35,6 +35,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
+from gr_drl_ros.process import exit_now
 from gr_drl_ros import paths, qos
 from gr_drl_ros.conversions import odom_pose, scan_ranges, stamp_to_sec
 from gr_drl_ros.navigator import BadInput, NavGoal, Navigator, load_for
@@ -288,6 +289,8 @@ def main(args=None) -> int:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+    if args is None:  # run as a program (not called from Python): skip torch's slow teardown
+        exit_now(0)
     return 0
 
 

@@ -55,6 +55,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState, LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
 
+from gr_drl_ros.process import exit_now
 from gr_drl_ros import paths, qos
 from gr_drl_ros.conversions import odom_pose, scan_ranges, sec_to_stamp, stamp_to_sec
 from gr_drl_ros.filters import CHANNELS, MODES, NOISES, FilterConfig, ObservationFilter
@@ -507,6 +508,8 @@ def main(args=None) -> int:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+    if args is None:  # run as a program (not called from Python): skip torch's slow teardown
+        exit_now(0)
     return 0
 
 

@@ -50,7 +50,13 @@ class Launch:
                 self.proc.wait(timeout)
             except subprocess.TimeoutExpired:
                 pass
+        # the `ros2` entry point can return a moment before the processes it started have
+        # finished exiting: give the group a short deadline to empty
+        deadline = time.time() + 30.0
         leftover = group_cmdlines(self.proc.pid)
+        while leftover and self.proc.poll() is not None and time.time() < deadline:
+            time.sleep(0.5)
+            leftover = group_cmdlines(self.proc.pid)
         if self.proc.poll() is None or leftover:  # only when the clean stop failed
             for sig in (signal.SIGINT, signal.SIGKILL):
                 try:

@@ -49,6 +49,7 @@ import numpy as np
 
 #: lock files of ROS domain ids in use; shared with the test suite's allocator, so demo runs
 #: and test runs on one machine never pick the same domain
+from gr_drl_ros.process import default_signal_handling
 from gr_drl_ros.domain_ids import DOMAIN_LOCK_DIR, allocate_domain_id  # noqa: E402,F401
 PAUSED_RTF = 0.001  #: the simulator's real-time factor until every node is up
 GRACE_S = 1.5  #: wall seconds to keep listening after the goal is reached
@@ -215,7 +216,8 @@ class Child:
         self.name, self.argv, self.log_path = name, argv, log_path
         self._log = open(log_path, "wb")
         self.proc = subprocess.Popen(argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, start_new_session=True)
+                                     stdin=subprocess.DEVNULL, start_new_session=True,
+                                     preexec_fn=default_signal_handling)
 
     def alive(self) -> bool:
         return self.proc.poll() is None

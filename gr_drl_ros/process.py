@@ -21,3 +21,17 @@ def exit_now(code: int) -> None:
         except (OSError, ValueError):  # closed or broken pipe: nothing more can be written anyway
             pass
     os._exit(code)
+
+
+def default_signal_handling() -> None:
+    """``preexec_fn`` for child processes that are stopped with SIGINT.
+
+    A command started in the background by a non-interactive shell (``cmd &``, a CI runner)
+    inherits SIGINT as *ignored*, and Python then installs no KeyboardInterrupt handler, so the
+    child would never see a Ctrl-C. Children of the demo and the tests get the default
+    dispositions back.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 from typing import Callable, Optional
 
+from gr_drl_ros.process import default_signal_handling
 from gr_drl_ros.domain_ids import allocate_domain_id  # noqa: F401  (re-exported for conftest)
 
 REPO = Path(__file__).resolve().parents[1]
@@ -59,7 +60,8 @@ class NodeProcess:
         self.log_path = Path(log_path)
         self._log = open(self.log_path, "wb")
         self.proc = subprocess.Popen(self.argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     start_new_session=True, cwd=str(REPO))
+                                     start_new_session=True, cwd=str(REPO),
+                                     preexec_fn=default_signal_handling)
 
     def alive(self) -> bool:
         return self.proc.poll() is None

@@ -16,6 +16,7 @@ import signal
 import subprocess
 import time
 from pathlib import Path
+from gr_drl_ros.process import default_signal_handling
 
 import pytest
 import yaml
@@ -34,7 +35,7 @@ class Launch:
         self._log = open(log_path, "wb")
         self.proc = subprocess.Popen([ROS2, "launch", "gr_drl_ros", launch_file, *args], env=env,
                                      stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True,
-                                     cwd=str(log_path.parent))
+                                     cwd=str(log_path.parent), preexec_fn=default_signal_handling)
 
     def output(self) -> str:
         return self.log_path.read_text(errors="replace")

@@ -202,7 +202,10 @@ def test_topics_motion_stale_bad_commands_reset_and_live_parameters(ros):
         n0 = len(probe.odom)
         assert probe.spin_until(lambda: len(probe.odom) > n0 and
                                 _pose(probe.odom[-1]) == pytest.approx((-3.0, 0.0, 0.0), abs=1e-9), 30.0)
-        assert min(probe.clock[-3:]) >= t_before
+        # the episode restarted, time did not: the first odometry at the start pose is stamped
+        # after every clock seen before the reset
+        first = next(m for m in probe.odom[n0:] if _pose(m) == pytest.approx((-3.0, 0.0, 0.0), abs=1e-9))
+        assert first.header.stamp.sec + first.header.stamp.nanosec * 1e-9 >= t_before - 1e-9
 
         # --- collision: drive into the central box; the move is undone and reported
         probe.cmd = (0.5, 0.0)

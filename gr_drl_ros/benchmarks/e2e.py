@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gr_drl_ros.process import default_signal_handling
 from gr_drl_ros import paths
 from gr_drl_ros.domain_ids import allocate_domain_id
 
@@ -60,7 +61,8 @@ def main(argv=None) -> int:
     cmd = [str(exe), "--ros-args", "-p", f"model:={model}", "-p", f"goals:={flat}", "-p", f"goal_ids:={ids}",
            "-p", f"measure:={args.measure}", "-p", "publish_markers:=true"]
     log = open(log_dir / "recognizer_node.log", "wb")
-    proc = subprocess.Popen(cmd, env=dict(os.environ), stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    proc = subprocess.Popen(cmd, env=dict(os.environ), stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                            preexec_fn=default_signal_handling)
     try:
         result = _measure(args, proc, domain)
     finally:

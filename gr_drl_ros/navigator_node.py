@@ -30,12 +30,11 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
-from gr_drl_ros.process import exit_now
+from gr_drl_ros.process import exit_now, spin_until_shutdown
 from gr_drl_ros import paths, qos
 from gr_drl_ros.conversions import odom_pose, scan_ranges, stamp_to_sec
 from gr_drl_ros.navigator import BadInput, NavGoal, Navigator, load_for
@@ -276,19 +275,7 @@ def main(args=None) -> int:
         print(f"navigator_node: error: {e}", file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # a SIGINT can land while Python runs a finaliser, where its KeyboardInterrupt is
-        # swallowed; the executor then finds the context shut down (RCLError). That is a
-        # shutdown too; anything else is re-raised.
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_until_shutdown(node)
     if args is None:  # run as a program (not called from Python): skip torch's slow teardown
         exit_now(0)
     return 0

@@ -1,4 +1,4 @@
-"""Process-level helpers for the executables. No rclpy.
+"""Process-level helpers for the executables (rclpy is imported only inside :func:`spin_until_shutdown`).
 
 The nodes that load torch (navigator, recogniser) can take many seconds to finish Python's
 interpreter teardown on a loaded machine (torch's own finalisers), and during that teardown
@@ -35,3 +35,45 @@ def default_signal_handling() -> None:
 
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def spin_until_shutdown(node) -> None:
+    """Spin ``node`` until Ctrl-C, SIGTERM or an external shutdown, then destroy it and shut rclpy down.
+
+    The one shutdown path of the nodes (house style: try/spin/except/finally). A SIGINT that lands
+    while Python runs a finaliser loses its KeyboardInterrupt; the executor then finds the context
+    shut down and raises RCLError (a RuntimeError): that is a normal stop too. Anything else
+    propagates after the clean-up.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def stop_flag_on_signals() -> dict:
+    """Catch SIGINT and SIGTERM into a flag instead of raising: ``flag["sig"]`` becomes the signal.
+
+    For executables that must finish work after a stop request (the recorder drains what DDS has
+    delivered and closes the bag; the player lets latched data reach late readers); they init
+    rclpy with ``SignalHandlerOptions.NO`` and poll the flag.
+    """
+    import signal
+
+    flag = {"sig": None}
+
+    def on_signal(signum, _frame):
+        flag["sig"] = signum
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    return flag

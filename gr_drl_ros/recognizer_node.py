@@ -49,13 +49,12 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState, LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
 
-from gr_drl_ros.process import exit_now
+from gr_drl_ros.process import exit_now, spin_until_shutdown
 from gr_drl_ros import paths, qos
 from gr_drl_ros.conversions import odom_pose, scan_ranges, sec_to_stamp, stamp_to_sec
 from gr_drl_ros.filters import CHANNELS, MODES, NOISES, FilterConfig, ObservationFilter
@@ -501,13 +500,7 @@ def main(args=None) -> int:
         print(f"recognizer_node: error: {e}", file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_until_shutdown(node)
     if args is None:  # run as a program (not called from Python): skip torch's slow teardown
         exit_now(0)
     return 0

@@ -20,7 +20,6 @@ close the bag properly.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -36,6 +35,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from gr_drl_ros import bag_io, qos
+from gr_drl_ros.process import stop_flag_on_signals
 
 #: What the demo graph publishes (design section 1): recorded when no topic is named.
 DEFAULT_TOPICS = (qos.ODOM, qos.SCAN, qos.CMD_VEL, qos.CLOCK, qos.TRUE_GOAL, qos.TRUE_GOAL_NAME, qos.CANDIDATE_GOALS,
@@ -252,13 +252,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     # Own signal handling: on SIGINT/SIGTERM keep the context alive long enough to take what
     # DDS has already delivered, then close the bag.
     rclpy.init(args=["record_bag", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"sig": None}
-
-    def on_signal(signum, _frame):
-        stop["sig"] = signum
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = stop_flag_on_signals()
     node = None
     try:
         node = BagRecorder(defaults)

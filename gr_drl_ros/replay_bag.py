@@ -21,7 +21,6 @@ again at the end (time jumps back; the recogniser resets on that).
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -34,6 +33,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from gr_drl_ros import bag_io, qos
+from gr_drl_ros.process import stop_flag_on_signals
 from gr_drl_ros.record_bag import message_class, split_ros_args
 
 CLOCK_TOPIC = qos.CLOCK
@@ -207,13 +207,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     for p in bag.problems:
         print(f"replay_bag: warning: {p}", file=sys.stderr)
     rclpy.init(args=["replay_bag", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"sig": None}
-
-    def on_signal(signum, _frame):
-        stop["sig"] = signum
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = stop_flag_on_signals()
     node = None
     try:
         node = BagPlayer(cfg, bag)

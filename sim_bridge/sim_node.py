@@ -48,6 +48,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from gr_drl_ros import qos
+from gr_drl_ros.process import spin_until_shutdown
 from gr_drl_ros.conversions import sec_to_stamp, yaw_to_quaternion
 from sim_bridge.world import World
 from sim_bridge.world_config import WorldConfig, WorldConfigError, load_world
@@ -366,18 +367,9 @@ def main(args: Optional[list[str]] = None) -> int:
             raise
         return 0  # Ctrl-C during start-up invalidated the context: a normal stop
     try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # a SIGINT landing in a finaliser loses its KeyboardInterrupt; the executor then
-        # finds the context shut down (RCLError): that is a normal stop, anything else is not
-        if rclpy.ok():
-            raise
+        spin_until_shutdown(node)
     finally:
         node.world.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
     return 0
 
 

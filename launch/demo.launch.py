@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+from gr_drl_ros.launch_util import node_executable
 from launch import LaunchDescription
 from launch.actions import (DeclareLaunchArgument, GroupAction, IncludeLaunchDescription,
                             OpaqueFunction)
@@ -40,15 +40,6 @@ SIGTERM_TIMEOUT = "30"
 #: share/gr_drl_ros (installed) or the repository root (source checkout)
 SHARE = Path(__file__).resolve().parent.parent
 CONFIG = SHARE / "config"
-
-
-def _exe(name: str) -> dict:
-    """``Node`` kwargs for one of this package's executables (ament index, else PATH)."""
-    try:
-        get_package_prefix(PACKAGE)
-        return {"package": PACKAGE, "executable": name}
-    except PackageNotFoundError:  # venv with `pip install -e .`: executables are in .venv/bin
-        return {"executable": name}
 
 
 def _config(name: str) -> str:
@@ -121,7 +112,7 @@ def _stack(context):
 
     common = dict(namespace=ns, output="screen", emulate_tty=True, sigterm_timeout=SIGTERM_TIMEOUT,
                   remappings=remap, ros_arguments=log)
-    sim = Node(**_exe("sim_node"), name="sim_node", **common, parameters=[
+    sim = Node(**node_executable("sim_node"), name="sim_node", **common, parameters=[
         *files("sim_params_file"),
         {"world": ParameterValue(world, value_type=str), "seed": _num(context, "seed", int),
          "real_time_factor": _num(context, "real_time_factor"),
@@ -132,7 +123,7 @@ def _stack(context):
                 **frame, "use_sim_time": sim_time}
     if model:
         nav_over["model"] = ParameterValue(model, value_type=str)
-    nav = Node(**_exe("navigator_node"), name="navigator_node", **common,
+    nav = Node(**node_executable("navigator_node"), name="navigator_node", **common,
                parameters=[*files("navigator_params_file"), nav_over])
     goals = LaunchConfiguration("candidate_goals").perform(context).strip()
     if not goals:  # every goal of the simulated world
@@ -154,7 +145,7 @@ def _stack(context):
         bag = LaunchConfiguration("bag").perform(context).strip()
         if bag:
             rec_over["output"] = ParameterValue(bag, value_type=str)
-        actions.append(Node(**_exe("record_bag"), name="record_bag", **common,
+        actions.append(Node(**node_executable("record_bag"), name="record_bag", **common,
                             parameters=[*files("record_params_file"), rec_over]))
     return [GroupAction(actions)]
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+from gr_drl_ros.launch_util import node_executable
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
@@ -30,15 +30,6 @@ PACKAGE = "gr_drl_ros"
 #: 2-core machine, and a SIGTERM during that ends it with a segfault instead of exit code 0
 SIGTERM_TIMEOUT = "30"
 CONFIG = Path(__file__).resolve().parent.parent / "config"
-
-
-def _exe(name: str) -> dict:
-    """``Node`` kwargs for one of this package's executables (ament index, else PATH)."""
-    try:
-        get_package_prefix(PACKAGE)
-        return {"package": PACKAGE, "executable": name}
-    except PackageNotFoundError:  # venv with `pip install -e .`: executables are in .venv/bin
-        return {"executable": name}
 
 
 ARGUMENTS = (
@@ -98,7 +89,7 @@ def _recognizer(context):
     if arg("clock_topic") not in ("", "/clock"):
         remap.append(("/clock", arg("clock_topic")))
     files = [arg("params_file")] if arg("params_file") else []
-    return [Node(**_exe("recognizer_node"), name="recognizer_node", namespace=arg("namespace").strip("/"),
+    return [Node(**node_executable("recognizer_node"), name="recognizer_node", namespace=arg("namespace").strip("/"),
                  output="screen", emulate_tty=True, sigterm_timeout=SIGTERM_TIMEOUT,
                  parameters=[*files, over], remappings=remap, ros_arguments=["--log-level", arg("log_level")])]
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+from gr_drl_ros.launch_util import node_executable
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription, OpaqueFunction
 from launch.launch_description_sources import PythonLaunchDescriptionSource
@@ -35,15 +35,6 @@ HERE = Path(__file__).resolve().parent
 CONFIG = HERE.parent / "config"
 #: recorded outputs are moved aside so they do not mix with the live recogniser's
 RECORDED = ("goal_estimate", "goal_estimate/best", "goal_estimate/markers")
-
-
-def _exe(name: str) -> dict:
-    """``Node`` kwargs for one of this package's executables (ament index, else PATH)."""
-    try:
-        get_package_prefix(PACKAGE)
-        return {"package": PACKAGE, "executable": name}
-    except PackageNotFoundError:  # venv with `pip install -e .`: executables are in .venv/bin
-        return {"executable": name}
 
 
 ARGUMENTS = (
@@ -78,7 +69,7 @@ def _pipeline(context):
         replay_args.append("--clock")
     if arg("loop").lower() in ("true", "1", "yes", "on"):
         replay_args.append("--loop")
-    replay = Node(**_exe("replay_bag"), name="replay_bag", output="screen", emulate_tty=True,
+    replay = Node(**node_executable("replay_bag"), name="replay_bag", output="screen", emulate_tty=True,
                   sigterm_timeout=SIGTERM_TIMEOUT, arguments=replay_args, ros_arguments=["--log-level", arg("log_level")])
     recognizer = IncludeLaunchDescription(
         PythonLaunchDescriptionSource(str(HERE / "recognizer.launch.py")),

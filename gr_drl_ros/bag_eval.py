@@ -92,6 +92,18 @@ def decode_twists(datas: Sequence[bytes]) -> np.ndarray:
     return out
 
 
+def _join_with_stamps(datas: Sequence[bytes], idx) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Concatenate the messages ``idx`` into one byte buffer; returns (buffer, offset of each
+    message, header stamp of each in seconds). Every message starts with a std_msgs/Header."""
+    lens = np.array([len(datas[i]) for i in idx])
+    buf = np.frombuffer(b"".join(datas[i] for i in idx), np.uint8)
+    base = np.concatenate([[0], np.cumsum(lens)[:-1]])
+    stamp = _gather(buf, base + 4, 8).copy()
+    sec = stamp[:, :4].copy().view("<i4")[:, 0].astype(np.float64)
+    nsec = stamp[:, 4:].copy().view("<u4")[:, 0].astype(np.float64)
+    return buf, base, sec + nsec * 1e-9
+
+
 def decode_odoms(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
     """nav_msgs/Odometry -> (stamps (N,) s, poses (N, 3) x, y, yaw)."""
     n = len(datas)
@@ -111,15 +123,10 @@ def decode_odoms(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
     fast = offs >= 0
     if fast.any():
         idx = np.flatnonzero(fast)
-        lens = np.array([len(datas[i]) for i in idx])
-        buf = np.frombuffer(b"".join(datas[i] for i in idx), np.uint8)
-        base = np.concatenate([[0], np.cumsum(lens)[:-1]])
-        stamp = _gather(buf, base + 4, 8).copy()
-        sec = stamp[:, :4].copy().view("<i4")[:, 0].astype(np.float64)
-        nsec = stamp[:, 4:].copy().view("<u4")[:, 0].astype(np.float64)
+        buf, base, stamps = _join_with_stamps(datas, idx)
         p = _gather(buf, base + offs[idx], 56).copy().view("<f8")
         qx, qy, qz, qw = p[:, 3], p[:, 4], p[:, 5], p[:, 6]
-        t[idx] = sec + nsec * 1e-9
+        t[idx] = stamps
         poses[idx, 0], poses[idx, 1] = p[:, 0], p[:, 1]
         poses[idx, 2] = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     for i in np.flatnonzero(~fast):
@@ -149,17 +156,12 @@ def decode_scans(datas: Sequence[bytes]) -> tuple[np.ndarray, list[np.ndarray]]:
         if 4 + r + 32 + 4 * count <= len(d):
             groups.setdefault((4 + r, count), []).append(i)
     for (off, count), idx in groups.items():
-        lens = np.array([len(datas[i]) for i in idx])
-        buf = np.frombuffer(b"".join(datas[i] for i in idx), np.uint8)
-        base = np.concatenate([[0], np.cumsum(lens)[:-1]])
-        stamp = _gather(buf, base + 4, 8).copy()
-        sec = stamp[:, :4].copy().view("<i4")[:, 0].astype(np.float64)
-        nsec = stamp[:, 4:].copy().view("<u4")[:, 0].astype(np.float64)
+        buf, base, stamps = _join_with_stamps(datas, idx)
         hdr = _gather(buf, base + off, 28).copy().view("<f4").astype(np.float64)
         rmin, rmax = hdr[:, 5:6], hdr[:, 6:7]
         r = _gather(buf, base + off + 32, 4 * count).copy().view("<f4").astype(np.float64)
         r = np.where(~np.isfinite(r) | (r < rmin) | (r > rmax), np.inf, r)
-        t[idx] = sec + nsec * 1e-9
+        t[idx] = stamps
         for k, i in enumerate(idx):
             ranges[i] = r[k]
     for i in range(n):

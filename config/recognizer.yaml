@@ -14,6 +14,6 @@
     publish_markers: true    # RViz markers on goal_estimate/markers
     # Scoring and posterior are left to the code's defaults (docs/ros.md); to pin them, e.g.:
     # measure: maxutil       # maxutil (the paper), advantage or likelihood (live)
-    # temperature: 25.0      # Boltzmann temperature, units of the measure (live)
+    # temperature: 10.0      # Boltzmann temperature, units of the measure (live)
     # forgetting: 0.0        # fraction of the running score forgotten per update, [0, 0.999] (live)
     # snr_db: 50.0           # noise SNR in dB (live)

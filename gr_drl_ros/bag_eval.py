@@ -217,7 +217,8 @@ class BagData:
     cmd_scan: np.ndarray  #: (K,) index of the latest scan before each command (-1: none)
     odom_t: np.ndarray  #: (No,) odometry stamps, s
     odom_poses: np.ndarray  #: (No, 3)
-    scans: list  #: (Ns,) ranges per scan
+    #: (Ns, beams) array of ranges when every scan has the same beam count, else a list of arrays
+    scans: object
     goal_sets: list  #: (receive ns, (G, 2)) of every candidate_goals message
     true_goal: Optional[tuple]
     true_goal_name: str
@@ -283,6 +284,8 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
     problems = list(bag.problems)
     odom_t, odom_poses = decode_odoms(streams[_KIND_ODOM])
     _, scans = decode_scans(streams[_KIND_SCAN])
+    if scans and len({len(r) for r in scans}) == 1:
+        scans = np.stack(scans)  # one beam count (the usual bag): one array, indexed without a loop
     cmds = decode_twists(streams[_KIND_CMD])
     kinds = np.asarray(kinds, dtype=np.int8)
     # a non-finite command is dropped by the live node (it does not become prev_cmd either)
@@ -410,7 +413,10 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
     paired = (o_idx >= 0) & (s_idx >= 0)
     t_cmd = np.where(o_idx >= 0, data.odom_t[np.maximum(o_idx, 0)] if len(data.odom_t) else np.nan, np.nan)
     pose_ok = np.all(np.isfinite(data.odom_poses[np.maximum(o_idx, 0)]), axis=1) if len(data.odom_t) else np.zeros(K, bool)
-    beams = np.array([len(data.scans[j]) if j >= 0 else -1 for j in s_idx.tolist()])
+    if isinstance(data.scans, np.ndarray):
+        beams = np.where(s_idx >= 0, data.scans.shape[1], -1)
+    else:
+        beams = np.array([len(data.scans[j]) if j >= 0 else -1 for j in s_idx.tolist()])
     valid = pose_ok & np.isfinite(t_cmd) & (beams == spec.beams)
     clamped = np.stack([np.clip(data.cmds[:, 0], 0.0, spec.v_max),
                         np.clip(data.cmds[:, 1], -spec.omega_max, spec.omega_max)], 1) if K else np.zeros((0, 2))
@@ -418,6 +424,11 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
     cur_set, cur_goals, run, last_t, prev = -1, None, -1, None, -1  # prev: index of the prev_cmd (-1: zero)
     n_skipped = {"order": 0, "invalid": 0, "nogoals": 0}
     tol = rcfg.reorder_tolerance_s
+    fast = None if filt is not None else _bookkeeping_in_order(epoch, paired, t_cmd, valid, sets)
+    if fast is not None:  # the same rows the loop below would give, found without it
+        (rows_k, rows_prev, rows_run, rows_set), n_skipped = fast, fast_skipped(epoch, paired, valid)
+        rows_del = np.ones(len(rows_k), bool)
+        K = 0  # nothing left for the loop
     for k, e, ok_pair, t, ok in zip(range(K), epoch.tolist(), paired.tolist(), t_cmd.tolist(), valid.tolist()):
         if e != cur_set and e >= 0:
             g, ids = sets[e]
@@ -468,7 +479,10 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
     run_arr, set_arr, del_arr = np.array(rows_run), np.array(rows_set), np.array(rows_del, bool)
     t_arr = t_cmd[kk]
     poses = data.odom_poses[o_idx[kk]]
-    ranges = np.stack([data.scans[j] for j in s_idx[kk].tolist()])
+    if isinstance(data.scans, np.ndarray):
+        ranges = data.scans[s_idx[kk]]
+    else:
+        ranges = np.stack([data.scans[j] for j in s_idx[kk].tolist()])
     prevs = np.where((pk >= 0)[:, None], clamped[np.maximum(pk, 0)], 0.0)
     cmds = data.cmds[kk]
     if filt is not None:  # the noisy values the filter delivered (undelivered rows score nothing)
@@ -482,11 +496,15 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
         rows = np.flatnonzero(set_arr == e)
         goals, ids = sets[int(e)]
         step = recognizer.score_batch(policy, ranges[rows], poses[rows], prevs[rows], cmds[rows], goals,
-                                      rcfg.measure, rcfg.sigma, rcfg.critic_head)
+                                      rcfg.measure, rcfg.sigma, rcfg.critic_head, rcfg.denoise)
         for r_id in np.unique(run_arr[rows]):
             sel = run_arr[rows] == r_id
             rr = rows[sel]
             _, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[rr])
+            if rr[-1] - rr[0] + 1 == len(rr):  # contiguous rows (the usual case): slice assignment
+                posts[rr[0]:rr[-1] + 1] = list(post)
+                ids_rows[rr[0]:rr[-1] + 1] = [ids] * len(rr)
+                continue
             for j, row in enumerate(rr):
                 posts[row], ids_rows[row] = post[j], ids
     final_ids = ids_rows[-1]
@@ -495,6 +513,43 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
     ev = BagEvaluation(t_arr, run_arr, del_arr, ids_rows, posts, true_id, final_id, problems=problems)
     compare_recorded(ev, data)
     return ev
+
+
+def _bookkeeping_in_order(epoch: np.ndarray, paired: np.ndarray, t_cmd: np.ndarray, valid: np.ndarray,
+                          sets: list) -> Optional[tuple]:
+    """The node's bookkeeping without a per-message loop, for the usual bag: no filter and
+    observation times that never go back within a goal set (then no observation is skipped
+    as out of order and time never restarts). Returns None when that does not hold (the
+    caller then runs the general loop), else the arrays (command index, index of its
+    prev_cmd or -1, run, goal set) of the observations."""
+    K = len(epoch)
+    run_of = np.full(K, -1)
+    starts = []
+    change = np.flatnonzero(np.diff(epoch, prepend=-2) != 0)
+    cur, run = None, -1
+    for i, c in enumerate(change.tolist()):
+        e = int(epoch[c])
+        if e < 0:
+            continue
+        g, ids = sets[e]
+        if cur is None or not (np.array_equal(g, cur[0]) and ids == cur[1]):
+            cur, run = (g, ids), run + 1
+            starts.append(c)
+        run_of[c:change[i + 1] if i + 1 < len(change) else K] = run
+    cand = np.flatnonzero(paired & (epoch >= 0) & np.isfinite(t_cmd))
+    same_run = run_of[cand[1:]] == run_of[cand[:-1]]
+    if np.any(same_run & (t_cmd[cand[1:]] < t_cmd[cand[:-1]])):
+        return None
+    prev = np.arange(K) - 1
+    prev[np.asarray(starts, dtype=np.int64)] = -1  # a new goal set zeroes prev_cmd
+    kk = np.flatnonzero(paired & (epoch >= 0) & valid)
+    return kk, prev[kk], run_of[kk], epoch[kk]
+
+
+def fast_skipped(epoch: np.ndarray, paired: np.ndarray, valid: np.ndarray) -> dict:
+    """What the loop counts as skipped, for bags :func:`_bookkeeping_in_order` handles."""
+    has = epoch >= 0
+    return {"order": 0, "invalid": int(np.sum(paired & has & ~valid)), "nogoals": int(np.sum(paired & ~has))}
 
 
 def match_true_goal(data: BagData, goals: np.ndarray, ids: list, tol: float = 0.05) -> Optional[str]:
@@ -597,7 +652,7 @@ def node_goals(world: Optional[str], data: BagData) -> tuple[Optional[np.ndarray
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from gr_drl_ros import filters, recognizer
+    from gr_drl_ros import filters, recognizer, scan_denoise
 
     ap = argparse.ArgumentParser(prog="evaluate bag", description="Offline goal recognition over a bag.")
     ap.add_argument("bag", help="bag directory (metadata.yaml + .mcap) or .mcap file")
@@ -608,6 +663,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--forgetting", type=float, default=d.forgetting)
     ap.add_argument("--sigma", type=float, default=d.sigma)
     ap.add_argument("--critic-head", default=d.critic_head, choices=recognizer.CRITIC_HEADS)
+    ap.add_argument("--scan-denoise", default=d.scan_denoise, choices=scan_denoise.MODES,
+                    help="laser median before pooling (auto: only scans estimated noisier than the threshold)")
+    ap.add_argument("--scan-median-window", type=int, default=d.scan_median_window)
+    ap.add_argument("--scan-noise-threshold", type=float, default=d.scan_noise_threshold,
+                    help="metres of estimated per-beam noise above which auto denoises")
     ap.add_argument("--reorder-tolerance", type=float, default=d.reorder_tolerance_s,
                     help="seconds an older observation is skipped rather than restarting")
     ap.add_argument("--observability", type=float, default=1.0, help="fraction of observations delivered")
@@ -633,7 +693,9 @@ def main(argv: Optional[list[str]] = None) -> int:
     try:
         rcfg = recognizer.RecognizerConfig(measure=args.measure, temperature=args.temperature,
                                            forgetting=args.forgetting, sigma=args.sigma, critic_head=args.critic_head,
-                                           reorder_tolerance_s=args.reorder_tolerance)
+                                           reorder_tolerance_s=args.reorder_tolerance,
+                                           scan_denoise=args.scan_denoise, scan_median_window=args.scan_median_window,
+                                           scan_noise_threshold=args.scan_noise_threshold)
         fcfg = filters.FilterConfig(observability=args.observability, mode=args.mode, noise=args.noise,
                                     snr_db=args.snr_db, seed=args.seed)
         data = read_bag_data(args.bag, args.namespace)

@@ -253,7 +253,7 @@ def trial_posteriors(ts, i: int, cond: Condition, cond_index: int, policy, cost_
             sc = scores_cache[key]
         else:
             sc = score_batch(policy, noisy["ranges"], noisy["poses"], noisy["prev_cmds"], noisy["cmds"],
-                             ts.goals, rc.measure, rc.sigma, rc.critic_head)
+                             ts.goals, rc.measure, rc.sigma, rc.critic_head, rc.denoise)
             if cond.noise == "none" and scores_cache is not None:
                 scores_cache[key] = sc
         running, post = posteriors_from_scores(sc, rc, mask)
@@ -385,8 +385,8 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
     t0 = time.time()
     model = str(paths.resolve(args.model)) if args.model else paths.default_model()
     load_policy(model)  # fail early and clearly on a bad model
-    if args.critic_head:
-        RecognizerConfig(critic_head=args.critic_head)  # refuses a bad head before any work
+    extra = {k: v for k, v in (("critic_head", args.critic_head), ("scan_denoise", args.scan_denoise)) if v}
+    RecognizerConfig(**extra)  # refuses a bad head or denoise mode before any work
     conditions = parse_conditions(args.conditions)
     recognizers = [r.strip() for r in args.recognizers.split(",") if r.strip()]
     bad = [r for r in recognizers if r not in RECOGNIZERS]
@@ -443,7 +443,6 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
                     tune_paths[key] = str(p)
 
         def setup(key: str, traj: str, temps: dict) -> dict:
-            extra = {"critic_head": args.critic_head} if args.critic_head else {}
             rc = {m: asdict(RecognizerConfig(measure=m, temperature=temps.get(m, 1.0), **extra))
                   for m in GRDRL_MEASURES if m in recognizers}
             return {"key": key, "traj": traj, "world": cfgs[key].source, "model": model,
@@ -861,6 +860,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--temperature", action="append", metavar="NAME=T",
                    help="fix a recogniser's temperature instead of tuning it (repeatable)")
     s.add_argument("--critic-head", help="critic head of the GR_DRL measures (default: the recogniser's)")
+    s.add_argument("--scan-denoise", help="laser denoising of the GR_DRL measures: auto, median or none "
+                   "(default: the recogniser's, auto)")
     s.add_argument("--tune-trials", type=int, default=30, help="tuning trials per world for the temperatures (0: none)")
     s.add_argument("--seed", type=int, default=0, help="trial i uses seed SEED + i")
     s.add_argument("--max-steps", type=int, default=500, help="step cap per trial")

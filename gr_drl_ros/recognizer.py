@@ -32,6 +32,12 @@ and likelihood 1.00 with either head. ``likelihood`` is therefore the default me
 critic pass over all goals (``maxutil``), one actor pass (``likelihood``), or one actor and
 one critic pass over 2G rows (``advantage``).
 
+Laser noise: before pooling, each scan goes through :class:`gr_drl_ros.scan_denoise.ScanDenoise`
+(``scan_denoise``: by default ``auto``, a median over ``scan_median_window`` neighbouring beams
+for scans whose estimated per-beam noise exceeds ``scan_noise_threshold`` metres; clean scans
+pass unchanged). Without it, heavy laser noise turns into phantom obstacles in the min-pooled
+sectors (docs/results.md).
+
 Running score and posterior: ``S_g <- (1 - forgetting) * S_g + score_g`` at every delivered
 observation (``forgetting`` = 0 keeps the paper's plain sum), and
 ``P(g | O) = softmax(S_g / temperature + log prior_g)``. Before any observation the posterior
@@ -61,6 +67,7 @@ from typing import Iterable, Optional, Sequence
 import numpy as np
 import torch
 
+from gr_drl_ros.scan_denoise import ScanDenoise
 from gr_drl_ros.state import StateSpec, build_states, cmd_to_action, laser_sectors
 from gr_drl_ros.td3 import Policy
 
@@ -68,8 +75,10 @@ log = logging.getLogger(__name__)
 
 MEASURES = ("maxutil", "advantage", "likelihood")
 CRITIC_HEADS = ("auto", "q1", "min")
-#: rows per forward pass in the offline path (bounds memory; the result does not depend on it)
-_CHUNK_ROWS = 65536
+#: rows per forward pass in the offline path: small enough that a layer's activations stay in
+#: the CPU cache (4096 x 256 float32 = 4 MiB; on the 2-core development machine the actor runs
+#: 2x faster than with 65536-row passes); the result does not depend on it
+_CHUNK_ROWS = 4096
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,24 +123,32 @@ class RecognizerConfig:
         measure: ``likelihood`` (default), ``advantage`` or ``maxutil`` (the paper's); see the
             module docstring.
         temperature: Boltzmann temperature of the posterior, > 0, in units of the measure. The
-            default 25 is the value the evaluator fitted for ``likelihood`` (sigma 0.3) by online
-            log loss on held-out tuning trials (docs/results.md); it changes no argmax. For
-            ``maxutil`` about 600 and for ``advantage`` about 1000 are calibrated.
+            default 10 is the value the evaluator fitted for ``likelihood`` (sigma 0.3, laser
+            denoising ``auto``) by online log loss on held-out tuning trials (docs/results.md);
+            it changes no argmax. For ``maxutil`` about 630 and for ``advantage`` about 2.5 are
+            calibrated.
         prior: None (uniform) or one positive weight per goal (normalised here).
         forgetting: in [0, 1): fraction of the running score forgotten at each update
             (0 = the paper's plain sum; > 0 lets the estimate follow a goal change).
         sigma: > 0, width of the action likelihood in actor units (``likelihood`` only).
         critic_head: ``auto`` (default: min(Q1, Q2) for maxutil, Q1 for advantage), ``q1`` or ``min``.
         reorder_tolerance_s: >= 0; see "Time" in the module docstring.
+        scan_denoise: ``auto`` (default), ``median`` or ``none``; see "Laser noise" in the
+            module docstring and :mod:`gr_drl_ros.scan_denoise`.
+        scan_median_window: odd number of beams in the median, >= 3.
+        scan_noise_threshold: metres of estimated per-beam noise above which ``auto`` filters.
     """
 
     measure: str = "likelihood"
-    temperature: float = 25.0
+    temperature: float = 10.0
     prior: Optional[tuple] = None
     forgetting: float = 0.0
     sigma: float = 0.3
     critic_head: str = "auto"
     reorder_tolerance_s: float = 0.5
+    scan_denoise: str = "auto"
+    scan_median_window: int = 9
+    scan_noise_threshold: float = 0.05
 
     def __post_init__(self):
         if self.measure not in MEASURES:
@@ -146,11 +163,17 @@ class RecognizerConfig:
             raise ValueError(f"critic_head '{self.critic_head}' is not one of {', '.join(CRITIC_HEADS)}")
         if not (math.isfinite(self.reorder_tolerance_s) and self.reorder_tolerance_s >= 0):
             raise ValueError(f"reorder_tolerance_s={self.reorder_tolerance_s!r} must be >= 0")
+        self.denoise  # validates the three scan_* fields
         if self.prior is not None:
             p = np.asarray(self.prior, dtype=np.float64)
             if p.ndim != 1 or p.size == 0 or not np.all(np.isfinite(p)) or np.any(p <= 0):
                 raise ValueError(f"prior={tuple(np.ravel(p).tolist())} must be positive finite weights, one per goal")
             object.__setattr__(self, "prior", tuple(float(x) for x in p))
+
+    @property
+    def denoise(self) -> ScanDenoise:
+        """The scan denoiser these settings describe."""
+        return ScanDenoise(self.scan_denoise, self.scan_median_window, self.scan_noise_threshold)
 
 
 def check_goals(goals, goal_ids: Optional[Sequence[str]] = None) -> tuple[np.ndarray, list[str]]:
@@ -242,33 +265,41 @@ def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measur
 
 def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray,
                 cmds: np.ndarray, goals: np.ndarray, measure: str = "likelihood", sigma: float = 0.3,
-                critic_head: str = "auto") -> np.ndarray:
+                critic_head: str = "auto", denoise: ScanDenoise = ScanDenoise()) -> np.ndarray:
     """Offline path: per-step scores of a whole trajectory for every goal, batched over time.
 
     Args:
         policy: the loaded model.
-        scans: (T, sectors) laser sectors (from :func:`laser_sectors`) or (T, beams) ranges.
+        scans: (T, beams) ranges, or (T, sectors) laser sectors already pooled (from
+            :func:`laser_sectors`; these are not denoised).
         poses: (T, 3) x, y, yaw.
         prev_cmds: (T, 2) command in force before each step (SI).
         cmds: (T, 2) observed command at each step (SI).
         goals: (G, 2).
         measure, sigma, critic_head: as in :class:`RecognizerConfig`.
+        denoise: the scan denoiser (:attr:`RecognizerConfig.denoise`; default ``auto``).
     Returns:
         (T, G) per-step scores, equal to what :class:`Recognizer` computes per observation.
     """
     spec = policy.spec
-    scans = np.asarray(scans, dtype=np.float64)
+    scans = np.asarray(scans)
     if scans.ndim != 2:
         raise ValueError(f"scans have shape {scans.shape}, expected (T, {spec.sectors}) or (T, {spec.beams})")
-    if scans.shape[1] == spec.sectors and spec.sectors != spec.beams:
-        sectors = scans
-    else:
-        sectors = laser_sectors(scans, spec)
+    pooled = scans.shape[1] == spec.sectors and spec.sectors != spec.beams
     goals = np.asarray(goals, dtype=np.float64).reshape(-1, 2)
-    states = build_states(sectors, np.asarray(poses, dtype=np.float64), np.asarray(prev_cmds, dtype=np.float64),
-                          goals, spec)
+    poses, prev_cmds = np.asarray(poses, dtype=np.float64), np.asarray(prev_cmds, dtype=np.float64)
     actions = cmd_to_action(np.asarray(cmds, dtype=np.float64), spec)
-    return score_states(policy, states, actions, measure, sigma, critic_head)
+    T = scans.shape[0]
+    out = np.empty((T, goals.shape[0]))
+    # in blocks of time steps, so that scans, states and activations of a block stay in the cache
+    step = max(1, _CHUNK_ROWS // max(1, goals.shape[0]))
+    for lo in range(0, T, step):
+        hi = min(T, lo + step)
+        block = np.asarray(scans[lo:hi], dtype=np.float64)
+        sectors = block if pooled else laser_sectors(denoise.apply(block), spec)
+        states = build_states(sectors, poses[lo:hi], prev_cmds[lo:hi], goals, spec)
+        out[lo:hi] = score_states(policy, states, actions[lo:hi], measure, sigma, critic_head)
+    return out
 
 
 def _log_prior(prior: Optional[Sequence[float]], n_goals: int) -> np.ndarray:
@@ -412,12 +443,14 @@ class Recognizer:
         return True
 
     def configure(self, cfg: RecognizerConfig) -> None:
-        """Install a new config; the running scores restart when the measure, critic head or
-        sigma change (old scores are in other units), otherwise they are kept."""
+        """Install a new config; the running scores restart when the measure, critic head,
+        sigma or scan denoising change (old scores are in other units or on other states),
+        otherwise they are kept."""
         lp = _log_prior(cfg.prior, len(self._goals))
         old = self._cfg
         self._cfg, self._log_prior = cfg, lp
-        if (cfg.measure, cfg.critic_head, cfg.sigma) != (old.measure, old.critic_head, old.sigma):
+        if (cfg.measure, cfg.critic_head, cfg.sigma, cfg.denoise) != (old.measure, old.critic_head, old.sigma,
+                                                                       old.denoise):
             self.reset()
 
     # ---- the update -----------------------------------------------------------------------
@@ -425,7 +458,7 @@ class Recognizer:
     def step_scores(self, obs: Observation) -> np.ndarray:
         """(G,) scores of one observation for every goal (one batched pass), without updating."""
         obs.validate(self.spec)
-        sectors = laser_sectors(np.asarray(obs.ranges, dtype=np.float64), self.spec)
+        sectors = laser_sectors(self._cfg.denoise.apply(np.asarray(obs.ranges, dtype=np.float64)), self.spec)
         states = build_states(sectors, np.asarray(obs.pose, dtype=np.float64),
                               np.asarray(obs.prev_cmd, dtype=np.float64), self._goals, self.spec)
         action = cmd_to_action(np.asarray(obs.cmd, dtype=np.float64), self.spec)

@@ -60,6 +60,7 @@ from gr_drl_ros.conversions import odom_pose, scan_ranges, sec_to_stamp, stamp_t
 from gr_drl_ros.filters import CHANNELS, MODES, NOISES, FilterConfig, ObservationFilter
 from gr_drl_ros.recognizer import (CRITIC_HEADS, MEASURES, Observation, Recognizer,
                                    RecognizerConfig, check_goals)
+from gr_drl_ros.scan_denoise import MODES as SCAN_DENOISE_MODES
 from gr_drl_ros.td3 import ModelLoadError, load_policy
 
 ACTION_SOURCES = ("cmd_vel", "odom_twist")
@@ -99,7 +100,8 @@ class RecognizerParams:
     publish_markers: bool
 
 
-_REC_FIELDS = ("measure", "temperature", "prior", "forgetting", "sigma", "critic_head", "reorder_tolerance_s")
+_REC_FIELDS = ("measure", "temperature", "prior", "forgetting", "sigma", "critic_head", "reorder_tolerance_s",
+               "scan_denoise", "scan_median_window", "scan_noise_threshold")
 _FILTER_FIELDS = {"observability": "observability", "filter_mode": "mode", "noise": "noise", "snr_db": "snr_db",
                   "filter_seed": "seed", "noise_channels": "channels", "outage_steps": "outage_steps"}
 
@@ -194,6 +196,13 @@ class RecognizerNode(Node):
         self.declare_parameter("critic_head", rc.critic_head, d(f"Q used: {', '.join(CRITIC_HEADS)}"))
         self.declare_parameter("reorder_tolerance_s", rc.reorder_tolerance_s,
                                d("older stamps by up to this are skipped; older by more reset (a loop)", lo=0.0, hi=3600.0))
+        self.declare_parameter("scan_denoise", rc.scan_denoise,
+                               d(f"laser median before pooling: {', '.join(SCAN_DENOISE_MODES)} (auto = only scans "
+                                 "whose estimated noise exceeds scan_noise_threshold)"))
+        self.declare_parameter("scan_median_window", rc.scan_median_window,
+                               d("beams in the laser median, odd", lo=3, hi=99, integer=True))
+        self.declare_parameter("scan_noise_threshold", rc.scan_noise_threshold,
+                               d("estimated per-beam laser noise (m) above which auto denoises", lo=0.0, hi=100.0))
         self.declare_parameter("observability", fc.observability,
                                d("fraction of observations delivered, (0, 1]", lo=0.0, hi=1.0))
         self.declare_parameter("filter_mode", fc.mode, d(f"how observations go missing: {', '.join(MODES)}"))
@@ -255,7 +264,7 @@ class RecognizerNode(Node):
             raise ValueError(f"prior must be a list of positive numbers (one per goal), got {prior!r}")
         rec_kw = {n: v(n) for n in _REC_FIELDS}
         rec_kw["prior"] = tuple(float(x) for x in prior) if prior else None
-        rec_kw = {k: (float(x) if isinstance(x, (int, float)) and k not in ("prior",) else x) for k, x in rec_kw.items()}
+        rec_kw = {k: (float(x) if isinstance(x, (int, float)) and k not in ("prior", "scan_median_window") else x) for k, x in rec_kw.items()}
         try:
             rcfg = RecognizerConfig(**rec_kw)
         except (TypeError, ValueError) as e:

@@ -17,6 +17,7 @@ from gr_drl_ros.nav_env import NavEnv
 from gr_drl_ros.recognizer import (MEASURES, Observation, Recognizer, RecognizerConfig,
                                    observations_to_arrays, posteriors_from_scores, score_batch,
                                    score_states)
+from gr_drl_ros.scan_denoise import ScanDenoise
 from gr_drl_ros.state import StateSpec, build_states, cmd_to_action, laser_sectors
 from gr_drl_ros.td3 import TD3, TD3Config, load_policy
 from sim_bridge.world_config import load_world, parse_world
@@ -42,12 +43,12 @@ def random_stream(T: int, seed: int = 0):
     return [Observation(0.1 * t, tuple(poses[t]), ranges[t], tuple(prev[t]), tuple(cmds[t])) for t in range(T)]
 
 
-def reference_scores(policy, obs: Observation, goals, measure, sigma=0.3, head="min"):
+def reference_scores(policy, obs: Observation, goals, measure, sigma=0.3, head="min", denoise=ScanDenoise()):
     """The measure computed goal by goal with the td3 modules directly (the definition)."""
     spec = policy.spec
     out = []
     for g in goals:
-        s = torch.as_tensor(build_states(laser_sectors(obs.ranges, spec), np.array(obs.pose),
+        s = torch.as_tensor(build_states(laser_sectors(denoise.apply(obs.ranges), spec), np.array(obs.pose),
                                          np.array(obs.prev_cmd), np.array([g]), spec))
         a = torch.as_tensor(cmd_to_action(np.array(obs.cmd), spec))[None]
         q = (lambda s_, a_: policy.critic.q_min(s_, a_)) if head == "min" else \
@@ -102,7 +103,8 @@ def test_offline_posteriors_equal_online_updates(policy, measure, forgetting, mo
     cfg = RecognizerConfig(measure=measure, forgetting=forgetting, temperature=2.0, prior=(1, 2, 3, 4, 5))
     mask = delivery_mask(len(stream), FilterConfig(observability=0.4, mode=mode, outage_steps=5, seed=1))
     arr = observations_to_arrays(stream)
-    steps = score_batch(policy, laser_sectors(arr["ranges"], policy.spec), arr["poses"], arr["prev_cmds"],
+    # the pre-pooled path takes sectors as they are: pool the scans the way the recogniser does
+    steps = score_batch(policy, laser_sectors(cfg.denoise.apply(arr["ranges"]), policy.spec), arr["poses"], arr["prev_cmds"],
                         arr["cmds"], GOALS, measure)
     running, post = posteriors_from_scores(steps, cfg, mask)
     rec = Recognizer(policy, GOALS, cfg)

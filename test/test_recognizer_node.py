@@ -204,12 +204,17 @@ def test_estimates_match_the_core_and_bad_inputs_do_not_kill_it(ros, model_path)
 
     for k in range(5):
         good(k)
-    # the best pose and the markers follow the posterior
-    assert obs.spin_until(lambda: len(obs.best) >= 5 and len(obs.markers) >= 5, 10)
+    # the best pose and the markers of the last estimate (same stamp: the topics are separate,
+    # so a late message of the priming step may still arrive) follow its posterior
+    st = obs.est[-1].header.stamp
+    at = lambda h: (h.stamp.sec, h.stamp.nanosec) == (st.sec, st.nanosec)  # noqa: E731
+    last_best = lambda: [m for m in obs.best if at(m.header)]  # noqa: E731
+    last_markers = lambda: [a for a in obs.markers if a.markers and at(a.markers[-1].header)]  # noqa: E731
+    assert obs.spin_until(lambda: last_best() and last_markers(), 10)
     b = int(np.argmax(obs.est[-1].position))
-    assert (obs.best[-1].pose.position.x, obs.best[-1].pose.position.y) == tuple(TEST_GOALS[b])
-    spheres = [m for m in obs.markers[-1].markers if m.ns == "goal_estimate"]
-    texts = [m.text for m in obs.markers[-1].markers if m.ns == "goal_estimate_text"]
+    assert (last_best()[-1].pose.position.x, last_best()[-1].pose.position.y) == tuple(TEST_GOALS[b])
+    spheres = [m for m in last_markers()[-1].markers if m.ns == "goal_estimate"]
+    texts = [m.text for m in last_markers()[-1].markers if m.ns == "goal_estimate_text"]
     assert len(spheres) == 5 and texts[b].startswith(TEST_IDS[b])
     assert max(spheres, key=lambda m: m.scale.x).id == b
 

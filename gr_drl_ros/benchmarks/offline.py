@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gr_drl_ros import bag_eval, bag_io
+from gr_drl_ros import bag_eval, bag_io, paths
 from gr_drl_ros.paths import SOURCE_ROOT
 
 DEFAULT_BAG = SOURCE_ROOT / "bags" / "static_G3"
@@ -44,7 +44,7 @@ def tile(data: bag_eval.BagData, n_obs: int) -> bag_eval.BagData:
         cmd_scan=np.concatenate([np.where(data.cmd_scan >= 0, data.cmd_scan + r * ns, -1) for r in range(reps)]),
         odom_t=np.concatenate([data.odom_t + r * span_s for r in range(reps)]),
         odom_poses=np.tile(data.odom_poses, (reps, 1)),
-        scans=list(data.scans) * reps,
+        scans=np.tile(data.scans, (reps, 1)) if isinstance(data.scans, np.ndarray) else list(data.scans) * reps,
         goal_sets=data.goal_sets[:1],
         estimates=[])
 
@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     try:
-        policy = load_policy(a.model or bag_eval.shipped_model())
+        policy = load_policy(a.model or paths.default_model())
         data = bag_eval.read_bag_data(a.bag)
     except (ModelLoadError, bag_io.BagError, ValueError) as e:
         print(f"benchmark offline: {e}")

@@ -176,21 +176,27 @@ def _drive_bag(path: Path, steps: int = 80, goal_switch: bool = False, loop: boo
     return {"goals": goals}
 
 
-def test_offline_equals_online_recognizer(tmp_path, small_model):
+@pytest.mark.parametrize("loop", [True, False], ids=["time-jumps-back", "in-order"])
+def test_offline_equals_online_recognizer(tmp_path, small_model, loop, monkeypatch):
     """The batched offline path gives what the online Recognizer gives message by message
     under the node's rules: a new goal set and a jump back in time restart it (scores and
-    prev_cmd); the observation time is the odometry stamp."""
+    prev_cmd); the observation time is the odometry stamp. In order, evaluate_data takes
+    its loop-free bookkeeping; with the jump, the message-by-message loop."""
     from gr_drl_ros.recognizer import Observation, Recognizer, RecognizerConfig
     from gr_drl_ros.td3 import load_policy
     from sim_bridge.world_config import load_world
 
-    info = _drive_bag(tmp_path / "b", goal_switch=True, loop=True)
+    info = _drive_bag(tmp_path / "b", goal_switch=True, loop=loop)
     policy = load_policy(small_model)
     cfg = RecognizerConfig(measure="advantage", temperature=0.5)
     data = bag_eval.read_bag_data(tmp_path / "b")
     assert len(data.cmds) == 80 and data.paired.all()
     w = load_world("test_map")
+    taken = []
+    in_order = bag_eval._bookkeeping_in_order
+    monkeypatch.setattr(bag_eval, "_bookkeeping_in_order", lambda *a: taken.append(in_order(*a)) or taken[-1])
     ev = bag_eval.evaluate_data(data, policy, cfg, world_goals=info["goals"], world_ids=[g.name for g in w.goals])
+    assert len(taken) == 1 and (taken[0] is None) == loop  # which bookkeeping ran
     assert len(ev.t) == 80 and ev.delivered.all()
     rec = Recognizer(policy, info["goals"], cfg, [g.name for g in w.goals])
     prev = (0.0, 0.0)
@@ -198,18 +204,20 @@ def test_offline_equals_online_recognizer(tmp_path, small_model):
         if k == 41:  # the 3-goal set arrived after the 41st command: restart
             assert rec.set_goals(info["goals"][:3], ["G1", "G2", "G3"])
             prev = (0.0, 0.0)
-        if k == 50:  # time went back (the simulator restarted): restart
+        if loop and k == 50:  # time went back (the simulator restarted): restart
             rec.reset()
             prev = (0.0, 0.0)
         t = float(data.odom_t[data.cmd_odom[k]])
         p = rec.update(Observation(t, tuple(data.odom_poses[data.cmd_odom[k]]), data.scans[data.cmd_scan[k]],
                                    prev, tuple(data.cmds[k])))
         prev = tuple(data.cmds[k])
-        np.testing.assert_allclose(ev.posteriors[k], p, atol=1e-9)
+        # float32 networks: a 4096-row pass and a 3-row pass may round differently (~1e-8)
+        np.testing.assert_allclose(ev.posteriors[k], p, rtol=0, atol=1e-6)
         assert ev.goal_ids[k] == rec.goal_ids
-    assert ev.t[0] == 0.0 and ev.t[49] == pytest.approx(4.9) and ev.t[50] == 0.0
+    assert ev.t[0] == 0.0 and ev.t[49] == pytest.approx(4.9) and ev.t[50] == (0.0 if loop else pytest.approx(5.0))
     assert ev.true_goal_id == "G3"
-    assert ev.segment.tolist() == [0] * 41 + [1] * 9 + [2] * 30
+    assert ev.segment.tolist() == ([0] * 41 + [1] * 9 + [2] * 30 if loop else [0] * 41 + [1] * 39)
+
 
 
 def test_cli_writes_csv_and_plot(tmp_path, small_model):

@@ -139,6 +139,45 @@ def test_metadata_is_rosbag2_jazzy_v9(tmp_path):
         assert key in info
 
 
+QOS_KEYS = {"history", "depth", "reliability", "durability", "deadline", "lifespan", "liveliness",
+            "liveliness_lease_duration", "avoid_ros_namespace_conventions"}
+
+
+@pytest.mark.parametrize("name", ["static_G1", "static_G3", "dynamic_G2", "dynamic_G5"])
+def test_shipped_bags_hold_what_rosbag2_mcap_storage_reads(name):
+    """What rosbag2's MCAP storage plugin (Jazzy) takes from the file when `ros2 bag play`
+    opens it: a schema for every channel (ros2msg, named as the type), CDR messages, each
+    channel's offered_qos_profiles (a YAML list of full profiles) and topic_type_hash, and the
+    bag's metadata as the "rosbag2" metadata record; all of it consistent with metadata.yaml.
+    Read with the independent mcap reader. (No rosbag2 here to play them; this checks the
+    layout it reads.)"""
+    from mcap.reader import make_reader
+
+    bag = Path(__file__).resolve().parents[1] / "bags" / name
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    assert [f["path"] for f in info["files"]] == info["relative_file_paths"]
+    counts: dict = {}
+    for rel in info["relative_file_paths"]:
+        with open(bag / rel, "rb") as f:
+            reader = make_reader(f)
+            assert reader.get_header().profile == "ros2"
+            summary = reader.get_summary()
+            records = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert yaml.safe_load(records["rosbag2"]["serialized_metadata"]) == info
+        for cid, ch in summary.channels.items():
+            tm = topics[ch.topic]["topic_metadata"]
+            schema = summary.schemas[ch.schema_id]
+            assert (schema.name, schema.encoding, ch.message_encoding) == (tm["type"], "ros2msg", "cdr")
+            assert schema.data  # the message definition, for readers without the types installed
+            assert ch.metadata["topic_type_hash"] == tm["type_description_hash"]
+            profiles = yaml.safe_load(ch.metadata["offered_qos_profiles"])
+            assert profiles == tm["offered_qos_profiles"] and set(profiles[0]) == QOS_KEYS
+            counts[ch.topic] = counts.get(ch.topic, 0) + summary.statistics.channel_message_counts.get(cid, 0)
+    assert counts == {t: v["message_count"] for t, v in topics.items()}
+    assert sum(counts.values()) == info["message_count"]
+
+
 def test_type_hash_equals_rclpy(ros):
     """The RIHS01 hash we store is the one rclpy's type support announces in the graph."""
     import rclpy

@@ -3,8 +3,10 @@
 - ``Recognizer.update(obs)`` (state rebuild for every goal, one batched critic/actor pass,
   running scores, posterior) for 5 and 100 goals and each measure: p50/p99/max in ms, with
   torch on one thread as the node runs it. Targets: p99 <= 1 ms (5 goals), <= 5 ms (100).
+  The scans are clean (rays to the walls of a 10 m room), so the default laser denoising only
+  checks them; one more case, ``likelihood`` with 0.5 m of laser noise, times the median too.
 - The offline path (``score_batch`` + ``posteriors_from_scores`` over 300-step trajectories,
-  5 goals): observations per second.
+  5 goals): observations per second, clean scans, and noisy ones for ``likelihood``.
 
 - With ``--accuracy N``: N actor drives on the static test map (``gr_drl_ros.trajectories``,
   seeds 0..N-1, balanced true goals), clean and fully observed; the fraction whose final
@@ -28,25 +30,43 @@ from gr_drl_ros.recognizer import (MEASURES, Observation, Recognizer, Recognizer
 from gr_drl_ros.td3 import ModelLoadError, load_policy
 
 
-def _observations(n: int, beams: int, seed: int = 0) -> list[Observation]:
+#: per-beam laser noise (m) of the noisy cases: far above the denoiser's 0.05 m threshold
+NOISY_SCAN_M = 0.5
+
+
+def room_scan(pose, beams: int, range_max: float = 7.0, half: float = 5.0, noise_m: float = 0.0,
+              rng=None) -> np.ndarray:
+    """A clean scan from ``pose`` inside a square room of side 2 ``half`` (180-degree laser),
+    no return (inf) beyond ``range_max``; ``noise_m`` adds Gaussian noise to the returns."""
+    x, y, yaw = pose
+    a = yaw + np.linspace(-np.pi / 2, np.pi / 2, beams)
+    with np.errstate(divide="ignore"):
+        tx = (np.where(np.cos(a) > 0, half, -half) - x) / np.cos(a)
+        ty = (np.where(np.sin(a) > 0, half, -half) - y) / np.sin(a)
+    r = np.minimum(np.where(tx > 0, tx, np.inf), np.where(ty > 0, ty, np.inf))
+    if noise_m:
+        r = np.maximum(r + rng.normal(0.0, noise_m, beams), 0.0)
+    return np.where(r <= range_max, r, np.inf)
+
+
+def _observations(n: int, beams: int, seed: int = 0, noise_m: float = 0.0) -> list[Observation]:
     rng = np.random.default_rng(seed)
     out = []
     for k in range(n):
-        ranges = rng.uniform(0.2, 7.0, beams)
-        ranges[rng.random(beams) < 0.2] = np.inf
-        out.append(Observation(0.1 * k, (float(rng.uniform(-4, 4)), float(rng.uniform(-4, 4)),
-                                         float(rng.uniform(-3, 3))), ranges,
+        pose = (float(rng.uniform(-4, 4)), float(rng.uniform(-4, 4)), float(rng.uniform(-3, 3)))
+        ranges = room_scan(pose, beams, noise_m=noise_m, rng=rng)
+        out.append(Observation(0.1 * k, pose, ranges,
                                (float(rng.uniform(0, 0.5)), float(rng.uniform(-1, 1))),
                                (float(rng.uniform(0, 0.5)), float(rng.uniform(-1, 1)))))
     return out
 
 
-def update_latency(policy, n_goals: int, measure: str, updates: int) -> dict:
+def update_latency(policy, n_goals: int, measure: str, updates: int, noise_m: float = 0.0) -> dict:
     """Latency figures (ms) of ``updates`` calls of ``Recognizer.update``."""
     rng = np.random.default_rng(1)
     goals = rng.uniform(-4.5, 4.5, (n_goals, 2))
     rec = Recognizer(policy, goals, RecognizerConfig(measure=measure))
-    obs = _observations(updates + 50, policy.spec.beams)
+    obs = _observations(updates + 50, policy.spec.beams, noise_m=noise_m)
     for o in obs[:50]:
         rec.update(o)
     times = np.empty(updates)
@@ -56,19 +76,21 @@ def update_latency(policy, n_goals: int, measure: str, updates: int) -> dict:
         times[i] = time.perf_counter() - t0
     ms = times * 1e3
     return {"benchmark": "recognizer_update", "goals": n_goals, "measure": measure, "updates": updates,
+            "scan_noise_m": noise_m,
             "p50_ms": round(float(np.percentile(ms, 50)), 4), "p99_ms": round(float(np.percentile(ms, 99)), 4),
             "max_ms": round(float(ms.max()), 4)}
 
 
-def offline_throughput(policy, measure: str, trajectories: int = 20, steps: int = 300, n_goals: int = 5) -> dict:
+def offline_throughput(policy, measure: str, trajectories: int = 20, steps: int = 300, n_goals: int = 5,
+                       noise_m: float = 0.0) -> dict:
     """Observations per second of the batched offline path."""
     rng = np.random.default_rng(2)
     goals = rng.uniform(-4.5, 4.5, (n_goals, 2))
     beams = policy.spec.beams
     data = []
     for _ in range(trajectories):
-        ranges = rng.uniform(0.2, 7.0, (steps, beams))
         poses = np.c_[rng.uniform(-4, 4, (steps, 2)), rng.uniform(-3, 3, steps)]
+        ranges = np.stack([room_scan(p, beams, noise_m=noise_m, rng=rng) for p in poses])
         cmds = np.c_[rng.uniform(0, 0.5, steps), rng.uniform(-1, 1, steps)]
         prev = np.r_[[[0.0, 0.0]], cmds[:-1]]
         data.append((ranges, poses, prev, cmds))
@@ -78,7 +100,7 @@ def offline_throughput(policy, measure: str, trajectories: int = 20, steps: int 
         s = score_batch(policy, ranges, poses, prev, cmds, goals, measure)
         posteriors_from_scores(s, cfg)
     dt = time.perf_counter() - t0
-    return {"benchmark": "recognizer_offline", "measure": measure, "goals": n_goals,
+    return {"benchmark": "recognizer_offline", "measure": measure, "goals": n_goals, "scan_noise_m": noise_m,
             "observations": trajectories * steps, "obs_per_s": round(trajectories * steps / dt)}
 
 
@@ -121,7 +143,9 @@ def main(argv=None) -> int:
         print(f"benchmark recognizer: {e}")
         return 2
     results = [update_latency(policy, g, m, args.updates) for g in (5, 100) for m in MEASURES]
+    results.append(update_latency(policy, 5, "likelihood", args.updates, NOISY_SCAN_M))
     results += [offline_throughput(policy, m) for m in MEASURES]
+    results.append(offline_throughput(policy, "likelihood", noise_m=NOISY_SCAN_M))
     if args.accuracy > 0:
         results += drive_accuracy(policy, policy.path, args.accuracy)
     for r in results:
@@ -131,12 +155,14 @@ def main(argv=None) -> int:
             print(json.dumps(r))
         elif r["benchmark"] == "recognizer_update":
             target = 1.0 if r["goals"] == 5 else 5.0
+            noisy = f", scans with {r['scan_noise_m']:g} m noise" if r["scan_noise_m"] else ""
             print(f"update {r['goals']:>3} goals {r['measure']:<10}  p50 {r['p50_ms']:.3f} ms  "
-                  f"p99 {r['p99_ms']:.3f} ms  max {r['max_ms']:.3f} ms  (target p99 <= {target:g} ms)")
+                  f"p99 {r['p99_ms']:.3f} ms  max {r['max_ms']:.3f} ms  (target p99 <= {target:g} ms){noisy}")
         elif r["benchmark"] == "recognizer_accuracy":
             print(f"accuracy {r['measure']:<10} critic {r['critic_head']:<3}  final top-1 {r['final_top1']:.3f} "
                   f"over {r['trials']} test-map drives ({r['reached']} reached the goal)")
         else:
+            noisy = f", scans with {r['scan_noise_m']:g} m noise" if r["scan_noise_m"] else ""
             print(f"offline {r['goals']} goals {r['measure']:<10}  {r['obs_per_s']:,} observations/s "
-                  f"({r['observations']} observations)")
+                  f"({r['observations']} observations{noisy})")
     return 0

@@ -375,6 +375,7 @@ class Recognizer:
         self.policy = policy
         self.spec: StateSpec = policy.spec
         self._cfg = cfg
+        self._last_filtered = False
         self.reset(goals, goal_ids)
 
     # ---- state ----------------------------------------------------------------------------
@@ -411,6 +412,12 @@ class Recognizer:
     def best(self) -> int:
         """Index of the most likely goal."""
         return int(np.argmax(self.posterior))
+
+    @property
+    def last_scan_filtered(self) -> bool:
+        """Whether the scan of the last scored observation was median-filtered (see
+        :class:`gr_drl_ros.scan_denoise.ScanDenoise`)."""
+        return self._last_filtered
 
     @property
     def n_updates(self) -> int:
@@ -458,7 +465,9 @@ class Recognizer:
     def step_scores(self, obs: Observation) -> np.ndarray:
         """(G,) scores of one observation for every goal (one batched pass), without updating."""
         obs.validate(self.spec)
-        sectors = laser_sectors(self._cfg.denoise.apply(np.asarray(obs.ranges, dtype=np.float64)), self.spec)
+        ranges, filtered = self._cfg.denoise.apply_with_mask(np.asarray(obs.ranges, dtype=np.float64))
+        self._last_filtered = bool(filtered)
+        sectors = laser_sectors(ranges, self.spec)
         states = build_states(sectors, np.asarray(obs.pose, dtype=np.float64),
                               np.asarray(obs.prev_cmd, dtype=np.float64), self._goals, self.spec)
         action = cmd_to_action(np.asarray(obs.cmd, dtype=np.float64), self.spec)

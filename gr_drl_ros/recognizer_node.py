@@ -60,13 +60,15 @@ from gr_drl_ros.conversions import odom_pose, scan_ranges, sec_to_stamp, stamp_t
 from gr_drl_ros.filters import CHANNELS, MODES, NOISES, FilterConfig, ObservationFilter
 from gr_drl_ros.recognizer import (CRITIC_HEADS, MEASURES, Observation, Recognizer,
                                    RecognizerConfig, check_goals)
-from gr_drl_ros.scan_denoise import MODES as SCAN_DENOISE_MODES
+from gr_drl_ros.scan_denoise import MODES as SCAN_DENOISE_MODES, estimate_noise
 from gr_drl_ros.td3 import ModelLoadError, load_policy
 
 ACTION_SOURCES = ("cmd_vel", "odom_twist")
 #: topic goals closer than this to a parameter goal take that goal's id
 ID_MATCH_M = 1e-3
 WARN_S = 2.0
+#: seconds between two notes that noisy scans are being median-filtered
+DENOISE_NOTE_S = 30.0
 
 
 def default_goals() -> tuple[list[float], list[str]]:
@@ -214,17 +216,22 @@ class RecognizerNode(Node):
                                d("mean outage length in observations (failure mode)", lo=1.0, hi=1e6))
         self.declare_parameter("publish_markers", True, d("publish goal_estimate/markers"))
 
-    def _warn(self, key: str, text: str) -> None:
-        """A warning throttled per kind of problem (``key``), so that one flooding problem does
-        not hide another; says how many were suppressed since the last one of its kind."""
+    def _warn(self, key: str, text: str, every_s: float = WARN_S, info: bool = False) -> None:
+        """A warning (or ``info``) throttled per kind of problem (``key``) to one per
+        ``every_s``, so that one flooding problem does not hide another; says how many were
+        suppressed since the last one of its kind."""
         now = time.monotonic()
         last, hidden = self._warned.get(key, (-math.inf, 0))
-        if now - last < WARN_S:
+        if now - last < every_s:
             self._warned[key] = (last, hidden + 1)
             return
         self._warned[key] = (now, 0)
         more = f" ({hidden} more like this in the last {now - last:.0f} s)" if hidden else ""
-        self.get_logger().warning(text + more)
+        # two call sites: rclpy refuses one call site logging at two severities
+        if info:
+            self.get_logger().info(text + more)
+        else:
+            self.get_logger().warning(text + more)
 
     def _value(self, name: str, overrides: dict):
         if name in overrides:
@@ -447,6 +454,13 @@ class RecognizerNode(Node):
                 self._warn("score", f"observation at t={obs.t:.3f} s not scored: {e}")
                 return
             self.updates += 1
+            if self.rec.last_scan_filtered:
+                r = self.params.recognizer
+                noise = float(estimate_noise(np.asarray(seen.ranges, dtype=np.float64)))
+                self._warn("denoise", f"laser scan at t={seen.t:.3f} s looks noisy (about {noise:.2f} m per beam, "
+                                      f"scan_noise_threshold {r.scan_noise_threshold:g} m): median over "
+                                      f"{r.scan_median_window} beams before pooling (scan_denoise: {r.scan_denoise})",
+                           every_s=DENOISE_NOTE_S, info=True)
             self._publish(seen.t, post)
         finally:
             if cmd is not None:

@@ -66,18 +66,23 @@ class ScanDenoise:
     def apply(self, ranges: np.ndarray) -> np.ndarray:
         """Denoised ranges, same shape (..., beams), float64. ``none`` and unfiltered ``auto``
         rows are the input values unchanged."""
+        return self.apply_with_mask(ranges)[0]
+
+    def apply_with_mask(self, ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`apply`, and which scans (...,) were median-filtered."""
         r = np.asarray(ranges, dtype=np.float64)
+        lead = r.shape[:-1]
         if self.mode == "none" or r.shape[-1] < 3:
-            return r
+            return r, np.zeros(lead, bool)
         if self.mode == "median":
-            return median_beams(r, self.window)
+            return median_beams(r, self.window), np.ones(lead, bool)
         flat = r.reshape(-1, r.shape[-1])
         noisy = exceeds(flat, self.threshold)
         if not noisy.any():
-            return r
+            return r, noisy.reshape(lead)
         out = flat.copy()
         out[noisy] = median_beams(flat[noisy], self.window)
-        return out.reshape(r.shape)
+        return out.reshape(r.shape), noisy.reshape(lead)
 
 
 def estimate_noise(ranges: np.ndarray) -> np.ndarray:

@@ -204,6 +204,9 @@ def test_estimates_match_the_core_and_bad_inputs_do_not_kill_it(ros, model_path)
 
     for k in range(5):
         good(k)
+    # these random scans look noisy to the laser check: the node says once that it filters them
+    assert obs.spin_until(lambda: "looks noisy" in node.output(), 10), node.output()[-2000:]
+    assert node.output().count("looks noisy") == 1 and "median over 9 beams before pooling" in node.output()
     # the best pose and the markers of the last estimate (same stamp: the topics are separate,
     # so a late message of the priming step may still arrive) follow its posterior
     st = obs.est[-1].header.stamp

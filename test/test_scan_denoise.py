@@ -79,6 +79,9 @@ def test_auto_passes_clean_scans_through_unchanged_and_filters_noisy_ones(sim_sc
     out = d.apply(mixed)
     np.testing.assert_array_equal(out[1::2], sim_scans[1::2])
     np.testing.assert_array_equal(out[::2], median_beams(mixed[::2], 9))
+    out2, mask = d.apply_with_mask(mixed)
+    np.testing.assert_array_equal(out2, out)
+    assert mask.tolist() == [k % 2 == 0 for k in range(len(mixed))]
     assert np.array_equal(ScanDenoise("median").apply(sim_scans), median_beams(sim_scans, 9))
     assert np.array_equal(ScanDenoise("none").apply(mixed), mixed)
 
@@ -133,6 +136,7 @@ def test_recogniser_online_and_offline_use_the_same_denoiser(policy):
                                                        tuple(cmds[t]))) for t in range(T)])
         offline = score_batch(policy, ranges, poses, prev, cmds, goals, denoise=cfg.denoise)
         np.testing.assert_allclose(online, offline, rtol=1e-5, atol=1e-6)
+        assert rec.last_scan_filtered == (mode == "auto")
         per_mode[mode] = offline
     assert not np.allclose(per_mode["auto"], per_mode["none"])  # the noisy scans were filtered
 

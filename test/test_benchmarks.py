@@ -1,0 +1,40 @@
+"""The benchmark commands run end to end and print well-formed figures (the figures
+themselves are measurements, reported in the README, not asserted here). Pure tests: the
+recogniser and offline benchmarks need no ROS graph."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+from gr_drl_ros.paths import SOURCE_ROOT
+
+
+def _run(*args: str) -> list[dict]:
+    env = {**os.environ, "PYTHONPATH": str(SOURCE_ROOT)}
+    p = subprocess.run([sys.executable, "-m", "gr_drl_ros.benchmark", *args, "--json"], capture_output=True,
+                       text=True, timeout=300, env=env, cwd=SOURCE_ROOT)
+    assert p.returncode == 0, p.stdout + p.stderr
+    return [json.loads(line) for line in p.stdout.splitlines() if line.startswith("{")]
+
+
+def test_benchmark_offline_reads_and_recognises_a_shipped_bag():
+    rows = {r["benchmark"]: r for r in _run("offline", "--observations", "3000", "--rounds", "1")}
+    assert set(rows) == {"offline_read", "offline_recognise", "offline_end_to_end"}
+    assert rows["offline_read"]["bag"] == "static_G3" and rows["offline_read"]["observations"] > 100
+    assert rows["offline_recognise"]["observations"] >= 3000
+    assert all(r["obs_per_s"] > 0 for r in rows.values())
+    assert rows["offline_recognise"]["target_obs_per_s"] == 50_000
+
+
+def test_benchmark_recognizer_times_every_measure_clean_and_noisy():
+    rows = _run("recognizer", "--updates", "30")
+    updates = [r for r in rows if r["benchmark"] == "recognizer_update"]
+    offline = [r for r in rows if r["benchmark"] == "recognizer_offline"]
+    assert {(r["goals"], r["measure"]) for r in updates if not r["scan_noise_m"]} == {
+        (g, m) for g in (5, 100) for m in ("maxutil", "advantage", "likelihood")}
+    assert [r["measure"] for r in updates if r["scan_noise_m"]] == ["likelihood"]
+    assert all(0 < r["p50_ms"] <= r["p99_ms"] <= r["max_ms"] for r in updates)
+    assert len(offline) == 4 and all(r["obs_per_s"] > 0 for r in offline)

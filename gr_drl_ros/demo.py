@@ -2,6 +2,7 @@
 
     demo [--world test_map_dynamic] [--goal G3] [--seed 0] [--rate 2.0] [--out out/demo]
          [--no-record] [--timeout 120] [--model PATH] [--domain-id N]
+         [--noise gaussian --snr-db 10] [--observability 0.3] [--filter-mode failure]
 
 One command starts, each as its own process in a fresh ROS domain (``ROS_DOMAIN_ID`` picked
 free, ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``): ``sim_node`` (the test map, seeded),
@@ -18,6 +19,11 @@ SIGINT (so the bag is closed properly), and writes ``<out>/demo.png`` (map, goal
 trajectory; posterior of each goal over time), ``<out>/posteriors.csv`` and the children's
 logs in ``<out>/logs/``. The last line sums it up: the true goal, the final estimate and the
 recognition time (first time the argmax was right at three consecutive updates).
+
+``--noise``/``--snr-db``/``--observability``/``--filter-mode`` set the recogniser's observation
+filters (its ``noise``, ``snr_db``, ``observability`` and ``filter_mode`` parameters): the
+recogniser then sees what a degraded observer would, live; the robot and the bag are not
+affected (the bag records the clean topics and the recogniser's estimates).
 
 The simulator is started paused (a tiny real-time factor) and set to ``--rate`` once every
 other node is subscribed, so neither the recogniser nor the bag misses the first steps.
@@ -47,10 +53,11 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-#: lock files of ROS domain ids in use; shared with the test suite's allocator, so demo runs
-#: and test runs on one machine never pick the same domain
+# the domain-id lock files are shared with the test suite's allocator, so demo runs and test
+# runs on one machine never pick the same domain
+from gr_drl_ros.domain_ids import DOMAIN_LOCK_DIR, allocate_domain_id  # noqa: F401
 from gr_drl_ros.process import default_signal_handling
-from gr_drl_ros.domain_ids import DOMAIN_LOCK_DIR, allocate_domain_id  # noqa: E402,F401
+
 PAUSED_RTF = 0.001  #: the simulator's real-time factor until every node is up
 GRACE_S = 1.5  #: wall seconds to keep listening after the goal is reached
 STARTUP_TIMEOUT_S = 120.0  #: wall seconds for every node to come up (torch imports are slow here)
@@ -268,9 +275,25 @@ class DemoArgs:
     timeout: float
     model: Optional[str]
     domain_id: Optional[int]
+    noise: str = "none"
+    snr_db: float = 50.0
+    observability: float = 1.0
+    filter_mode: str = "sampling"
+
+    def recognizer_filter_args(self) -> list[str]:
+        """``recognizer_node`` parameters for the observation filters."""
+        return ["-p", f"noise:={self.noise}", "-p", f"snr_db:={float(self.snr_db)}",
+                "-p", f"observability:={float(self.observability)}", "-p", f"filter_mode:={self.filter_mode}"]
+
+    def observer(self) -> str:
+        """How the recogniser observes, in words."""
+        noise = "no noise" if self.noise == "none" else f"{self.noise} noise at {self.snr_db:g} dB"
+        return f"observer: {noise}, observability {self.observability:g} ({self.filter_mode})"
 
 
 def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
+    from gr_drl_ros.filters import MODES, NOISES, FilterConfig  # (imports torch: not at module level)
+
     ap = argparse.ArgumentParser(prog="demo", description="Live goal recognition demo: simulator, navigator, "
                                  "recogniser and recorder as separate ROS 2 processes; writes <out>/demo.png.")
     ap.add_argument("--world", default="test_map_dynamic", help="shipped world name or YAML path (default: %(default)s)")
@@ -285,7 +308,18 @@ def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
                     "stops even if the goal is not reached (default: %(default)s)")
     ap.add_argument("--model", default=None, help="TD3 checkpoint for navigator and recogniser (default: shipped)")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
+    ap.add_argument("--noise", default="none", choices=NOISES, help="observation noise the recogniser sees "
+                    "(default: none)")
+    ap.add_argument("--snr-db", type=float, default=50.0, help="SNR of that noise in dB (default: %(default)s)")
+    ap.add_argument("--observability", type=float, default=1.0,
+                    help="fraction of observations the recogniser gets, (0, 1] (default: %(default)s)")
+    ap.add_argument("--filter-mode", default="sampling", choices=MODES,
+                    help="how observations go missing (default: %(default)s)")
     a = ap.parse_args(argv)
+    try:
+        FilterConfig(observability=a.observability, mode=a.filter_mode, noise=a.noise, snr_db=a.snr_db)
+    except ValueError as e:
+        ap.error(str(e))
     if not (math.isfinite(a.rate) and 0 < a.rate <= 100):
         ap.error(f"--rate must be in (0, 100], got {a.rate}")
     if not (math.isfinite(a.timeout) and a.timeout > 0):
@@ -294,7 +328,8 @@ def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
         ap.error(f"--seed must be >= 0, got {a.seed}")
     if a.domain_id is not None and not 0 <= a.domain_id <= 232:
         ap.error(f"--domain-id must be in 0..232, got {a.domain_id}")
-    return DemoArgs(a.world, a.goal, a.seed, a.rate, Path(a.out), not a.no_record, a.timeout, a.model, a.domain_id)
+    return DemoArgs(a.world, a.goal, a.seed, a.rate, Path(a.out), not a.no_record, a.timeout, a.model, a.domain_id,
+                    a.noise, a.snr_db, a.observability, a.filter_mode)
 
 
 class ChildDied(RuntimeError):
@@ -357,6 +392,7 @@ def run(args: DemoArgs) -> int:
     model_args = ["-p", f"model:={args.model}"] if args.model else []
     print(f"demo: world {cfg.name}, true goal {true_name} ({true_goal.x:.1f}, {true_goal.y:.1f}), seed {args.seed}, "
           f"x{args.rate:g} real time, ROS_DOMAIN_ID={domain}, output {out}/", flush=True)
+    print(f"demo: {args.observer()}", flush=True)
 
     import rclpy
     from rclpy.context import Context
@@ -392,7 +428,7 @@ def run(args: DemoArgs) -> int:
             flat = ",".join(repr(float(v)) for g in cfg.goals for v in (g.x, g.y))
             start("recognizer_node", "gr_drl_ros.recognizer_node", "recognizer_node",
                   ["--ros-args", "-p", f"goals:=[{flat}]", "-p", f"goal_ids:={json.dumps(names)}",
-                   "-p", "use_sim_time:=true", *model_args])
+                   "-p", "use_sim_time:=true", *args.recognizer_filter_args(), *model_args])
 
         state = _DemoGraph(ctx, cfg, true_name)
         t0 = time.time()

@@ -98,3 +98,23 @@ def test_demo_rejects_an_unknown_goal(tmp_path):
     r = _run_demo(tmp_path, "--out", str(tmp_path / "d"), "--goal", "G9", timeout=120)
     assert r.returncode == 2
     assert "demo: error: --goal 'G9' is not a goal of this world" in r.stderr
+
+
+def test_demo_with_a_noisy_observer(tmp_path):
+    """The recogniser's observation filters from the demo's command line: it runs through, says
+    how the recogniser observes, and the recogniser (seeing 10 dB laser noise) filters its scans."""
+    out = tmp_path / "noisy"
+    r = _run_demo(tmp_path, "--out", str(out), "--goal", "G2", "--seed", "2", "--timeout", "45", "--no-record",
+                  "--noise", "gaussian", "--snr-db", "10")
+    msg = f"stdout:\n{r.stdout}\nstderr:\n{r.stderr}"
+    assert r.returncode == 0, msg
+    assert "demo: observer: gaussian noise at 10 dB, observability 1 (sampling)" in r.stdout, msg
+    assert "summary: true goal G2" in r.stdout.splitlines()[-1], msg
+    log = (out / "logs" / "recognizer_node.log").read_text()
+    assert "noise gaussian" in log and "looks noisy" in log, log[-3000:]
+    assert not (out / "bag").exists()
+
+
+def test_demo_rejects_bad_filter_settings(tmp_path):
+    r = _run_demo(tmp_path, "--out", str(tmp_path / "d"), "--observability", "1.5", timeout=120)
+    assert r.returncode == 2 and "demo: error: observability=1.5 must be in (0, 1]" in r.stderr

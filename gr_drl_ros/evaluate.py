@@ -385,6 +385,9 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
     t0 = time.time()
     model = str(paths.resolve(args.model)) if args.model else paths.default_model()
     load_policy(model)  # fail early and clearly on a bad model
+    agent = str(paths.resolve(args.agent_model)) if args.agent_model else model
+    if agent != model:
+        load_policy(agent)
     extra = {k: v for k, v in (("critic_head", args.critic_head), ("scan_denoise", args.scan_denoise)) if v}
     RecognizerConfig(**extra)  # refuses a bad head or denoise mode before any work
     conditions = parse_conditions(args.conditions)
@@ -422,21 +425,22 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
     pool = mp.get_context("spawn").Pool(workers, initializer=init_worker) if workers > 1 else None
     try:
         # 1. trajectories (sweep and tuning sets), cached
-        traj_paths, tune_paths, nav, meta = {}, {}, {}, {}
+        traj_paths, tune_paths, nav = {}, {}, {}
         for key, cfg in cfgs.items():
-            for kind, n, seed0 in (("sweep", args.trials, args.seed),
-                                   ("tune", args.tune_trials, TUNE_SEED0 + args.seed)):
+            # the observed agent drives the sweep's trials; the temperatures are tuned on drives
+            # of the recogniser's own model (an observer has no data of another agent)
+            for kind, n, seed0, driver in (("sweep", args.trials, args.seed, agent),
+                                           ("tune", args.tune_trials, TUNE_SEED0 + args.seed, model)):
                 if n <= 0:
                     continue
                 with tqdm(total=n, desc=f"trajectories {key} ({kind})", unit="trial", file=sys.stderr,
                           disable=args.quiet) as bar:
-                    ts, p, hit = load_or_generate(cfg, goals[key], model, n, cache, seed0, args.max_steps,
+                    ts, p, hit = load_or_generate(cfg, goals[key], driver, n, cache, seed0, args.max_steps,
                                                   workers, progress=bar.update, pool=pool)
                     if hit:
                         bar.update(n - bar.n)
                 if kind == "sweep":
                     traj_paths[key] = str(p)
-                    meta = ts.meta
                     nav[key] = {"events": ts.event_counts(), "cache": str(p), "from_cache": hit,
                                 "mean_duration_s": round(float(np.mean([ts.duration(i) for i in range(len(ts))])), 2)}
                 else:
@@ -485,6 +489,8 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
     order = [c.name for c in conditions]
     results = {k: {c: v[c] for c in order if c in v} for k, v in results.items()}
+    from gr_drl_ros.trajectories import _file_digest
+
     rec_doc = {}
     for r in recognizers:
         s = setup(next(iter(cfgs)), "", temps)
@@ -494,7 +500,8 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
         "created": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
         "wall_time_s": round(time.time() - t0, 1),
         "model": {"path": model, "mtime": time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(os.path.getmtime(model))),
-                  "sha256": meta.get("model_sha256", "")},
+                  "sha256": _file_digest(model)},
+        "agent_model": None if agent == model else {"path": agent, "sha256": _file_digest(agent)},
         "trials": args.trials, "seed": args.seed, "max_steps": args.max_steps,
         "worlds": {k: {"label": labels[k], "source": cfgs[k].source, "goals": [[g.name, g.x, g.y] for g in goals[k]],
                        "navigation": nav[k]} for k in cfgs},
@@ -577,6 +584,11 @@ def _rt(r: Optional[dict]) -> Optional[float]:
     return None if r is None else r["recognition_time_s"]["mean"]
 
 
+def _agent_note(doc: dict) -> str:
+    a = doc.get("agent_model")
+    return f" The observed agent is another model: `{a['path']}` (sha256 {a['sha256'][:12]})." if a else ""
+
+
 def render_tables(doc: dict) -> str:
     """Markdown tables shaped like the paper's Tables 1-4 (paper / ours), one set per recogniser,
     then a side-by-side comparison of the recognisers."""
@@ -586,7 +598,7 @@ def render_tables(doc: dict) -> str:
     wlab = " / ".join(f"{doc['worlds'][k]['label']} = `{k}`" for k, _ in cols)
     L = [f"# Sweep tables\n", f"Command: `{doc['command']}`  ", f"Model: `{doc['model']['path']}` "
          f"(mtime {doc['model']['mtime']}, sha256 {doc['model']['sha256'][:12]}), {doc['trials']} trials per world "
-         f"({wlab}). Cells read **paper / ours**; the paper's numbers are for its own map and model. "
+         f"({wlab}).{_agent_note(doc)} Cells read **paper / ours**; the paper's numbers are for its own map and model. "
          "\"acc\" is one-vs-rest accuracy (= 1 - 2(1 - top-1)/G), \"top-1\" is our top-1 accuracy "
          "(the paper's \"prec\" column is its top-1, see design section 5); prec/rec/F1 are macro averages.\n"]
     hdr_w = " | ".join(f"{m} {doc['worlds'][k]['label'][0].upper()}" for m in ("acc", "top-1 (paper prec)", "prec", "rec", "F1")
@@ -856,7 +868,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--goals", help="candidate goals 'x,y;x,y;...' or 'name:x,y;...' (default: the world's)")
     s.add_argument("--conditions", default="all", help="all | observability | noise | comma list of names")
     s.add_argument("--recognizers", default=",".join(RECOGNIZERS), help=f"comma list of {', '.join(RECOGNIZERS)}")
-    s.add_argument("--model", help="checkpoint (default: the shipped model)")
+    s.add_argument("--model", help="the recogniser's checkpoint (default: the shipped model)")
+    s.add_argument("--agent-model", help="checkpoint of the observed agent that drives the trials (default: "
+                   "--model, the paper's setting: the observer knows the agent's policy)")
     s.add_argument("--temperature", action="append", metavar="NAME=T",
                    help="fix a recogniser's temperature instead of tuning it (repeatable)")
     s.add_argument("--critic-head", help="critic head of the GR_DRL measures (default: the recogniser's)")

@@ -160,3 +160,22 @@ def test_the_auto_switch_agrees_with_the_noise_estimate(sim_scans):
         clear = np.abs(est - thr) > 1e-3  # away from the even-count tie
         np.testing.assert_array_equal(got[clear], est[clear] > thr)
         assert 0 < got.sum() < len(scans)
+
+
+@pytest.mark.parametrize("window", [3, 5, 9, 11])
+def test_median_equals_numpy_median_of_each_window(window):
+    """The window-9 selection network and the partition path both give numpy's median of every
+    (edge-padded) window, with no-returns as +inf, ties and NaN included."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    rng = np.random.default_rng(window)
+    r = np.round(rng.normal(3.0, 1.0, (64, 180)), 1)  # rounding makes ties
+    r[rng.random(r.shape) < 0.25] = np.inf
+    r[rng.random(r.shape) < 0.05] = np.nan
+    h = window // 2
+    padded = np.pad(np.where(np.isnan(r), np.inf, r), ((0, 0), (h, h)), mode="edge")
+    ref = np.sort(sliding_window_view(padded, window, axis=-1), axis=-1)[..., h]
+    got = median_beams(r, window)
+    assert got.shape == r.shape
+    np.testing.assert_array_equal(got, ref)
+    np.testing.assert_array_equal(median_beams(r[0], window), ref[0])  # one scan (1-D) too

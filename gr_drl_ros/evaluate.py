@@ -428,9 +428,11 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
         traj_paths, tune_paths, nav = {}, {}, {}
         for key, cfg in cfgs.items():
             # the observed agent drives the sweep's trials; the temperatures are tuned on drives
-            # of the recogniser's own model (an observer has no data of another agent)
+            # of the recogniser's own model (an observer with no data of another agent) unless
+            # --tune-on agent (an observer with a few recorded runs of the agent it watches)
+            tuner = agent if args.tune_on == "agent" else model
             for kind, n, seed0, driver in (("sweep", args.trials, args.seed, agent),
-                                           ("tune", args.tune_trials, TUNE_SEED0 + args.seed, model)):
+                                           ("tune", args.tune_trials, TUNE_SEED0 + args.seed, tuner)):
                 if n <= 0:
                     continue
                 with tqdm(total=n, desc=f"trajectories {key} ({kind})", unit="trial", file=sys.stderr,
@@ -509,6 +511,7 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
         "recognizers": rec_doc,
         "temperature_tuning": {"trials_per_world": args.tune_trials, "seed0": TUNE_SEED0 + args.seed,
                                "conditions": list(TUNE_CONDITIONS),
+                               "driven_by": args.tune_on,
                                "objective": "online log loss (posterior at 10%..100% of each trajectory)",
                                "result": tuned, "fixed": fixed_T},
         "results": results,
@@ -876,6 +879,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--critic-head", help="critic head of the GR_DRL measures (default: the recogniser's)")
     s.add_argument("--scan-denoise", help="laser denoising of the GR_DRL measures: auto, median or none "
                    "(default: the recogniser's, auto)")
+    s.add_argument("--tune-on", choices=("model", "agent"), default="model",
+                   help="who drives the tuning trials: the recogniser's model (default) or the --agent-model")
     s.add_argument("--tune-trials", type=int, default=30, help="tuning trials per world for the temperatures (0: none)")
     s.add_argument("--seed", type=int, default=0, help="trial i uses seed SEED + i")
     s.add_argument("--max-steps", type=int, default=500, help="step cap per trial")

@@ -127,8 +127,8 @@ class RecognizerConfig:
             denoising ``auto``) by online log loss on held-out tuning trials (docs/results.md);
             it changes no argmax. For ``maxutil`` about 630 and for ``advantage`` about 2.5 are
             calibrated. Those fits are on drives of the recogniser's own policy; for an agent
-            driven by another policy 10 is overconfident and 30-100 calibrates better
-            (docs/results.md, "Another agent").
+            driven by another policy 10 is overconfident (fitted on that agent's drives: 25;
+            docs/results.md, "Another agent").
         prior: None (uniform) or one positive weight per goal (normalised here).
         forgetting: in [0, 1): fraction of the running score forgotten at each update
             (0 = the paper's plain sum; > 0 lets the estimate follow a goal change).

@@ -102,19 +102,24 @@ def test_custom_goals_fixed_temperatures_one_worker(tiny_model, tmp_path):
 
 
 def test_another_agent_drives_the_trials(tiny_model, tmp_path):
-    """--agent-model: the trials are driven by another checkpoint than the recogniser's."""
+    """--agent-model: the trials are driven by another checkpoint than the recogniser's; with
+    --tune-on agent, the tuning trials too."""
     out = tmp_path / "results"
     shipped = ROOT / "models" / "gr_drl_td3.pt"
     r = _run("sweep", "--trials", "2", "--world", "test_map", "--conditions", "sampling-100",
-             "--recognizers", "likelihood", "--temperature", "likelihood=10", "--tune-trials", "0",
+             "--recognizers", "likelihood", "--tune-trials", "1", "--tune-on", "agent",
              "--model", str(tiny_model), "--agent-model", str(shipped), "--out", str(out),
              "--cache", str(tmp_path / "cache"), "--max-steps", "40", "--workers", "1", "--no-plots")
     assert r.returncode == 0, r.stderr[-3000:]
     doc = json.loads((out / "sweep.json").read_text())
     assert doc["model"]["path"] == str(tiny_model) and doc["agent_model"]["path"] == str(shipped)
     assert doc["agent_model"]["sha256"] != doc["model"]["sha256"]
-    with np.load(doc["worlds"]["test_map"]["navigation"]["cache"]) as z:  # the agent drove them
-        assert json.loads(str(z["meta"]))["model_sha256"] == doc["agent_model"]["sha256"]
+    cached = sorted((tmp_path / "cache").glob("*.npz"))
+    assert len(cached) == 2  # the sweep's and the tuning trials: the agent drove both
+    for path in cached:
+        with np.load(path) as z:
+            assert json.loads(str(z["meta"]))["model_sha256"] == doc["agent_model"]["sha256"]
+    assert doc["temperature_tuning"]["driven_by"] == "agent"
     assert "The observed agent is another model" in (out / "tables.md").read_text()
 
 

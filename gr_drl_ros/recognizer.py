@@ -377,6 +377,7 @@ class Recognizer:
         self.policy = policy
         self.spec: StateSpec = policy.spec
         self._cfg = cfg
+        self._denoise = cfg.denoise  # built once, not per observation
         self._last_filtered = False
         self.reset(goals, goal_ids)
 
@@ -457,7 +458,7 @@ class Recognizer:
         otherwise they are kept."""
         lp = _log_prior(cfg.prior, len(self._goals))
         old = self._cfg
-        self._cfg, self._log_prior = cfg, lp
+        self._cfg, self._log_prior, self._denoise = cfg, lp, cfg.denoise
         if (cfg.measure, cfg.critic_head, cfg.sigma, cfg.denoise) != (old.measure, old.critic_head, old.sigma,
                                                                        old.denoise):
             self.reset()
@@ -467,7 +468,7 @@ class Recognizer:
     def step_scores(self, obs: Observation) -> np.ndarray:
         """(G,) scores of one observation for every goal (one batched pass), without updating."""
         obs.validate(self.spec)
-        ranges, filtered = self._cfg.denoise.apply_with_mask(np.asarray(obs.ranges, dtype=np.float64))
+        ranges, filtered = self._denoise.apply_with_mask(np.asarray(obs.ranges, dtype=np.float64))
         self._last_filtered = bool(filtered)
         sectors = laser_sectors(ranges, self.spec)
         states = build_states(sectors, np.asarray(obs.pose, dtype=np.float64),

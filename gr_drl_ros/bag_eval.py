@@ -426,10 +426,11 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
     tol = rcfg.reorder_tolerance_s
     fast = None if filt is not None else _bookkeeping_in_order(epoch, paired, t_cmd, valid, sets)
     if fast is not None:  # the same rows the loop below would give, found without it
-        (rows_k, rows_prev, rows_run, rows_set), n_skipped = fast, fast_skipped(epoch, paired, valid)
+        rows_k, rows_prev, rows_run, rows_set, n_skipped = fast
         rows_del = np.ones(len(rows_k), bool)
-        K = 0  # nothing left for the loop
-    for k, e, ok_pair, t, ok in zip(range(K), epoch.tolist(), paired.tolist(), t_cmd.tolist(), valid.tolist()):
+    loop_k = K if fast is None else 0  # the message-by-message loop, when the rows are not known yet
+    for k, e, ok_pair, t, ok in zip(range(loop_k), epoch.tolist(), paired.tolist(), t_cmd.tolist(),
+                                    valid.tolist()):
         if e != cur_set and e >= 0:
             g, ids = sets[e]
             same = cur_goals is not None and np.array_equal(g, cur_goals[0]) and ids == cur_goals[1]
@@ -521,7 +522,7 @@ def _bookkeeping_in_order(epoch: np.ndarray, paired: np.ndarray, t_cmd: np.ndarr
     observation times that never go back within a goal set (then no observation is skipped
     as out of order and time never restarts). Returns None when that does not hold (the
     caller then runs the general loop), else the arrays (command index, index of its
-    prev_cmd or -1, run, goal set) of the observations."""
+    prev_cmd or -1, run, goal set) of the observations and the loop's skip counts."""
     K = len(epoch)
     run_of = np.full(K, -1)
     starts = []
@@ -542,14 +543,10 @@ def _bookkeeping_in_order(epoch: np.ndarray, paired: np.ndarray, t_cmd: np.ndarr
         return None
     prev = np.arange(K) - 1
     prev[np.asarray(starts, dtype=np.int64)] = -1  # a new goal set zeroes prev_cmd
-    kk = np.flatnonzero(paired & (epoch >= 0) & valid)
-    return kk, prev[kk], run_of[kk], epoch[kk]
-
-
-def fast_skipped(epoch: np.ndarray, paired: np.ndarray, valid: np.ndarray) -> dict:
-    """What the loop counts as skipped, for bags :func:`_bookkeeping_in_order` handles."""
     has = epoch >= 0
-    return {"order": 0, "invalid": int(np.sum(paired & has & ~valid)), "nogoals": int(np.sum(paired & ~has))}
+    kk = np.flatnonzero(paired & has & valid)
+    skipped = {"order": 0, "invalid": int(np.sum(paired & has & ~valid)), "nogoals": int(np.sum(paired & ~has))}
+    return kk, prev[kk], run_of[kk], epoch[kk], skipped
 
 
 def match_true_goal(data: BagData, goals: np.ndarray, ids: list, tol: float = 0.05) -> Optional[str]:

@@ -518,12 +518,7 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
         "curves": curves,
     }
     (out / "sweep.json").write_text(json.dumps(doc, indent=1))
-    (out / "tables.md").write_text(render_tables(doc))
-    (out / "summary.md").write_text(render_summary(doc))
-    if not args.no_plots:
-        render_plots(doc, out)
-    print(headline(doc))
-    print(f"wrote {out / 'sweep.json'}, {out / 'tables.md'}" + ("" if args.no_plots else f" and plots in {out}"))
+    write_reports(doc, out, not args.no_plots, wrote=[out / "sweep.json"])
     print(f"wall time {doc['wall_time_s']} s")
     return 0
 
@@ -897,6 +892,18 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def write_reports(doc: dict, out: Path, plots: bool, wrote: Sequence[Path] = ()) -> None:
+    """Tables, summary and (``plots``) the PNGs of a sweep document into ``out``; prints the
+    headline and what was written (``wrote``: files the caller wrote before)."""
+    (out / "tables.md").write_text(render_tables(doc))
+    (out / "summary.md").write_text(render_summary(doc))
+    if plots:
+        render_plots(doc, out)
+    print(headline(doc))
+    files = ", ".join(str(p) for p in [*wrote, out / "tables.md", out / "summary.md"])
+    print(f"wrote {files}" + (f" and plots in {out}" if plots else ""))
+
+
 def run_report(args: argparse.Namespace) -> int:
     """``evaluate report sweep.json``: tables.md, summary.md (and plots) again from the JSON."""
     src = Path(args.json)
@@ -908,12 +915,7 @@ def run_report(args: argparse.Namespace) -> int:
         raise ValueError(f"{src}: not a sweep JSON (no 'results'/'worlds')")
     out = Path(args.out) if args.out else src.parent
     out.mkdir(parents=True, exist_ok=True)
-    (out / "tables.md").write_text(render_tables(doc))
-    (out / "summary.md").write_text(render_summary(doc))
-    if not args.no_plots:
-        render_plots(doc, out)
-    print(headline(doc))
-    print(f"wrote {out / 'tables.md'}, {out / 'summary.md'}" + ("" if args.no_plots else f" and plots in {out}"))
+    write_reports(doc, out, not args.no_plots)
     return 0
 
 

@@ -216,10 +216,11 @@ class RecognizerNode(Node):
                                d("mean outage length in observations (failure mode)", lo=1.0, hi=1e6))
         self.declare_parameter("publish_markers", True, d("publish goal_estimate/markers"))
 
-    def _warn(self, key: str, text: str, every_s: float = WARN_S, info: bool = False) -> None:
+    def _warn(self, key: str, text, every_s: float = WARN_S, info: bool = False) -> None:
         """A warning (or ``info``) throttled per kind of problem (``key``) to one per
         ``every_s``, so that one flooding problem does not hide another; says how many were
-        suppressed since the last one of its kind."""
+        suppressed since the last one of its kind. ``text``: a string, or a function that
+        makes it (called only when the message is logged)."""
         now = time.monotonic()
         last, hidden = self._warned.get(key, (-math.inf, 0))
         if now - last < every_s:
@@ -227,6 +228,7 @@ class RecognizerNode(Node):
             return
         self._warned[key] = (now, 0)
         more = f" ({hidden} more like this in the last {now - last:.0f} s)" if hidden else ""
+        text = text() if callable(text) else text
         # two call sites: rclpy refuses one call site logging at two severities
         if info:
             self.get_logger().info(text + more)
@@ -455,16 +457,18 @@ class RecognizerNode(Node):
                 return
             self.updates += 1
             if self.rec.last_scan_filtered:
-                r = self.params.recognizer
-                noise = float(estimate_noise(np.asarray(seen.ranges, dtype=np.float64)))
-                self._warn("denoise", f"laser scan at t={seen.t:.3f} s looks noisy (about {noise:.2f} m per beam, "
-                                      f"scan_noise_threshold {r.scan_noise_threshold:g} m): median over "
-                                      f"{r.scan_median_window} beams before pooling (scan_denoise: {r.scan_denoise})",
-                           every_s=DENOISE_NOTE_S, info=True)
+                self._warn("denoise", lambda: self._denoise_note(seen), every_s=DENOISE_NOTE_S, info=True)
             self._publish(seen.t, post)
         finally:
             if cmd is not None:
                 self._prev_cmd = self._clamp(cmd)
+
+    def _denoise_note(self, seen: Observation) -> str:
+        r = self.params.recognizer
+        noise = float(estimate_noise(np.asarray(seen.ranges, dtype=np.float64)))
+        return (f"laser scan at t={seen.t:.3f} s looks noisy (about {noise:.2f} m per beam, "
+                f"scan_noise_threshold {r.scan_noise_threshold:g} m): median over {r.scan_median_window} "
+                f"beams before pooling (scan_denoise: {r.scan_denoise})")
 
     def _publish(self, t: float, post: np.ndarray) -> None:
         rec = self.rec

@@ -96,7 +96,9 @@ def estimate_noise(ranges: np.ndarray) -> np.ndarray:
     r = np.asarray(ranges, dtype=np.float64)
     if r.shape[-1] < 3:
         return np.zeros(r.shape[:-1])
-    d, n = _abs_second_differences(r)  # a triple with a non-finite beam: +inf, sorted last
+    d, fin = _abs_second_differences(r)
+    n = np.count_nonzero(fin, axis=-1)
+    d = np.where(fin, d, np.inf)  # a triple with a non-finite beam: sorted last
     d.sort(axis=-1)
     k = np.maximum(n - 1, 0) // 2
     med = np.take_along_axis(d, k[..., None], -1)[..., 0]
@@ -108,12 +110,11 @@ def estimate_noise(ranges: np.ndarray) -> np.ndarray:
 
 
 def _abs_second_differences(r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """|r_{i-1} - 2 r_i + r_{i+1}| with +inf where a beam of the triple is not finite, and the
-    count of finite triples per scan."""
+    """|r_{i-1} - 2 r_i + r_{i+1}| over the beams, and where it is finite (every beam of the
+    triple returned)."""
     with np.errstate(invalid="ignore"):
         d = np.abs(r[..., :-2] - 2.0 * r[..., 1:-1] + r[..., 2:])
-    fin = np.isfinite(d)
-    return np.where(fin, d, np.inf), fin.sum(-1)
+    return d, d < np.inf  # NaN and inf are False
 
 
 def exceeds(ranges: np.ndarray, threshold: float) -> np.ndarray:
@@ -130,9 +131,7 @@ def exceeds(ranges: np.ndarray, threshold: float) -> np.ndarray:
     r = np.asarray(ranges, dtype=np.float64)
     if r.shape[-1] < 3:
         return np.zeros(r.shape[:-1], bool)
-    with np.errstate(invalid="ignore"):
-        d = np.abs(r[..., :-2] - 2.0 * r[..., 1:-1] + r[..., 2:])
-    fin = d < np.inf  # NaN and inf (a triple with a non-finite beam) are False
+    d, fin = _abs_second_differences(r)
     n = np.count_nonzero(fin, axis=-1)
     above = np.count_nonzero((d > threshold / _MAD_TO_SIGMA) & fin, axis=-1)
     return (n >= MIN_TRIPLES) & (2 * above > n)

@@ -55,8 +55,28 @@ def ros(tmp_path):
     finally:
         for p in fx.procs:
             p.stop()
+        _destroy_nodes(ctx)
         rclpy.try_shutdown(context=ctx)
         lock.unlink(missing_ok=True)
+
+
+def _destroy_nodes(ctx) -> None:
+    """Destroy every executor and node the test made on ``ctx``. Shutting a context down does not
+    end its DDS participant while a node object is still alive (a reference cycle, a kept
+    traceback): it would go on serving latched topics to a later test given the same domain id."""
+    import gc
+
+    from rclpy.executors import Executor
+    from rclpy.node import Node
+
+    # type(), not isinstance(): some torch objects warn when asked for their __class__
+    objs = [o for o in gc.get_objects()
+            if issubclass(type(o), (Executor, Node)) and getattr(o, "_context", None) is ctx]
+    for o in sorted(objs, key=lambda o: issubclass(type(o), Node)):  # executors first
+        try:
+            o.shutdown(timeout_sec=1.0) if issubclass(type(o), Executor) else o.destroy_node()
+        except Exception:  # already destroyed
+            pass
 
 
 def pytest_collection_modifyitems(items):

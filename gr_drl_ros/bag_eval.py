@@ -1,7 +1,7 @@
 """Offline goal recognition over a recorded bag: ``evaluate bag <path>`` (no ROS graph).
 
     evaluate bag BAG [--model PT] [--measure maxutil|advantage|likelihood] [--temperature T]
-                     [--forgetting F] [--sigma S] [--critic-head min|q1]
+                     [--forgetting F] [--sigma S] [--critic-head min|q1] [--score-floor F]
                      [--observability P] [--mode sampling|failure] [--noise none|gaussian|...]
                      [--snr-db DB] [--seed N] [--out DIR] [--plot] [--json]
 
@@ -665,6 +665,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--scan-median-window", type=int, default=d.scan_median_window)
     ap.add_argument("--scan-noise-threshold", type=float, default=d.scan_noise_threshold,
                     help="metres of estimated per-beam noise above which auto denoises")
+    ap.add_argument("--score-floor", type=float, default=d.score_floor,
+                    help="soft floor -F on each observation's score (0 = off)")
     ap.add_argument("--reorder-tolerance", type=float, default=d.reorder_tolerance_s,
                     help="seconds an older observation is skipped rather than restarting")
     ap.add_argument("--observability", type=float, default=1.0, help="fraction of observations delivered")
@@ -692,7 +694,8 @@ def main(argv: Optional[list[str]] = None) -> int:
                                            forgetting=args.forgetting, sigma=args.sigma, critic_head=args.critic_head,
                                            reorder_tolerance_s=args.reorder_tolerance,
                                            scan_denoise=args.scan_denoise, scan_median_window=args.scan_median_window,
-                                           scan_noise_threshold=args.scan_noise_threshold)
+                                           scan_noise_threshold=args.scan_noise_threshold,
+                                           score_floor=args.score_floor)
         fcfg = filters.FilterConfig(observability=args.observability, mode=args.mode, noise=args.noise,
                                     snr_db=args.snr_db, seed=args.seed)
         data = read_bag_data(args.bag, args.namespace)

@@ -377,7 +377,7 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
     from gr_drl_ros import paths
     from gr_drl_ros.baselines import CostConfig
-    from gr_drl_ros.recognizer import RecognizerConfig
+    from gr_drl_ros.recognizer import FLOORED_MEASURES, RecognizerConfig
     from gr_drl_ros.td3 import load_policy
     from gr_drl_ros.trajectories import init_worker, load_or_generate
     from sim_bridge.world_config import load_world
@@ -389,7 +389,7 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
     if agent != model:
         load_policy(agent)
     extra = {k: v for k, v in (("critic_head", args.critic_head), ("scan_denoise", args.scan_denoise)) if v}
-    RecognizerConfig(**extra)  # refuses a bad head or denoise mode before any work
+    RecognizerConfig(**extra, score_floor=args.score_floor)  # refuses bad settings before any work
     conditions = parse_conditions(args.conditions)
     recognizers = [r.strip() for r in args.recognizers.split(",") if r.strip()]
     bad = [r for r in recognizers if r not in RECOGNIZERS]
@@ -449,7 +449,8 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
                     tune_paths[key] = str(p)
 
         def setup(key: str, traj: str, temps: dict) -> dict:
-            rc = {m: asdict(RecognizerConfig(measure=m, temperature=temps.get(m, 1.0), **extra))
+            rc = {m: asdict(RecognizerConfig(measure=m, temperature=temps.get(m, 1.0), **extra,
+                                             score_floor=args.score_floor if m in FLOORED_MEASURES else 0.0))
                   for m in GRDRL_MEASURES if m in recognizers}
             return {"key": key, "traj": traj, "world": cfgs[key].source, "model": model,
                     "goals": [(g.x, g.y) for g in goals[key]], "rec_cfgs": rc,
@@ -874,6 +875,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--critic-head", help="critic head of the GR_DRL measures (default: the recogniser's)")
     s.add_argument("--scan-denoise", help="laser denoising of the GR_DRL measures: auto, median or none "
                    "(default: the recogniser's, auto)")
+    s.add_argument("--score-floor", type=float, default=0.0, metavar="F",
+                   help="soft floor -F on each observation's likelihood and advantage score (default 0: off)")
     s.add_argument("--tune-on", choices=("model", "agent"), default="model",
                    help="who drives the tuning trials: the recogniser's model (default) or the --agent-model")
     s.add_argument("--tune-trials", type=int, default=30, help="tuning trials per world for the temperatures (0: none)")

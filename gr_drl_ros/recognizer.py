@@ -38,6 +38,13 @@ for scans whose estimated per-beam noise exceeds ``scan_noise_threshold`` metres
 pass unchanged). Without it, heavy laser noise turns into phantom obstacles in the min-pooled
 sectors (docs/results.md).
 
+Robust scores (``score_floor`` F > 0, off by default): each observation's score is softly
+floored, ``score_g <- log(exp(score_g) + exp(-F))``, so one action the actor would not take
+costs a goal at most about F. For ``likelihood`` this is the log-density of a mixture of the
+Gaussian with a small uniform outlier part: an agent that is not the recogniser's own policy
+then cannot make it overconfident through a few odd steps (docs/results.md, "Another agent").
+It applies to the scores <= 0 of ``likelihood`` and ``advantage``; ``maxutil`` (raw Q) ignores it.
+
 Running score and posterior: ``S_g <- (1 - forgetting) * S_g + score_g`` at every delivered
 observation (``forgetting`` = 0 keeps the paper's plain sum), and
 ``P(g | O) = softmax(S_g / temperature + log prior_g)``. Before any observation the posterior
@@ -74,6 +81,8 @@ from gr_drl_ros.td3 import Policy
 log = logging.getLogger(__name__)
 
 MEASURES = ("maxutil", "advantage", "likelihood")
+#: the measures whose scores are <= 0 and take ``score_floor`` (raw Q does not)
+FLOORED_MEASURES = ("advantage", "likelihood")
 CRITIC_HEADS = ("auto", "q1", "min")
 #: rows per forward pass in the offline path: small enough that a layer's activations stay in
 #: the CPU cache (4096 x 256 float32 = 4 MiB; on the 2-core development machine the actor runs
@@ -139,6 +148,8 @@ class RecognizerConfig:
             module docstring and :mod:`gr_drl_ros.scan_denoise`.
         scan_median_window: odd number of beams in the median, >= 3.
         scan_noise_threshold: metres of estimated per-beam noise above which ``auto`` filters.
+        score_floor: >= 0, soft floor -F on each observation's score (0 = off, the default;
+            ``maxutil`` ignores it); see "Robust scores" in the module docstring.
     """
 
     measure: str = "likelihood"
@@ -151,6 +162,7 @@ class RecognizerConfig:
     scan_denoise: str = "auto"
     scan_median_window: int = 9
     scan_noise_threshold: float = 0.05
+    score_floor: float = 0.0
 
     def __post_init__(self):
         if self.measure not in MEASURES:
@@ -165,12 +177,19 @@ class RecognizerConfig:
             raise ValueError(f"critic_head '{self.critic_head}' is not one of {', '.join(CRITIC_HEADS)}")
         if not (math.isfinite(self.reorder_tolerance_s) and self.reorder_tolerance_s >= 0):
             raise ValueError(f"reorder_tolerance_s={self.reorder_tolerance_s!r} must be >= 0")
+        if not (math.isfinite(self.score_floor) and self.score_floor >= 0):
+            raise ValueError(f"score_floor={self.score_floor!r} must be a finite number >= 0 (0 = off)")
         self.denoise  # validates the three scan_* fields
         if self.prior is not None:
             p = np.asarray(self.prior, dtype=np.float64)
             if p.ndim != 1 or p.size == 0 or not np.all(np.isfinite(p)) or np.any(p <= 0):
                 raise ValueError(f"prior={tuple(np.ravel(p).tolist())} must be positive finite weights, one per goal")
             object.__setattr__(self, "prior", tuple(float(x) for x in p))
+
+    @property
+    def floor(self) -> float:
+        """The score floor in force: ``score_floor``, or 0 for a measure that ignores it."""
+        return self.score_floor if self.measure in FLOORED_MEASURES else 0.0
 
     @property
     def denoise(self) -> ScanDenoise:
@@ -304,6 +323,14 @@ def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds:
     return out
 
 
+def floor_scores(scores: np.ndarray, floor: float) -> np.ndarray:
+    """Per-observation scores softly floored at ``-floor``: log(exp(s) + exp(-floor));
+    ``floor`` 0 returns them unchanged (see "Robust scores" in the module docstring)."""
+    if floor == 0.0:
+        return scores
+    return np.logaddexp(np.asarray(scores, dtype=np.float64), -float(floor))
+
+
 def _log_prior(prior: Optional[Sequence[float]], n_goals: int) -> np.ndarray:
     if prior is None:
         return np.full(n_goals, -math.log(n_goals))
@@ -334,7 +361,7 @@ def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
 
     Args:
         step_scores: (T, G) from :func:`score_batch`.
-        cfg: temperature, prior and forgetting are used.
+        cfg: temperature, prior, forgetting and score_floor are used.
         delivered: (T,) bool mask (from :func:`gr_drl_ros.filters.delivery_mask`), None = all.
     Returns:
         (running scores (T, G), posteriors (T, G)).
@@ -346,7 +373,7 @@ def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
     m = np.ones(T, bool) if delivered is None else np.asarray(delivered, bool)
     if m.shape != (T,):
         raise ValueError(f"delivery mask has shape {m.shape}, expected ({T},)")
-    x = np.where(m[:, None], x, 0.0)
+    x = np.where(m[:, None], floor_scores(x, cfg.floor), 0.0)
     if cfg.forgetting == 0.0:
         running = np.cumsum(x, axis=0)
     else:
@@ -403,7 +430,7 @@ class Recognizer:
 
     @property
     def last_step_scores(self) -> np.ndarray:
-        """(G,) the measure of the last observation taken (zeros after a reset)."""
+        """(G,) the score the last observation added (after ``score_floor``; zeros after a reset)."""
         return self._last_step.copy()
 
     @property
@@ -454,13 +481,13 @@ class Recognizer:
 
     def configure(self, cfg: RecognizerConfig) -> None:
         """Install a new config; the running scores restart when the measure, critic head,
-        sigma or scan denoising change (old scores are in other units or on other states),
-        otherwise they are kept."""
+        sigma, scan denoising or score floor change (old scores are in other units or on other
+        states), otherwise they are kept."""
         lp = _log_prior(cfg.prior, len(self._goals))
         old = self._cfg
         self._cfg, self._log_prior, self._denoise = cfg, lp, cfg.denoise
-        if (cfg.measure, cfg.critic_head, cfg.sigma, cfg.denoise) != (old.measure, old.critic_head, old.sigma,
-                                                                       old.denoise):
+        if (cfg.measure, cfg.critic_head, cfg.sigma, cfg.denoise, cfg.floor) != \
+                (old.measure, old.critic_head, old.sigma, old.denoise, old.floor):
             self.reset()
 
     # ---- the update -----------------------------------------------------------------------
@@ -492,7 +519,7 @@ class Recognizer:
                 return self.posterior
             log.info("time went back from %.3f to %.3f s: recogniser reset", self._last_t, t)
             self.reset()
-        x = self.step_scores(obs)
+        x = floor_scores(self.step_scores(obs), self._cfg.floor)
         self._scores = (1.0 - self._cfg.forgetting) * self._scores + x
         self._last_step = x
         self._n += 1

@@ -103,7 +103,7 @@ class RecognizerParams:
 
 
 _REC_FIELDS = ("measure", "temperature", "prior", "forgetting", "sigma", "critic_head", "reorder_tolerance_s",
-               "scan_denoise", "scan_median_window", "scan_noise_threshold")
+               "scan_denoise", "scan_median_window", "scan_noise_threshold", "score_floor")
 _FILTER_FIELDS = {"observability": "observability", "filter_mode": "mode", "noise": "noise", "snr_db": "snr_db",
                   "filter_seed": "seed", "noise_channels": "channels", "outage_steps": "outage_steps"}
 
@@ -205,6 +205,9 @@ class RecognizerNode(Node):
                                d("beams in the laser median, odd", lo=3, hi=99, integer=True))
         self.declare_parameter("scan_noise_threshold", rc.scan_noise_threshold,
                                d("estimated per-beam laser noise (m) above which auto denoises", lo=0.0, hi=100.0))
+        self.declare_parameter("score_floor", rc.score_floor,
+                               d("soft floor -F on each observation's score, so one odd action costs a goal at most "
+                                 "about F (0 = off; likelihood/advantage, maxutil ignores it)", lo=0.0, hi=1e6))
         self.declare_parameter("observability", fc.observability,
                                d("fraction of observations delivered, (0, 1]", lo=0.0, hi=1.0))
         self.declare_parameter("filter_mode", fc.mode, d(f"how observations go missing: {', '.join(MODES)}"))

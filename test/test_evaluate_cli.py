@@ -90,12 +90,14 @@ def test_custom_goals_fixed_temperatures_one_worker(tiny_model, tmp_path):
     out = tmp_path / "results"
     r = _run("sweep", "--trials", "2", "--world", "test_map", "--goals", "A:3.6,3.8;B:0.4,4.2",
              "--conditions", "failure-50", "--recognizers", "maxutil,cost", "--temperature", "maxutil=10",
+             "--score-floor", "3",
              "--temperature", "cost=0.5", "--tune-trials", "0", "--model", str(tiny_model), "--out", str(out),
              "--cache", str(tmp_path / "cache"), "--max-steps", "40", "--workers", "1", "--no-plots")
     assert r.returncode == 0, r.stderr[-3000:]
     doc = json.loads((out / "sweep.json").read_text())
     assert doc["worlds"]["test_map"]["goals"] == [["A", 3.6, 3.8], ["B", 0.4, 4.2]]
     assert doc["recognizers"]["maxutil"]["temperature"] == 10.0
+    assert doc["recognizers"]["maxutil"]["score_floor"] == 0.0  # raw Q takes no floor
     assert doc["recognizers"]["cost"]["temperature"] == 0.5
     res = doc["results"]["test_map"]["failure-50"]
     assert set(res) == {"maxutil", "cost"} and res["maxutil"]["n_goals"] == 2
@@ -107,7 +109,7 @@ def test_another_agent_drives_the_trials(tiny_model, tmp_path):
     out = tmp_path / "results"
     shipped = ROOT / "models" / "gr_drl_td3.pt"
     r = _run("sweep", "--trials", "2", "--world", "test_map", "--conditions", "sampling-100",
-             "--recognizers", "likelihood", "--tune-trials", "1", "--tune-on", "agent",
+             "--recognizers", "likelihood", "--tune-trials", "1", "--tune-on", "agent", "--score-floor", "5",
              "--model", str(tiny_model), "--agent-model", str(shipped), "--out", str(out),
              "--cache", str(tmp_path / "cache"), "--max-steps", "40", "--workers", "1", "--no-plots")
     assert r.returncode == 0, r.stderr[-3000:]
@@ -120,6 +122,7 @@ def test_another_agent_drives_the_trials(tiny_model, tmp_path):
         with np.load(path) as z:
             assert json.loads(str(z["meta"]))["model_sha256"] == doc["agent_model"]["sha256"]
     assert doc["temperature_tuning"]["driven_by"] == "agent"
+    assert doc["recognizers"]["likelihood"]["score_floor"] == 5.0
     assert "The observed agent is another model" in (out / "tables.md").read_text()
 
 
@@ -132,6 +135,7 @@ def test_another_agent_drives_the_trials(tiny_model, tmp_path):
     (["sweep", "--world", "/nonexistent/world.yaml"], "world file not found"),
     (["sweep", "--temperature", "maxutil=-1"], "maxutil=-1"),
     (["sweep", "--critic-head", "q3"], "critic_head 'q3'"),
+    (["sweep", "--score-floor", "-1"], "score_floor=-1.0"),
 ])
 def test_bad_arguments_fail_with_a_clear_message(args, needle, tiny_model, tmp_path):
     if "--model" not in args:

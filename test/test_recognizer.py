@@ -14,7 +14,7 @@ import torch
 from gr_drl_ros import paths
 from gr_drl_ros.filters import FilterConfig, delivery_mask
 from gr_drl_ros.nav_env import NavEnv
-from gr_drl_ros.recognizer import (MEASURES, Observation, Recognizer, RecognizerConfig,
+from gr_drl_ros.recognizer import (MEASURES, Observation, floor_scores, Recognizer, RecognizerConfig,
                                    observations_to_arrays, posteriors_from_scores, score_batch,
                                    score_states)
 from gr_drl_ros.scan_denoise import ScanDenoise
@@ -96,11 +96,12 @@ def test_incremental_equals_scoring_the_whole_prefix(policy, measure):
 
 
 @pytest.mark.parametrize("measure", MEASURES)
-@pytest.mark.parametrize("forgetting", [0.0, 0.2])
+@pytest.mark.parametrize("forgetting, floor", [(0.0, 0.0), (0.2, 0.0), (0.0, 3.0)])
 @pytest.mark.parametrize("mode", ["sampling", "failure"])
-def test_offline_posteriors_equal_online_updates(policy, measure, forgetting, mode):
+def test_offline_posteriors_equal_online_updates(policy, measure, forgetting, floor, mode):
     stream = random_stream(60, seed=3)
-    cfg = RecognizerConfig(measure=measure, forgetting=forgetting, temperature=2.0, prior=(1, 2, 3, 4, 5))
+    cfg = RecognizerConfig(measure=measure, forgetting=forgetting, temperature=2.0, prior=(1, 2, 3, 4, 5),
+                           score_floor=floor)
     mask = delivery_mask(len(stream), FilterConfig(observability=0.4, mode=mode, outage_steps=5, seed=1))
     arr = observations_to_arrays(stream)
     # the pre-pooled path takes sectors as they are: pool the scans the way the recogniser does
@@ -199,11 +200,41 @@ def test_bad_observations_raise_and_change_nothing(policy, change, match):
 @pytest.mark.parametrize("kw, match", [
     ({"measure": "kl"}, "measure"), ({"temperature": 0.0}, "temperature"), ({"forgetting": 1.0}, "forgetting"),
     ({"sigma": -1.0}, "sigma"), ({"critic_head": "q3"}, "critic_head"), ({"prior": (1.0, -1.0)}, "prior"),
-    ({"reorder_tolerance_s": -1.0}, "reorder"),
+    ({"reorder_tolerance_s": -1.0}, "reorder"), ({"score_floor": -1.0}, "score_floor"),
+    ({"score_floor": math.nan}, "score_floor"),
 ])
 def test_bad_config_refused(kw, match):
     with pytest.raises(ValueError, match=match):
         RecognizerConfig(**kw)
+
+
+def test_score_floor_bounds_what_one_observation_costs_a_goal(policy):
+    s = np.array([0.0, -1.0, -5.0, -50.0, -1e6])
+    np.testing.assert_array_equal(floor_scores(s, 0.0), s)  # off: unchanged
+    f = floor_scores(s, 5.0)
+    np.testing.assert_allclose(f, np.log(np.exp(s) + np.exp(-5.0)))
+    assert np.all(f >= -5.0) and np.all(f > s)
+    assert f[0] == pytest.approx(0.0, abs=0.01) and f[3] == pytest.approx(-5.0, abs=1e-9)
+    # online: one wildly wrong action moves the running scores by at most ~F apart
+    cfg = RecognizerConfig(temperature=1.0, score_floor=5.0, sigma=0.01)
+    rec = Recognizer(policy, GOALS, cfg)
+    obs = random_stream(1, seed=8)[0]
+    raw = rec.step_scores(obs)
+    rec.update(obs)
+    assert raw.min() < -50  # a narrow likelihood makes the raw scores huge
+    np.testing.assert_allclose(rec.scores, floor_scores(raw, 5.0))
+    np.testing.assert_allclose(rec.last_step_scores, rec.scores)
+    assert np.ptp(rec.scores) <= 5.0
+    # a new floor restarts the scores (they are sums of floored scores), a new temperature does not
+    rec.configure(RecognizerConfig(temperature=2.0, score_floor=5.0, sigma=0.01))
+    assert rec.n_updates == 1
+    rec.configure(RecognizerConfig(temperature=2.0, score_floor=2.0, sigma=0.01))
+    assert rec.n_updates == 0
+    # raw Q (maxutil) is not a log-density: the floor does not apply to it
+    assert RecognizerConfig(measure="maxutil", score_floor=5.0).floor == 0.0
+    q = Recognizer(policy, GOALS, RecognizerConfig(measure="maxutil", score_floor=5.0))
+    q.update(obs)
+    np.testing.assert_allclose(q.scores, q.step_scores(obs))
 
 
 def test_prior_length_must_match_goals(policy):

@@ -77,7 +77,9 @@ def test_demo_end_to_end(tmp_path):
     np.testing.assert_allclose(p.sum(1), 1.0, atol=1e-5)
     assert np.all(np.diff(t) >= -1e-9)  # observation times in order
     assert all(row["true"] == "G3" for row in rows)
-    assert all(row["best"] == NAMES[int(np.argmax(pi))] for row, pi in zip(rows, p))
+    # best is the argmax of the full-precision posterior; the CSV rounds to 6 decimals, so a
+    # near-tie (early, nearly uniform estimates) may round to equal values: best is one of them
+    assert all(pi[NAMES.index(row["best"])] >= pi.max() - 1e-6 for row, pi in zip(rows, p))
 
     # the bag was closed properly (metadata written) and the children's logs are kept
     assert (out / "bag" / "metadata.yaml").is_file(), msg

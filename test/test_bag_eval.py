@@ -188,7 +188,7 @@ def test_offline_equals_online_recognizer(tmp_path, small_model, loop, monkeypat
 
     info = _drive_bag(tmp_path / "b", goal_switch=True, loop=loop)
     policy = load_policy(small_model)
-    cfg = RecognizerConfig(measure="advantage", temperature=0.5)
+    cfg = RecognizerConfig(measure="advantage", temperature=0.5, score_floor=1.0)
     data = bag_eval.read_bag_data(tmp_path / "b")
     assert len(data.cmds) == 80 and data.paired.all()
     w = load_world("test_map")

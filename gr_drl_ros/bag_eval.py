@@ -337,6 +337,8 @@ class BagEvaluation:
         recorded_max_abs_diff: max |offline - recorded| over the recorded goal_estimate
             messages matched by time (None when the bag has none).
         n_matched: how many recorded estimates were compared.
+        scores: per row, the running scores (G,) the posterior is the softmax of (over the
+            temperature); :mod:`gr_drl_ros.calibrate` refits the temperature on them.
     """
 
     t: np.ndarray
@@ -349,6 +351,7 @@ class BagEvaluation:
     recorded_max_abs_diff: Optional[float] = None
     n_matched: int = 0
     problems: list = field(default_factory=list)
+    scores: list = field(default_factory=list)
 
     @property
     def correct(self) -> Optional[bool]:
@@ -492,6 +495,7 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
                 poses[r], ranges[r], prevs[r], cmds[r] = seen.pose, seen.ranges, seen.prev_cmd, seen.cmd
     step = np.zeros((T, 0))
     posts: list = [None] * T
+    running_rows: list = [None] * T
     ids_rows: list = [None] * T
     for e in np.unique(set_arr):
         rows = np.flatnonzero(set_arr == e)
@@ -501,17 +505,19 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
         for r_id in np.unique(run_arr[rows]):
             sel = run_arr[rows] == r_id
             rr = rows[sel]
-            _, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[rr])
+            running, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[rr])
             if rr[-1] - rr[0] + 1 == len(rr):  # contiguous rows (the usual case): slice assignment
                 posts[rr[0]:rr[-1] + 1] = list(post)
+                running_rows[rr[0]:rr[-1] + 1] = list(running)
                 ids_rows[rr[0]:rr[-1] + 1] = [ids] * len(rr)
                 continue
             for j, row in enumerate(rr):
-                posts[row], ids_rows[row] = post[j], ids
+                posts[row], running_rows[row], ids_rows[row] = post[j], running[j], ids
     final_ids = ids_rows[-1]
     final_id = final_ids[int(np.argmax(posts[-1]))]
     true_id = match_true_goal(data, sets[int(set_arr[-1])][0], final_ids)
-    ev = BagEvaluation(t_arr, run_arr, del_arr, ids_rows, posts, true_id, final_id, problems=problems)
+    ev = BagEvaluation(t_arr, run_arr, del_arr, ids_rows, posts, true_id, final_id, problems=problems,
+                       scores=running_rows)
     compare_recorded(ev, data)
     return ev
 

@@ -5,6 +5,7 @@
                    [--model PT] [--out docs/results] [--cache out/eval_cache] [--workers N]
     evaluate report SWEEP_JSON [--out DIR] [--no-plots]   tables, summary and plots again from a sweep's JSON
     evaluate bag BAG ...        offline recognition of a recorded bag (:mod:`gr_drl_ros.bag_eval`)
+    evaluate calibrate BAG ...  fit the temperature to recorded bags (:mod:`gr_drl_ros.calibrate`)
 
 The sweep:
 
@@ -892,6 +893,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", help="output directory (default: the JSON's directory)")
     rp.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     sub.add_parser("bag", help="offline recognition over a recorded bag (see 'evaluate bag -h')", add_help=False)
+    sub.add_parser("calibrate", help="fit the temperature to recorded bags of the observed robot "
+                   "(see 'evaluate calibrate -h')", add_help=False)
     return p
 
 
@@ -928,6 +931,10 @@ def main(argv: Optional[list[str]] = None) -> int:
         from gr_drl_ros import bag_eval
 
         return bag_eval.main(argv[1:])
+    if argv and argv[0] == "calibrate":
+        from gr_drl_ros import calibrate
+
+        return calibrate.main(argv[1:])
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     from gr_drl_ros.td3 import ModelLoadError

@@ -1,0 +1,171 @@
+"""Fitting the recogniser's temperature to recorded runs of the robot it will watch:
+``evaluate calibrate BAG [BAG ...]`` (no ROS graph).
+
+    evaluate calibrate BAG [BAG ...] [--model PT] [--measure M] [--sigma S] [--critic-head H]
+                           [--score-floor F] [--scan-denoise MODE] [--namespace NS] [--world W]
+                           [--json]
+
+The default temperature was fitted on drives of the recogniser's own policy; for a robot
+driven by anything else it is overconfident (docs/results.md, "Another agent"). Given a few
+bags of that robot, each with its true goal (``true_goal``, as ``record_bag`` records the demo
+graph), this runs the recogniser core over every bag exactly as ``evaluate bag`` does (the
+node's bookkeeping, one batched scoring pass), keeps the running scores, and scores each
+temperature of a grid by the online log loss: ``-log p(true goal)`` at 10 %, 20 %, ..., 100 %
+of each bag's final run (the objective ``evaluate sweep`` tunes on). The chosen temperature is
+the *largest* whose loss is within ``--tolerance`` (0.01 nats per point) of the lowest: when
+the recogniser is right on every bag the loss only falls as the temperature does, and the
+lowest of the grid would make it certain of everything, mistakes included. It prints the grid,
+the choice and the ``ros2 param set`` lines that install it. The temperature changes no
+argmax, so accuracy is not at stake; only how much the posterior can be trusted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+
+
+def fit_points(ev) -> tuple[np.ndarray, int, list]:
+    """The running scores a bag's evaluation scores the temperatures on.
+
+    Args:
+        ev: a :class:`gr_drl_ros.bag_eval.BagEvaluation` with its true goal known.
+    Returns:
+        (running scores at the fractions :data:`gr_drl_ros.metrics.FRACTIONS` of the final run
+        (F, G), the true goal's index, the goal ids).
+    Raises:
+        ValueError: the bag has no true goal, or it is not among the final goal set.
+    """
+    from gr_drl_ros.metrics import FRACTIONS
+
+    if ev.true_goal_id is None:
+        raise ValueError("no true goal in the bag (a true_goal message matching a candidate goal): "
+                         "calibration needs to know where the robot was going")
+    rows = np.flatnonzero(ev.segment == ev.segment[-1])
+    ids = list(ev.goal_ids[rows[-1]])
+    t = ev.t[rows] - ev.t[rows[0]]
+    dur = float(t[-1])
+    idx = np.array([np.searchsorted(t, f * dur + 1e-9, "right") - 1 for f in FRACTIONS]).clip(0)
+    scores = np.stack([ev.scores[rows[i]] for i in idx])
+    return scores, ids.index(ev.true_goal_id), ids
+
+
+def fit_temperature(points: Sequence[tuple[np.ndarray, int]], grid: Sequence[float],
+                    prior: Optional[Sequence[float]] = None, tolerance: float = 0.01) -> dict:
+    """Online log loss and Brier score of every temperature of ``grid`` over the fit points of
+    one or more bags (from :func:`fit_points`); the choice is the largest temperature whose
+    log loss is within ``tolerance`` of the lowest.
+
+    Returns:
+        ``{"temperature": chosen T, "log_loss": its loss, "brier": its Brier score,
+        "lowest": [T, loss] of the lowest loss, "n": points, "grid": [[T, log loss, Brier], ...]}``.
+    """
+    from gr_drl_ros.metrics import brier_score, log_loss
+    from gr_drl_ros.recognizer import _log_prior, softmax_posterior
+
+    rows = []
+    for T in grid:
+        ps, ys = [], []
+        for scores, y in points:
+            ps.append(softmax_posterior(scores, float(T), _log_prior(prior, scores.shape[1])))
+            ys += [y] * len(scores)
+        p = np.concatenate(ps)
+        rows.append([float(T), log_loss(p, ys), brier_score(p, ys)])
+    rows.sort()
+    lo = int(np.argmin([r[1] for r in rows]))
+    k = max(i for i, r in enumerate(rows) if r[1] <= rows[lo][1] + tolerance)
+    return {"temperature": rows[k][0], "log_loss": rows[k][1], "brier": rows[k][2],
+            "lowest": rows[lo][:2], "n": int(sum(len(s) for s, _ in points)), "grid": rows}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from gr_drl_ros import recognizer, scan_denoise
+
+    d = recognizer.RecognizerConfig()
+    ap = argparse.ArgumentParser(prog="evaluate calibrate",
+                                 description="Fit the recogniser's temperature to recorded runs of the observed robot.")
+    ap.add_argument("bags", nargs="+", help="bag directories (metadata.yaml + .mcap) or .mcap files, each with "
+                    "its true goal")
+    ap.add_argument("--model", default=None, help="TD3 checkpoint (default: the shipped model)")
+    ap.add_argument("--measure", default=d.measure, choices=recognizer.MEASURES)
+    ap.add_argument("--sigma", type=float, default=d.sigma)
+    ap.add_argument("--critic-head", default=d.critic_head, choices=recognizer.CRITIC_HEADS)
+    ap.add_argument("--score-floor", type=float, default=d.score_floor,
+                    help="soft floor -F on each observation's score (0 = off)")
+    ap.add_argument("--scan-denoise", default=d.scan_denoise, choices=scan_denoise.MODES)
+    ap.add_argument("--namespace", default="", help="robot namespace of the topics (/robot1)")
+    ap.add_argument("--world", default=None,
+                    help="world whose goals the recogniser started with (default: test_map, as the node)")
+    ap.add_argument("--tolerance", type=float, default=0.01,
+                    help="log loss (nats per point) above the lowest that a larger temperature may cost")
+    ap.add_argument("--json", action="store_true", help="print one JSON line with the fit")
+    return ap
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    """``evaluate calibrate ...``: returns 0 on success, 2 on a bad bag / bad arguments."""
+    from gr_drl_ros import bag_eval, bag_io, paths, recognizer
+    from gr_drl_ros.evaluate import T_GRID
+    from gr_drl_ros.td3 import ModelLoadError, load_policy
+
+    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    points, per_bag = [], []
+    try:
+        rcfg = recognizer.RecognizerConfig(measure=args.measure, sigma=args.sigma, critic_head=args.critic_head,
+                                           score_floor=args.score_floor, scan_denoise=args.scan_denoise)
+        policy = load_policy(args.model or paths.default_model())
+        for bag in args.bags:
+            try:
+                data = bag_eval.read_bag_data(bag, args.namespace)
+                world_goals, world_ids = bag_eval.node_goals(args.world, data)
+                ev = bag_eval.evaluate_data(data, policy, rcfg, None, world_goals, world_ids)
+                scores, y, ids = fit_points(ev)
+            except ValueError as e:
+                raise ValueError(f"bag '{bag}': {e}") from None
+            for p in ev.problems:
+                print(f"evaluate calibrate: warning: bag '{bag}': {p}", file=sys.stderr)
+            points.append((scores, y))
+            per_bag.append({"bag": str(bag), "true_goal": ev.true_goal_id, "final": ev.final_id,
+                            "observations": int(len(ev.t))})
+    except (bag_io.BagError, ValueError, ModelLoadError, FileNotFoundError) as e:
+        print(f"evaluate calibrate: {e}", file=sys.stderr)
+        return 2
+    if not (np.isfinite(args.tolerance) and args.tolerance >= 0):
+        print(f"evaluate calibrate: --tolerance {args.tolerance} must be >= 0", file=sys.stderr)
+        return 2
+    fit = fit_temperature(points, T_GRID[args.measure], tolerance=args.tolerance)
+    res = {"measure": args.measure, "sigma": args.sigma, "score_floor": rcfg.floor, "bags": per_bag, **fit}
+    if args.json:
+        print(json.dumps(res))
+        return 0
+    right = sum(b["final"] == b["true_goal"] for b in per_bag)
+    print(f"calibrate: {len(per_bag)} bags, {sum(b['observations'] for b in per_bag)} observations, "
+          f"final answer right in {right}; measure {args.measure}"
+          + (f", score_floor {rcfg.floor:g}" if rcfg.floor else ""))
+    print("temperature  online log loss  Brier   (at 10 %, 20 %, ..., 100 % of each run)")
+    for T, ll, br in fit["grid"]:
+        mark = "  <- chosen" if T == fit["temperature"] else ("  <- lowest" if T == fit["lowest"][0] else "")
+        print(f"{T:11.4g}  {ll:15.3f}  {br:6.3f}{mark}")
+    T = fit["temperature"]
+    print(f"temperature: {T:.4g} (online log loss {fit['log_loss']:.3f}, Brier {fit['brier']:.3f}, {fit['n']} points; "
+          f"the largest within {args.tolerance:g} of the lowest, {fit['lowest'][1]:.3f} at {fit['lowest'][0]:.4g})")
+    d = recognizer.RecognizerConfig()
+    params = [(n, v) for n, v in (("measure", rcfg.measure), ("sigma", rcfg.sigma), ("critic_head", rcfg.critic_head),
+                                  ("scan_denoise", rcfg.scan_denoise), ("score_floor", rcfg.score_floor))
+              if v != getattr(d, n)] + [("temperature", T)]
+    print("install it on a running recognizer_node:")
+    for n, v in params:
+        print(f"  ros2 param set /recognizer_node {n} {v:.4g}" if isinstance(v, float)
+              else f"  ros2 param set /recognizer_node {n} {v}")
+    if T in (fit["grid"][0][0], fit["grid"][-1][0]):
+        print("  (at the end of the grid: the data push the temperature further; more or other bags may help)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,8 +1,9 @@
 """``demo``: the live demo (the README's main job, ``make demo``).
 
     demo [--world test_map_dynamic] [--goal G3] [--seed 0] [--rate 2.0] [--out out/demo]
-         [--no-record] [--timeout 120] [--model PATH] [--domain-id N]
+         [--no-record] [--timeout 120] [--model PATH] [--agent-model PATH] [--domain-id N]
          [--noise gaussian --snr-db 10] [--observability 0.3] [--filter-mode failure]
+         [--temperature T] [--score-floor F]
 
 One command starts, each as its own process in a fresh ROS domain (``ROS_DOMAIN_ID`` picked
 free, ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``): ``sim_node`` (the test map, seeded),
@@ -24,6 +25,10 @@ recognition time (first time the argmax was right at three consecutive updates).
 filters (its ``noise``, ``snr_db``, ``observability`` and ``filter_mode`` parameters): the
 recogniser then sees what a degraded observer would, live; the robot and the bag are not
 affected (the bag records the clean topics and the recogniser's estimates).
+``--agent-model`` makes the navigator drive with another checkpoint than the recogniser's
+(``--model``): the observed robot is then not the recogniser's own policy, as with any real
+robot it watches; ``--temperature``/``--score-floor`` set those recogniser parameters (e.g.
+from ``evaluate calibrate`` on bags of that robot).
 
 The simulator is started paused (a tiny real-time factor) and set to ``--rate`` once every
 other node is subscribed, so neither the recogniser nor the bag misses the first steps.
@@ -279,11 +284,18 @@ class DemoArgs:
     snr_db: float = 50.0
     observability: float = 1.0
     filter_mode: str = "sampling"
+    agent_model: Optional[str] = None
+    temperature: Optional[float] = None
+    score_floor: Optional[float] = None
 
     def recognizer_filter_args(self) -> list[str]:
-        """``recognizer_node`` parameters for the observation filters."""
+        """``recognizer_node`` parameters for the observation filters (and the temperature and
+        score floor when given)."""
+        extra = [["-p", f"{n}:={float(v)}"] for n, v in (("temperature", self.temperature),
+                                                         ("score_floor", self.score_floor)) if v is not None]
         return ["-p", f"noise:={self.noise}", "-p", f"snr_db:={float(self.snr_db)}",
-                "-p", f"observability:={float(self.observability)}", "-p", f"filter_mode:={self.filter_mode}"]
+                "-p", f"observability:={float(self.observability)}", "-p", f"filter_mode:={self.filter_mode}",
+                *sum(extra, [])]
 
     def observer(self) -> str:
         """How the recogniser observes, in words."""
@@ -307,6 +319,10 @@ def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
                     help="wall seconds of simulation (counted once every node is up) after which the demo "
                     "stops even if the goal is not reached (default: %(default)s)")
     ap.add_argument("--model", default=None, help="TD3 checkpoint for navigator and recogniser (default: shipped)")
+    ap.add_argument("--agent-model", default=None, help="TD3 checkpoint the navigator drives with instead "
+                    "(the recogniser keeps --model): an observed robot that is not the recogniser's policy")
+    ap.add_argument("--temperature", type=float, default=None, help="the recogniser's temperature (default: its own)")
+    ap.add_argument("--score-floor", type=float, default=None, help="the recogniser's score_floor (default: its own)")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
     ap.add_argument("--noise", default="none", choices=NOISES, help="observation noise the recogniser sees "
                     "(default: none)")
@@ -320,6 +336,10 @@ def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
         FilterConfig(observability=a.observability, mode=a.filter_mode, noise=a.noise, snr_db=a.snr_db)
     except ValueError as e:
         ap.error(str(e))
+    if a.temperature is not None and not (math.isfinite(a.temperature) and a.temperature > 0):
+        ap.error(f"--temperature must be > 0, got {a.temperature}")
+    if a.score_floor is not None and not (math.isfinite(a.score_floor) and a.score_floor >= 0):
+        ap.error(f"--score-floor must be >= 0, got {a.score_floor}")
     if not (math.isfinite(a.rate) and 0 < a.rate <= 100):
         ap.error(f"--rate must be in (0, 100], got {a.rate}")
     if not (math.isfinite(a.timeout) and a.timeout > 0):
@@ -329,7 +349,7 @@ def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
     if a.domain_id is not None and not 0 <= a.domain_id <= 232:
         ap.error(f"--domain-id must be in 0..232, got {a.domain_id}")
     return DemoArgs(a.world, a.goal, a.seed, a.rate, Path(a.out), not a.no_record, a.timeout, a.model, a.domain_id,
-                    a.noise, a.snr_db, a.observability, a.filter_mode)
+                    a.noise, a.snr_db, a.observability, a.filter_mode, a.agent_model, a.temperature, a.score_floor)
 
 
 class ChildDied(RuntimeError):
@@ -390,9 +410,14 @@ def run(args: DemoArgs) -> int:
         print("demo: recognizer_node is not available in this install; running without live posteriors")
 
     model_args = ["-p", f"model:={args.model}"] if args.model else []
+    agent = args.agent_model or args.model
+    agent_args = ["-p", f"model:={agent}"] if agent else []
     print(f"demo: world {cfg.name}, true goal {true_name} ({true_goal.x:.1f}, {true_goal.y:.1f}), seed {args.seed}, "
           f"x{args.rate:g} real time, ROS_DOMAIN_ID={domain}, output {out}/", flush=True)
     print(f"demo: {args.observer()}", flush=True)
+    if args.agent_model:
+        print(f"demo: the robot drives with {args.agent_model}, the recogniser scores with "
+              f"{args.model or 'the shipped model'}", flush=True)
 
     import rclpy
     from rclpy.context import Context
@@ -423,7 +448,7 @@ def run(args: DemoArgs) -> int:
                      "-p", f"real_time_factor:={PAUSED_RTF}"])
         start("navigator_node", "gr_drl_ros.navigator_node", "navigator_node",
               ["--ros-args", "-p", f"world:={args.world}", "-p", f"goal_name:={true_name}",
-               "-p", f"goal_tolerance:={cfg.goal_tolerance}", "-p", "use_sim_time:=true", *model_args])
+               "-p", f"goal_tolerance:={cfg.goal_tolerance}", "-p", "use_sim_time:=true", *agent_args])
         if recognise:
             flat = ",".join(repr(float(v)) for g in cfg.goals for v in (g.x, g.y))
             start("recognizer_node", "gr_drl_ros.recognizer_node", "recognizer_node",

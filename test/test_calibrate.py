@@ -94,3 +94,20 @@ def test_a_bag_without_its_true_goal_is_refused_by_name(tmp_path):
     assert r.returncode == 2 and "missing" in r.stderr
     r = _run(str(REPO / "bags" / "static_G3"), "--tolerance", "-1")
     assert r.returncode == 2 and "--tolerance" in r.stderr
+
+
+def test_runs_of_another_robot_call_for_a_hotter_posterior_than_the_recognisers_own():
+    """On the shipped agent's bags the recogniser is right everywhere: the loss is lowest at the
+    bottom of the grid. On bags of a robot driven by another policy it is lowest well above the
+    default temperature, and lower there than at the default."""
+    own = json.loads(_run(*(str(REPO / "bags" / b) for b in ("static_G1", "dynamic_G2")), "--json").stdout)
+    other_bags = sorted(str(p) for p in (REPO / "bags").glob("other_agent_G*"))
+    assert len(other_bags) == 5
+    r = _run(*other_bags, "--json")
+    assert r.returncode == 0, r.stderr
+    other = json.loads(r.stdout)
+    default_T = 10.0
+    assert own["lowest"][0] == own["grid"][0][0]
+    assert other["lowest"][0] > 2 * default_T
+    at_default = min(other["grid"], key=lambda row: abs(row[0] - default_T))
+    assert other["log_loss"] < at_default[1] - 0.1

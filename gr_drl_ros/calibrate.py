@@ -3,7 +3,7 @@
 
     evaluate calibrate BAG [BAG ...] [--model PT] [--measure M] [--sigma S] [--critic-head H]
                            [--score-floor F] [--scan-denoise MODE] [--namespace NS] [--world W]
-                           [--json]
+                           [--tolerance NATS] [--json]
 
 The default temperature was fitted on drives of the recogniser's own policy; for a robot
 driven by anything else it is overconfident (docs/results.md, "Another agent"). Given a few
@@ -114,6 +114,9 @@ def main(argv: Optional[list[str]] = None) -> int:
     from gr_drl_ros.td3 import ModelLoadError, load_policy
 
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    if not (np.isfinite(args.tolerance) and args.tolerance >= 0):
+        print(f"evaluate calibrate: --tolerance {args.tolerance} must be >= 0", file=sys.stderr)
+        return 2
     points, per_bag = [], []
     try:
         rcfg = recognizer.RecognizerConfig(measure=args.measure, sigma=args.sigma, critic_head=args.critic_head,
@@ -134,9 +137,6 @@ def main(argv: Optional[list[str]] = None) -> int:
                             "observations": int(len(ev.t))})
     except (bag_io.BagError, ValueError, ModelLoadError, FileNotFoundError) as e:
         print(f"evaluate calibrate: {e}", file=sys.stderr)
-        return 2
-    if not (np.isfinite(args.tolerance) and args.tolerance >= 0):
-        print(f"evaluate calibrate: --tolerance {args.tolerance} must be >= 0", file=sys.stderr)
         return 2
     fit = fit_temperature(points, T_GRID[args.measure], tolerance=args.tolerance)
     res = {"measure": args.measure, "sigma": args.sigma, "score_floor": rcfg.floor, "bags": per_bag, **fit}

@@ -37,13 +37,20 @@ def default_signal_handling() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def spin_until_shutdown(node) -> None:
+def spin_until_shutdown(node, teardown_s: float = 5.0) -> None:
     """Spin ``node`` until Ctrl-C, SIGTERM or an external shutdown, then destroy it and shut rclpy down.
 
     The one shutdown path of the nodes (house style: try/spin/except/finally). A SIGINT that lands
     while Python runs a finaliser loses its KeyboardInterrupt; the executor then finds the context
     shut down and raises RCLError (a RuntimeError): that is a normal stop too. Anything else
     propagates after the clean-up.
+
+    The clean-up is bounded: on a loaded machine, destroying the node's DDS entities has been
+    seen to block for over a minute (CI: a recogniser ignored SIGINT and SIGTERM until launch
+    killed it). It runs in a thread; if it has not finished after ``teardown_s`` the process
+    says so on stderr and leaves with exit code 0 (it stopped as asked; nothing is left to
+    save). Should the block hold the interpreter itself, ``faulthandler`` ends the process a few
+    seconds later with every thread's traceback on stderr (exit code 1).
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -56,8 +63,38 @@ def spin_until_shutdown(node) -> None:
         if rclpy.ok():
             raise
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _bounded_teardown(node, teardown_s)
+
+
+def _bounded_teardown(node, limit_s: float) -> None:
+    import faulthandler
+    import threading
+
+    import rclpy
+
+    name = node.get_name()
+    failed: list = []
+
+    def work():
+        try:
+            node.destroy_node()
+            rclpy.try_shutdown()
+        except BaseException as e:  # re-raised in the caller's thread
+            failed.append(e)
+
+    faulthandler.dump_traceback_later(limit_s + 5.0, exit=True)
+    try:
+        th = threading.Thread(target=work, name="teardown", daemon=True)
+        th.start()
+        th.join(limit_s)
+        if th.is_alive():
+            print(f"{name}: shutting down the node's DDS entities took over {limit_s:g} s; leaving without "
+                  "waiting for it", file=sys.stderr, flush=True)
+            exit_now(0)
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+    if failed:
+        raise failed[0]
 
 
 def stop_flag_on_signals() -> dict:

@@ -71,3 +71,30 @@ def test_teardown_ends_a_node_the_test_kept_alive(ros):
     rclpy.try_shutdown(context=ros.context)
     assert "got: []" in _latched_seen(ros.domain_id, 4.0), "a destroyed node still serves its latched topic"
     assert node  # still referenced here: only the teardown ended it
+
+
+BLOCKING_TEARDOWN = r'''
+import sys, threading, time
+import rclpy
+from gr_drl_ros import process
+rclpy.init(domain_id=int(sys.argv[1]))
+node = rclpy.create_node("stuck")
+node.destroy_node = lambda: time.sleep(3600)  # DDS teardown that never returns
+threading.Timer(1.0, lambda: rclpy.try_shutdown()).start()  # an external shutdown ends the spin
+t0 = time.time()
+try:
+    process.spin_until_shutdown(node, teardown_s=1.0)
+finally:
+    print(f"not reached: returned after {time.time() - t0:.1f} s", flush=True)
+'''
+
+
+def test_a_teardown_that_blocks_does_not_keep_the_process_alive(ros):
+    """spin_until_shutdown bounds the node's clean-up: a destroy that never returns costs
+    ``teardown_s``, then the process leaves with exit code 0 and says why."""
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    r = subprocess.run([sys.executable, "-c", BLOCKING_TEARDOWN, str(ros.domain_id)], env=env,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, (r.stdout, r.stderr)
+    assert "stuck: shutting down the node's DDS entities took over 1 s" in r.stderr, r.stderr
+    assert "not reached" not in r.stdout

@@ -30,14 +30,14 @@ from typing import Optional, Sequence
 import numpy as np
 
 
-def fit_points(ev) -> tuple[np.ndarray, int, list]:
+def fit_points(ev) -> tuple[np.ndarray, int]:
     """The running scores a bag's evaluation scores the temperatures on.
 
     Args:
         ev: a :class:`gr_drl_ros.bag_eval.BagEvaluation` with its true goal known.
     Returns:
         (running scores at the fractions :data:`gr_drl_ros.metrics.FRACTIONS` of the final run
-        (F, G), the true goal's index, the goal ids).
+        (F, G), the true goal's index among the final goal set).
     Raises:
         ValueError: the bag has no true goal, or it is not among the final goal set.
     """
@@ -52,7 +52,7 @@ def fit_points(ev) -> tuple[np.ndarray, int, list]:
     dur = float(t[-1])
     idx = np.array([np.searchsorted(t, f * dur + 1e-9, "right") - 1 for f in FRACTIONS]).clip(0)
     scores = np.stack([ev.scores[rows[i]] for i in idx])
-    return scores, ids.index(ev.true_goal_id), ids
+    return scores, ids.index(ev.true_goal_id)
 
 
 def fit_temperature(points: Sequence[tuple[np.ndarray, int]], grid: Sequence[float],
@@ -127,7 +127,7 @@ def main(argv: Optional[list[str]] = None) -> int:
                 data = bag_eval.read_bag_data(bag, args.namespace)
                 world_goals, world_ids = bag_eval.node_goals(args.world, data)
                 ev = bag_eval.evaluate_data(data, policy, rcfg, None, world_goals, world_ids)
-                scores, y, ids = fit_points(ev)
+                scores, y = fit_points(ev)
             except ValueError as e:
                 raise ValueError(f"bag '{bag}': {e}") from None
             for p in ev.problems:

@@ -45,9 +45,10 @@ def spin_until_shutdown(node, teardown_s: float = 5.0) -> None:
     shut down and raises RCLError (a RuntimeError): that is a normal stop too. Anything else
     propagates after the clean-up.
 
-    The clean-up is bounded: on a loaded machine, destroying the node's DDS entities has been
-    seen to block for over a minute (CI: a recogniser ignored SIGINT and SIGTERM until launch
-    killed it). It runs in a thread; if it has not finished after ``teardown_s`` the process
+    The clean-up is bounded: on a loaded machine a node has been seen not to end for over a
+    minute after SIGINT and SIGTERM (CI: a recogniser, until launch killed it; where it blocked
+    was not recorded), and destroying its DDS entities is all the work left after the spin. It
+    runs in a thread; if it has not finished after ``teardown_s`` the process
     says so on stderr and leaves with exit code 0 (it stopped as asked; nothing is left to
     save). Should the block hold the interpreter itself, ``faulthandler`` ends the process a few
     seconds later with every thread's traceback on stderr (exit code 1).

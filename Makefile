@@ -7,8 +7,8 @@ SHELL := /bin/bash
 PYTHON ?= python3.11
 VENV := .venv
 PY := $(VENV)/bin/python
-# the shared tools (ros2cli sources): ../shared next to the checkout, else /work/shared
-SHARED ?= $(firstword $(wildcard $(abspath ../shared) /work/shared) $(abspath ../shared))
+# the shared tools (ros2cli sources): ../shared next to the checkout, or SHARED=... as given
+SHARED ?= $(abspath ../shared)
 STAMP := $(VENV)/.gr_drl_ros-stamp
 CLI_STAMP := $(VENV)/.gr_drl_ros-ros2cli-stamp
 

@@ -5,24 +5,25 @@ from glob import glob
 from setuptools import setup
 
 PACKAGE = "gr_drl_ros"
+SUBPACKAGES = ("core", "nodes", "bags", "evaluation", "training", "benchmarks")
 
 EXECUTABLES = {
-    "sim_node": "sim_bridge.sim_node:main",
-    "navigator_node": "gr_drl_ros.navigator_node:main",
-    "recognizer_node": "gr_drl_ros.recognizer_node:main",
-    "record_bag": "gr_drl_ros.record_bag:main",
-    "replay_bag": "gr_drl_ros.replay_bag:main",
-    "evaluate": "gr_drl_ros.evaluate:main",
-    "train_td3": "gr_drl_ros.train:main",
-    "validate_td3": "gr_drl_ros.validate_td3:main",
-    "benchmark": "gr_drl_ros.benchmark:main",
+    "sim_node": "gr_drl_ros.nodes.sim_node:main",
+    "navigator_node": "gr_drl_ros.nodes.navigator_node:main",
+    "recognizer_node": "gr_drl_ros.nodes.recognizer_node:main",
+    "record_bag": "gr_drl_ros.bags.record:main",
+    "replay_bag": "gr_drl_ros.bags.replay:main",
+    "evaluate": "gr_drl_ros.evaluation.cli:main",
+    "train_td3": "gr_drl_ros.training.train:main",
+    "validate_td3": "gr_drl_ros.training.validate_td3:main",
+    "benchmark": "gr_drl_ros.benchmarks.cli:main",
     "demo": "gr_drl_ros.demo:main",
 }
 
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE, f"{PACKAGE}.benchmarks", "sim_bridge"],
+    packages=[PACKAGE, "sim_bridge"] + [f"{PACKAGE}.{sub}" for sub in SUBPACKAGES],
     package_data={"sim_bridge": ["worlds/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),

@@ -1,4 +1,4 @@
-# Parameters of sim_node (defaults are in code, sim_bridge/sim_node.py; this file only
+# Parameters of sim_node (defaults are in code, gr_drl_ros/nodes/sim_node.py; this file only
 # overrides). Use: sim_node --ros-args --params-file config/sim_node.yaml
 # "/**" matches the node under any name or namespace (several robots share the file).
 /**:

@@ -60,8 +60,8 @@ import numpy as np
 
 # the domain-id lock files are shared with the test suite's allocator, so demo runs and test
 # runs on one machine never pick the same domain
-from gr_drl_ros.domain_ids import DOMAIN_LOCK_DIR, allocate_domain_id  # noqa: F401
-from gr_drl_ros.process import default_signal_handling
+from gr_drl_ros.nodes.domain_ids import DOMAIN_LOCK_DIR, allocate_domain_id  # noqa: F401
+from gr_drl_ros.nodes.process import default_signal_handling
 
 PAUSED_RTF = 0.001  #: the simulator's real-time factor until every node is up
 GRACE_S = 1.5  #: wall seconds to keep listening after the goal is reached
@@ -143,8 +143,8 @@ class Summary:
 
 
 def summarise(log: PosteriorLog, true_name: Optional[str], reached: bool, duration_s: float) -> Summary:
-    """Final estimate and recognition time (:func:`gr_drl_ros.metrics.recognition_time`)."""
-    from gr_drl_ros.metrics import Trace, convergence_point, recognition_time
+    """Final estimate and recognition time (:func:`gr_drl_ros.core.metrics.recognition_time`)."""
+    from gr_drl_ros.core.metrics import Trace, convergence_point, recognition_time
 
     if not log.rows:
         return Summary(true_name, None, math.nan, math.nan, math.nan, math.nan, reached, duration_s, 0)
@@ -304,7 +304,7 @@ class DemoArgs:
 
 
 def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
-    from gr_drl_ros.filters import MODES, NOISES, FilterConfig  # (imports torch: not at module level)
+    from gr_drl_ros.core.filters import MODES, NOISES, FilterConfig  # (imports torch: not at module level)
 
     ap = argparse.ArgumentParser(prog="demo", description="Live goal recognition demo: simulator, navigator, "
                                  "recogniser and recorder as separate ROS 2 processes; writes <out>/demo.png.")
@@ -402,10 +402,10 @@ def run(args: DemoArgs) -> int:
         os.environ[k] = env[k]
 
     record = args.record
-    if record and not _available("gr_drl_ros.record_bag"):
+    if record and not _available("gr_drl_ros.bags.record"):
         print("demo: record_bag is not available in this install; not recording (use --no-record to silence)")
         record = False
-    recognise = _available("gr_drl_ros.recognizer_node")
+    recognise = _available("gr_drl_ros.nodes.recognizer_node")
     if not recognise:
         print("demo: recognizer_node is not available in this install; running without live posteriors")
 
@@ -438,20 +438,20 @@ def run(args: DemoArgs) -> int:
         if record:
             if bag_dir.exists():
                 shutil.rmtree(bag_dir)
-            from gr_drl_ros import qos
-            from gr_drl_ros.record_bag import DEFAULT_TOPICS
+            from gr_drl_ros.nodes import qos
+            from gr_drl_ros.bags.record import DEFAULT_TOPICS
 
             topics = list(DEFAULT_TOPICS) + [t for t in (qos.TRUE_GOAL_NAME,) if t not in DEFAULT_TOPICS]
-            start("record_bag", "gr_drl_ros.record_bag", "record_bag", ["-o", str(bag_dir), *topics])
-        start("sim_node", "sim_bridge.sim_node", "sim_node",
+            start("record_bag", "gr_drl_ros.bags.record", "record_bag", ["-o", str(bag_dir), *topics])
+        start("sim_node", "gr_drl_ros.nodes.sim_node", "sim_node",
                     ["--ros-args", "-p", f"world:={args.world}", "-p", f"seed:={args.seed}",
                      "-p", f"real_time_factor:={PAUSED_RTF}"])
-        start("navigator_node", "gr_drl_ros.navigator_node", "navigator_node",
+        start("navigator_node", "gr_drl_ros.nodes.navigator_node", "navigator_node",
               ["--ros-args", "-p", f"world:={args.world}", "-p", f"goal_name:={true_name}",
                "-p", f"goal_tolerance:={cfg.goal_tolerance}", "-p", "use_sim_time:=true", *agent_args])
         if recognise:
             flat = ",".join(repr(float(v)) for g in cfg.goals for v in (g.x, g.y))
-            start("recognizer_node", "gr_drl_ros.recognizer_node", "recognizer_node",
+            start("recognizer_node", "gr_drl_ros.nodes.recognizer_node", "recognizer_node",
                   ["--ros-args", "-p", f"goals:=[{flat}]", "-p", f"goal_ids:={json.dumps(names)}",
                    "-p", "use_sim_time:=true", *args.recognizer_filter_args(), *model_args])
 
@@ -549,8 +549,8 @@ class _DemoGraph:
         from sensor_msgs.msg import JointState, LaserScan
         from std_msgs.msg import String
 
-        from gr_drl_ros import qos
-        from gr_drl_ros.conversions import odom_pose, scan_ranges, stamp_to_sec
+        from gr_drl_ros.nodes import qos
+        from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges, stamp_to_sec
 
         self.node = rclpy.create_node("demo", context=ctx)
         self.ex = SingleThreadedExecutor(context=ctx)
@@ -612,7 +612,7 @@ class _DemoGraph:
     def wait_ready(self, expected: set, children: list[Child], timeout: float, estimates: bool) -> None:
         """Until every expected node subscribes to the scan, the simulator publishes it and
         (``estimates``) the recogniser's ``goal_estimate`` publisher is seen."""
-        from gr_drl_ros import qos
+        from gr_drl_ros.nodes import qos
 
         deadline = time.time() + timeout
         name = self.node.resolve_topic_name(self._scan_topic)

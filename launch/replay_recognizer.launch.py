@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from gr_drl_ros.launch_util import node_executable
+from gr_drl_ros.nodes.launch_util import node_executable
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription, OpaqueFunction
 from launch.launch_description_sources import PythonLaunchDescriptionSource

@@ -2,7 +2,7 @@
 laser, collisions, static obstacles and obstacles that wander.
 
 This is the single implementation of kinematics, laser and collision: the training
-environment (:mod:`gr_drl_ros.nav_env`), the offline evaluator and ``sim_node`` all step a
+environment (:mod:`gr_drl_ros.training.nav_env`), the offline evaluator and ``sim_node`` all step a
 :class:`World`. PyBullet runs in DIRECT mode and is only used for geometry (ray casts and
 closest-point queries); the robot is kinematic, integrated exactly along its arc at the
 control period. No rclpy here.

@@ -1,6 +1,6 @@
 """Shared helpers for tests that run real ROS 2 nodes over DDS on the loopback.
 
-- :func:`allocate_domain_id` (from :mod:`gr_drl_ros.domain_ids`) hands out a ROS_DOMAIN_ID no
+- :func:`allocate_domain_id` (from :mod:`gr_drl_ros.nodes.domain_ids`) hands out a ROS_DOMAIN_ID no
   other concurrent test run, demo or benchmark holds, so they never cross-talk.
 - :func:`ros_env` builds the environment for child processes: loopback discovery, the
   domain id, a log dir, the venv on PATH and in AMENT_PREFIX_PATH.
@@ -19,8 +19,8 @@ import time
 from pathlib import Path
 from typing import Callable, Optional
 
-from gr_drl_ros.process import default_signal_handling
-from gr_drl_ros.domain_ids import allocate_domain_id  # noqa: F401  (re-exported for conftest)
+from gr_drl_ros.nodes.process import default_signal_handling
+from gr_drl_ros.nodes.domain_ids import allocate_domain_id  # noqa: F401  (re-exported for conftest)
 
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent

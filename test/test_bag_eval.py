@@ -1,4 +1,4 @@
-"""Offline recognition over bags (gr_drl_ros/bag_eval.py): decoding, pairing, the recogniser's
+"""Offline recognition over bags (gr_drl_ros/evaluation/bag.py): decoding, pairing, the recogniser's
 time rules, equality with the online recogniser, the CLI and its errors on bad bags."""
 
 from __future__ import annotations
@@ -11,7 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gr_drl_ros import paths, bag_eval, bag_io
+from gr_drl_ros import paths
+
+from gr_drl_ros.evaluation import bag as bag_eval
+
+from gr_drl_ros.bags import io as bag_io
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -19,8 +23,8 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def small_model(tmp_path_factory):
     """A real (untrained) checkpoint for the test map's robot and laser."""
-    from gr_drl_ros.nav_env import spec_for
-    from gr_drl_ros.td3 import TD3, TD3Config
+    from gr_drl_ros.training.nav_env import spec_for
+    from gr_drl_ros.core.td3 import TD3, TD3Config
     from sim_bridge.world_config import load_world
 
     path = tmp_path_factory.mktemp("model") / "small.pt"
@@ -35,7 +39,7 @@ def _odom(t: float, x: float, y: float, yaw: float, frame="odom", child="base_li
     from nav_msgs.msg import Odometry
     from rclpy.serialization import serialize_message
 
-    from gr_drl_ros.conversions import sec_to_stamp, yaw_to_quaternion
+    from gr_drl_ros.nodes.conversions import sec_to_stamp, yaw_to_quaternion
 
     m = Odometry()
     sec_to_stamp(t, m.header.stamp)
@@ -51,7 +55,7 @@ def _scan(t: float, ranges, frame="base_scan", rmin=0.1, rmax=7.0) -> bytes:
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import LaserScan
 
-    from gr_drl_ros.conversions import sec_to_stamp
+    from gr_drl_ros.nodes.conversions import sec_to_stamp
 
     m = LaserScan()
     sec_to_stamp(t, m.header.stamp)
@@ -71,7 +75,7 @@ def _twist(v: float, w: float) -> bytes:
 
 
 def test_topic_names_are_the_nodes_names():
-    from gr_drl_ros import qos
+    from gr_drl_ros.nodes import qos
 
     assert qos.ODOM is bag_eval.ODOM and qos.CMD_VEL is bag_eval.CMD_VEL and qos.SCAN == "scan"
     assert bag_eval.REQUIRED == ("odom", "scan", "cmd_vel")
@@ -82,7 +86,7 @@ def test_vectorised_decoders_equal_rclpy():
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import LaserScan
 
-    from gr_drl_ros.conversions import odom_pose, scan_ranges, stamp_to_sec
+    from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges, stamp_to_sec
 
     rng = np.random.default_rng(1)
     frames = ["odom", "o", "map_frame_long", "abc"]  # string lengths change the offsets
@@ -182,8 +186,8 @@ def test_offline_equals_online_recognizer(tmp_path, small_model, loop, monkeypat
     under the node's rules: a new goal set and a jump back in time restart it (scores and
     prev_cmd); the observation time is the odometry stamp. In order, evaluate_data takes
     its loop-free bookkeeping; with the jump, the message-by-message loop."""
-    from gr_drl_ros.recognizer import Observation, Recognizer, RecognizerConfig
-    from gr_drl_ros.td3 import load_policy
+    from gr_drl_ros.core.recognizer import Observation, Recognizer, RecognizerConfig
+    from gr_drl_ros.core.td3 import load_policy
     from sim_bridge.world_config import load_world
 
     info = _drive_bag(tmp_path / "b", goal_switch=True, loop=loop)
@@ -222,7 +226,7 @@ def test_offline_equals_online_recognizer(tmp_path, small_model, loop, monkeypat
 
 def test_cli_writes_csv_and_plot(tmp_path, small_model):
     _drive_bag(tmp_path / "b", steps=30)
-    out = subprocess.run([sys.executable, "-m", "gr_drl_ros.bag_eval", str(tmp_path / "b"), "--model",
+    out = subprocess.run([sys.executable, "-m", "gr_drl_ros.evaluation.bag", str(tmp_path / "b"), "--model",
                           str(small_model), "--out", str(tmp_path / "ev"), "--plot", "--observability", "0.5"],
                          capture_output=True, text=True, cwd=REPO, timeout=300)
     assert out.returncode == 0, out.stderr
@@ -288,7 +292,7 @@ def test_core_imports_without_rclpy(tmp_path, small_model):
     _drive_bag(tmp_path / "b", steps=10)
     code = ("import sys; sys.modules['rclpy'] = None\n"
             "for m in ('geometry_msgs', 'nav_msgs', 'sensor_msgs', 'std_msgs'): sys.modules[m] = None\n"
-            "from gr_drl_ros import bag_eval\n"
+            "from gr_drl_ros.evaluation import bag as bag_eval\n"
             f"sys.exit(bag_eval.main([{str(tmp_path / 'b')!r}, '--model', {str(small_model)!r}]))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=300)
     assert out.returncode == 0, out.stderr
@@ -306,8 +310,8 @@ RECORDED_WITH = dict(measure="maxutil", critic_head="q1", temperature=1.0, sigma
 def test_shipped_bag_reproduces_the_live_posteriors(name):
     """Offline recognition of a bag recorded from the live demo gives the posteriors the live
     recognizer_node published in it (its goal_estimate), and ends on the bag's true goal."""
-    from gr_drl_ros.recognizer import RecognizerConfig
-    from gr_drl_ros.td3 import load_policy
+    from gr_drl_ros.core.recognizer import RecognizerConfig
+    from gr_drl_ros.core.td3 import load_policy
 
     path = REPO / "bags" / name
     data = bag_eval.read_bag_data(path)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from gr_drl_ros import bag_io
+from gr_drl_ros.bags import io as bag_io
 
 REPO = Path(__file__).resolve().parents[1]
 SCAN_T = "sensor_msgs/msg/LaserScan"
@@ -352,7 +352,7 @@ def test_writer_refuses_bad_input(tmp_path):
 
 def test_core_imports_without_rclpy(tmp_path):
     code = ("import sys; sys.modules['rclpy'] = None\n"
-            "from gr_drl_ros import bag_io\n"
+            "from gr_drl_ros.bags import io as bag_io\n"
             f"w = bag_io.BagWriter({str(tmp_path / 'p')!r}); w.add_topic('/clock', 'rosgraph_msgs/msg/Clock')\n"
             "from rosbags.typesys.stores.ros2_jazzy import rosgraph_msgs__msg__Clock as C, builtin_interfaces__msg__Time as T\n"
             "w.write('/clock', 5, bag_io.serialize(C(T(1, 2)), 'rosgraph_msgs/msg/Clock')); w.close()\n"

@@ -1,4 +1,4 @@
-"""The cost-based (Masters and Sardina style) baseline on constructed grids (gr_drl_ros.baselines)."""
+"""The cost-based (Masters and Sardina style) baseline on constructed grids (gr_drl_ros.core.baselines)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gr_drl_ros.baselines import CostConfig, CostRecognizer, OccupancyGrid, distance_field
+from gr_drl_ros.core.baselines import CostConfig, CostRecognizer, OccupancyGrid, distance_field
 from sim_bridge.world_config import load_world, parse_world
 
 

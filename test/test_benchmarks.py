@@ -14,7 +14,7 @@ from gr_drl_ros.paths import SOURCE_ROOT
 
 def _run(*args: str) -> list[dict]:
     env = {**os.environ, "PYTHONPATH": str(SOURCE_ROOT)}
-    p = subprocess.run([sys.executable, "-m", "gr_drl_ros.benchmark", *args, "--json"], capture_output=True,
+    p = subprocess.run([sys.executable, "-m", "gr_drl_ros.benchmarks.cli", *args, "--json"], capture_output=True,
                        text=True, timeout=300, env=env, cwd=SOURCE_ROOT)
     assert p.returncode == 0, p.stdout + p.stderr
     return [json.loads(line) for line in p.stdout.splitlines() if line.startswith("{")]

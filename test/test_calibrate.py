@@ -12,15 +12,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gr_drl_ros import bag_eval, bag_io, calibrate, paths
-from gr_drl_ros.metrics import FRACTIONS, log_loss
+from gr_drl_ros.evaluation import bag as bag_eval
+
+from gr_drl_ros.bags import io as bag_io
+
+from gr_drl_ros.evaluation import calibrate
+
+from gr_drl_ros import paths
+from gr_drl_ros.core.metrics import FRACTIONS, log_loss
 
 REPO = Path(__file__).resolve().parents[1]
 GRID = np.logspace(-2, 3, 11)
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "gr_drl_ros.evaluate", "calibrate", *args], cwd=REPO,
+    return subprocess.run([sys.executable, "-m", "gr_drl_ros.evaluation.cli", "calibrate", *args], cwd=REPO,
                           capture_output=True, text=True, timeout=300)
 
 
@@ -48,8 +54,8 @@ def test_a_recogniser_that_is_wrong_gets_a_hot_posterior():
 
 
 def test_calibrate_the_shipped_bags_equals_evaluate_bag_at_the_chosen_temperature():
-    from gr_drl_ros.recognizer import RecognizerConfig
-    from gr_drl_ros.td3 import load_policy
+    from gr_drl_ros.core.recognizer import RecognizerConfig
+    from gr_drl_ros.core.td3 import load_policy
 
     bags = [REPO / "bags" / "static_G3", REPO / "bags" / "dynamic_G5"]
     r = _run(*map(str, bags), "--json")

@@ -19,7 +19,7 @@ EVALUATE = str(ROOT / ".venv" / "bin" / "evaluate")
 @pytest.fixture(scope="module")
 def tiny_model(tmp_path_factory) -> Path:
     """A tiny checkpoint trained here (the brief's recipe, ~10 s)."""
-    from gr_drl_ros.train import TrainConfig, train
+    from gr_drl_ros.training.train import TrainConfig, train
 
     out = tmp_path_factory.mktemp("tiny_td3")
     train(TrainConfig(total_steps=600, start_steps=200, eval_every=600, eval_episodes=2, batch_size=32,
@@ -162,7 +162,7 @@ def test_bag_subcommand_dispatches_to_the_bag_evaluator(tmp_path):
 
 
 def test_trajectories_are_seeded_balanced_and_cached(tiny_model, tmp_path):
-    from gr_drl_ros.trajectories import balanced_goals, generate, load_or_generate
+    from gr_drl_ros.evaluation.trajectories import balanced_goals, generate, load_or_generate
     from sim_bridge.world_config import load_world
 
     g = balanced_goals(100, 5, 0)

@@ -10,9 +10,9 @@ import sys
 import numpy as np
 import pytest
 
-from gr_drl_ros.filters import (FilterConfig, ObservationFilter, add_noise, delivery_mask,
+from gr_drl_ros.core.filters import (FilterConfig, ObservationFilter, add_noise, delivery_mask,
                                 filter_arrays, streams)
-from gr_drl_ros.recognizer import Observation
+from gr_drl_ros.core.recognizer import Observation
 
 
 def runs_of(mask: np.ndarray, value: bool) -> np.ndarray:
@@ -169,6 +169,6 @@ def test_bad_config_is_refused_with_the_field(kw, field):
 
 def test_core_imports_without_rclpy():
     code = ("import sys; sys.modules['rclpy'] = None; "
-            "import gr_drl_ros.filters, gr_drl_ros.recognizer; print('ok')")
+            "import gr_drl_ros.core.filters, gr_drl_ros.core.recognizer; print('ok')")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "ok" in r.stdout, r.stderr

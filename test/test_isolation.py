@@ -11,7 +11,7 @@ import sys
 import pytest
 
 from conftest import _destroy_nodes
-from gr_drl_ros import domain_ids
+from gr_drl_ros.nodes import domain_ids
 
 pytestmark = pytest.mark.ros
 
@@ -76,7 +76,7 @@ def test_teardown_ends_a_node_the_test_kept_alive(ros):
 BLOCKING_TEARDOWN = r'''
 import sys, threading, time
 import rclpy
-from gr_drl_ros import process
+from gr_drl_ros.nodes import process
 rclpy.init(domain_id=int(sys.argv[1]))
 node = rclpy.create_node("stuck")
 node.destroy_node = lambda: time.sleep(3600)  # DDS teardown that never returns

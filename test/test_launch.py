@@ -16,7 +16,7 @@ import signal
 import subprocess
 import time
 from pathlib import Path
-from gr_drl_ros.process import default_signal_handling
+from gr_drl_ros.nodes.process import default_signal_handling
 
 import pytest
 import yaml
@@ -236,7 +236,7 @@ def test_two_robots_each_recognised_on_its_own(ros, colcon_ws, launcher):  # noq
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
-    from gr_drl_ros import qos
+    from gr_drl_ros.nodes import qos
 
     goals = {"robot1": "G5", "robot2": "G4"}
     two = launcher("two_robots.launch.py", *(f"{ns}_goal:={g}" for ns, g in goals.items()))
@@ -289,7 +289,7 @@ def test_replay_recognizer_launch_on_shipped_bag(ros, colcon_ws, launcher):  # n
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
 
-    from gr_drl_ros import qos
+    from gr_drl_ros.nodes import qos
 
     bags = sorted(p.parent for p in (REPO / "bags").glob("*/metadata.yaml"))
     assert bags, f"no shipped bag under {REPO / 'bags'}"

@@ -1,4 +1,4 @@
-"""Metrics on hand-made predictions with known answers (gr_drl_ros.metrics)."""
+"""Metrics on hand-made predictions with known answers (gr_drl_ros.core.metrics)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from gr_drl_ros import metrics as M
+from gr_drl_ros.core import metrics as M
 
 
 def test_top1_confusion_and_macro_prf_known_case():
@@ -140,7 +140,7 @@ def test_trace_validation():
 
 def test_evaluation_cores_import_without_rclpy():
     code = ("import sys; sys.modules['rclpy'] = None\n"
-            "import gr_drl_ros.metrics, gr_drl_ros.baselines, gr_drl_ros.trajectories, gr_drl_ros.evaluate\n"
+            "import gr_drl_ros.core.metrics, gr_drl_ros.core.baselines, gr_drl_ros.evaluation.trajectories, gr_drl_ros.evaluation.cli\n"
             "print('ok')")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "ok" in r.stdout, r.stderr

@@ -1,4 +1,4 @@
-"""The navigator core (gr_drl_ros/navigator.py): no rclpy, real models, real worlds."""
+"""The navigator core (gr_drl_ros/core/navigator.py): no rclpy, real models, real worlds."""
 
 from __future__ import annotations
 
@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from gr_drl_ros import paths
-from gr_drl_ros.nav_env import NavEnv, spec_for
-from gr_drl_ros.navigator import (BadInput, NavGoal, Navigator, compute_command, drive, load_for,
+from gr_drl_ros.training.nav_env import NavEnv, spec_for
+from gr_drl_ros.core.navigator import (BadInput, NavGoal, Navigator, compute_command, drive, load_for,
                                   spec_mismatches)
-from gr_drl_ros.state import StateSpec, action_to_cmd
-from gr_drl_ros.td3 import TD3, ModelLoadError, TD3Config
+from gr_drl_ros.core.state import StateSpec, action_to_cmd
+from gr_drl_ros.core.td3 import TD3, ModelLoadError, TD3Config
 from sim_bridge.world import World
 from sim_bridge.world_config import load_world
 
@@ -37,7 +37,7 @@ def small_model(tmp_path_factory, test_map):
 
 def test_core_imports_without_rclpy():
     code = ("import sys; sys.modules['rclpy'] = None; sys.modules['geometry_msgs'] = None\n"
-            "import gr_drl_ros.navigator\nprint('ok')")
+            "import gr_drl_ros.core.navigator\nprint('ok')")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().endswith("ok")

@@ -16,12 +16,12 @@ import time
 import numpy as np
 import pytest
 
-from gr_drl_ros import qos
-from gr_drl_ros.conversions import scan_ranges, yaw_to_quaternion
-from gr_drl_ros.nav_env import spec_for
-from gr_drl_ros.navigator import NavGoal, compute_command, load_for
-from gr_drl_ros.state import StateSpec
-from gr_drl_ros.td3 import TD3, TD3Config
+from gr_drl_ros.nodes import qos
+from gr_drl_ros.nodes.conversions import scan_ranges, yaw_to_quaternion
+from gr_drl_ros.training.nav_env import spec_for
+from gr_drl_ros.core.navigator import NavGoal, compute_command, load_for
+from gr_drl_ros.core.state import StateSpec
+from gr_drl_ros.core.td3 import TD3, TD3Config
 from ros_helpers import spin_until
 from sim_bridge.world_config import load_world
 
@@ -230,7 +230,7 @@ class Watcher:
         from rclpy.executors import SingleThreadedExecutor
         from std_msgs.msg import String
 
-        from gr_drl_ros.conversions import odom_pose
+        from gr_drl_ros.nodes.conversions import odom_pose
 
         self.node = rclpy.create_node("watcher", context=ros.context)
         self.ex = SingleThreadedExecutor(context=ros.context)

@@ -12,14 +12,14 @@ import pytest
 import torch
 
 from gr_drl_ros import paths
-from gr_drl_ros.filters import FilterConfig, delivery_mask
-from gr_drl_ros.nav_env import NavEnv
-from gr_drl_ros.recognizer import (MEASURES, Observation, floor_scores, Recognizer, RecognizerConfig,
+from gr_drl_ros.core.filters import FilterConfig, delivery_mask
+from gr_drl_ros.training.nav_env import NavEnv
+from gr_drl_ros.core.recognizer import (MEASURES, Observation, floor_scores, Recognizer, RecognizerConfig,
                                    observations_to_arrays, posteriors_from_scores, score_batch,
                                    score_states)
-from gr_drl_ros.scan_denoise import ScanDenoise
-from gr_drl_ros.state import StateSpec, build_states, cmd_to_action, laser_sectors
-from gr_drl_ros.td3 import TD3, TD3Config, load_policy
+from gr_drl_ros.core.scan_denoise import ScanDenoise
+from gr_drl_ros.core.state import StateSpec, build_states, cmd_to_action, laser_sectors
+from gr_drl_ros.core.td3 import TD3, TD3Config, load_policy
 from sim_bridge.world_config import load_world, parse_world
 
 GOALS = np.array([[3.6, 3.8], [4.0, 1.4], [4.0, -1.4], [3.6, -3.8], [0.4, 4.2]])

@@ -25,11 +25,13 @@ from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState, LaserScan
 from visualization_msgs.msg import MarkerArray
 
-from gr_drl_ros import paths, qos
-from gr_drl_ros.conversions import quaternion_to_yaw, sec_to_stamp, stamp_to_sec, yaw_to_quaternion
-from gr_drl_ros.recognizer import Observation, Recognizer, RecognizerConfig
-from gr_drl_ros.state import StateSpec
-from gr_drl_ros.td3 import TD3, TD3Config, load_policy
+from gr_drl_ros import paths
+
+from gr_drl_ros.nodes import qos
+from gr_drl_ros.nodes.conversions import quaternion_to_yaw, sec_to_stamp, stamp_to_sec, yaw_to_quaternion
+from gr_drl_ros.core.recognizer import Observation, Recognizer, RecognizerConfig
+from gr_drl_ros.core.state import StateSpec
+from gr_drl_ros.core.td3 import TD3, TD3Config, load_policy
 from ros_helpers import spin_until
 
 TEST_GOALS = np.array([[3.6, 3.8], [4.0, 1.4], [4.0, -1.4], [3.6, -3.8], [0.4, 4.2]])

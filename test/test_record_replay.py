@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from gr_drl_ros import bag_io
+from gr_drl_ros.bags import io as bag_io
 from ros_helpers import spin_until
 
 
@@ -43,7 +43,7 @@ def test_record_sigint_keeps_every_message(ros):
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import LaserScan
 
-    from gr_drl_ros import qos
+    from gr_drl_ros.nodes import qos
 
     node = rclpy.create_node("src", namespace="/robot1", context=ros.context)
     goals = node.create_publisher(PoseArray, qos.CANDIDATE_GOALS, qos.LATCHED_QOS)
@@ -122,7 +122,7 @@ def test_record_sigkill_keeps_everything_flushed(ros):
     import rclpy
     from std_msgs.msg import Int64
 
-    from gr_drl_ros import qos
+    from gr_drl_ros.nodes import qos
 
     node = rclpy.create_node("src", context=ros.context)
     pub = node.create_publisher(Int64, qos.COLLISION + "_count", qos.RELIABLE_QOS)
@@ -167,7 +167,7 @@ def test_record_splits_by_duration_with_params(ros):
     from rosbags.highlevel import AnyReader
     from std_msgs.msg import Int64
 
-    from gr_drl_ros import qos
+    from gr_drl_ros.nodes import qos
 
     node = rclpy.create_node("src", context=ros.context)
     pub = node.create_publisher(Int64, "ticks", qos.RELIABLE_QOS)
@@ -210,7 +210,7 @@ def test_replay_timing_topics_remap_qos_and_clock(ros):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Int64
 
-    from gr_drl_ros import qos
+    from gr_drl_ros.nodes import qos
 
     from rosbags.typesys.stores.ros2_jazzy import (builtin_interfaces__msg__Time as Time,
                                                    geometry_msgs__msg__PoseArray as RPoseArray,
@@ -281,7 +281,7 @@ def test_replay_shipped_bag_into_recognizer_node(ros):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    from gr_drl_ros import qos
+    from gr_drl_ros.nodes import qos
 
     bag_path = REPO / "bags" / "static_G3"
     bag = bag_io.open_bag(bag_path)

@@ -1,4 +1,4 @@
-"""The laser denoiser in front of the recogniser (gr_drl_ros.scan_denoise): the noise estimate,
+"""The laser denoiser in front of the recogniser (gr_drl_ros.core.scan_denoise): the noise estimate,
 the median, the ``auto`` switch and its wiring into the recogniser. Pure tests: no rclpy."""
 
 from __future__ import annotations
@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gr_drl_ros.filters import FilterConfig, filter_arrays
-from gr_drl_ros.recognizer import Observation, Recognizer, RecognizerConfig, score_batch
-from gr_drl_ros.scan_denoise import ScanDenoise, estimate_noise, exceeds, median_beams
-from gr_drl_ros.state import StateSpec, laser_sectors
-from gr_drl_ros.td3 import TD3, TD3Config, load_policy
+from gr_drl_ros.core.filters import FilterConfig, filter_arrays
+from gr_drl_ros.core.recognizer import Observation, Recognizer, RecognizerConfig, score_batch
+from gr_drl_ros.core.scan_denoise import ScanDenoise, estimate_noise, exceeds, median_beams
+from gr_drl_ros.core.state import StateSpec, laser_sectors
+from gr_drl_ros.core.td3 import TD3, TD3Config, load_policy
 from sim_bridge.world import World
 from sim_bridge.world_config import load_world
 

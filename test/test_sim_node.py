@@ -23,8 +23,8 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from gr_drl_ros import qos
-from gr_drl_ros.conversions import odom_pose, stamp_to_sec
+from gr_drl_ros.nodes import qos
+from gr_drl_ros.nodes.conversions import odom_pose, stamp_to_sec
 from ros_helpers import spin_until
 from sim_bridge.world import World
 from sim_bridge.world_config import load_world

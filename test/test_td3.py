@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import torch
 
-from gr_drl_ros.state import StateSpec
-from gr_drl_ros.td3 import TD3, ModelLoadError, ReplayBuffer, TD3Config, load_policy
+from gr_drl_ros.core.state import StateSpec
+from gr_drl_ros.core.td3 import TD3, ModelLoadError, ReplayBuffer, TD3Config, load_policy
 
 SPEC = StateSpec()
 CFG = TD3Config(hidden1=32, hidden2=32, batch_size=16)

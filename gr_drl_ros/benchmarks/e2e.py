@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gr_drl_ros.process import default_signal_handling
+from gr_drl_ros.nodes.process import default_signal_handling
 from gr_drl_ros import paths
-from gr_drl_ros.domain_ids import allocate_domain_id
+from gr_drl_ros.nodes.domain_ids import allocate_domain_id
 
 def _allocate_domain(requested: int | None) -> tuple[int, Path | None]:
     """The requested domain id, or one nobody else on this machine holds (201..230)."""
@@ -96,8 +96,8 @@ def _measure(args, proc, domain: int):
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState, LaserScan
 
-    from gr_drl_ros import qos
-    from gr_drl_ros.conversions import sec_to_stamp, stamp_to_sec
+    from gr_drl_ros.nodes import qos
+    from gr_drl_ros.nodes.conversions import sec_to_stamp, stamp_to_sec
 
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain)

@@ -6,8 +6,8 @@
 Three figures, each the best of ``--rounds`` (the machine is shared and noisy):
 
 - ``read``: opening the bag and decoding odometry, scans and commands into paired arrays
-  (:func:`gr_drl_ros.bag_eval.read_bag_data`), in observations/s and messages/s;
-- ``recognise``: :func:`gr_drl_ros.bag_eval.evaluate_data` (the node's bookkeeping, one
+  (:func:`gr_drl_ros.evaluation.bag.read_bag_data`), in observations/s and messages/s;
+- ``recognise``: :func:`gr_drl_ros.evaluation.bag.evaluate_data` (the node's bookkeeping, one
   batched critic pass per goal set, cumulative posteriors) over the bag's observations
   repeated end to end up to ``--observations`` (time shifted so every repeat is a fresh
   stretch of the same run), in observations/s. Target: >= 50,000 observations/s;
@@ -24,7 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
-from gr_drl_ros import bag_eval, bag_io, paths
+from gr_drl_ros.evaluation import bag as bag_eval
+
+from gr_drl_ros.bags import io as bag_io
+
+from gr_drl_ros import paths
 from gr_drl_ros.paths import SOURCE_ROOT
 
 DEFAULT_BAG = SOURCE_ROOT / "bags" / "static_G3"
@@ -50,8 +54,8 @@ def tile(data: bag_eval.BagData, n_obs: int) -> bag_eval.BagData:
 
 
 def main(argv=None) -> int:
-    from gr_drl_ros.recognizer import MEASURES, RecognizerConfig
-    from gr_drl_ros.td3 import ModelLoadError, load_policy
+    from gr_drl_ros.core.recognizer import MEASURES, RecognizerConfig
+    from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
     ap = argparse.ArgumentParser(prog="benchmark offline", description=__doc__.split("\n\n")[0])
     ap.add_argument("--bag", default=str(DEFAULT_BAG))

@@ -8,7 +8,7 @@
 - The offline path (``score_batch`` + ``posteriors_from_scores`` over 300-step trajectories,
   5 goals): observations per second, clean scans, and noisy ones for ``likelihood``.
 
-- With ``--accuracy N``: N actor drives on the static test map (``gr_drl_ros.trajectories``,
+- With ``--accuracy N``: N actor drives on the static test map (``gr_drl_ros.evaluation.trajectories``,
   seeds 0..N-1, balanced true goals), clean and fully observed; the fraction whose final
   argmax is the true goal, per measure and critic head. (Not a speed figure, but the one that
   chose the defaults; the evaluator's tables are the full picture.)
@@ -25,9 +25,9 @@ import time
 import numpy as np
 
 from gr_drl_ros import paths
-from gr_drl_ros.recognizer import (MEASURES, Observation, Recognizer, RecognizerConfig,
+from gr_drl_ros.core.recognizer import (MEASURES, Observation, Recognizer, RecognizerConfig,
                                    posteriors_from_scores, score_batch)
-from gr_drl_ros.td3 import ModelLoadError, load_policy
+from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
 
 #: per-beam laser noise (m) of the noisy cases: far above the denoiser's 0.05 m threshold
@@ -106,7 +106,7 @@ def offline_throughput(policy, measure: str, trajectories: int = 20, steps: int 
 
 def drive_accuracy(policy, model_path: str, n_trials: int) -> list[dict]:
     """Final-argmax accuracy per measure and critic head over ``n_trials`` test-map drives."""
-    from gr_drl_ros.trajectories import generate
+    from gr_drl_ros.evaluation.trajectories import generate
     from sim_bridge.world_config import load_world
 
     cfg = load_world("test_map")

@@ -15,9 +15,9 @@ import numpy as np
 def measure(seconds: float = 5.0) -> list[dict]:
     import torch
 
-    from gr_drl_ros.nav_env import NavEnv
-    from gr_drl_ros.td3 import TD3, ReplayBuffer
-    from gr_drl_ros.train import TrainConfig
+    from gr_drl_ros.training.nav_env import NavEnv
+    from gr_drl_ros.core.td3 import TD3, ReplayBuffer
+    from gr_drl_ros.training.train import TrainConfig
     from sim_bridge.world_config import load_world
 
     torch.set_num_threads(1)

@@ -1,7 +1,7 @@
 """Training of the goal-conditioned TD3 navigation policy: a config, a run you can call from a
 test with tiny numbers, and the ``train_td3`` command line.
 
-A run trains on a mix of worlds through :class:`gr_drl_ros.nav_env.NavEnv`, evaluates the
+A run trains on a mix of worlds through :class:`gr_drl_ros.training.nav_env.NavEnv`, evaluates the
 deterministic policy every ``eval_every`` steps on a fixed set of seeded episodes, keeps the
 checkpoint with the best evaluation success (ties broken by fewer collisions), and writes a
 CSV log and a learning-curve PNG next to it. Several seeds can run in parallel processes;
@@ -63,7 +63,7 @@ class TrainConfig:
     threads: int = 1  #: torch intra-op threads per run
 
     def td3(self):
-        from gr_drl_ros.td3 import TD3Config
+        from gr_drl_ros.core.td3 import TD3Config
 
         return TD3Config(hidden1=self.hidden1, hidden2=self.hidden2, gamma=self.gamma, tau=self.tau,
                          lr_actor=self.lr_actor, lr_critic=self.lr_critic, policy_noise=self.policy_noise,
@@ -93,7 +93,7 @@ def evaluate_policy(act: Callable[[np.ndarray], np.ndarray], world: str, episode
     Returns:
         counts and rates of ``goal``, ``collision``, ``timeout`` and mean steps to the goal.
     """
-    from gr_drl_ros.nav_env import NavEnv
+    from gr_drl_ros.training.nav_env import NavEnv
     from sim_bridge.world_config import load_world
 
     env = NavEnv(load_world(world), seed=seed0, max_steps=max_steps)
@@ -127,8 +127,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
     """
     import torch
 
-    from gr_drl_ros.nav_env import NavEnv, heading_controller
-    from gr_drl_ros.td3 import TD3, ReplayBuffer
+    from gr_drl_ros.training.nav_env import NavEnv, heading_controller
+    from gr_drl_ros.core.td3 import TD3, ReplayBuffer
     from sim_bridge.world_config import load_world
 
     torch.set_num_threads(cfg.threads)
@@ -268,7 +268,7 @@ HELDOUT_SEED0 = 100_000
 def _evaluate_model(model: str, worlds: list[str], episodes: int) -> int:
     import torch
 
-    from gr_drl_ros.td3 import ModelLoadError, load_policy
+    from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
     torch.set_num_threads(1)
     try:

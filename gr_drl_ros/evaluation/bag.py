@@ -5,8 +5,8 @@
                      [--observability P] [--mode sampling|failure] [--noise none|gaussian|...]
                      [--snr-db DB] [--seed N] [--out DIR] [--plot] [--json]
 
-Runs the same recogniser core (:mod:`gr_drl_ros.recognizer`) and filters
-(:mod:`gr_drl_ros.filters`) that ``recognizer_node`` runs, batched over the whole bag:
+Runs the same recogniser core (:mod:`gr_drl_ros.core.recognizer`) and filters
+(:mod:`gr_drl_ros.core.filters`) that ``recognizer_node`` runs, batched over the whole bag:
 
 1. Decode ``odom``, ``scan`` and ``cmd_vel`` straight from their CDR bytes, vectorised with
    numpy (rosbags' deserialiser is the fallback for anything unusual, e.g. big-endian data).
@@ -20,8 +20,8 @@ Runs the same recogniser core (:mod:`gr_drl_ros.recognizer`) and filters
    more: restart), validation, the online observation filter; ``prev_cmd`` is (0, 0) after
    every restart.
 4. Score every observation against every goal in one batched pass
-   (:func:`gr_drl_ros.recognizer.score_batch`) and turn running scores into posteriors
-   (:func:`gr_drl_ros.recognizer.posteriors_from_scores`).
+   (:func:`gr_drl_ros.core.recognizer.score_batch`) and turn running scores into posteriors
+   (:func:`gr_drl_ros.core.recognizer.posteriors_from_scores`).
 
 Prints the final answer against the bag's true goal (``true_goal`` / ``true_goal/name``) and,
 when the bag holds the live node's ``goal_estimate``, how far the offline posteriors are from
@@ -43,11 +43,11 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from gr_drl_ros import bag_io
+from gr_drl_ros.bags import io as bag_io
 
 log = logging.getLogger(__name__)
 
-from gr_drl_ros.topics import (CANDIDATE_GOALS, CMD_VEL, GOAL_ESTIMATE, ODOM,  # noqa: E402
+from gr_drl_ros.nodes.topics import (CANDIDATE_GOALS, CMD_VEL, GOAL_ESTIMATE, ODOM,  # noqa: E402
                                SCAN, TRUE_GOAL, TRUE_GOAL_NAME)
 
 REQUIRED = (ODOM, SCAN, CMD_VEL)
@@ -140,7 +140,7 @@ def decode_odoms(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
 
 def decode_scans(datas: Sequence[bytes]) -> tuple[np.ndarray, list[np.ndarray]]:
     """sensor_msgs/LaserScan -> (stamps (N,) s, ranges per scan, float64, readings outside
-    [range_min, range_max] or non-finite as inf, as :func:`gr_drl_ros.conversions.scan_ranges`)."""
+    [range_min, range_max] or non-finite as inf, as :func:`gr_drl_ros.nodes.conversions.scan_ranges`)."""
     n = len(datas)
     t = np.empty(n)
     ranges: list[Optional[np.ndarray]] = [None] * n
@@ -338,7 +338,7 @@ class BagEvaluation:
             messages matched by time (None when the bag has none).
         n_matched: how many recorded estimates were compared.
         scores: per row, the running scores (G,) the posterior is the softmax of (over the
-            temperature); :mod:`gr_drl_ros.calibrate` refits the temperature on them.
+            temperature); :mod:`gr_drl_ros.evaluation.calibrate` refits the temperature on them.
     """
 
     t: np.ndarray
@@ -383,16 +383,17 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
 
     Args:
         data: from :func:`read_bag_data`.
-        policy: :func:`gr_drl_ros.td3.load_policy` result.
-        rcfg: :class:`gr_drl_ros.recognizer.RecognizerConfig`.
-        fcfg: :class:`gr_drl_ros.filters.FilterConfig` (None: everything delivered, no noise).
+        policy: :func:`gr_drl_ros.core.td3.load_policy` result.
+        rcfg: :class:`gr_drl_ros.core.recognizer.RecognizerConfig`.
+        fcfg: :class:`gr_drl_ros.core.filters.FilterConfig` (None: everything delivered, no noise).
         world_goals, world_ids: the goals the node starts with (its ``goals``/``goal_ids``
             parameters; ids of topic goals are matched to them). Used until the bag's first
             ``candidate_goals`` message.
     Raises:
         ValueError: no goal set at all, a bad goal set, or no observation.
     """
-    from gr_drl_ros import filters, recognizer
+    from gr_drl_ros.core import filters
+    from gr_drl_ros.core import recognizer
 
     spec = policy.spec
     problems = list(data.problems)
@@ -655,7 +656,9 @@ def node_goals(world: Optional[str], data: BagData) -> tuple[Optional[np.ndarray
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from gr_drl_ros import filters, recognizer, scan_denoise
+    from gr_drl_ros.core import filters
+    from gr_drl_ros.core import recognizer
+    from gr_drl_ros.core import scan_denoise
 
     ap = argparse.ArgumentParser(prog="evaluate bag", description="Offline goal recognition over a bag.")
     ap.add_argument("bag", help="bag directory (metadata.yaml + .mcap) or .mcap file")
@@ -691,8 +694,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Optional[list[str]] = None) -> int:
     """``evaluate bag ...``: returns 0 on success, 2 on a bad bag / bad arguments."""
-    from gr_drl_ros import filters, paths, recognizer
-    from gr_drl_ros.td3 import ModelLoadError, load_policy
+    from gr_drl_ros.core import filters
+    from gr_drl_ros import paths
+    from gr_drl_ros.core import recognizer
+    from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     try:

@@ -1,5 +1,5 @@
 """The QoS profiles of every topic of the package, named once (design section 1), and the topic
-names (re-exported from :mod:`gr_drl_ros.topics`).
+names (re-exported from :mod:`gr_drl_ros.nodes.topics`).
 
 - ``scan``: the sensor-data profile (best effort, volatile, small depth) on both sides.
 - ``odom``, ``cmd_vel``, ``goal_estimate`` and its sub-topics: reliable, depth 10.
@@ -19,5 +19,5 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
-# Topic names live in gr_drl_ros.topics (no rclpy, so pure cores can use them too).
-from gr_drl_ros.topics import *  # noqa: E402,F401,F403
+# Topic names live in gr_drl_ros.nodes.topics (no rclpy, so pure cores can use them too).
+from gr_drl_ros.nodes.topics import *  # noqa: E402,F401,F403

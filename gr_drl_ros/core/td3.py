@@ -23,9 +23,9 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from gr_drl_ros.state import StateSpec
+from gr_drl_ros.core.state import StateSpec
 
-CHECKPOINT_FORMAT = "gr_drl_ros.td3/1"
+CHECKPOINT_FORMAT = "gr_drl_ros.td3/1"  # a file-format name, kept across module moves
 
 
 @dataclass(frozen=True)

@@ -66,7 +66,7 @@ METADATA_VERSION = 9  #: rosbag2 Jazzy's metadata.yaml version
 ROS_DISTRO = "jazzy"
 STORAGE_ID = "mcap"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
-LIBRARY = "gr_drl_ros.bag_io"
+LIBRARY = "gr_drl_ros"  # the writer named in each MCAP header
 
 _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
 _OP_DATA_END = 0x0F
@@ -795,7 +795,7 @@ def write_bag(path: str | os.PathLike, topics: dict[str, tuple[str, Sequence[Qos
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """``python -m gr_drl_ros.bag_io info BAG`` | ``recover SRC DST``: inspect or repair a bag.
+    """``python -m gr_drl_ros.bags.io info BAG`` | ``recover SRC DST``: inspect or repair a bag.
 
     ``info`` prints topics, types, counts, duration and every problem found; ``recover``
     rewrites what can be read of a killed or damaged bag as a complete one. Exit code 2 with
@@ -803,7 +803,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     """
     import argparse
 
-    ap = argparse.ArgumentParser(prog="python -m gr_drl_ros.bag_io", description="Inspect or repair a bag.")
+    ap = argparse.ArgumentParser(prog="python -m gr_drl_ros.bags.io", description="Inspect or repair a bag.")
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("info", help="topics, counts, problems").add_argument("bag")
     rec = sub.add_parser("recover", help="rewrite a killed/damaged bag as a complete one")

@@ -6,7 +6,7 @@ of Gymnasium's ``Pendulum-v1`` (g = 10, m = l = 1, dt = 0.05, |torque| <= 2, |th
 theta_dot ~ U(-1, 1)), written here from those equations so no extra dependency is needed.
 Reference: the RL Baselines3 Zoo benchmark reports TD3 on Pendulum-v1 at -151.9 +- 90.2 mean
 episode return after 20k environment steps (benchmark.md of DLR-RM/rl-baselines3-zoo; 750
-evaluation episodes, deterministic policy). This command trains our :class:`gr_drl_ros.td3.TD3`
+evaluation episodes, deterministic policy). This command trains our :class:`gr_drl_ros.core.td3.TD3`
 for the same budget and prints both. Not part of CI (a few minutes on 2 cores).
 """
 
@@ -65,8 +65,8 @@ def run(steps: int = 20_000, start_steps: int = 1_000, eval_episodes: int = 100,
     """
     import torch
 
-    from gr_drl_ros.state import StateSpec
-    from gr_drl_ros.td3 import TD3, ReplayBuffer, TD3Config
+    from gr_drl_ros.core.state import StateSpec
+    from gr_drl_ros.core.td3 import TD3, ReplayBuffer, TD3Config
 
     torch.set_num_threads(1)
     cfg = TD3Config(gamma=0.98, batch_size=128)

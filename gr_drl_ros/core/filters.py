@@ -49,7 +49,7 @@ from typing import Optional
 
 import numpy as np
 
-from gr_drl_ros.recognizer import Observation
+from gr_drl_ros.core.observation import Observation
 
 MODES = ("sampling", "failure")
 NOISES = ("none", "gaussian", "laplace", "poisson")

@@ -121,7 +121,7 @@ def init_worker(threads: int = 1) -> None:
 
 
 def _policy(model_path: str):
-    from gr_drl_ros.td3 import load_policy
+    from gr_drl_ros.core.td3 import load_policy
 
     key = ("policy", model_path)
     if key not in _W:
@@ -139,12 +139,12 @@ def _world(cfg: WorldConfig):
 
 
 def rollout(world, policy, goal: Goal, seed: int, max_steps: int) -> dict:
-    """Drive one trial with the navigator core (:class:`gr_drl_ros.navigator.Navigator`, the
+    """Drive one trial with the navigator core (:class:`gr_drl_ros.core.navigator.Navigator`, the
     deterministic actor, as ``navigator_node`` drives) and record it.
 
     Args:
         world: a :class:`sim_bridge.world.World` (reset here).
-        policy: a :class:`gr_drl_ros.td3.Policy`.
+        policy: a :class:`gr_drl_ros.core.td3.Policy`.
         goal: the true goal.
         seed: reseeds the world (start position, moving obstacles).
         max_steps: step cap.
@@ -153,7 +153,7 @@ def rollout(world, policy, goal: Goal, seed: int, max_steps: int) -> dict:
         step, the final zero command at the goal excluded) and ``event`` (an index into
         :data:`EVENTS`).
     """
-    from gr_drl_ros.navigator import Navigator, NavGoal
+    from gr_drl_ros.core.navigator import Navigator, NavGoal
 
     cfg = world.cfg
     world.reset(goal=goal, seed=seed)

@@ -1,6 +1,6 @@
 """Topic names of the package, defined once (design section 1). No rclpy: pure cores (bag
 evaluation, the evaluator) use them as well as the nodes (which get them through
-:mod:`gr_drl_ros.qos`, together with their QoS profiles).
+:mod:`gr_drl_ros.nodes.qos`, together with their QoS profiles).
 
 Names are relative, so namespaces and remapping work; only ``/clock`` is absolute.
 """

@@ -32,9 +32,11 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from gr_drl_ros import bag_io, qos
-from gr_drl_ros.process import stop_flag_on_signals
-from gr_drl_ros.record_bag import message_class, split_ros_args
+from gr_drl_ros.bags import io as bag_io
+
+from gr_drl_ros.nodes import qos
+from gr_drl_ros.nodes.process import stop_flag_on_signals
+from gr_drl_ros.bags.record import message_class, split_ros_args
 
 CLOCK_TOPIC = qos.CLOCK
 

@@ -3,7 +3,7 @@
     record_bag [-o OUTPUT] [TOPIC ...] [--all] [--max-bag-size BYTES]
                [--max-bag-duration SEC] [--flush-interval SEC] [--ros-args ...]
 
-The thin ROS side of :mod:`gr_drl_ros.bag_io`: generic subscriptions (``raw=True``, so the
+The thin ROS side of :mod:`gr_drl_ros.bags.io`: generic subscriptions (``raw=True``, so the
 CDR bytes DDS delivered go to disk untouched), each created once the topic shows up in the
 graph (``get_topic_names_and_types`` is polled, so topics that appear later are picked up),
 with a QoS matched to the publishers (best effort if any publisher is best effort, e.g. the
@@ -34,8 +34,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from gr_drl_ros import bag_io, qos
-from gr_drl_ros.process import stop_flag_on_signals
+from gr_drl_ros.bags import io as bag_io
+
+from gr_drl_ros.nodes import qos
+from gr_drl_ros.nodes.process import stop_flag_on_signals
 
 #: What the demo graph publishes (design section 1): recorded when no topic is named.
 DEFAULT_TOPICS = (qos.ODOM, qos.SCAN, qos.CMD_VEL, qos.CLOCK, qos.TRUE_GOAL, qos.TRUE_GOAL_NAME, qos.CANDIDATE_GOALS,

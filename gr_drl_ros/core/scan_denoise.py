@@ -1,6 +1,6 @@
 """Laser denoising in front of the recogniser's state builder. Pure numpy, no rclpy.
 
-Why: the state min-pools the beams into sectors (:func:`gr_drl_ros.state.laser_sectors`), and
+Why: the state min-pools the beams into sectors (:func:`gr_drl_ros.core.state.laser_sectors`), and
 the minimum of noisy beams is biased low: with independent per-beam noise of standard deviation
 sigma the minimum of 9 beams sits about 1.5 sigma below the true one, so a heavily corrupted
 scan (10 dB SNR on a laser is sigma of a metre or more) shows phantom obstacles in every sector

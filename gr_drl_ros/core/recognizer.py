@@ -2,7 +2,7 @@
 observed (state, action) stream with the goal-conditioned TD3 critic/actor against every
 candidate goal, running scores, and goal posteriors. No rclpy, no message types.
 
-Observation model (the same as :class:`gr_drl_ros.nav_env.NavEnv` builds its states): the
+Observation model (the same as :class:`gr_drl_ros.training.nav_env.NavEnv` builds its states): the
 observation of control step i is
 
 - ``pose`` (x, y, yaw) and ``ranges`` (the scan) *after* the previous step,
@@ -11,7 +11,7 @@ observation of control step i is
   units, clipped to [-1, 1]^2).
 
 For each candidate goal g the goal-relative state s_i^g is rebuilt with
-:func:`gr_drl_ros.state.build_states` (all goals at once) and one *measure* scores the pair:
+:func:`gr_drl_ros.core.state.build_states` (all goals at once) and one *measure* scores the pair:
 
 - ``maxutil`` (the paper): Q(s_i^g, a_i); the paper's answer is argmax_g sum_i Q(s_i^g, a_i).
 - ``advantage``: Q(s_i^g, a_i) - Q(s_i^g, mu(s_i^g)) (<= 0 for a critic the actor maximises):
@@ -21,7 +21,7 @@ For each candidate goal g the goal-relative state s_i^g is rebuilt with
   GRAQL's KL / DRACO's distance); with ``temperature`` 1 the posterior is Bayes' rule.
 
 Which Q (``critic_head``): ``auto`` (default) uses the clipped double-Q value min(Q1, Q2)
-(:meth:`gr_drl_ros.td3.Critic.q_min`, the value TD3 trusts for its targets) for ``maxutil``
+(:meth:`gr_drl_ros.core.td3.Critic.q_min`, the value TD3 trusts for its targets) for ``maxutil``
 and the first head Q1 for ``advantage``: TD3's actor is trained to maximise Q1, so only Q1
 makes Q(s, mu(s)) the maximum the advantage is measured against (with min(Q1, Q2) a 50k-step
 checkpoint gave wrong goals positive advantages and ranked G3 first on a drive to G5). ``q1``
@@ -32,7 +32,7 @@ and likelihood 1.00 with either head. ``likelihood`` is therefore the default me
 critic pass over all goals (``maxutil``), one actor pass (``likelihood``), or one actor and
 one critic pass over 2G rows (``advantage``).
 
-Laser noise: before pooling, each scan goes through :class:`gr_drl_ros.scan_denoise.ScanDenoise`
+Laser noise: before pooling, each scan goes through :class:`gr_drl_ros.core.scan_denoise.ScanDenoise`
 (``scan_denoise``: by default ``auto``, a median over ``scan_median_window`` neighbouring beams
 for scans whose estimated per-beam noise exceeds ``scan_noise_threshold`` metres; clean scans
 pass unchanged). Without it, heavy laser noise turns into phantom obstacles in the min-pooled
@@ -74,9 +74,10 @@ from typing import Iterable, Optional, Sequence
 import numpy as np
 import torch
 
-from gr_drl_ros.scan_denoise import ScanDenoise
-from gr_drl_ros.state import StateSpec, build_states, cmd_to_action, laser_sectors
-from gr_drl_ros.td3 import Policy
+from gr_drl_ros.core.observation import Observation
+from gr_drl_ros.core.scan_denoise import ScanDenoise
+from gr_drl_ros.core.state import StateSpec, build_states, cmd_to_action, laser_sectors
+from gr_drl_ros.core.td3 import Policy
 
 log = logging.getLogger(__name__)
 
@@ -88,40 +89,6 @@ CRITIC_HEADS = ("auto", "q1", "min")
 #: the CPU cache (4096 x 256 float32 = 4 MiB; on the 2-core development machine the actor runs
 #: 2x faster than with 65536-row passes); the result does not depend on it
 _CHUNK_ROWS = 4096
-
-
-@dataclass(frozen=True, eq=False)
-class Observation:
-    """One observer update (one control step). Compared by identity (it holds an array).
-
-    Attributes:
-        t: observation time in seconds (sim time of the pose/scan used).
-        pose: (x, y, yaw) of the robot.
-        ranges: (beams,) laser ranges in metres; inf (or NaN) means no return.
-        prev_cmd: (v, omega) in force before this step (SI units).
-        cmd: (v, omega) chosen at this step (SI units): the observed action.
-    """
-
-    t: float
-    pose: tuple
-    ranges: np.ndarray
-    prev_cmd: tuple
-    cmd: tuple
-
-    def validate(self, spec: StateSpec) -> None:
-        """Raise ``ValueError`` naming the field and value if this cannot be scored."""
-        if not math.isfinite(float(self.t)):
-            raise ValueError(f"observation time t={self.t!r} is not finite")
-        for name, val, n in (("pose", self.pose, 3), ("prev_cmd", self.prev_cmd, 2), ("cmd", self.cmd, 2)):
-            arr = np.asarray(val, dtype=np.float64)
-            if arr.shape != (n,):
-                raise ValueError(f"observation {name} has shape {arr.shape}, expected ({n},)")
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(f"observation {name}={tuple(arr.tolist())} is not finite")
-        r = np.asarray(self.ranges)
-        if r.ndim != 1 or r.shape[0] != spec.beams:
-            raise ValueError(f"observation scan has {r.size} beams (shape {r.shape}), "
-                             f"the model expects {spec.beams}")
 
 
 @dataclass(frozen=True)
@@ -145,7 +112,7 @@ class RecognizerConfig:
         critic_head: ``auto`` (default: min(Q1, Q2) for maxutil, Q1 for advantage), ``q1`` or ``min``.
         reorder_tolerance_s: >= 0; see "Time" in the module docstring.
         scan_denoise: ``auto`` (default), ``median`` or ``none``; see "Laser noise" in the
-            module docstring and :mod:`gr_drl_ros.scan_denoise`.
+            module docstring and :mod:`gr_drl_ros.core.scan_denoise`.
         scan_median_window: odd number of beams in the median, >= 3.
         scan_noise_threshold: metres of estimated per-beam noise above which ``auto`` filters.
         score_floor: >= 0, soft floor -F on each observation's score (0 = off, the default;
@@ -362,7 +329,7 @@ def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
     Args:
         step_scores: (T, G) from :func:`score_batch`.
         cfg: temperature, prior, forgetting and score_floor are used.
-        delivered: (T,) bool mask (from :func:`gr_drl_ros.filters.delivery_mask`), None = all.
+        delivered: (T,) bool mask (from :func:`gr_drl_ros.core.filters.delivery_mask`), None = all.
     Returns:
         (running scores (T, G), posteriors (T, G)).
     """
@@ -391,7 +358,7 @@ class Recognizer:
     """Online goal recogniser: ``update(observation) -> posterior`` (Algorithm 2).
 
     Args:
-        policy: the loaded TD3 model (:func:`gr_drl_ros.td3.load_policy`).
+        policy: the loaded TD3 model (:func:`gr_drl_ros.core.td3.load_policy`).
         goals: (G, 2) candidate goal positions.
         cfg: measure, temperature, prior, forgetting, ...
         goal_ids: G names (default ``G1..GG``).
@@ -446,7 +413,7 @@ class Recognizer:
     @property
     def last_scan_filtered(self) -> bool:
         """Whether the scan of the last scored observation was median-filtered (see
-        :class:`gr_drl_ros.scan_denoise.ScanDenoise`)."""
+        :class:`gr_drl_ros.core.scan_denoise.ScanDenoise`)."""
         return self._last_filtered
 
     @property

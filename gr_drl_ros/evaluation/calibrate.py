@@ -34,14 +34,14 @@ def fit_points(ev) -> tuple[np.ndarray, int]:
     """The running scores a bag's evaluation scores the temperatures on.
 
     Args:
-        ev: a :class:`gr_drl_ros.bag_eval.BagEvaluation` with its true goal known.
+        ev: a :class:`gr_drl_ros.evaluation.bag.BagEvaluation` with its true goal known.
     Returns:
-        (running scores at the fractions :data:`gr_drl_ros.metrics.FRACTIONS` of the final run
+        (running scores at the fractions :data:`gr_drl_ros.core.metrics.FRACTIONS` of the final run
         (F, G), the true goal's index among the final goal set).
     Raises:
         ValueError: the bag has no true goal, or it is not among the final goal set.
     """
-    from gr_drl_ros.metrics import FRACTIONS
+    from gr_drl_ros.core.metrics import FRACTIONS
 
     if ev.true_goal_id is None:
         raise ValueError("no true goal in the bag (a true_goal message matching a candidate goal): "
@@ -65,8 +65,8 @@ def fit_temperature(points: Sequence[tuple[np.ndarray, int]], grid: Sequence[flo
         ``{"temperature": chosen T, "log_loss": its loss, "brier": its Brier score,
         "lowest": [T, loss] of the lowest loss, "n": points, "grid": [[T, log loss, Brier], ...]}``.
     """
-    from gr_drl_ros.metrics import brier_score, log_loss
-    from gr_drl_ros.recognizer import _log_prior, softmax_posterior
+    from gr_drl_ros.core.metrics import brier_score, log_loss
+    from gr_drl_ros.core.recognizer import _log_prior, softmax_posterior
 
     rows = []
     for T in grid:
@@ -84,7 +84,8 @@ def fit_temperature(points: Sequence[tuple[np.ndarray, int]], grid: Sequence[flo
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from gr_drl_ros import recognizer, scan_denoise
+    from gr_drl_ros.core import recognizer
+    from gr_drl_ros.core import scan_denoise
 
     d = recognizer.RecognizerConfig()
     ap = argparse.ArgumentParser(prog="evaluate calibrate",
@@ -109,9 +110,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Optional[list[str]] = None) -> int:
     """``evaluate calibrate ...``: returns 0 on success, 2 on a bad bag / bad arguments."""
-    from gr_drl_ros import bag_eval, bag_io, paths, recognizer
-    from gr_drl_ros.evaluate import T_GRID
-    from gr_drl_ros.td3 import ModelLoadError, load_policy
+    from gr_drl_ros.evaluation import bag as bag_eval
+    from gr_drl_ros.bags import io as bag_io
+    from gr_drl_ros import paths
+    from gr_drl_ros.core import recognizer
+    from gr_drl_ros.evaluation.cli import T_GRID
+    from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     if not (np.isfinite(args.tolerance) and args.tolerance >= 0):

@@ -47,9 +47,9 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from gr_drl_ros import qos
-from gr_drl_ros.process import spin_until_shutdown
-from gr_drl_ros.conversions import sec_to_stamp, yaw_to_quaternion
+from gr_drl_ros.nodes import qos
+from gr_drl_ros.nodes.process import spin_until_shutdown
+from gr_drl_ros.nodes.conversions import sec_to_stamp, yaw_to_quaternion
 from sim_bridge.world import World
 from sim_bridge.world_config import WorldConfig, WorldConfigError, load_world
 

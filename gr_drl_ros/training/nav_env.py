@@ -18,7 +18,7 @@ from typing import Optional
 
 import numpy as np
 
-from gr_drl_ros.state import StateSpec, action_to_cmd, build_state
+from gr_drl_ros.core.state import StateSpec, action_to_cmd, build_state
 from sim_bridge.world import World
 from sim_bridge.world_config import Goal, WorldConfig
 

@@ -43,11 +43,12 @@ from __future__ import annotations
 import heapq
 import math
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
 
-from sim_bridge.world_config import WorldConfig
+if TYPE_CHECKING:  # only the attributes of a world are read; core imports no other package
+    from sim_bridge.world_config import WorldConfig
 
 FORMULATIONS = ("observed", "current")
 LIKELIHOODS = ("sigmoid", "softmax")

@@ -4,28 +4,28 @@
                    [--conditions all|observability|noise|NAME,...] [--recognizers maxutil,advantage,likelihood,cost]
                    [--model PT] [--out docs/results] [--cache out/eval_cache] [--workers N]
     evaluate report SWEEP_JSON [--out DIR] [--no-plots]   tables, summary and plots again from a sweep's JSON
-    evaluate bag BAG ...        offline recognition of a recorded bag (:mod:`gr_drl_ros.bag_eval`)
-    evaluate calibrate BAG ...  fit the temperature to recorded bags (:mod:`gr_drl_ros.calibrate`)
+    evaluate bag BAG ...        offline recognition of a recorded bag (:mod:`gr_drl_ros.evaluation.bag`)
+    evaluate calibrate BAG ...  fit the temperature to recorded bags (:mod:`gr_drl_ros.evaluation.calibrate`)
 
 The sweep:
 
-1. **Trajectories** (:mod:`gr_drl_ros.trajectories`): per world, ``--trials`` seeded trials
+1. **Trajectories** (:mod:`gr_drl_ros.evaluation.trajectories`): per world, ``--trials`` seeded trials
    (start from the start region, true goal from a balanced seeded draw over the goal set)
    driven by the navigator policy in the world, produced once and cached.
 2. **Conditions**: observability 5/10/30/50/100 % by sampling rate and by sensor failure
    (exactly that fraction delivered per trial, outages contiguous); Gaussian, Laplace and
    Poisson noise at 10/50/80 dB on pose, scan and commands, at full and 50 % (sampling)
-   observability (:mod:`gr_drl_ros.filters`). Each (condition, trial) has its own filter
+   observability (:mod:`gr_drl_ros.core.filters`). Each (condition, trial) has its own filter
    seed, shared by every recogniser, so all recognisers see the same observations.
 3. **Recognisers** on the same filtered observations: GR_DRL with the ``maxutil`` (paper),
-   ``advantage`` and ``likelihood`` measures (:mod:`gr_drl_ros.recognizer`, offline batched
+   ``advantage`` and ``likelihood`` measures (:mod:`gr_drl_ros.core.recognizer`, offline batched
    path, identical to the online ``update()``), and the cost-based baseline
-   (:mod:`gr_drl_ros.baselines`).
+   (:mod:`gr_drl_ros.core.baselines`).
 4. **Temperatures**: a posterior's temperature changes no argmax, only calibration. Each
    recogniser's temperature is fitted on separate tuning trials (other seeds, clean, full
    observability, every world of the sweep) by minimising the online log loss over a
    log-spaced grid, then frozen for the sweep; ``--temperature NAME=T`` fixes one instead.
-5. **Metrics** (:mod:`gr_drl_ros.metrics`) per (world, condition, recogniser), written to
+5. **Metrics** (:mod:`gr_drl_ros.core.metrics`) per (world, condition, recogniser), written to
    ``<out>/sweep.json`` with the command, model, trajectories and tuned temperatures;
    tables shaped like the paper's Tables 1-4 (with its numbers beside ours) in
    ``<out>/tables.md``, the headline tables in ``<out>/summary.md``; plots in ``<out>/*.png``.
@@ -87,7 +87,7 @@ class Condition:
     channels: tuple = ("pose", "scan", "cmd")  #: which observation channels get the noise
 
     def filter_config(self, seed: int):
-        from gr_drl_ros.filters import FilterConfig
+        from gr_drl_ros.core.filters import FilterConfig
 
         return FilterConfig(observability=self.observability, mode=self.mode, noise=self.noise,
                             snr_db=self.snr_db, seed=seed, channels=tuple(self.channels))
@@ -203,8 +203,8 @@ _S: dict = {}
 
 def _setup(setup: dict) -> tuple:
     """The worker's cached trajectory set, policy and cost recogniser for a job's setup."""
-    from gr_drl_ros.baselines import CostConfig, CostRecognizer
-    from gr_drl_ros.trajectories import TrajectorySet, _policy
+    from gr_drl_ros.core.baselines import CostConfig, CostRecognizer
+    from gr_drl_ros.evaluation.trajectories import TrajectorySet, _policy
     from sim_bridge.world_config import load_world
 
     tkey = ("traj", setup["traj"])
@@ -233,8 +233,8 @@ def trial_posteriors(ts, i: int, cond: Condition, cond_index: int, policy, cost_
         scores}`` / ``"_delta"``: ``{cost recogniser: (K, G) cost differences}``, for
         temperature tuning.
     """
-    from gr_drl_ros.filters import filter_arrays
-    from gr_drl_ros.recognizer import posteriors_from_scores, score_batch
+    from gr_drl_ros.core.filters import filter_arrays
+    from gr_drl_ros.core.recognizer import posteriors_from_scores, score_batch
 
     tr = ts.trial(i)
     fcfg = cond.filter_config(_filter_seed(tr["seed"], cond_index))
@@ -264,14 +264,14 @@ def trial_posteriors(ts, i: int, cond: Condition, cond_index: int, policy, cost_
 
 
 def _rec_cfgs(setup: dict) -> dict:
-    from gr_drl_ros.recognizer import RecognizerConfig
+    from gr_drl_ros.core.recognizer import RecognizerConfig
 
     return {m: RecognizerConfig(**c) for m, c in setup["rec_cfgs"].items()}
 
 
 def _condition_job(job: tuple) -> tuple:
     setup, cond, cond_index, recognizers, keep_curves = job
-    from gr_drl_ros.metrics import Trace, summarise
+    from gr_drl_ros.core.metrics import Trace, summarise
 
     ts, policy, cost_rec = _setup(setup)
     cache = _S.setdefault(("scores", setup["traj"]), {})
@@ -293,8 +293,8 @@ def _condition_job(job: tuple) -> tuple:
 def _tune_job(job: tuple) -> dict:
     """Summed online log loss over the temperature grid of each recogniser, one condition."""
     setup, cond, cond_index, recognizers = job
-    from gr_drl_ros.metrics import FRACTIONS, log_loss
-    from gr_drl_ros.recognizer import softmax_posterior
+    from gr_drl_ros.core.metrics import FRACTIONS, log_loss
+    from gr_drl_ros.core.recognizer import softmax_posterior
 
     ts, policy, cost_rec = _setup(setup)
     rec_cfgs = _rec_cfgs(setup)
@@ -340,7 +340,7 @@ def tune_temperatures(pool, setups: Sequence[dict], recognizers: Sequence[str], 
     """Fit each recogniser's temperature on the tuning trials.
 
     The objective is the online log loss (``-log p(true)`` at the fractions
-    :data:`gr_drl_ros.metrics.FRACTIONS` of each trajectory) averaged over the tuning trials
+    :data:`gr_drl_ros.core.metrics.FRACTIONS` of each trajectory) averaged over the tuning trials
     of every world under :data:`TUNE_CONDITIONS`; the temperature changes no argmax.
 
     Returns:
@@ -377,10 +377,10 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from tqdm import tqdm
 
     from gr_drl_ros import paths
-    from gr_drl_ros.baselines import CostConfig
-    from gr_drl_ros.recognizer import FLOORED_MEASURES, RecognizerConfig
-    from gr_drl_ros.td3 import load_policy
-    from gr_drl_ros.trajectories import init_worker, load_or_generate
+    from gr_drl_ros.core.baselines import CostConfig
+    from gr_drl_ros.core.recognizer import FLOORED_MEASURES, RecognizerConfig
+    from gr_drl_ros.core.td3 import load_policy
+    from gr_drl_ros.evaluation.trajectories import init_worker, load_or_generate
     from sim_bridge.world_config import load_world
 
     t0 = time.time()
@@ -493,7 +493,7 @@ def run_sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
     order = [c.name for c in conditions]
     results = {k: {c: v[c] for c in order if c in v} for k, v in results.items()}
-    from gr_drl_ros.trajectories import _file_digest
+    from gr_drl_ros.evaluation.trajectories import _file_digest
 
     rec_doc = {}
     for r in recognizers:
@@ -928,16 +928,16 @@ def run_report(args: argparse.Namespace) -> int:
 def main(argv: Optional[list[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] == "bag":
-        from gr_drl_ros import bag_eval
+        from gr_drl_ros.evaluation import bag as bag_eval
 
         return bag_eval.main(argv[1:])
     if argv and argv[0] == "calibrate":
-        from gr_drl_ros import calibrate
+        from gr_drl_ros.evaluation import calibrate
 
         return calibrate.main(argv[1:])
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    from gr_drl_ros.td3 import ModelLoadError
+    from gr_drl_ros.core.td3 import ModelLoadError
     from sim_bridge.world_config import WorldConfigError
 
     try:

@@ -26,7 +26,7 @@ Outputs, one per delivered observation (filters drop some):
 - ``goal_estimate/markers`` (visualization_msgs/MarkerArray): a sphere per goal sized and
   coloured by its probability, and a text label ``id p``.
 
-All computing is in :mod:`gr_drl_ros.recognizer` and :mod:`gr_drl_ros.filters`; this file
+All computing is in :mod:`gr_drl_ros.core.recognizer` and :mod:`gr_drl_ros.core.filters`; this file
 converts messages. Bad input (non-finite poses or commands, wrong-length scans, out-of-order
 stamps, bad goal sets, observations before any goal set) gives a throttled warning and is
 skipped; a bad model exits at start with one line and exit code 2.
@@ -54,14 +54,15 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState, LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
 
-from gr_drl_ros.process import exit_now, spin_until_shutdown
-from gr_drl_ros import paths, qos
-from gr_drl_ros.conversions import odom_pose, scan_ranges, sec_to_stamp, stamp_to_sec
-from gr_drl_ros.filters import CHANNELS, MODES, NOISES, FilterConfig, ObservationFilter
-from gr_drl_ros.recognizer import (CRITIC_HEADS, MEASURES, Observation, Recognizer,
+from gr_drl_ros.nodes.process import exit_now, spin_until_shutdown
+from gr_drl_ros import paths
+from gr_drl_ros.nodes import qos
+from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges, sec_to_stamp, stamp_to_sec
+from gr_drl_ros.core.filters import CHANNELS, MODES, NOISES, FilterConfig, ObservationFilter
+from gr_drl_ros.core.recognizer import (CRITIC_HEADS, MEASURES, Observation, Recognizer,
                                    RecognizerConfig, check_goals)
-from gr_drl_ros.scan_denoise import MODES as SCAN_DENOISE_MODES, estimate_noise
-from gr_drl_ros.td3 import ModelLoadError, load_policy
+from gr_drl_ros.core.scan_denoise import MODES as SCAN_DENOISE_MODES, estimate_noise
+from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
 ACTION_SOURCES = ("cmd_vel", "odom_twist")
 #: topic goals closer than this to a parameter goal take that goal's id

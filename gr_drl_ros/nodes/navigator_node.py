@@ -14,7 +14,7 @@ Ground truth for evaluation (the recogniser never reads it), both latched:
 - ``true_goal/name`` (std_msgs/String): its id (``G3``), or ``""`` for a goal given by
   coordinates that match no goal of the ``world`` file.
 
-All the computing is in :mod:`gr_drl_ros.navigator`; this file converts messages.
+All the computing is in :mod:`gr_drl_ros.core.navigator`; this file converts messages.
 A missing, corrupt or mismatched model exits with one clear message and exit code 2.
 """
 
@@ -34,11 +34,12 @@ from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
-from gr_drl_ros.process import exit_now, spin_until_shutdown
-from gr_drl_ros import paths, qos
-from gr_drl_ros.conversions import odom_pose, scan_ranges, stamp_to_sec
-from gr_drl_ros.navigator import BadInput, NavGoal, Navigator, load_for
-from gr_drl_ros.td3 import ModelLoadError
+from gr_drl_ros.nodes.process import exit_now, spin_until_shutdown
+from gr_drl_ros import paths
+from gr_drl_ros.nodes import qos
+from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges, stamp_to_sec
+from gr_drl_ros.core.navigator import BadInput, NavGoal, Navigator, load_for
+from gr_drl_ros.core.td3 import ModelLoadError
 
 #: goal positions closer than this to a world goal take that goal's name
 NAME_MATCH_M = 1e-3
@@ -71,7 +72,7 @@ class NavigatorNode(Node):
         world_spec = None
         if self.params.world:
             from sim_bridge.world_config import load_world
-            from gr_drl_ros.nav_env import spec_for
+            from gr_drl_ros.training.nav_env import spec_for
 
             self.world_cfg = load_world(self.params.world)
             world_spec = spec_for(self.world_cfg)

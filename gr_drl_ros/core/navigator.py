@@ -2,8 +2,8 @@
 
 This is the pure core of ``navigator_node`` (and of any in-process rollout, such as the
 offline evaluator's): given the robot pose, the laser ranges, the command sent last and a
-goal, it builds the state exactly as :class:`gr_drl_ros.nav_env.NavEnv` does
-(:func:`gr_drl_ros.state.build_state`), asks the actor for an action and maps it to a
+goal, it builds the state exactly as :class:`gr_drl_ros.training.nav_env.NavEnv` does
+(:func:`gr_drl_ros.core.state.build_state`), asks the actor for an action and maps it to a
 command (v, omega) in SI units. It owns the goal-reached logic (distance below the
 tolerance, sticky until a new goal is set) and the checks that a model fits the world it is
 asked to drive in. No rclpy, no message types.
@@ -19,8 +19,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from gr_drl_ros.state import StateSpec, action_to_cmd, build_state
-from gr_drl_ros.td3 import ModelLoadError, Policy, load_policy
+from gr_drl_ros.core.state import StateSpec, action_to_cmd, build_state
+from gr_drl_ros.core.td3 import ModelLoadError, Policy, load_policy
 
 log = logging.getLogger(__name__)
 

@@ -30,8 +30,11 @@ affected (the bag records the clean topics and the recogniser's estimates).
 robot it watches; ``--temperature``/``--score-floor`` set those recogniser parameters (e.g.
 from ``evaluate calibrate`` on bags of that robot).
 
+The nodes and their settings come from :class:`gr_drl_ros.nodes.stack.DemoStack`, the same
+description ``launch/demo.launch.py`` starts, each node's params file from ``config/`` first.
 The simulator is started paused (a tiny real-time factor) and set to ``--rate`` once every
-other node is subscribed, so neither the recogniser nor the bag misses the first steps.
+node is subscribed to every topic it needs, so neither the recogniser nor the bag misses the
+first steps.
 
 Exit codes: 0 when the run finished (goal reached or timeout), 1 when a child process died
 (the tail of its log is shown), 2 on bad arguments.
@@ -41,7 +44,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import importlib.util
 import json
 import math
 import os
@@ -62,6 +64,7 @@ import numpy as np
 # runs on one machine never pick the same domain
 from gr_drl_ros.nodes.domain_ids import DOMAIN_LOCK_DIR, allocate_domain_id  # noqa: F401
 from gr_drl_ros.nodes.process import default_signal_handling
+from gr_drl_ros.nodes.stack import DEFAULT_WORLD, DemoStack, NodeSpec, goals_of
 
 PAUSED_RTF = 0.001  #: the simulator's real-time factor until every node is up
 GRACE_S = 1.5  #: wall seconds to keep listening after the goal is reached
@@ -256,14 +259,25 @@ class Child:
         return self.proc.returncode
 
 
-def _executable(module: str, exe: str) -> list[str]:
-    """argv prefix running ``exe`` (the venv's script when present, else ``python -m module``)."""
+def _executable(exe: str) -> list[str]:
+    """argv prefix running the package's executable ``exe``: the script beside this Python (a
+    venv), else its entry point's module (``python -m``), as installed by setup.py."""
     script = Path(sys.executable).parent / exe
-    return [str(script)] if script.exists() else [sys.executable, "-m", module]
+    if script.exists():
+        return [str(script)]
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group="console_scripts", name=exe):
+        return [sys.executable, "-c", f"import sys; from {ep.module} import {ep.attr} as m; sys.exit(m())"]
+    raise RuntimeError(f"executable {exe!r} is not installed (pip install -e . or colcon build)")
 
 
-def _available(module: str) -> bool:
-    return importlib.util.find_spec(module) is not None
+def _config_dir() -> Optional[str]:
+    """The package's ``config/`` directory (source checkout or install), or None."""
+    from gr_drl_ros import paths
+
+    found = paths.find_resource("config")
+    return str(found) if found else None
 
 
 # ---- the run ---------------------------------------------------------------------------------
@@ -288,14 +302,26 @@ class DemoArgs:
     temperature: Optional[float] = None
     score_floor: Optional[float] = None
 
-    def recognizer_filter_args(self) -> list[str]:
-        """``recognizer_node`` parameters for the observation filters (and the temperature and
-        score floor when given)."""
-        extra = [["-p", f"{n}:={float(v)}"] for n, v in (("temperature", self.temperature),
-                                                         ("score_floor", self.score_floor)) if v is not None]
-        return ["-p", f"noise:={self.noise}", "-p", f"snr_db:={float(self.snr_db)}",
-                "-p", f"observability:={float(self.observability)}", "-p", f"filter_mode:={self.filter_mode}",
-                *sum(extra, [])]
+    def recognizer_parameters(self) -> dict:
+        """``recognizer_node`` parameters: the observation filters, and the temperature and
+        score floor when given."""
+        out = {"noise": self.noise, "snr_db": float(self.snr_db), "observability": float(self.observability),
+               "filter_mode": self.filter_mode}
+        for name, value in (("temperature", self.temperature), ("score_floor", self.score_floor)):
+            if value is not None:
+                out[name] = float(value)
+        return out
+
+    def stack(self, cfg, true_name: str, record: bool, bag_dir: Path) -> DemoStack:
+        """The nodes this demo runs (the same description ``launch/demo.launch.py`` uses),
+        with the simulator paused until every node is subscribed."""
+        from gr_drl_ros.bags.record import DEFAULT_TOPICS
+
+        return DemoStack(world=self.world, true_goal=true_name, candidate_goals=goals_of(cfg.goals),
+                         seed=self.seed, real_time_factor=PAUSED_RTF, model=self.model or "",
+                         agent_model=self.agent_model or "", goal_tolerance=cfg.goal_tolerance,
+                         recognizer=self.recognizer_parameters(), record=record, bag=str(bag_dir),
+                         record_topics=tuple(DEFAULT_TOPICS))
 
     def observer(self) -> str:
         """How the recogniser observes, in words."""
@@ -308,7 +334,7 @@ def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
 
     ap = argparse.ArgumentParser(prog="demo", description="Live goal recognition demo: simulator, navigator, "
                                  "recogniser and recorder as separate ROS 2 processes; writes <out>/demo.png.")
-    ap.add_argument("--world", default="test_map_dynamic", help="shipped world name or YAML path (default: %(default)s)")
+    ap.add_argument("--world", default=DEFAULT_WORLD, help="shipped world name or YAML path (default: %(default)s)")
     ap.add_argument("--goal", default=None, help="true goal id (default: drawn with --seed)")
     ap.add_argument("--seed", type=int, default=0, help="seeds the true goal and the simulator (default: %(default)s)")
     ap.add_argument("--rate", type=float, default=2.0,
@@ -402,16 +428,9 @@ def run(args: DemoArgs) -> int:
         os.environ[k] = env[k]
 
     record = args.record
-    if record and not _available("gr_drl_ros.bags.record"):
-        print("demo: record_bag is not available in this install; not recording (use --no-record to silence)")
-        record = False
-    recognise = _available("gr_drl_ros.nodes.recognizer_node")
-    if not recognise:
-        print("demo: recognizer_node is not available in this install; running without live posteriors")
-
-    model_args = ["-p", f"model:={args.model}"] if args.model else []
-    agent = args.agent_model or args.model
-    agent_args = ["-p", f"model:={agent}"] if agent else []
+    if record and bag_dir.exists():
+        shutil.rmtree(bag_dir)
+    stack = args.stack(cfg, true_name, record, bag_dir)
     print(f"demo: world {cfg.name}, true goal {true_name} ({true_goal.x:.1f}, {true_goal.y:.1f}), seed {args.seed}, "
           f"x{args.rate:g} real time, ROS_DOMAIN_ID={domain}, output {out}/", flush=True)
     print(f"demo: {args.observer()}", flush=True)
@@ -429,37 +448,15 @@ def run(args: DemoArgs) -> int:
     code = 0
     state = None
     interrupted = False
+    config_dir = _config_dir()
     try:
-        def start(name: str, module: str, exe: str, argv: list[str]) -> Child:
-            c = Child(name, _executable(module, exe) + argv, env, logs / f"{name}.log")
-            children.append(c)
-            return c
-
-        if record:
-            if bag_dir.exists():
-                shutil.rmtree(bag_dir)
-            from gr_drl_ros.nodes import qos
-            from gr_drl_ros.bags.record import DEFAULT_TOPICS
-
-            topics = list(DEFAULT_TOPICS) + [t for t in (qos.TRUE_GOAL_NAME,) if t not in DEFAULT_TOPICS]
-            start("record_bag", "gr_drl_ros.bags.record", "record_bag", ["-o", str(bag_dir), *topics])
-        start("sim_node", "gr_drl_ros.nodes.sim_node", "sim_node",
-                    ["--ros-args", "-p", f"world:={args.world}", "-p", f"seed:={args.seed}",
-                     "-p", f"real_time_factor:={PAUSED_RTF}"])
-        start("navigator_node", "gr_drl_ros.nodes.navigator_node", "navigator_node",
-              ["--ros-args", "-p", f"world:={args.world}", "-p", f"goal_name:={true_name}",
-               "-p", f"goal_tolerance:={cfg.goal_tolerance}", "-p", "use_sim_time:=true", *agent_args])
-        if recognise:
-            flat = ",".join(repr(float(v)) for g in cfg.goals for v in (g.x, g.y))
-            start("recognizer_node", "gr_drl_ros.nodes.recognizer_node", "recognizer_node",
-                  ["--ros-args", "-p", f"goals:=[{flat}]", "-p", f"goal_ids:={json.dumps(names)}",
-                   "-p", "use_sim_time:=true", *args.recognizer_filter_args(), *model_args])
+        for spec in stack.nodes():
+            children.append(Child(spec.name, _executable(spec.executable) + spec.argv(config_dir), env,
+                                  logs / f"{spec.name}.log"))
 
         state = _DemoGraph(ctx, cfg, true_name)
         t0 = time.time()
-        expected = {"navigator_node"} | ({"recognizer_node"} if recognise else set()) \
-            | ({"record_bag"} if record else set())
-        state.wait_ready(expected, children, STARTUP_TIMEOUT_S, estimates=recognise)
+        state.wait_ready(stack.nodes(), children, STARTUP_TIMEOUT_S)
         print(f"demo: all nodes up after {time.time() - t0:.1f} s; starting the simulation", flush=True)
         state.set_sim_rate(args.rate, children)
 
@@ -605,25 +602,36 @@ class _DemoGraph:
         _, x, y, _ = self.trajectory[-1]
         return math.hypot(x - self.goal_xy[0], y - self.goal_xy[1])
 
-    def _scan_subscribers(self) -> set:
-        name = self.node.resolve_topic_name(self._scan_topic)
-        return {i.node_name for i in self.node.get_subscriptions_info_by_topic(name)}
+    def _missing_subscriptions(self, specs: Sequence[NodeSpec]) -> list[str]:
+        """``node: topic`` for every subscription of the stack not yet seen in the graph."""
+        missing = []
+        for spec in specs:
+            for topic in spec.subscribes:
+                name = self.node.resolve_topic_name(topic)
+                subscribers = {i.node_name for i in self.node.get_subscriptions_info_by_topic(name)}
+                if spec.name not in subscribers:
+                    missing.append(f"{spec.name}: {topic}")
+        return missing
 
-    def wait_ready(self, expected: set, children: list[Child], timeout: float, estimates: bool) -> None:
-        """Until every expected node subscribes to the scan, the simulator publishes it and
-        (``estimates``) the recogniser's ``goal_estimate`` publisher is seen."""
+    def wait_ready(self, specs: Sequence[NodeSpec], children: list[Child], timeout: float) -> None:
+        """Until every node of the stack is subscribed to every topic it needs, the simulator
+        publishes the scan and the recogniser's ``goal_estimate`` publisher is seen."""
         from gr_drl_ros.nodes import qos
 
         deadline = time.time() + timeout
-        name = self.node.resolve_topic_name(self._scan_topic)
+        scan = self.node.resolve_topic_name(self._scan_topic)
+        missing: list[str] = []
         while time.time() < deadline:
             self.spin(0.1)
             _check_children(children)
-            if (expected <= self._scan_subscribers() and self.node.get_publishers_info_by_topic(name)
-                    and (not estimates or self.node.count_publishers(qos.GOAL_ESTIMATE) > 0)):
+            missing = self._missing_subscriptions(specs)
+            if not self.node.get_publishers_info_by_topic(scan):
+                missing.append("sim_node: publishing scan")
+            if self.node.count_publishers(qos.GOAL_ESTIMATE) == 0:
+                missing.append("recognizer_node: publishing goal_estimate")
+            if not missing:
                 return
-        missing = sorted(expected - self._scan_subscribers())
-        raise RuntimeError(f"nodes not up after {timeout:g} s: {', '.join(missing) or 'sim_node'}")
+        raise RuntimeError(f"nodes not up after {timeout:g} s: {', '.join(missing)}")
 
     def set_sim_rate(self, rate: float, children: list[Child]) -> None:
         """Unpause the simulator: set its real_time_factor parameter."""

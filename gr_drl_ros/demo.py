@@ -44,10 +44,8 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
 import os
-import random
 import shutil
 import signal
 import subprocess
@@ -62,7 +60,7 @@ import numpy as np
 
 # the domain-id lock files are shared with the test suite's allocator, so demo runs and test
 # runs on one machine never pick the same domain
-from gr_drl_ros.nodes.domain_ids import DOMAIN_LOCK_DIR, allocate_domain_id  # noqa: F401
+from gr_drl_ros.nodes.domain_ids import allocate_domain_id
 from gr_drl_ros.nodes.process import default_signal_handling
 from gr_drl_ros.nodes.stack import DEFAULT_WORLD, DemoStack, NodeSpec, goals_of
 

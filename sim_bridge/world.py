@@ -554,9 +554,3 @@ class World:
         """Distance from the robot to the episode's goal."""
         assert self.goal is not None
         return math.hypot(self.goal.x - self.x, self.goal.y - self.y)
-
-    def snapshot(self) -> dict:
-        """Plain-data picture of the world now (for plots and logs)."""
-        return {"pose": self.pose, "v": self.v, "omega": self.omega, "time": self.time,
-                "moving": self.moving_xy.copy(), "goal": self.goal,
-                "boxes": list(self.boxes), "cylinders": list(self.cylinders), "walls": list(self.walls)}

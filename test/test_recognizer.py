@@ -14,9 +14,8 @@ import torch
 from gr_drl_ros import paths
 from gr_drl_ros.core.filters import FilterConfig, delivery_mask
 from gr_drl_ros.training.nav_env import NavEnv
-from gr_drl_ros.core.recognizer import (MEASURES, Observation, floor_scores, Recognizer, RecognizerConfig,
-                                   observations_to_arrays, posteriors_from_scores, score_batch,
-                                   score_states)
+from gr_drl_ros.core.recognizer import (MEASURES, Observation, Recognizer, RecognizerConfig, floor_scores,
+                                        observations_to_arrays, posteriors_from_scores, score_batch)
 from gr_drl_ros.core.scan_denoise import ScanDenoise
 from gr_drl_ros.core.state import StateSpec, build_states, cmd_to_action, laser_sectors
 from gr_drl_ros.core.td3 import TD3, TD3Config, load_policy

@@ -234,7 +234,7 @@ def _draw(noise: str, x: np.ndarray, pn: np.ndarray, mean_abs: np.ndarray, rng: 
 
 
 def add_noise(x: np.ndarray, cfg: FilterConfig, rng: np.random.Generator, whole: bool = False,
-              power: str = "running", wrap: bool = False) -> np.ndarray:
+              power: str = "running") -> np.ndarray:
     """Noise at ``cfg.snr_db`` on a (T,) or (T, C) channel array (offline).
 
     Args:
@@ -244,7 +244,6 @@ def add_noise(x: np.ndarray, cfg: FilterConfig, rng: np.random.Generator, whole:
         whole: True: all columns form one channel (the scan); False: each column is one.
         power: ``running`` (mean square up to and including each step, as online) or
             ``episode`` (mean square over all of x).
-        wrap: wrap the result to (-pi, pi] (angles).
     Returns:
         a float64 array of x's shape.
     """
@@ -271,8 +270,6 @@ def add_noise(x: np.ndarray, cfg: FilterConfig, rng: np.random.Generator, whole:
     ma = np.broadcast_to(ma, x2.shape)
     y = _draw(cfg.noise, x2, pn, ma, rng)
     y = np.where(fin, y, x2)
-    if wrap:
-        y = np.arctan2(np.sin(y), np.cos(y))
     return y.reshape(x.shape)
 
 

@@ -22,15 +22,11 @@ For each candidate goal g the goal-relative state s_i^g is rebuilt with
 
 Which Q (``critic_head``): ``auto`` (default) uses the clipped double-Q value min(Q1, Q2)
 (:meth:`gr_drl_ros.core.td3.Critic.q_min`, the value TD3 trusts for its targets) for ``maxutil``
-and the first head Q1 for ``advantage``: TD3's actor is trained to maximise Q1, so only Q1
-makes Q(s, mu(s)) the maximum the advantage is measured against (with min(Q1, Q2) a 50k-step
-checkpoint gave wrong goals positive advantages and ranked G3 first on a drive to G5). ``q1``
-or ``min`` force one head for both. Measured with the shipped model on 40 drives of the
-static test map (final argmax right): maxutil 0.83 with ``min``, 0.65 with ``q1``; advantage
-and likelihood 1.00 with either head. ``likelihood`` is therefore the default measure;
-``maxutil`` is the paper's reference. Every observation costs one batched
-critic pass over all goals (``maxutil``), one actor pass (``likelihood``), or one actor and
-one critic pass over 2G rows (``advantage``).
+and the first head Q1 for ``advantage``: TD3's actor is trained to maximise Q1, so only with Q1
+is Q(s, mu(s)) the maximum the advantage is measured against. ``q1`` or ``min`` force one head
+for both (docs/recognizer.md compares them). Every observation costs one batched critic pass
+over all goals (``maxutil``), one actor pass (``likelihood``), or one actor and one critic pass
+over 2G rows (``advantage``).
 
 Laser noise: before pooling, each scan goes through :class:`gr_drl_ros.core.scan_denoise.ScanDenoise`
 (``scan_denoise``: by default ``auto``, a median over ``scan_median_window`` neighbouring beams
@@ -41,9 +37,9 @@ sectors (docs/results.md).
 Robust scores (``score_floor`` F > 0, off by default): each observation's score is softly
 floored, ``score_g <- log(exp(score_g) + exp(-F))``, so one action the actor would not take
 costs a goal at most about F. For ``likelihood`` this is the log-density of a mixture of the
-Gaussian with a small uniform outlier part: an agent that is not the recogniser's own policy
-then cannot make it overconfident through a few odd steps (docs/results.md, "Another agent").
-It applies to the scores <= 0 of ``likelihood`` and ``advantage``; ``maxutil`` (raw Q) ignores it.
+Gaussian with a small uniform outlier part, so a robot that is not the recogniser's own policy
+cannot make it overconfident through a few odd steps. It applies to the scores <= 0 of
+``likelihood`` and ``advantage``; ``maxutil`` (raw Q) ignores it.
 
 Running score and posterior: ``S_g <- (1 - forgetting) * S_g + score_g`` at every delivered
 observation (``forgetting`` = 0 keeps the paper's plain sum), and
@@ -98,13 +94,9 @@ class RecognizerConfig:
     Attributes:
         measure: ``likelihood`` (default), ``advantage`` or ``maxutil`` (the paper's); see the
             module docstring.
-        temperature: Boltzmann temperature of the posterior, > 0, in units of the measure. The
-            default 10 is the value the evaluator fitted for ``likelihood`` (sigma 0.3, laser
-            denoising ``auto``) by online log loss on held-out tuning trials (docs/results.md);
-            it changes no argmax. For ``maxutil`` about 630 and for ``advantage`` about 2.5 are
-            calibrated. Those fits are on drives of the recogniser's own policy; for an agent
-            driven by another policy 10 is overconfident (fitted on that agent's drives: 25;
-            docs/results.md, "Another agent").
+        temperature: Boltzmann temperature of the posterior, > 0, in units of the measure;
+            it changes no argmax, only how sure the posterior is. The default is the value
+            the evaluator fitted for the default measure (docs/results.md says on what).
         prior: None (uniform) or one positive weight per goal (normalised here).
         forgetting: in [0, 1): fraction of the running score forgotten at each update
             (0 = the paper's plain sum; > 0 lets the estimate follow a goal change).

@@ -145,3 +145,27 @@ def test_train_cli_rejects_a_bad_config(tmp_path):
     exe = Path(sys.executable).parent / "train_td3"
     r = subprocess.run([str(exe), "--config", str(cfg)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "total_stepz" in r.stderr
+
+
+@pytest.mark.parametrize("net,key,value", [("actor", "l1.weight", float("nan")),
+                                           ("critic", "c2.bias", float("inf")),
+                                           ("critic", "q1.weight", float("-inf"))])
+def test_non_finite_weights_are_refused_naming_the_tensor(tmp_path, net, key, value):
+    # a NaN weight made every posterior NaN; the loader must refuse the file, naming the tensor
+    ck = TD3(SPEC, CFG).checkpoint()
+    ck[net][key].view(-1)[3] = value
+    p = tmp_path / "nan.pt"
+    torch.save(ck, p)
+    with pytest.raises(ModelLoadError) as e:
+        load_policy(p)
+    assert str(p) in str(e.value) and f"{net}.{key}" in str(e.value) and "non-finite" in str(e.value)
+
+
+@pytest.mark.parametrize("field,value", [("hidden1", 10**7), ("hidden2", 0), ("hidden1", 2.5)])
+def test_absurd_layer_sizes_are_refused_before_allocating(tmp_path, field, value):
+    ck = TD3(SPEC, CFG).checkpoint()
+    ck["td3"][field] = value
+    p = tmp_path / "big.pt"
+    torch.save(ck, p)
+    with pytest.raises(ModelLoadError, match=f"td3.{field}"):
+        load_policy(p)

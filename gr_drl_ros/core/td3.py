@@ -210,12 +210,45 @@ class Policy:
         return self.actor(torch.as_tensor(states, dtype=torch.float32)).numpy()
 
 
+#: The largest layer width and action size a checkpoint may declare: far above any model of this
+#: package, low enough that a forged config cannot make the loader allocate gigabytes.
+MAX_HIDDEN = 8192
+MAX_ACTION_DIM = 16
+
+
+def _check_sizes(cfg: TD3Config, action_dim: int) -> None:
+    for name, v, hi in (("td3.hidden1", cfg.hidden1, MAX_HIDDEN), ("td3.hidden2", cfg.hidden2, MAX_HIDDEN),
+                        ("action_dim", action_dim, MAX_ACTION_DIM)):
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
+            raise ValueError(f"{name} = {v!r} must be an integer in [1, {hi}]")
+
+
+def _check_weights(state: object, net: str) -> None:
+    """Refuse a state dict whose entries are not finite floating-point tensors, naming the tensor.
+
+    A NaN or infinite weight would turn every Q value and every posterior into NaN, silently.
+    """
+    if not isinstance(state, dict):
+        raise TypeError(f"'{net}' is a {type(state).__name__}, not a state dict")
+    for key, t in state.items():
+        if not isinstance(t, torch.Tensor):
+            raise TypeError(f"tensor {net}.{key} is a {type(t).__name__}, not a tensor")
+        if not t.is_floating_point():
+            raise TypeError(f"tensor {net}.{key} has dtype {t.dtype}, not floating point")
+        bad = ~torch.isfinite(t)
+        if bool(bad.any()):
+            first = t[bad].flatten()[0].item()
+            raise ValueError(f"tensor {net}.{key} has {int(bad.sum())} non-finite of {t.numel()} "
+                             f"entries (first: {first})")
+
+
 def load_policy(path: str | Path) -> Policy:
     """Load a checkpoint for inference.
 
     Raises:
-        ModelLoadError: missing file, unreadable or non-checkpoint content, or weights that
-            do not match the stored config; the message names the file and the problem.
+        ModelLoadError: missing file, unreadable or non-checkpoint content, weights that
+            do not match the stored config, or a weight that is not finite (NaN, inf); the
+            message names the file, the tensor and the problem.
     """
     path = Path(path)
     if not path.is_file():
@@ -232,13 +265,17 @@ def load_policy(path: str | Path) -> Policy:
         spec = StateSpec.from_dict(ck["state_spec"])
         cfg = TD3Config.from_dict(ck["td3"])
         adim = int(ck["action_dim"])
+        _check_sizes(cfg, adim)
+        for net in ("actor", "critic"):
+            _check_weights(ck[net], net)
         actor = Actor(spec.dim, adim, cfg.hidden1, cfg.hidden2)
         critic = Critic(spec.dim, adim, cfg.hidden1, cfg.hidden2)
         actor.load_state_dict(ck["actor"])
         critic.load_state_dict(ck["critic"])
+        extra = dict(ck.get("extra") or {})
     except (KeyError, TypeError, ValueError, RuntimeError) as e:
-        raise ModelLoadError(f"model file {path} does not match its own config "
-                             f"({type(e).__name__}: {str(e).splitlines()[0]})") from None
+        detail = str(e).splitlines()[0] if str(e) else "no detail"
+        raise ModelLoadError(f"model file {path} is not a usable checkpoint ({type(e).__name__}: {detail})") from None
     actor.eval().requires_grad_(False)
     critic.eval().requires_grad_(False)
-    return Policy(actor, critic, spec, cfg, dict(ck.get("extra", {})), str(path))
+    return Policy(actor, critic, spec, cfg, extra, str(path))

@@ -13,9 +13,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
 
+import numpy as np
 import yaml
 
 WORLDS_DIR = Path(__file__).resolve().parent / "worlds"
+#: The largest |coordinate| in metres a world file may use: far beyond any arena here, small
+#: enough that distances, grids and PyBullet stay well inside float precision.
+COORD_LIMIT = 1e4
+#: Clearance (m, beyond the robot's radius) that a start position keeps from every obstacle and
+#: wall: the margin World.reset draws starts with.
+START_MARGIN = 0.3
 
 
 class WorldConfigError(ValueError):
@@ -163,7 +170,7 @@ class _Reader:
         if d is None:
             return {}
         if not isinstance(d, dict):
-            raise self.fail(path, f"expected a mapping, got {d!r}")
+            raise self.fail(path, f"expected a mapping, got {_short(d)}")
         return d
 
     def number(self, d: dict, key: str, path: str, default: Any = None, *, lo: float = -math.inf,
@@ -175,11 +182,11 @@ class _Reader:
             return default
         v = d[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise self.fail(full, f"expected a number, got {v!r}")
-        if integer and not float(v).is_integer():
+            raise self.fail(full, f"expected a number, got {_short(v)}")
+        if not _finite(v):
+            raise self.fail(full, f"must be finite, got {_short(v)}")
+        if integer and not (isinstance(v, int) or float(v).is_integer()):
             raise self.fail(full, f"expected an integer, got {v!r}")
-        if not math.isfinite(v):
-            raise self.fail(full, f"must be finite, got {v!r}")
         if positive and v <= 0:
             raise self.fail(full, f"must be > 0, got {v!r}")
         if not lo <= v <= hi:
@@ -189,23 +196,31 @@ class _Reader:
     def region(self, d: Any, path: str) -> Region:
         d = self.mapping(d, path)
         if isinstance(d, dict) and set(d) >= {"x", "y"}:
-            xs, ys = d["x"], d["y"]
-            for k, v in (("x", xs), ("y", ys)):
-                if not (isinstance(v, list) and len(v) == 2
-                        and all(isinstance(e, (int, float)) and not isinstance(e, bool) for e in v)):
-                    raise self.fail(f"{path}.{k}", f"expected [min, max], got {v!r}")
-            r = Region(float(xs[0]), float(xs[1]), float(ys[0]), float(ys[1]))
+            extra = set(d) - {"x", "y"}
+            if extra:
+                raise self.fail(f"{path}.{sorted(map(str, extra))[0]}", "unknown field (known: x, y)")
+            xs = self.pair(d, "x", path, None, lo=-COORD_LIMIT, hi=COORD_LIMIT)
+            ys = self.pair(d, "y", path, None, lo=-COORD_LIMIT, hi=COORD_LIMIT)
+            r = Region(xs[0], xs[1], ys[0], ys[1])
             if r.x_min >= r.x_max or r.y_min >= r.y_max:
-                raise self.fail(path, f"min must be below max, got x={xs!r} y={ys!r}")
+                raise self.fail(path, f"min must be below max, got x={d['x']!r} y={d['y']!r}")
             return r
-        raise self.fail(path, f"expected {{x: [min, max], y: [min, max]}}, got {d!r}")
+        raise self.fail(path, f"expected {{x: [min, max], y: [min, max]}}, got {_short(d)}")
 
-    def pair(self, d: dict, key: str, path: str, default: tuple[float, float]) -> tuple[float, float]:
+    def pair(self, d: dict, key: str, path: str, default: Optional[tuple[float, float]], *,
+             lo: float = -math.inf, hi: float = math.inf) -> tuple[float, float]:
         full = f"{path}.{key}" if path else key
-        v = d.get(key, list(default))
+        if key not in d and default is None:
+            raise self.fail(full, "is required")
+        v = d.get(key, list(default or ()))
         if not (isinstance(v, list) and len(v) == 2
-                and all(isinstance(e, (int, float)) and not isinstance(e, bool) for e in v)
-                and v[0] <= v[1]):
+                and all(isinstance(e, (int, float)) and not isinstance(e, bool) for e in v)):
+            raise self.fail(full, f"expected [min, max], got {_short(v)}")
+        if not all(_finite(e) for e in v):
+            raise self.fail(full, f"must be finite, got {v!r}")
+        if not all(lo <= e <= hi for e in v):
+            raise self.fail(full, f"must be in [{lo}, {hi}], got {v!r}")
+        if not v[0] <= v[1]:
             raise self.fail(full, f"expected [min, max] with min <= max, got {v!r}")
         return float(v[0]), float(v[1])
 
@@ -225,9 +240,9 @@ def parse_world(data: Any, source: str = "<memory>") -> WorldConfig:
     d = r.mapping(data, "<top>")
     unknown = set(d) - _TOP_KEYS
     if unknown:
-        raise r.fail(sorted(unknown)[0], f"unknown field (known: {sorted(_TOP_KEYS)})")
+        raise r.fail(sorted(map(str, unknown))[0], f"unknown field (known: {sorted(_TOP_KEYS)})")
     name = d.get("name", Path(source).stem)
-    if not isinstance(name, str) or not name:
+    if not isinstance(name, str) or not name.strip() or len(name) > 200:
         raise r.fail("name", f"expected a non-empty string, got {name!r}")
     if "arena" not in d:
         raise r.fail("arena", "is required")
@@ -258,13 +273,14 @@ def parse_world(data: Any, source: str = "<memory>") -> WorldConfig:
         if kind == "box":
             size = o.get("size")
             if not (isinstance(size, list) and len(size) == 2
-                    and all(isinstance(e, (int, float)) and not isinstance(e, bool) and e > 0 for e in size)):
-                raise r.fail(f"{p}.size", f"expected [sx, sy] with positive sizes, got {size!r}")
-            boxes.append(Box(r.number(o, "x", p), r.number(o, "y", p), float(size[0]), float(size[1]),
-                             r.number(o, "yaw", p, 0.0)))
+                    and all(isinstance(e, (int, float)) and not isinstance(e, bool)
+                            and math.isfinite(e) and 0 < e <= 2 * COORD_LIMIT for e in size)):
+                raise r.fail(f"{p}.size", f"expected [sx, sy] with finite positive sizes, got {size!r}")
+            boxes.append(Box(r.number(o, "x", p, **_COORD), r.number(o, "y", p, **_COORD),
+                             float(size[0]), float(size[1]), r.number(o, "yaw", p, 0.0, lo=-100.0, hi=100.0)))
         elif kind == "cylinder":
-            cylinders.append(Cylinder(r.number(o, "x", p), r.number(o, "y", p),
-                                      r.number(o, "radius", p, positive=True)))
+            cylinders.append(Cylinder(r.number(o, "x", p, **_COORD), r.number(o, "y", p, **_COORD),
+                                      r.number(o, "radius", p, positive=True, hi=COORD_LIMIT)))
         else:
             raise r.fail(f"{p}.type", f"expected 'box' or 'cylinder', got {kind!r}")
 
@@ -272,11 +288,12 @@ def parse_world(data: Any, source: str = "<memory>") -> WorldConfig:
     moving = MovingSpec(
         count=r.number(md, "count", "moving_obstacles", 0, lo=0, hi=100, integer=True),
         radius=r.number(md, "radius", "moving_obstacles", 0.2, positive=True, hi=2.0),
-        speed_min=r.number(md, "speed_min", "moving_obstacles", 0.1, lo=0.0),
-        speed_max=r.number(md, "speed_max", "moving_obstacles", 0.25, lo=0.0),
-        turn_noise=r.number(md, "turn_noise", "moving_obstacles", 0.8, lo=0.0))
+        speed_min=r.number(md, "speed_min", "moving_obstacles", 0.1, lo=0.0, hi=5.0),
+        speed_max=r.number(md, "speed_max", "moving_obstacles", 0.25, lo=0.0, hi=5.0),
+        turn_noise=r.number(md, "turn_noise", "moving_obstacles", 0.8, lo=0.0, hi=100.0))
     if moving.speed_min > moving.speed_max:
-        raise r.fail("moving_obstacles.speed_min", f"must not exceed speed_max, got {moving.speed_min}")
+        raise r.fail("moving_obstacles.speed_min",
+                     f"must not exceed speed_max ({moving.speed_max}), got {moving.speed_min}")
     if moving.speed_max >= robot.v_max:
         raise r.fail("moving_obstacles.speed_max",
                      f"must stay below the robot's v_max ({robot.v_max}), got {moving.speed_max}")
@@ -291,7 +308,7 @@ def parse_world(data: Any, source: str = "<memory>") -> WorldConfig:
         gname = g.get("name", f"G{i + 1}")
         if not isinstance(gname, str):
             raise r.fail(f"{p}.name", f"expected a string, got {gname!r}")
-        gx, gy = r.number(g, "x", p), r.number(g, "y", p)
+        gx, gy = r.number(g, "x", p, **_COORD), r.number(g, "y", p, **_COORD)
         if not arena.contains(gx, gy):
             raise r.fail(p, f"goal ({gx}, {gy}) lies outside the arena")
         goals.append(Goal(gname, gx, gy))
@@ -299,25 +316,92 @@ def parse_world(data: Any, source: str = "<memory>") -> WorldConfig:
         raise r.fail("goals", f"goal names must be unique, got {[g.name for g in goals]}")
 
     start_region = r.region(d["start_region"], "start_region") if "start_region" in d else None
+    if start_region is not None and not _inside(start_region, arena):
+        raise r.fail("start_region", f"must lie inside the arena {_fmt(arena)}, got {_fmt(start_region)}")
     ro = r.mapping(d.get("random_obstacles"), "random_obstacles")
     random_obstacles = RandomObstacles(
         count_min=r.number(ro, "count_min", "random_obstacles", 0, lo=0, hi=100, integer=True),
         count_max=r.number(ro, "count_max", "random_obstacles", 0, lo=0, hi=100, integer=True),
-        size_min=r.number(ro, "size_min", "random_obstacles", 0.3, positive=True),
-        size_max=r.number(ro, "size_max", "random_obstacles", 1.2, positive=True))
+        size_min=r.number(ro, "size_min", "random_obstacles", 0.3, positive=True, hi=100.0),
+        size_max=r.number(ro, "size_max", "random_obstacles", 1.2, positive=True, hi=100.0))
     if random_obstacles.count_min > random_obstacles.count_max:
-        raise r.fail("random_obstacles.count_min", "must not exceed count_max")
+        raise r.fail("random_obstacles.count_min", f"must not exceed count_max "
+                     f"({random_obstacles.count_max}), got {random_obstacles.count_min}")
+    if random_obstacles.size_min > random_obstacles.size_max:
+        raise r.fail("random_obstacles.size_min", f"must not exceed size_max "
+                     f"({random_obstacles.size_max}), got {random_obstacles.size_min}")
 
-    return WorldConfig(
+    cfg = WorldConfig(
         name=name, arena=arena, robot=robot, laser=laser, boxes=tuple(boxes),
         cylinders=tuple(cylinders), moving=moving, goals=tuple(goals), start_region=start_region,
-        start_yaw=r.pair(d, "start_yaw", "", (-math.pi, math.pi)),
+        start_yaw=r.pair(d, "start_yaw", "", (-math.pi, math.pi), lo=-100.0, hi=100.0),
         random_obstacles=random_obstacles,
-        random_goal_distance=r.pair(d, "random_goal_distance", "", (1.0, 8.0)),
-        goal_tolerance=r.number(d, "goal_tolerance", "", 0.3, positive=True),
+        random_goal_distance=r.pair(d, "random_goal_distance", "", (1.0, 8.0), lo=0.0, hi=4 * COORD_LIMIT),
+        goal_tolerance=r.number(d, "goal_tolerance", "", 0.3, positive=True, hi=100.0),
         dt=r.number(d, "dt", "", 0.1, positive=True, hi=1.0),
-        seed=r.number(d, "seed", "", 0, lo=0, integer=True),
+        seed=r.number(d, "seed", "", 0, lo=0, hi=2**63 - 1, integer=True),
         source=source)
+    where = cfg.start_region or cfg.arena
+    if free_start_fraction(cfg) == 0.0:
+        raise r.fail("start_region" if cfg.start_region else "arena",
+                     f"no robot of radius {cfg.robot.radius} fits in {_fmt(where)} {START_MARGIN} m clear "
+                     "of the walls and static obstacles")
+    return cfg
+
+
+_COORD = dict(lo=-COORD_LIMIT, hi=COORD_LIMIT)
+
+
+def _finite(v: Any) -> bool:
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer too large for a float
+        return False
+
+
+def _short(v: Any, limit: int = 80) -> str:
+    """``repr(v)`` cut to ``limit`` characters: a rejection stays one readable line."""
+    text = repr(v)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _fmt(r: Region) -> str:
+    return f"x=[{r.x_min:g}, {r.x_max:g}] y=[{r.y_min:g}, {r.y_max:g}]"
+
+
+def _inside(inner: Region, outer: Region) -> bool:
+    return (outer.x_min <= inner.x_min and inner.x_max <= outer.x_max
+            and outer.y_min <= inner.y_min and inner.y_max <= outer.y_max)
+
+
+def free_start_fraction(cfg: WorldConfig, margin: float = START_MARGIN, cells: int = 120) -> float:
+    """The fraction of a grid over the start region where the robot can be placed.
+
+    A position is free when the robot's disc stays ``margin`` clear of the walls and of every
+    static obstacle (random and moving obstacles are drawn later, around the start). The grid
+    covers where :meth:`sim_bridge.world.World.sample_free` draws starts: the start region (the
+    arena if none) shrunk by the robot's radius. 0.0 means no start can ever be drawn.
+    """
+    r, a, rad = cfg.start_region or cfg.arena, cfg.arena, cfg.robot.radius
+    reach = rad + margin
+    x0, x1 = r.x_min + rad, r.x_max - rad
+    y0, y1 = r.y_min + rad, r.y_max - rad
+    if x0 > x1 or y0 > y1:
+        return 0.0
+    gx, gy = np.meshgrid(np.linspace(x0, x1, cells), np.linspace(y0, y1, cells))
+    x, y = gx.ravel(), gy.ravel()
+    free = ((x - a.x_min >= reach) & (a.x_max - x >= reach)
+            & (y - a.y_min >= reach) & (a.y_max - y >= reach))
+    for b in cfg.boxes:  # distance to a yawed rectangle: in its frame, to the clamped point
+        c, s = math.cos(b.yaw), math.sin(b.yaw)
+        dx, dy = x - b.x, y - b.y
+        u, v = c * dx + s * dy, -s * dx + c * dy
+        ou = np.maximum(np.abs(u) - b.sx / 2, 0.0)
+        ov = np.maximum(np.abs(v) - b.sy / 2, 0.0)
+        free &= np.hypot(ou, ov) >= reach
+    for cy in cfg.cylinders:
+        free &= np.hypot(x - cy.x, y - cy.y) - cy.radius >= reach
+    return float(free.mean())
 
 
 def resolve_world_path(name_or_path: str | Path) -> Path:
@@ -339,7 +423,9 @@ def load_world(name_or_path: str | Path) -> WorldConfig:
         shipped = sorted(q.stem for q in WORLDS_DIR.glob("*.yaml"))
         raise WorldConfigError(f"{path}: world file not found (shipped worlds: {shipped})")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(path.read_text(encoding="utf8"))
     except yaml.YAMLError as e:
-        raise WorldConfigError(f"{path}: not valid YAML: {e}") from None
+        raise WorldConfigError(f"{path}: not valid YAML: {' '.join(str(e).split())}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise WorldConfigError(f"{path}: cannot be read ({type(e).__name__}: {e})") from None
     return parse_world(data, str(path))

@@ -39,7 +39,30 @@ def test_shipped_worlds_load():
     (ARENA + "goals:\n  - {name: A, x: 1, y: 1}\n  - {name: A, x: 2, y: 2}\n", "goals", "['A', 'A']"),
     (ARENA + "start_yaw: [1.0, -1.0]\n", "start_yaw", "[1.0, -1.0]"),
     (ARENA + "colour: red\n", "colour", "unknown field"),
-    ("arena: {x: [5, -5], y: [-5, 5]}\n", "arena", "x=[5, -5]"),
+    ("arena: {x: [5, -5], y: [-5, 5]}\n", "arena.x", "[5, -5]"),
+    ("arena: {x: [-5, 5], y: [2, 2]}\n", "arena", "y=[2, 2]"),
+    # non-finite and huge numbers in regions, pairs and sizes
+    ("arena: {x: [-.inf, 5], y: [-5, 5]}\n", "arena.x", "[-inf, 5]"),
+    ("arena: {x: [-5, 5], y: [.nan, 5]}\n", "arena.y", "[nan, 5]"),
+    ("arena: {x: [-5, 1e400], y: [-5, 5]}\n", "arena.x", "1e400"),
+    ("arena: {x: [-5, 100000000], y: [-5, 5]}\n", "arena.x", "100000000"),
+    (ARENA + "start_region: {x: [-4, .inf], y: [-1, 1]}\n", "start_region.x", "inf"),
+    (ARENA + "start_yaw: [-.inf, .inf]\n", "start_yaw", "[-inf, inf]"),
+    (ARENA + "random_goal_distance: [1.0, .nan]\n", "random_goal_distance", "nan"),
+    (ARENA + "obstacles:\n  - {type: box, x: 0, y: 0, size: [1, .inf]}\n", "obstacles[0].size", "inf"),
+    (ARENA + "obstacles:\n  - {type: cylinder, x: .nan, y: 0, radius: 0.3}\n", "obstacles[0].x", "nan"),
+    (ARENA + "goals:\n  - {name: G1, x: 1, y: -.inf}\n", "goals[0].y", "-inf"),
+    (ARENA + "seed: 1" + "0" * 400 + "\n", "seed", "must be finite"),
+    (ARENA + "random_obstacles: {count_min: 5, count_max: 2}\n", "random_obstacles.count_min", "got 5"),
+    (ARENA + "1: 2\n", "1", "unknown field"),
+    # a start region no robot can be placed in
+    (ARENA + "start_region: {x: [-4, -3.8], y: [0, 1]}\n", "start_region", "x=[-4, -3.8]"),
+    (ARENA + "start_region: {x: [-6, -3], y: [0, 1]}\n", "start_region", "x=[-6, -3]"),
+    (ARENA + "start_region: {x: [-4.9, -4.6], y: [-4.9, -4.6]}\n", "start_region", "x=[-4.9, -4.6]"),
+    (ARENA + "start_region: {x: [0, 2], y: [0, 2]}\nobstacles:\n  - {type: box, x: 1, y: 1, size: [3, 3]}\n",
+     "start_region", "no robot of radius 0.2 fits"),
+    ("arena: {x: [-1, 1], y: [-1, 1]}\nobstacles:\n  - {type: cylinder, x: 0, y: 0, radius: 1.0}\n",
+     "arena", "no robot of radius 0.2 fits"),
     ("name: nowhere\n", "arena", "is required"),
 ])
 def test_bad_field_names_file_field_and_value(tmp_path, body, field, value):
@@ -61,6 +84,26 @@ def test_missing_file_and_bad_yaml_name_the_file(tmp_path):
     bad.write_text("arena: {x: [-5, 5]\n")
     with pytest.raises(WorldConfigError, match=f"{bad}: not valid YAML"):
         load_world(bad)
+
+
+def test_unreadable_file_names_the_file(tmp_path):
+    bad = tmp_path / "latin1.yaml"
+    bad.write_bytes(b"name: caf\xe9\n" + ARENA.encode())
+    with pytest.raises(WorldConfigError, match=f"{bad}: cannot be read"):
+        load_world(bad)
+
+
+def test_free_start_fraction_sees_obstacles():
+    from sim_bridge.world_config import free_start_fraction
+
+    tm = load_world("test_map")
+    assert free_start_fraction(tm) > 0.5
+    open_cfg = parse_world({"arena": {"x": [-5, 5], "y": [-5, 5]}, "start_region": {"x": [0, 2], "y": [0, 2]}})
+    half = parse_world({"arena": {"x": [-5, 5], "y": [-5, 5]}, "start_region": {"x": [0, 2], "y": [0, 2]},
+                        "obstacles": [{"type": "box", "x": 0.0, "y": 1.0, "size": [2.0, 4.0]}]})
+    assert free_start_fraction(open_cfg) == 1.0
+    # the box covers x < 1; the robot needs 0.5 m more: free where x >= 1.5 of the drawn [0.2, 1.8]
+    assert free_start_fraction(half) == pytest.approx(0.3 / 1.6, abs=0.02)
 
 
 def test_parse_world_defaults_and_with_moving():

@@ -377,3 +377,76 @@ def test_cli_info_and_recover(tmp_path, capsys):
     assert fixed.problems == [] and fixed.topics["/odom"].count == 12
     assert bag_io.main(["info", str(tmp_path / "nope")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def _with_metadata(tmp_path: Path, edit) -> Path:
+    """A sound 4-message bag whose metadata.yaml is then changed by ``edit(info)``."""
+    path = tmp_path / "m"
+    _write(path, n=4).close()
+    mp = path / "metadata.yaml"
+    doc = yaml.safe_load(mp.read_text())
+    edit(doc["rosbag2_bagfile_information"])
+    mp.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def _set(key, value):
+    def edit(info):
+        info[key] = value
+    return edit
+
+
+def _set_topic(key, value):
+    def edit(info):
+        info["topics_with_message_count"][0]["topic_metadata"][key] = value
+    return edit
+
+
+@pytest.mark.parametrize("edit,field", [
+    (_set("relative_file_paths", 5), "relative_file_paths"),
+    (_set("relative_file_paths", [7, None]), "relative_file_paths[0]"),
+    (_set("relative_file_paths", ["../../outside.mcap"]), "relative_file_paths[0]"),
+    (_set("topics_with_message_count", 3), "topics_with_message_count"),
+    (_set("topics_with_message_count", ["odom"]), "topics_with_message_count[0].topic_metadata"),
+    (_set_topic("name", 12), "topics_with_message_count[0].topic_metadata.name"),
+    (_set_topic("type", ["x"]), "topics_with_message_count[0].topic_metadata.type"),
+    (lambda info: info["topics_with_message_count"][1].update(message_count="many"),
+     "topics_with_message_count[1].message_count"),
+    (_set("storage_identifier", {"a": 1}), "storage_identifier"),
+    (_set("message_count", -3), "message_count"),
+])
+def test_metadata_fields_of_the_wrong_type_are_named_and_the_messages_still_read(tmp_path, edit, field):
+    path = _with_metadata(tmp_path, edit)
+    bag = bag_io.open_bag(path)  # no exception: the MCAP file holds the messages
+    assert bag.topics["/odom"].count == 4 and bag.message_count == 9
+    named = [p for p in bag.problems if f"field '{field}'" in p]
+    assert named and str(path / "metadata.yaml") in named[0], bag.problems
+    assert "\n" not in bag.summary().splitlines()[0]  # summary copes with what was kept
+
+
+def test_metadata_not_a_mapping_is_named(tmp_path):
+    path = tmp_path / "m"
+    _write(path, n=2).close()
+    (path / "metadata.yaml").write_text("rosbag2_bagfile_information: [1, 2]\n")
+    bag = bag_io.open_bag(path)
+    assert any("field 'rosbag2_bagfile_information'" in p for p in bag.problems) and bag.message_count == 5
+
+
+def test_a_directory_where_a_file_is_expected(tmp_path):
+    # metadata.yaml is a directory: the .mcap file is read directly
+    path = tmp_path / "a"
+    _write(path, n=3).close()
+    (path / "metadata.yaml").unlink()
+    (path / "metadata.yaml").mkdir()
+    bag = bag_io.open_bag(path)
+    assert bag.message_count == 7 and any("metadata.yaml: not a file" in p for p in bag.problems)
+    # a second, listed .mcap "file" is a directory: skipped and named, the first still read
+    path = _with_metadata(tmp_path, lambda info: info["relative_file_paths"].append("m_1.mcap"))
+    (path / "m_1.mcap").mkdir()
+    bag = bag_io.open_bag(path)
+    assert bag.message_count == 9 and any("m_1.mcap: is a directory" in p for p in bag.problems)
+    # the only .mcap is a directory: a BagError naming it
+    only = tmp_path / "only"
+    (only / "only_0.mcap").mkdir(parents=True)
+    with pytest.raises(bag_io.BagNotFoundError, match="only_0.mcap: is a directory"):
+        bag_io.open_bag(only)

@@ -538,20 +538,102 @@ def normalize_topic(name: str) -> str:
 
 
 def _load_metadata(bag_dir: Path, problems: list[str]) -> dict:
+    """metadata.yaml's ``rosbag2_bagfile_information``, each field checked (see :func:`check_metadata`)."""
     mp = bag_dir / "metadata.yaml"
     if not mp.exists():
         problems.append(f"{mp}: missing (a bag written by an older or killed recorder?); "
                         "reading the .mcap files found beside it")
         return {}
+    if not mp.is_file():
+        problems.append(f"{mp}: not a file; reading the .mcap files directly")
+        return {}
     try:
         doc = yaml.load(mp.read_text(encoding="utf8"), Loader=_YAML_LOADER)
-        info = doc["rosbag2_bagfile_information"]
-        if not isinstance(info, dict):
-            raise TypeError("rosbag2_bagfile_information is not a mapping")
-        return info
     except Exception as e:  # a broken metadata file must not hide the data
-        problems.append(f"{mp}: unparsable ({type(e).__name__}: {e}); reading the .mcap files directly")
+        detail = " ".join(str(e).split())[:200]
+        problems.append(f"{mp}: unparsable ({type(e).__name__}: {detail}); reading the .mcap files directly")
         return {}
+    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
+    if not isinstance(info, dict):
+        problems.append(f"{mp}: field 'rosbag2_bagfile_information': expected a mapping, got "
+                        f"{_short(info)}; reading the .mcap files directly")
+        return {}
+    return check_metadata(info, mp, problems)
+
+
+def _short(v: Any, limit: int = 80) -> str:
+    text = repr(v)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _is_count(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**63
+
+
+def _relative_name(v: Any) -> bool:
+    """A file name inside the bag directory (no absolute path, no ``..``)."""
+    if not isinstance(v, str) or not v or "\x00" in v:
+        return False
+    p = Path(v)
+    return not p.is_absolute() and ".." not in p.parts
+
+
+def check_metadata(info: dict, source: Path | str, problems: list[str]) -> dict:
+    """The fields of ``rosbag2_bagfile_information`` that the reader uses, type-checked.
+
+    A field of the wrong type (a number where a list of file names belongs, a topic entry
+    without a name...) is dropped with a :attr:`Bag.problems` line naming ``source``, the
+    field and the value; the messages are read from the MCAP files either way, so a damaged
+    metadata.yaml costs only what it alone knows (QoS profiles, claimed counts).
+
+    Returns:
+        a copy of ``info`` without the fields (or list entries) that failed.
+    """
+    out = dict(info)
+
+    def bad(name: str, expected: str, value: Any) -> None:
+        problems.append(f"{source}: field '{name}': expected {expected}, got {_short(value)}; ignored")
+
+    if "storage_identifier" in out and not isinstance(out["storage_identifier"], str):
+        bad("storage_identifier", "a string", out.pop("storage_identifier"))
+    if "message_count" in out and not _is_count(out["message_count"]):
+        bad("message_count", "a count", out.pop("message_count"))
+    paths = out.get("relative_file_paths")
+    if "relative_file_paths" in out and paths is not None:
+        if not isinstance(paths, list):
+            bad("relative_file_paths", "a list of file names", out.pop("relative_file_paths"))
+        else:
+            keep = []
+            for i, v in enumerate(paths):
+                if _relative_name(v):
+                    keep.append(v)
+                else:
+                    bad(f"relative_file_paths[{i}]", "a file name inside the bag directory", v)
+            out["relative_file_paths"] = keep
+    topics = out.get("topics_with_message_count")
+    if "topics_with_message_count" in out and topics is not None:
+        if not isinstance(topics, list):
+            bad("topics_with_message_count", "a list of topic entries", out.pop("topics_with_message_count"))
+        else:
+            keep = []
+            for i, t in enumerate(topics):
+                f = f"topics_with_message_count[{i}]"
+                md = t.get("topic_metadata") if isinstance(t, dict) else None
+                if not isinstance(md, dict):
+                    bad(f"{f}.topic_metadata", "a mapping", md if isinstance(t, dict) else t)
+                elif not (isinstance(md.get("name"), str) and md["name"]):
+                    bad(f"{f}.topic_metadata.name", "a topic name", md.get("name"))
+                elif not (isinstance(md.get("type"), str) and _TYPE_NAME.fullmatch(md["type"])):
+                    bad(f"{f}.topic_metadata.type", "a type name like pkg/msg/Name", md.get("type"))
+                elif "message_count" in t and not _is_count(t["message_count"]):
+                    bad(f"{f}.message_count", "a count", t["message_count"])
+                else:
+                    keep.append(t)
+            out["topics_with_message_count"] = keep
+    return out
+
+
+_TYPE_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*/(msg|srv|action)/[A-Za-z][A-Za-z0-9_]*")
 
 
 def _bag_files(path: Path, info: dict, problems: list[str]) -> list[Path]:
@@ -559,19 +641,27 @@ def _bag_files(path: Path, info: dict, problems: list[str]) -> list[Path]:
         return [path]
     listed = [path / p for p in info.get("relative_file_paths", []) or []]
     found = sorted(path.glob("*.mcap"), key=lambda p: _split_index(p))
-    files = [p for p in listed if p.exists()]
+    files = []
     for p in listed:
         if not p.exists():
             problems.append(f"{p}: listed in metadata.yaml but missing")
+        elif p not in files:
+            files.append(p)
     for p in found:
         if p not in files:
             if listed:
                 problems.append(f"{p}: not listed in metadata.yaml; read as well")
             files.append(p)
+    usable = []
+    for p in files:
+        if p.is_file():
+            usable.append(p)
+        else:
+            problems.append(f"{p}: is a {'directory' if p.is_dir() else 'special file'}, not an MCAP file; skipped")
     if info and info.get("storage_identifier", STORAGE_ID) != STORAGE_ID:
         problems.append(f"{path}: storage '{info.get('storage_identifier')}' is not supported "
                         "(only mcap); reading any .mcap files")
-    return files
+    return usable
 
 
 def _split_index(p: Path) -> tuple:
@@ -592,7 +682,11 @@ class _Scan:
         self.readable = False
 
     def run(self) -> None:
-        data = self.path.read_bytes()
+        try:
+            data = self.path.read_bytes()
+        except OSError as e:
+            self.problems.append(f"{self.path}: cannot be read ({type(e).__name__}: {e.strerror or e})")
+            return
         n = len(data)
         if n == 0:
             self.problems.append(f"{self.path}: empty file (0 bytes)")
@@ -719,7 +813,8 @@ def open_bag(path: str | os.PathLike) -> Bag:
     files = _bag_files(p, info, problems)
     if not files:
         raise BagNotFoundError(f"'{p}' holds no .mcap file (is it a rosbag2 bag directory? "
-                               f"found: {', '.join(sorted(x.name for x in p.iterdir())) or 'nothing'})")
+                               f"found: {', '.join(sorted(x.name for x in p.iterdir())) or 'nothing'})"
+                               + "".join(f"; {pr}" for pr in problems))
     topics: dict[str, TopicInfo] = {}
     messages: list[BagMessage] = []
     truncated = any_readable = False
@@ -738,14 +833,11 @@ def open_bag(path: str | os.PathLike) -> Bag:
             topic, msgtype, tinfo = chan[cid]
             tinfo.count += 1
             messages.append(BagMessage(topic, msgtype, log_time, pub_time, data))
-    for t in info.get("topics_with_message_count", []) or []:
-        try:
-            md = t["topic_metadata"]
-            ti = topics.setdefault(md["name"], TopicInfo(md["name"], md["type"]))
-            ti.metadata_count = int(t.get("message_count", 0))
-            ti.qos = qos_from_metadata(md.get("offered_qos_profiles"))
-        except (KeyError, TypeError, ValueError) as e:
-            problems.append(f"{bag_dir / 'metadata.yaml'}: bad topic entry {t!r} ({e})")
+    for t in info.get("topics_with_message_count", []) or []:  # entries checked by check_metadata
+        md = t["topic_metadata"]
+        ti = topics.setdefault(md["name"], TopicInfo(md["name"], md["type"]))
+        ti.metadata_count = int(t.get("message_count", 0))
+        ti.qos = qos_from_metadata(md.get("offered_qos_profiles"))
     for name, ti in topics.items():
         if not ti.qos and channel_qos.get(name):
             ti.qos = qos_from_metadata(channel_qos[name])
@@ -777,7 +869,11 @@ def recover_bag(src: str | os.PathLike, dst: str | os.PathLike) -> Bag:
     with BagWriter(dst, custom_data={"recovered_from": str(src)}) as w:
         for t in bag.topics.values():
             if t.count:
-                w.add_topic(t.name, t.msgtype, t.qos)
+                try:
+                    w.add_topic(t.name, t.msgtype, t.qos)
+                except (KeyError, ValueError) as e:  # an unknown or malformed type name
+                    raise CorruptBagError(f"bag '{src}': topic {t.name} has type {t.msgtype!r} whose "
+                                          f"definition cannot be found ({e}); cannot rewrite it") from None
         for m in bag.messages():
             w.write(m.topic, m.timestamp, m.data, m.publish_time)
     return bag
@@ -818,7 +914,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             bag = recover_bag(a.src, a.dst)
             print(f"recovered {bag.message_count} messages of {a.src} into {a.dst}"
                   + "".join(f"\n  problem in the source: {p}" for p in bag.problems))
-    except (BagError, FileExistsError) as e:
+    except (BagError, OSError) as e:  # FileExistsError is an OSError
         print(f"bag_io: {e}", file=sys.stderr)
         return 2
     return 0

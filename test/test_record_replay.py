@@ -312,3 +312,217 @@ def test_replay_shipped_bag_into_recognizer_node(ros):
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in est]
     assert stamps == sorted(stamps) and stamps[-1] <= last_clock + 1e-6
     node.destroy_node()
+
+
+def _live_graph(ros, rates_hz: dict[str, float]):
+    """Publishers of Int64 counters at the given rates and a separate counting subscriber,
+    spun in a background thread. Returns (pub node, publishers, received per topic, stop)."""
+    import threading
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Int64
+
+    # deep publisher history: a slow reader must not lose samples to the writer's own queue
+    pub_qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE)
+    src = rclpy.create_node("live_src", context=ros.context)
+    counter = rclpy.create_node("live_counter", context=ros.context)
+    received: dict[str, list[int]] = {t: [] for t in rates_hz}
+    lock = threading.Lock()
+    pubs = {}
+    for topic, hz in rates_hz.items():
+        pub = src.create_publisher(Int64, topic, pub_qos)
+        seq = iter(range(10**9))
+        src.create_timer(1.0 / hz, lambda p=pub, s=seq: p.publish(Int64(data=next(s))))
+        pubs[topic] = pub
+
+        def on_msg(m, t=topic):
+            with lock:
+                received[t].append(m.data)
+        counter.create_subscription(Int64, topic, on_msg, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    ex = SingleThreadedExecutor(context=ros.context)
+    ex.add_node(src)
+    ex.add_node(counter)
+    done = threading.Event()
+
+    def spin():
+        while not done.is_set():
+            ex.spin_once(timeout_sec=0.01)
+
+    th = threading.Thread(target=spin, daemon=True)
+    th.start()
+
+    def snapshot():
+        with lock:
+            return {t: list(v) for t, v in received.items()}
+
+    def stop():
+        done.set()
+        th.join(5)
+        ex.shutdown(timeout_sec=1.0)
+        src.destroy_node()
+        counter.destroy_node()
+
+    return pubs, snapshot, stop
+
+
+@pytest.mark.parametrize("sig,to_group", [(signal.SIGINT, True), (signal.SIGINT, False), (signal.SIGTERM, False)],
+                         ids=["sigint-group", "sigint", "sigterm"])
+def test_record_stops_within_a_second_while_topics_are_live(ros, sig, to_group):
+    """Live publishers at 10 Hz and 200 Hz never leave the recorder a quiet gap: a stop request
+    must still close the bag within 1 s, exit 0 without a traceback, and keep every message that
+    a separate counting subscriber had received before the signal."""
+    import os
+
+    rates = {"slow_ticks": 10.0, "fast_ticks": 200.0}
+    pubs, snapshot, stop_graph = _live_graph(ros, rates)
+    out = ros.tmp / "live"
+    rec = ros.start("record_bag", "-o", str(out), *rates, "--flush-interval", "0.5")
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and not all(p.get_subscription_count() >= 2 for p in pubs.values()):
+            time.sleep(0.05)
+        assert all(p.get_subscription_count() >= 2 for p in pubs.values()), rec.output()
+        matched = snapshot()  # what went out before the recorder's reader matched is not its to keep
+        deadline = time.time() + 30  # record 1.5 s of the slow topic and until a flush shows data
+        while time.time() < deadline and (_metadata_count(out) < 150 or
+                                          len(snapshot()["slow_ticks"]) < len(matched["slow_ticks"]) + 15):
+            time.sleep(0.1)
+        assert _metadata_count(out) >= 150, rec.output()
+        seen = snapshot()
+        t_sig = time.monotonic()
+        (os.killpg if to_group else os.kill)(rec.proc.pid, sig)
+        closed_after = None
+        while time.monotonic() - t_sig < 10 and closed_after is None:
+            try:
+                if not bag_io.open_bag(out).truncated:  # footer written: the bag is closed
+                    closed_after = time.monotonic() - t_sig
+            except bag_io.BagError:
+                pass
+            if closed_after is None:
+                time.sleep(0.02)
+        try:
+            code = rec.proc.wait(10)
+        except Exception:
+            code = None
+        exit_after = time.monotonic() - t_sig
+    finally:
+        stop_graph()
+    assert closed_after is not None and closed_after < 1.0, (closed_after, rec.output()[-2000:])
+    assert code == 0 and exit_after < 5.0, (code, exit_after, rec.output()[-2000:])
+    assert "Traceback" not in rec.output()
+    bag = bag_io.open_bag(out)
+    assert bag.problems == [] and not bag.truncated
+    for topic in rates:
+        got = {bag_io.deserialize(m.data, m.msgtype).data for m in bag.messages([topic])}
+        wanted = set(seen[topic]) - set(matched[topic])
+        missing = sorted(wanted - got)
+        assert len(wanted) > 10 and not missing, (topic, len(wanted), missing[:10])
+
+
+def test_killed_bag_is_read_by_evaluate_replay_and_recover(ros):
+    """A bag of a live drive (the shipped static_G3 replayed) whose recorder was SIGKILLed:
+    evaluate bag, replay_bag and the recovery command all read it."""
+    import subprocess
+    import sys
+
+    src_bag = REPO / "bags" / "static_G3"
+    out = ros.tmp / "killed_drive"
+    rec = ros.start("record_bag", "-o", str(out), "odom", "scan", "cmd_vel", "candidate_goals",
+                    "--flush-interval", "0.3")
+    assert rec.wait_for_output("recording", 60), rec.output()
+    play = ros.start("replay_bag", str(src_bag), "--rate", "4", "--topics", "odom", "scan", "cmd_vel",
+                     "candidate_goals", "--wait-for-subscriber", "odom", "scan", "cmd_vel")
+    deadline = time.time() + 90
+    while time.time() < deadline and _metadata_count(out) < 200 and play.alive():
+        time.sleep(0.1)
+    flushed = _metadata_count(out)
+    rec.stop(signal.SIGKILL)
+    play.stop()
+    assert flushed >= 200, (flushed, rec.output()[-1500:], play.output()[-1500:])
+    bag = bag_io.open_bag(out)
+    assert bag.truncated and bag.message_count >= flushed
+    bin_dir = Path(sys.executable).parent
+
+    def run(*argv, timeout=300):
+        return subprocess.run([str(a) for a in argv], capture_output=True, text=True, timeout=timeout,
+                              env=ros.env, cwd=str(REPO))
+
+    ev = run(bin_dir / "evaluate", "bag", out, "--json")
+    assert ev.returncode == 0 and "Traceback" not in ev.stderr, ev.stderr[-2000:]
+    assert '"observations"' in ev.stdout
+    pl = run(bin_dir / "replay_bag", out, "--rate", "20")
+    assert pl.returncode == 0 and "Traceback" not in pl.stderr + pl.stdout, (pl.stdout + pl.stderr)[-2000:]
+    assert f"published {bag.message_count} messages" in pl.stdout + pl.stderr
+    fixed = ros.tmp / "fixed_drive"
+    rc = run(sys.executable, "-m", "gr_drl_ros.bags.io", "recover", out, fixed)
+    assert rc.returncode == 0, rc.stderr
+    info = run(sys.executable, "-m", "gr_drl_ros.bags.io", "info", fixed)
+    assert info.returncode == 0 and "problem" not in info.stdout, info.stdout
+    assert bag_io.open_bag(fixed).message_count == bag.message_count
+
+
+@pytest.mark.parametrize("args,named", [
+    (["--ros-args", "-p", "max_bag_size:=abc"], "parameter max_bag_size: got 'abc'; allowed: an integer in [0, "),
+    (["--ros-args", "-p", "flush_interval:=nan"], "parameter flush_interval: got nan"),
+    (["--ros-args", "-p", "flush_interval:=1e9"], "parameter flush_interval: got 1000000000.0"),
+    (["--ros-args", "-p", "topics:=[1, 2]"], "parameter topics: got [1, 2]; allowed: a list of strings"),
+    (["--ros-args", "-p", "all_topics:=maybe"], "parameter all_topics: got 'maybe'; allowed: true or false"),
+    (["--ros-args", "-p", "max_bag_duration:=-1.0"], "parameter max_bag_duration: got -1.0"),
+    (["--ros-args", "-p", "output:=''"], "parameter output: got ''"),
+    (["--max-bag-duration", "inf"], "--max-bag-duration: got inf; allowed: a finite number in [0, "),
+    (["--flush-interval", "nan"], "--flush-interval: got nan"),
+    (["--ros-args", "-p", "broken"], "bad --ros-args"),
+])
+def test_record_bad_parameters_one_line_exit_2(ros, args, named):
+    p = ros.start("record_bag", "-o", str(ros.tmp / "never"), "ticks", *args)
+    assert p.proc.wait(60) == 2, p.output()
+    out = p.output()
+    assert named in out and "Traceback" not in out, out
+    assert not (ros.tmp / "never").exists()
+
+
+def test_record_int_for_a_float_parameter_is_accepted(ros):
+    p = ros.start("record_bag", "-o", str(ros.tmp / "ok"), "ticks", "--ros-args", "-p", "flush_interval:=1")
+    assert p.wait_for_output("recording", 60), p.output()
+    assert p.stop(signal.SIGINT) == 0 and (ros.tmp / "ok" / "metadata.yaml").is_file()
+
+
+@pytest.mark.parametrize("flags,named", [
+    (["--rate", "nan"], "--rate: got nan; allowed: a finite number in [0.001, 10000]"),
+    (["--rate", "0"], "--rate: got 0.0"),
+    (["--rate", "1e400"], "--rate: got inf"),
+    (["--start-offset", "inf"], "--start-offset: got inf"),
+    (["--start-offset", "1e300"], "--start-offset: got 1e+300"),
+    (["--start-offset", "500"], "--start-offset: got 500; allowed: at most the bag's length"),
+    (["--clock-hz", "inf"], "--clock-hz: got inf"),
+    (["--clock-hz", "-1"], "--clock-hz: got -1.0"),
+    (["--delay", "nan"], "--delay: got nan"),
+    (["--wait-timeout", "1e308"], "--wait-timeout: got 1e+308"),
+])
+def test_replay_bad_flags_one_line_exit_2(flags, named, capsys):
+    """Checked before any DDS: no graph needed (main returns before rclpy.init)."""
+    from gr_drl_ros.bags import replay
+
+    assert replay.main([str(REPO / "bags" / "static_G3"), *flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"replay_bag: {err.split('replay_bag: ', 1)[1]}" and named in err and "\n" not in err, err
+
+
+def test_replay_config_checks_its_numbers():
+    from gr_drl_ros.bags.replay import ReplayConfig
+    from gr_drl_ros.nodes.params import ParameterError
+
+    assert ReplayConfig("b", rate=2).rate == 2.0
+    with pytest.raises(ParameterError, match="--rate: got inf"):
+        ReplayConfig("b", rate=float("inf"))
+
+
+def test_message_class_imports_only_message_types():
+    from gr_drl_ros.bags.record import message_class
+
+    assert message_class("std_msgs/msg/Int64").__name__ == "Int64"
+    for bad in ("os", "os/path/join", "no_such_pkg_xyz/msg/X", "std_msgs/srv/Int64", "std_msgs/msg/x;y", 5):
+        with pytest.raises((ValueError, ImportError)):
+            message_class(bad)

@@ -13,22 +13,27 @@ Relative names resolve in the node's namespace (``--ros-args -r __ns:=/robot1``)
 Log time is the DDS receive time (``received_timestamp``), publish time the sender's
 ``source_timestamp``, as rosbag2 Jazzy records them. The bag is flushed every
 ``flush_interval`` seconds (a complete chunk on disk and a fresh metadata.yaml), so a
-SIGKILL loses at most that much; SIGINT/SIGTERM drain what DDS has already received and
-close the bag properly.
+SIGKILL loses at most that much. SIGINT/SIGTERM (a terminal's Ctrl-C, launch, the process
+group) stop the recorder within about a second even while topics are live: it takes what
+DDS has already delivered for at most :data:`DRAIN_S`, then closes the bag and exits 0.
+
+Parameters (all read-only; the flags set their defaults) come from :data:`PARAMS`; a bad
+value, as a flag or as ``--ros-args -p NAME:=VALUE``, is refused with one line naming it, the
+value and the allowed range, and exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from datetime import datetime
 from importlib import import_module
 from typing import Optional
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -37,6 +42,7 @@ from rclpy.signals import SignalHandlerOptions
 from gr_drl_ros.bags import io as bag_io
 
 from gr_drl_ros.nodes import qos
+from gr_drl_ros.nodes.params import ParameterError, ParamSpec, check, declare, exit_code_for
 from gr_drl_ros.nodes.process import stop_flag_on_signals
 
 #: What the demo graph publishes (design section 1): recorded when no topic is named.
@@ -44,7 +50,29 @@ DEFAULT_TOPICS = (qos.ODOM, qos.SCAN, qos.CMD_VEL, qos.CLOCK, qos.TRUE_GOAL, qos
                   qos.GOAL_ESTIMATE, qos.GOAL_ESTIMATE_BEST, qos.GOAL_ESTIMATE_MARKERS, qos.COLLISION)
 #: Subscription depth: deep enough that a busy executor never drops a reliable message.
 RECORD_DEPTH = 1000
+#: After a stop request, the longest the recorder goes on taking already-delivered messages
+#: before it closes the bag (the stop then takes at most about this plus the close).
+DRAIN_S = 0.4
+#: A pause this long with nothing taken ends the drain early.
+DRAIN_QUIET_S = 0.05
 _INFINITE_NS = 9223372036854775807
+
+#: The recorder's parameters: one table for declarations, flags and checks.
+PARAMS = (
+    ParamSpec("output", "", "bag directory to create (must not exist)", read_only=True, nonempty=True),
+    ParamSpec("topics", tuple(DEFAULT_TOPICS), "topics to record; relative names resolve in the node "
+              "namespace", type=list, read_only=True),
+    ParamSpec("all_topics", False, "record every topic that appears in the graph", read_only=True),
+    ParamSpec("max_bag_size", 0, "split to a new .mcap file after this many bytes (0: never)",
+              lo=0, hi=10**15, read_only=True),
+    ParamSpec("max_bag_duration", 0.0, "split to a new .mcap file after this many seconds (0: never)",
+              lo=0.0, hi=1e7, read_only=True),
+    ParamSpec("flush_interval", 1.0, "seconds between flushes to disk (the most a SIGKILL can lose)",
+              lo=0.01, hi=60.0, read_only=True),
+    ParamSpec("discovery_interval", 0.2, "seconds between polls of the graph for new topics",
+              lo=0.01, hi=60.0, read_only=True),
+)
+SPECS = {s.name: s for s in PARAMS}
 
 
 @dataclass(frozen=True)
@@ -97,8 +125,19 @@ def subscription_qos(offered: list[QoSProfile]) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
+_MSG_TYPE = re.compile(r"[a-z][a-z0-9_]*/msg/[A-Z][A-Za-z0-9]*")
+
+
 def message_class(msgtype: str):
-    """``sensor_msgs/msg/LaserScan`` -> the generated Python class."""
+    """``sensor_msgs/msg/LaserScan`` -> the generated Python class.
+
+    Raises:
+        ValueError: not a message type name (a bag's type names are data: nothing else is
+            imported on their say-so).
+        ImportError, AttributeError: no such package or message installed.
+    """
+    if not isinstance(msgtype, str) or not _MSG_TYPE.fullmatch(msgtype):
+        raise ValueError(f"{msgtype!r} is not a message type name (pkg/msg/Name)")
     pkg, kind, name = msgtype.split("/")
     return getattr(import_module(f"{pkg}.{kind}"), name)
 
@@ -110,33 +149,11 @@ class BagRecorder(Node):
 
     def __init__(self, defaults: RecorderConfig, **kwargs):
         super().__init__("record_bag", **kwargs)
-        ro = dict(read_only=True)
-        self.declare_parameter("output", defaults.output, ParameterDescriptor(
-            description="bag directory to create (must not exist)", **ro))
-        self.declare_parameter("topics", list(defaults.topics), ParameterDescriptor(
-            description="topics to record; relative names resolve in the node namespace",
-            type=ParameterType.PARAMETER_STRING_ARRAY, **ro))
-        self.declare_parameter("all_topics", defaults.all_topics, ParameterDescriptor(
-            description="record every topic that appears in the graph", **ro))
-        self.declare_parameter("max_bag_size", defaults.max_bag_size, ParameterDescriptor(
-            description="split to a new .mcap file after this many bytes (0: never)", **ro))
-        self.declare_parameter("max_bag_duration", float(defaults.max_bag_duration), ParameterDescriptor(
-            description="split to a new .mcap file after this many seconds (0: never)", **ro))
-        self.declare_parameter("flush_interval", float(defaults.flush_interval), ParameterDescriptor(
-            description="seconds between flushes to disk (the most a SIGKILL can lose)", **ro))
-        self.declare_parameter("discovery_interval", float(defaults.discovery_interval), ParameterDescriptor(
-            description="seconds between polls of the graph for new topics", **ro))
-        g = self.get_parameter
-        self.cfg = RecorderConfig(
-            output=g("output").value, topics=tuple(g("topics").value or ()),
-            all_topics=bool(g("all_topics").value), max_bag_size=int(g("max_bag_size").value),
-            max_bag_duration=float(g("max_bag_duration").value),
-            flush_interval=float(g("flush_interval").value),
-            discovery_interval=float(g("discovery_interval").value))
+        # the flags' values are the defaults; -p NAME:=VALUE overrides them (names = field names)
+        self.cfg = RecorderConfig(**declare(self, PARAMS, asdict(defaults)))
         problem = _validate(self.cfg)
         if problem:
             raise ValueError(problem)
-        self.add_on_set_parameters_callback(self._refuse_changes)
         self.wanted = {self.resolve_topic_name(t) for t in self.cfg.topics}
         self.writer = bag_io.BagWriter(self.cfg.output, max_bag_size=self.cfg.max_bag_size,
                                        max_bag_duration=self.cfg.max_bag_duration,
@@ -149,10 +166,6 @@ class BagRecorder(Node):
         self.create_timer(self.cfg.discovery_interval, self.discover)
         self.create_timer(self.cfg.flush_interval, self.writer.flush)
         self.discover()
-
-    def _refuse_changes(self, params) -> SetParametersResult:
-        names = ", ".join(p.name for p in params)
-        return SetParametersResult(successful=False, reason=f"{names}: read-only while recording")
 
     def discover(self) -> None:
         """Subscribe to every wanted topic that now has a publisher."""
@@ -194,18 +207,9 @@ class BagRecorder(Node):
 
 
 def _validate(cfg: RecorderConfig) -> Optional[str]:
-    if not cfg.output:
-        return "output: must name a bag directory"
+    """What no single parameter's range can say (each value was checked against :data:`PARAMS`)."""
     if not cfg.all_topics and not cfg.topics:
-        return "topics: empty and all_topics is false; nothing to record"
-    if cfg.max_bag_size < 0:
-        return f"max_bag_size: must be >= 0 bytes, got {cfg.max_bag_size}"
-    if cfg.max_bag_duration < 0:
-        return f"max_bag_duration: must be >= 0 s, got {cfg.max_bag_duration}"
-    if not 0.01 <= cfg.flush_interval <= 60:
-        return f"flush_interval: must be in [0.01, 60] s, got {cfg.flush_interval}"
-    if not 0.01 <= cfg.discovery_interval <= 60:
-        return f"discovery_interval: must be in [0.01, 60] s, got {cfg.discovery_interval}"
+        return "parameter topics: empty and all_topics is false; nothing to record"
     return None
 
 
@@ -238,42 +242,65 @@ def parse_args(argv: list[str]) -> RecorderConfig:
     ap.add_argument("-o", "--output", default=None,
                     help="bag directory to create (default: rosbag2_<date>_<time>)")
     ap.add_argument("-a", "--all", action="store_true", help="record every topic that appears")
-    ap.add_argument("--max-bag-size", type=int, default=0, help="bytes per .mcap file (0: no split)")
-    ap.add_argument("--max-bag-duration", type=float, default=0.0, help="seconds per .mcap file (0: no split)")
-    ap.add_argument("--flush-interval", type=float, default=1.0, help="seconds between flushes (default 1)")
-    ap.add_argument("--discovery-interval", type=float, default=0.2, help="seconds between graph polls")
+    for name, typ in (("max_bag_size", int), ("max_bag_duration", float), ("flush_interval", float),
+                      ("discovery_interval", float)):
+        spec = SPECS[name]
+        ap.add_argument("--" + name.replace("_", "-"), type=typ, default=spec.default,
+                        help=f"{spec.description}; {spec.allowed()} (default {spec.default})")
     a = ap.parse_args(argv)
     out = a.output or datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
-    return RecorderConfig(out, tuple(a.topics or DEFAULT_TOPICS), a.all, a.max_bag_size,
-                          a.max_bag_duration, a.flush_interval, a.discovery_interval)
+    vals = {name: check(SPECS[name], getattr(a, name), "--" + name.replace("_", "-"))
+            for name in ("max_bag_size", "max_bag_duration", "flush_interval", "discovery_interval")}
+    return RecorderConfig(check(SPECS["output"], out, "--output"), tuple(a.topics or DEFAULT_TOPICS), a.all,
+                          **vals)
+
+
+def drain(executor, node: BagRecorder, budget_s: float = DRAIN_S, quiet_s: float = DRAIN_QUIET_S) -> None:
+    """Take messages DDS has already delivered, for at most ``budget_s``.
+
+    Ends early once ``quiet_s`` passes with nothing taken. Bounded either way: a live graph
+    (a 10 Hz odometry) never goes quiet, and a stop request must not wait for it.
+    """
+    deadline = time.monotonic() + budget_s
+    quiet_until = time.monotonic() + quiet_s
+    while rclpy.ok():
+        now = time.monotonic()
+        if now >= deadline or now >= quiet_until:
+            return
+        before = node.writer.message_count
+        executor.spin_once(timeout_sec=min(quiet_s, deadline - now) / 2)
+        if node.writer.message_count != before:
+            quiet_until = time.monotonic() + quiet_s
 
 
 def main(argv: Optional[list[str]] = None) -> int:
-    cli, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
-    defaults = parse_args(cli)
-    # Own signal handling: on SIGINT/SIGTERM keep the context alive long enough to take what
-    # DDS has already delivered, then close the bag.
-    rclpy.init(args=["record_bag", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    # Catch SIGINT/SIGTERM into a flag first, so a stop request at any point from here on ends
+    # the recorder the same way (exit 0, no traceback), then keep the context alive long
+    # enough to take what DDS has already delivered, and close the bag.
     stop = stop_flag_on_signals()
+    cli, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
+    try:
+        defaults = parse_args(cli)
+    except ParameterError as e:
+        return exit_code_for("record_bag", e)
+    try:
+        rclpy.init(args=["record_bag", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as e:  # malformed --ros-args (rclpy raises its RCLError)
+        return exit_code_for("record_bag", f"bad --ros-args: {str(e).split(', at ')[0]}")
     node = None
     try:
+        if stop["sig"] is not None:
+            return 0
         node = BagRecorder(defaults)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while stop["sig"] is None and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-        # drain: keep taking messages until the queues stay empty for a moment
-        quiet_until = time.monotonic() + 0.3
-        while time.monotonic() < quiet_until and rclpy.ok():
-            before = node.writer.message_count
-            executor.spin_once(timeout_sec=0.05)
-            if node.writer.message_count != before:
-                quiet_until = time.monotonic() + 0.3
+        drain(executor, node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, FileExistsError) as e:
-        print(f"record_bag: {e}", file=sys.stderr)
-        return 2
+    except (ValueError, OSError) as e:  # ParameterError is a ValueError; FileExistsError an OSError
+        return exit_code_for("record_bag", e)
     finally:
         if node is not None:
             node.close()

@@ -16,6 +16,9 @@ published (a bag from the simulator has them), or, if it has none, ``/clock`` is
 from the bag's receive times at ``--clock-hz``. Without ``--clock`` a recorded ``/clock`` is
 not published, so a replay can run beside something else that owns time. ``--loop`` starts
 again at the end (time jumps back; the recogniser resets on that).
+
+Numeric flags are checked against :data:`FLAGS` (finite, in range) before the bag is read: a
+bad one is refused with one line naming the flag, the value and the allowed range (exit 2).
 """
 
 from __future__ import annotations
@@ -35,10 +38,23 @@ from rclpy.signals import SignalHandlerOptions
 from gr_drl_ros.bags import io as bag_io
 
 from gr_drl_ros.nodes import qos
+from gr_drl_ros.nodes.params import ParameterError, ParamSpec, check, exit_code_for
 from gr_drl_ros.nodes.process import stop_flag_on_signals
 from gr_drl_ros.bags.record import message_class, split_ros_args
 
 CLOCK_TOPIC = qos.CLOCK
+
+#: The numeric settings: ranges for the flags and for :class:`ReplayConfig` (field name = spec name).
+FLAGS = (
+    ParamSpec("rate", 1.0, "playback speed factor", lo=0.001, hi=10000.0),
+    ParamSpec("clock_hz", 100.0, "rate of the generated /clock when the bag has none", lo=0.1, hi=10000.0),
+    ParamSpec("start_offset", 0.0, "seconds of the bag to skip", lo=0.0, hi=1e7),
+    ParamSpec("delay", 0.0, "seconds to wait after creating the publishers", lo=0.0, hi=3600.0),
+    ParamSpec("wait_timeout", 30.0, "longest wait for --wait-for-subscriber, seconds", lo=0.0, hi=3600.0),
+)
+_FLAG = {s.name: s for s in FLAGS}
+#: The deepest publisher history a bag's recorded QoS may ask for (a bag's numbers are data).
+MAX_DEPTH = 10000
 
 
 @dataclass(frozen=True)
@@ -59,14 +75,13 @@ class ReplayConfig:
     wait_timeout: float = 30.0
 
     def __post_init__(self):
-        if not (self.rate > 0 and self.rate < 1e6):
-            raise ValueError(f"rate={self.rate!r} must be > 0")
-        if not self.clock_hz > 0:
-            raise ValueError(f"clock_hz={self.clock_hz!r} must be > 0")
-        if self.start_offset < 0:
-            raise ValueError(f"start_offset={self.start_offset!r} must be >= 0")
-        if self.delay < 0:
-            raise ValueError(f"delay={self.delay!r} must be >= 0")
+        """Raises :class:`ParameterError` (a ValueError) naming the flag of a bad value."""
+        for spec in FLAGS:
+            object.__setattr__(self, spec.name, check(spec, getattr(self, spec.name), _flag(spec.name)))
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
 
 
 def qos_from_bag(profiles: list[bag_io.Qos], default_depth: int = 10) -> QoSProfile:
@@ -78,7 +93,7 @@ def qos_from_bag(profiles: list[bag_io.Qos], default_depth: int = 10) -> QoSProf
     best_effort = any(p.reliability == bag_io.QosReliability.BEST_EFFORT for p in profiles)
     latched = all(p.durability == bag_io.QosDurability.TRANSIENT_LOCAL for p in profiles)
     depth = max([p.depth for p in profiles if p.depth > 0], default=default_depth)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(depth, 1),
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=min(max(depth, 1), MAX_DEPTH),
                       reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
@@ -180,18 +195,22 @@ def parse_args(argv: list[str]) -> ReplayConfig:
     ap = argparse.ArgumentParser(prog="replay_bag", description=__doc__.split("\n\n")[1],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bag", help="bag directory (metadata.yaml + .mcap) or .mcap file")
-    ap.add_argument("-r", "--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    def number(*names, spec):
+        ap.add_argument(*names, type=float, default=spec.default,
+                        help=f"{spec.description}: {spec.allowed()} (default {spec.default:g})")
+
+    number("-r", "--rate", spec=_FLAG["rate"])
     ap.add_argument("--clock", action="store_true", help="publish /clock from the bag")
-    ap.add_argument("--clock-hz", type=float, default=100.0, help="generated /clock rate when the bag has none")
+    number("--clock-hz", spec=_FLAG["clock_hz"])
     ap.add_argument("-l", "--loop", action="store_true", help="play again from the start at the end")
     ap.add_argument("--topics", nargs="+", default=(), help="play only these topics")
     ap.add_argument("--exclude", nargs="+", default=(), help="do not play these topics")
     ap.add_argument("--remap", nargs="+", default=(), metavar="OLD:=NEW", help="rename topics")
-    ap.add_argument("--start-offset", type=float, default=0.0, help="skip the first SEC seconds")
-    ap.add_argument("--delay", type=float, default=0.0, help="wait SEC seconds before playing")
+    number("--start-offset", spec=_FLAG["start_offset"])
+    number("--delay", spec=_FLAG["delay"])
     ap.add_argument("--wait-for-subscriber", nargs="+", default=(), metavar="TOPIC",
                     help="wait until each TOPIC (output name) has a subscriber (max --wait-timeout)")
-    ap.add_argument("--wait-timeout", type=float, default=30.0)
+    number("--wait-timeout", spec=_FLAG["wait_timeout"])
     a = ap.parse_args(argv)
     return ReplayConfig(a.bag, a.rate, a.clock, a.clock_hz, a.loop, tuple(a.topics), tuple(a.exclude),
                         parse_remap(a.remap), a.start_offset, a.delay,
@@ -199,17 +218,25 @@ def parse_args(argv: list[str]) -> ReplayConfig:
 
 
 def main(argv: Optional[list[str]] = None) -> int:
+    stop = stop_flag_on_signals()  # first: a stop request at any point ends the player quietly
     cli, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
     try:
         cfg = parse_args(cli)
         bag = bag_io.open_bag(cfg.bag)
-    except (ValueError, bag_io.BagError) as e:
-        print(f"replay_bag: {e}", file=sys.stderr)
-        return 2
+        span = (bag.end_time - bag.start_time) / 1e9
+        if cfg.start_offset > span:
+            raise ParameterError(f"--start-offset: got {cfg.start_offset:g}; allowed: at most the bag's "
+                                 f"length, {span:.3f} s")
+    except (ValueError, bag_io.BagError) as e:  # ParameterError is a ValueError
+        return exit_code_for("replay_bag", e)
     for p in bag.problems:
         print(f"replay_bag: warning: {p}", file=sys.stderr)
-    rclpy.init(args=["replay_bag", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    stop = stop_flag_on_signals()
+    if stop["sig"] is not None:
+        return 0
+    try:
+        rclpy.init(args=["replay_bag", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as e:  # malformed --ros-args (rclpy raises its RCLError)
+        return exit_code_for("replay_bag", f"bad --ros-args: {str(e).split(', at ')[0]}")
     node = None
     try:
         node = BagPlayer(cfg, bag)

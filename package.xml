@@ -15,6 +15,7 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
@@ -26,7 +27,9 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- not in rosdep's base keys on every platform: installed with pip (requirements.txt) -->
+  <exec_depend>python3-scipy</exec_depend>
+  <!-- not in rosdep's base keys on every platform: installed with pip (requirements-ros.txt,
+       which also pins scikit-fmm, gymnasium and hypothesis) -->
   <exec_depend>python3-pytorch-pip</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>

@@ -32,6 +32,7 @@ setup(
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
         (f"share/{PACKAGE}/worlds", glob("sim_bridge/worlds/*.yaml")),
+        (f"share/{PACKAGE}/rviz", glob("rviz/*.rviz")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -39,6 +40,5 @@ setup(
     maintainer_email="gr-drl-ros@example.org",
     description="Online goal recognition in continuous navigation with a TD3 critic (GR_DRL) for ROS 2 Jazzy",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={"console_scripts": [f"{k} = {v}" for k, v in EXECUTABLES.items()]},
 )

@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
@@ -33,9 +33,10 @@ DT = 0.1
 
 
 class Probe:
-    """A test-side node: records odom/scan/clock/collision, publishes cmd_vel."""
+    """A test-side node: records odom/scan/clock/collision, publishes cmd_vel (geometry_msgs/Twist,
+    or TwistStamped with ``stamped``)."""
 
-    def __init__(self, ros, ns: str = ""):
+    def __init__(self, ros, ns: str = "", stamped: bool = False):
         self.node = rclpy.create_node("probe", context=ros.context)
         self.ex = SingleThreadedExecutor(context=ros.context)
         self.ex.add_node(self.node)
@@ -49,7 +50,8 @@ class Probe:
         n.create_subscription(LaserScan, pre + qos.SCAN, self.scan.append, qos.SENSOR_QOS)
         n.create_subscription(Clock, qos.CLOCK, lambda m: self.clock.append(stamp_to_sec(m.clock)), qos.CLOCK_QOS)
         n.create_subscription(Bool, pre + qos.COLLISION, lambda m: self.collision.append(m.data), qos.RELIABLE_QOS)
-        self.cmd_pub = n.create_publisher(Twist, pre + qos.CMD_VEL, qos.RELIABLE_QOS)
+        self.stamped = stamped
+        self.cmd_pub = n.create_publisher(TwistStamped if stamped else Twist, pre + qos.CMD_VEL, qos.RELIABLE_QOS)
         self.cmd = None  #: (v, w) published at 20 Hz wall while set
         n.create_timer(0.05, self._send)
 
@@ -57,6 +59,9 @@ class Probe:
         if self.cmd is not None:
             t = Twist()
             t.linear.x, t.angular.z = self.cmd
+            if self.stamped:
+                t = TwistStamped(twist=t)
+                t.header.stamp = self.node.get_clock().now().to_msg()
             self.cmd_pub.publish(t)
 
     def spin_until(self, pred, timeout: float) -> bool:
@@ -267,3 +272,78 @@ def test_malformed_world_file_exits_2_naming_file_field_value(ros, body, field, 
     assert "Traceback" not in out
     errors = [ln for ln in out.splitlines() if "ERROR" in ln]
     assert len(errors) == 1, out
+
+
+class TfProbe(Probe):
+    """A :class:`Probe` that also records ``/tf`` and, once :meth:`listen_static` is called,
+    ``/tf_static`` (transient-local: a late subscriber still gets it), with the built tf2_msgs."""
+
+    def __init__(self, ros, ns: str = "", stamped: bool = False):
+        from tf2_msgs.msg import TFMessage
+
+        self.TFMessage = TFMessage
+        super().__init__(ros, ns, stamped)
+        self.tf: list = []
+        self.tf_static: list = []
+        self.node.create_subscription(TFMessage, qos.TF, lambda m: self.tf.extend(m.transforms), qos.TF_QOS)
+
+    def listen_static(self):
+        self.node.create_subscription(self.TFMessage, qos.TF_STATIC, lambda m: self.tf_static.extend(m.transforms),
+                                      qos.TF_STATIC_QOS)
+
+
+def test_tf_chain_exact_stamps_and_stamped_commands_in_a_namespace(ros):
+    """/tf carries odom -> base_link with every odometry's stamp and pose, /tf_static (latched)
+    base_link -> base_scan; frames carry the namespace; stamps are exact multiples of dt (no
+    (N-1 s, 999999999 ns)); with enable_stamped_cmd_vel a TwistStamped drives the robot."""
+    from gr_drl_ros.nodes.conversions import stamp_to_ns
+
+    proc = ros.start("sim_node", "--ros-args", "-r", "__ns:=/robot1", "-p", "world:=test_map",
+                     "-p", "start_x:=-3.0", "-p", "start_y:=0.0", "-p", "start_yaw:=0.0",
+                     "-p", "odom_frame:=robot1/odom", "-p", "base_frame:=robot1/base_link",
+                     "-p", "laser_frame:=robot1/base_scan", "-p", "enable_stamped_cmd_vel:=true",
+                     "-p", "real_time_factor:=3.0")
+    probe = TfProbe(ros, ns="/robot1", stamped=True)
+    try:
+        probe.spin_for_odoms(5, timeout=60.0)
+        probe.listen_static()  # after the node has published it: transient-local must deliver it
+        probe.cmd = (0.4, 0.3)
+        assert probe.spin_until(lambda: _pose(probe.odom[-1])[0] > -2.5 and probe.tf_static, 60.0), \
+            f"robot at {_pose(probe.odom[-1])}, {len(probe.tf_static)} static transforms\n{proc.output()}"
+        probe.cmd = None
+        probe.spin_for_odoms(3)
+        assert "cmd_vel TwistStamped" in proc.output()
+
+        # the chain robot1/odom -> robot1/base_link -> robot1/base_scan, nothing else
+        parents = {t.child_frame_id: t.header.frame_id for t in probe.tf + probe.tf_static}
+        assert parents == {"robot1/base_link": "robot1/odom", "robot1/base_scan": "robot1/base_link"}, parents
+        (static,) = probe.tf_static
+        tr = static.transform
+        assert (tr.translation.x, tr.translation.y, tr.translation.z) == (0.0, 0.0, 0.0)
+        assert (tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w) == (0.0, 0.0, 0.0, 1.0)
+        # the static transform carries the stamp of the first odom and scan the node published
+        # (sim time 0), the dynamic ones exactly the stamp and pose of each odometry
+        assert stamp_to_ns(static.header.stamp) == 0
+        odom_by_ns = {stamp_to_ns(m.header.stamp): m for m in probe.odom}
+        tf_by_ns = {stamp_to_ns(t.header.stamp): t for t in probe.tf}
+        common = sorted(set(odom_by_ns) & set(tf_by_ns))
+        assert len(common) >= 0.9 * len(odom_by_ns) and len(common) >= 10, (len(common), len(odom_by_ns))
+        for ns in common:
+            od, t = odom_by_ns[ns], tf_by_ns[ns]
+            p, q = od.pose.pose.position, od.pose.pose.orientation
+            assert (t.transform.translation.x, t.transform.translation.y) == (p.x, p.y)
+            r = t.transform.rotation
+            assert (r.x, r.y, r.z, r.w) == (q.x, q.y, q.z, q.w)
+        moved = [ns for ns in common if odom_by_ns[ns].twist.twist.linear.x == pytest.approx(0.4)]
+        assert len(moved) >= 5, "the TwistStamped commands did not drive the robot"
+        # exact stamps: every odom, scan and transform stamp is a whole number of 0.1 s steps
+        stamps = [m.header.stamp for m in probe.odom + probe.scan] + [t.header.stamp for t in probe.tf]
+        assert all(0 <= s.nanosec < 1_000_000_000 for s in stamps)
+        off_grid = [(s.sec, s.nanosec) for s in stamps if s.nanosec % 100_000_000]
+        assert not off_grid, f"stamps off the 0.1 s grid: {off_grid[:5]}"
+        scan_ns = {stamp_to_ns(s.header.stamp) for s in probe.scan}
+        assert scan_ns <= set(odom_by_ns) | {max(odom_by_ns) + 100_000_000}, "a scan stamp no odometry has"
+        assert proc.stop() == 0
+        assert "Traceback" not in proc.log_path.read_text(errors="replace")
+    finally:
+        probe.close()

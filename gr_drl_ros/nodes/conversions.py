@@ -21,16 +21,54 @@ def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+#: nanoseconds per second
+NS_PER_S = 1_000_000_000
+#: builtin_interfaces/Time holds ``sec`` as int32 and ``nanosec`` as uint32 in [0, 1e9)
+STAMP_SEC_MIN, STAMP_SEC_MAX = -(2**31), 2**31 - 1
+
+
+def stamp_to_ns(stamp) -> int:
+    """builtin_interfaces/Time to integer nanoseconds (exact)."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int, stamp) -> None:
+    """Write integer nanoseconds into a builtin_interfaces/Time in place (exact).
+
+    ``sec`` is the floor of the seconds and ``nanosec`` the remainder, so the nanoseconds carry
+    into the seconds and never clamp; ``stamp_to_ns`` gives ``ns`` back.
+
+    Raises:
+        ValueError: ``ns`` is not an integer or its seconds do not fit the int32 ``sec`` field.
+    """
+    if isinstance(ns, bool) or not isinstance(ns, (int, np.integer)):
+        raise ValueError(f"stamp nanoseconds must be an integer, got {ns!r}")
+    sec, nanosec = divmod(int(ns), NS_PER_S)
+    if not STAMP_SEC_MIN <= sec <= STAMP_SEC_MAX:
+        raise ValueError(f"stamp {ns} ns is outside the int32 seconds range of builtin_interfaces/Time")
+    stamp.sec, stamp.nanosec = sec, nanosec
+
+
+def sec_to_ns(t: float) -> int:
+    """Float seconds to the nearest integer nanoseconds.
+
+    Raises:
+        ValueError: ``t`` is not finite.
+    """
+    if not math.isfinite(t):
+        raise ValueError(f"time must be finite, got {t}")
+    return round(t * NS_PER_S)
+
+
 def stamp_to_sec(stamp) -> float:
-    """builtin_interfaces/Time to float seconds."""
+    """builtin_interfaces/Time to float seconds (for arithmetic; compare stamps with ``stamp_to_ns``)."""
     return stamp.sec + stamp.nanosec * 1e-9
 
 
 def sec_to_stamp(t: float, stamp) -> None:
-    """Write float seconds into a builtin_interfaces/Time in place."""
-    sec = math.floor(t)
-    stamp.sec = int(sec)
-    stamp.nanosec = min(int(round((t - sec) * 1e9)), 999_999_999)
+    """Write float seconds into a builtin_interfaces/Time in place, rounded to the nearest
+    nanosecond (a remainder that rounds up to a whole second carries into ``sec``)."""
+    ns_to_stamp(sec_to_ns(t), stamp)
 
 
 def odom_pose(msg) -> tuple[float, float, float]:

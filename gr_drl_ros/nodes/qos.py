@@ -6,6 +6,8 @@ names (re-exported from :mod:`gr_drl_ros.nodes.topics`).
 - The candidate goal set and the true goal: reliable + transient-local, so a late joiner
   (a recogniser started after the navigator, a recorder) still gets the latest one.
 - ``/clock``: reliable, depth 10 (what rclpy's time source subscribes with is compatible).
+- ``/tf``: reliable, volatile, depth 100 and ``/tf_static``: reliable, transient-local, depth 1
+  (what tf2_ros's broadcasters and listeners use, so RViz and ``tf2_ros`` buffers match).
 """
 
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
@@ -18,6 +20,10 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE)
+TF_STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 # Topic names live in gr_drl_ros.nodes.topics (no rclpy, so pure cores can use them too).
 from gr_drl_ros.nodes.topics import *  # noqa: E402,F401,F403

@@ -9,16 +9,26 @@ steps the :class:`sim_bridge.world.World` once and publishes, all stamped with t
 - ``scan`` (sensor_msgs/LaserScan, sensor-data QoS) in ``laser_frame`` (at the robot centre,
   facing forward): the world's beams, ``inf`` where nothing is within ``range_max``;
 - ``collision`` (std_msgs/Bool, reliable): whether the robot touched an obstacle this step
-  (the move is then undone: the robot stays where it was, as one pressed against a wall).
+  (the move is then undone: the robot stays where it was, as one pressed against a wall);
+- ``/tf`` (tf2_msgs/TFMessage): ``odom_frame -> base_frame``, the odometry pose, with the
+  odometry's stamp; ``/tf_static`` (transient-local): ``base_frame -> laser_frame`` (identity:
+  the laser sits at the robot centre, facing forward), stamped with the first scan's stamp.
+  Frames follow REP 105; under a namespace give them a prefix (``robot1/odom``, see the
+  launch files' ``frame_prefix``). Without the tf2_msgs package the node warns once and runs
+  without TF (the venv set-up builds it: ``tools/build_tf2_msgs.sh``).
 
-It subscribes ``cmd_vel`` (geometry_msgs/Twist, reliable; ``linear.x`` and ``angular.z``).
+It subscribes ``cmd_vel`` (reliable; ``linear.x`` and ``angular.z``): geometry_msgs/Twist, or
+geometry_msgs/TwistStamped with ``enable_stamped_cmd_vel`` (the name and meaning Nav2 uses on
+Jazzy; staleness counts from arrival either way, the stamp is not trusted as a clock).
 A command older than ``cmd_timeout`` seconds of sim time counts as zero; a non-finite one is
 rejected and one beyond the robot's limits is clamped (throttled warnings both). The service
 ``~/reset`` (std_srvs/Trigger) starts a new episode. Topic names are relative, so a namespace
 runs a second robot; only ``/clock`` is absolute.
 
-Time rule: the world advances exactly ``1 / rate_hz`` per step, which replaces the world
-file's ``dt`` (0.1 s in every shipped world, i.e. the default rate of 10 Hz). The wall-clock
+Time rule: the world advances exactly ``1 / rate_hz`` per step (rounded to a whole number of
+nanoseconds), which replaces the world file's ``dt`` (0.1 s in every shipped world, i.e. the
+default rate of 10 Hz). Sim time is kept as an integer count of steps since the node started,
+and every stamp is ``steps * dt_ns``: exact, never a sum of floats. The wall-clock
 pace is ``real_time_factor`` times real time, or as fast as possible when it is 0.
 
 All computing is in :mod:`sim_bridge.world`; this file converts messages.
@@ -35,7 +45,7 @@ from typing import Optional
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import TransformStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
@@ -48,10 +58,15 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from gr_drl_ros.nodes import qos
-from gr_drl_ros.nodes.process import spin_until_shutdown
-from gr_drl_ros.nodes.conversions import sec_to_stamp, yaw_to_quaternion
+from gr_drl_ros.nodes.process import init, spin_until_shutdown
+from gr_drl_ros.nodes.conversions import NS_PER_S, ns_to_stamp, yaw_to_quaternion
 from sim_bridge.world import World
 from sim_bridge.world_config import WorldConfig, WorldConfigError, load_world
+
+try:  # not on PyPI: the venv set-up builds it (tools/build_tf2_msgs.sh); a ROS install has it
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # pragma: no cover - depends on the installation
+    TFMessage = None
 
 #: parameters that may change while the node runs (the rest are read-only)
 LIVE = ("real_time_factor", "cmd_timeout", "seed", "start_x", "start_y", "start_yaw", "moving_obstacles")
@@ -74,6 +89,7 @@ class SimParams:
     laser_frame: str = "base_scan"
     cmd_timeout: float = 0.5  #: seconds of sim time after which a command counts as zero
     laser_threads: int = 0  #: threads for the laser's ray casting; 0 = all cores
+    enable_stamped_cmd_vel: bool = False  #: cmd_vel is TwistStamped (True) or Twist (False)
 
 
 def _descriptors() -> dict[str, ParameterDescriptor]:
@@ -105,6 +121,8 @@ def _descriptors() -> dict[str, ParameterDescriptor]:
                          f=fr(0.001, 3600.0)),
         "laser_threads": d("threads Bullet uses to cast the laser (0 = all cores; the ranges do not "
                            "depend on it)", i=[IntegerRange(from_value=0, to_value=64, step=1)]),
+        "enable_stamped_cmd_vel": d("subscribe cmd_vel as geometry_msgs/TwistStamped (true) or "
+                                    "geometry_msgs/Twist (false), as Nav2's parameter of that name"),
     }
     for name, desc in out.items():
         desc.read_only = name not in LIVE
@@ -135,7 +153,9 @@ class SimNode(Node):
             raise ValueError(problem)
         cfg = load_world(self.params.world)
         self.world_file_dt = cfg.dt
-        self.cfg: WorldConfig = replace(cfg, dt=1.0 / self.params.rate_hz)
+        #: one step of sim time in integer nanoseconds; the world steps exactly this (as float s)
+        self.dt_ns = round(NS_PER_S / self.params.rate_hz)
+        self.cfg: WorldConfig = replace(cfg, dt=self.dt_ns / NS_PER_S)
         self.world = World(self.cfg, seed=self.params.seed, block_on_collision=True,
                            laser_threads=self.params.laser_threads)
         problem = self._check_start(self.params)
@@ -143,10 +163,11 @@ class SimNode(Node):
             self.world.close()
             raise ValueError(problem)
         self.episode = 0
-        self.sim_time = 0.0  #: total sim seconds since the node started (monotonic across resets)
+        self.steps = 0  #: world steps since the node started (monotonic across resets): the clock
         self._cmd = (0.0, 0.0)
         self._cmd_time = -math.inf
         self._published_initial = False
+        self._published_static = False
         self._collisions = 0
         self._start_episode()
 
@@ -154,7 +175,15 @@ class SimNode(Node):
         self.pub_odom = self.create_publisher(Odometry, qos.ODOM, qos.RELIABLE_QOS)
         self.pub_scan = self.create_publisher(LaserScan, qos.SCAN, qos.SENSOR_QOS)
         self.pub_collision = self.create_publisher(Bool, qos.COLLISION, qos.RELIABLE_QOS)
-        self.create_subscription(Twist, qos.CMD_VEL, self._on_cmd, qos.RELIABLE_QOS)
+        self.pub_tf = self.pub_tf_static = None
+        if TFMessage is not None:
+            self.pub_tf = self.create_publisher(TFMessage, qos.TF, qos.TF_QOS)
+            self.pub_tf_static = self.create_publisher(TFMessage, qos.TF_STATIC, qos.TF_STATIC_QOS)
+        else:
+            self.get_logger().warning("tf2_msgs is not installed: no TF on /tf and /tf_static "
+                                      "(build it into the venv: tools/build_tf2_msgs.sh VENV)")
+        cmd_type = TwistStamped if self.params.enable_stamped_cmd_vel else Twist
+        self.create_subscription(cmd_type, qos.CMD_VEL, self._on_cmd, qos.RELIABLE_QOS)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self._scan_msg = self._scan_template()
         self.timer = None
@@ -244,9 +273,20 @@ class SimNode(Node):
 
     # ---- commands ---------------------------------------------------------------------------
 
-    def _on_cmd(self, msg: Twist) -> None:
+    @property
+    def sim_ns(self) -> int:
+        """Sim time in integer nanoseconds since the node started."""
+        return self.steps * self.dt_ns
+
+    @property
+    def sim_time(self) -> float:
+        """Sim time in seconds since the node started (for logs and the command timeout)."""
+        return self.sim_ns / NS_PER_S
+
+    def _on_cmd(self, msg) -> None:
         try:
-            v, w = float(msg.linear.x), float(msg.angular.z)
+            twist = msg.twist if isinstance(msg, TwistStamped) else msg
+            v, w = float(twist.linear.x), float(twist.angular.z)
             if not (math.isfinite(v) and math.isfinite(w)):
                 self.get_logger().warning(
                     f"cmd_vel rejected: linear.x={v}, angular.z={w} must be finite (keeping the previous command)",
@@ -285,7 +325,7 @@ class SimNode(Node):
                 return
             v, w = self.current_command()
             res = self.world.step(v, w)
-            self.sim_time += self.cfg.dt
+            self.steps += 1
             if res.collided:
                 self._collisions += 1
                 x, y, _ = self.world.pose
@@ -300,7 +340,7 @@ class SimNode(Node):
 
     def _stamp(self) -> Time:
         t = Time()
-        sec_to_stamp(self.sim_time, t)
+        ns_to_stamp(self.sim_ns, t)
         return t
 
     def _publish_state(self, collided: bool) -> None:
@@ -316,6 +356,13 @@ class SimNode(Node):
         q.x, q.y, q.z, q.w = yaw_to_quaternion(yaw)
         od.twist.twist.linear.x, od.twist.twist.angular.z = float(w.v), float(w.omega)
         self.pub_odom.publish(od)
+        if self.pub_tf is not None:
+            tf = TransformStamped(header=od.header, child_frame_id=p.base_frame)
+            tf.transform.translation.x, tf.transform.translation.y = od.pose.pose.position.x, od.pose.pose.position.y
+            tf.transform.rotation = od.pose.pose.orientation
+            self.pub_tf.publish(TFMessage(transforms=[tf]))
+            if not self._published_static:
+                self._publish_static_tf(stamp)
 
         sc = self._scan_msg
         sc.header.stamp, sc.header.frame_id = stamp, p.laser_frame
@@ -323,6 +370,15 @@ class SimNode(Node):
         sc.ranges = np.where(r > self.cfg.laser.range_max, np.inf, r).astype(np.float32).tolist()
         self.pub_scan.publish(sc)
         self.pub_collision.publish(Bool(data=bool(collided)))
+
+    def _publish_static_tf(self, stamp: Time) -> None:
+        """``base_frame -> laser_frame`` once, latched (the laser is at the robot centre)."""
+        p = self.params
+        tf = TransformStamped(child_frame_id=p.laser_frame)
+        tf.header.stamp, tf.header.frame_id = stamp, p.base_frame
+        tf.transform.rotation.w = 1.0
+        self.pub_tf_static.publish(TFMessage(transforms=[tf]))
+        self._published_static = True
 
     def _scan_template(self) -> LaserScan:
         lz, ang = self.cfg.laser, self.world.beam_angles
@@ -346,12 +402,13 @@ class SimNode(Node):
                 f"{len(c.goals)} goals [{' '.join(g.name for g in c.goals)}]; robot r={r.radius:g} m "
                 f"v_max {r.v_max:g} m/s omega_max {r.omega_max:g} rad/s; laser {lz.beams} beams over "
                 f"{math.degrees(lz.fov):g} deg, {lz.range_min:g}-{lz.range_max:g} m; {p.rate_hz:g} Hz "
-                f"(dt {c.dt:g} s){dt_note}, {rtf}, seed {p.seed}, start ({x:.2f}, {y:.2f}, {yaw:.2f})")
+                f"(dt {c.dt:g} s){dt_note}, {rtf}, seed {p.seed}, start ({x:.2f}, {y:.2f}, {yaw:.2f}); "
+                f"cmd_vel {'TwistStamped' if p.enable_stamped_cmd_vel else 'Twist'}")
 
 
 def main(args: Optional[list[str]] = None) -> int:
     """Run the simulator node until Ctrl-C; returns the exit code (2 on a bad world/parameter)."""
-    rclpy.init(args=args)
+    init(args)
     node = None
     try:
         node = SimNode()

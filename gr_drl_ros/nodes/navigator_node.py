@@ -3,7 +3,9 @@
 Subscribes ``odom`` (nav_msgs/Odometry, reliable) and ``scan`` (sensor_msgs/LaserScan,
 sensor-data QoS); once per scan (= once per control step of ``sim_node``) it pairs the scan
 with the odometry of the same step, builds the state as training did and publishes the
-actor's command on ``cmd_vel`` (geometry_msgs/Twist). The goal comes from the parameters
+actor's command on ``cmd_vel``: geometry_msgs/Twist, or with ``enable_stamped_cmd_vel`` (the
+name and meaning Nav2 uses on Jazzy) geometry_msgs/TwistStamped, stamped with the scan's
+stamp (the observation it acts on) in the odometry's ``child_frame_id``. The goal comes from the parameters
 (``goal_name`` looked up in the ``world`` file, or ``goal_x``/``goal_y``) or from the
 ``goal`` topic (geometry_msgs/PoseStamped; a new goal mid-run is followed at once). Inside
 ``goal_tolerance`` it publishes one zero twist, logs once and waits for a new goal.
@@ -26,7 +28,8 @@ from dataclasses import dataclass
 from typing import Optional
 
 import rclpy
-from geometry_msgs.msg import PoseStamped, Twist
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterException
@@ -34,10 +37,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
-from gr_drl_ros.nodes.process import exit_now, spin_until_shutdown
+from gr_drl_ros.nodes.process import exit_now, init, spin_until_shutdown
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
-from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges, stamp_to_sec
+from gr_drl_ros.nodes.conversions import NS_PER_S, ns_to_stamp, odom_pose, scan_ranges, stamp_to_ns
 from gr_drl_ros.core.navigator import BadInput, NavGoal, Navigator, load_for
 from gr_drl_ros.core.td3 import ModelLoadError
 
@@ -56,6 +59,7 @@ class NavigatorParams:
     goal_y: float
     goal_tolerance: float
     frame_id: str
+    enable_stamped_cmd_vel: bool = False
 
 
 class NavigatorNode(Node):
@@ -89,12 +93,14 @@ class NavigatorNode(Node):
         policy = load_for(model_path, world_spec)
         self.nav = Navigator(policy, self.params.goal_tolerance)
 
-        self._odom: Optional[tuple[float, tuple[float, float, float]]] = None  # (stamp, pose)
-        self._pending_scan: Optional[tuple[float, object]] = None  # (stamp, ranges)
-        self._last_step_stamp = -math.inf
+        self._odom: Optional[tuple[int, tuple[float, float, float]]] = None  # (stamp ns, pose)
+        self._base_frame = ""  # child_frame_id of the latest odometry: the frame of a TwistStamped
+        self._pending_scan: Optional[tuple[int, object]] = None  # (stamp ns, ranges)
+        self._last_step_stamp: Optional[int] = None
         self._announced_wait = False
 
-        self.cmd_pub = self.create_publisher(Twist, qos.CMD_VEL, qos.RELIABLE_QOS)
+        cmd_type = TwistStamped if self.params.enable_stamped_cmd_vel else Twist
+        self.cmd_pub = self.create_publisher(cmd_type, qos.CMD_VEL, qos.RELIABLE_QOS)
         self.goal_pub = self.create_publisher(PoseStamped, qos.TRUE_GOAL, qos.LATCHED_QOS)
         self.goal_name_pub = self.create_publisher(String, qos.TRUE_GOAL_NAME, qos.LATCHED_QOS)
         self.create_subscription(Odometry, qos.ODOM, self._on_odom, qos.RELIABLE_QOS)
@@ -105,7 +111,8 @@ class NavigatorNode(Node):
 
         goal = self._goal_from_params(self.params)
         self.get_logger().info(f"model {policy.path} (state dim {policy.spec.dim}, "
-                               f"{policy.spec.beams} beams); world {self.params.world or '<none>'}")
+                               f"{policy.spec.beams} beams); world {self.params.world or '<none>'}; "
+                               f"cmd_vel {cmd_type.__name__}")
         if goal is not None:
             self._set_goal(goal, "parameters")
         else:
@@ -132,6 +139,9 @@ class NavigatorNode(Node):
         self.declare_parameter("goal_tolerance", 0.3, d("the goal is reached below this distance (m)",
                                                         lo=0.01, hi=5.0))
         self.declare_parameter("frame_id", "odom", d("frame of goal positions and of true_goal", True))
+        self.declare_parameter("enable_stamped_cmd_vel", False,
+                               d("publish cmd_vel as geometry_msgs/TwistStamped (true) or geometry_msgs/Twist "
+                                 "(false), as Nav2's parameter of that name", True))
 
     def _read(self, overrides: Optional[dict] = None) -> NavigatorParams:
         vals = {n: self.get_parameter(n).value for n in NavigatorParams.__dataclass_fields__}
@@ -139,7 +149,8 @@ class NavigatorNode(Node):
         return NavigatorParams(model=str(vals["model"]), world=str(vals["world"]),
                                goal_name=str(vals["goal_name"]), goal_x=float(vals["goal_x"]),
                                goal_y=float(vals["goal_y"]), goal_tolerance=float(vals["goal_tolerance"]),
-                               frame_id=str(vals["frame_id"]))
+                               frame_id=str(vals["frame_id"]),
+                               enable_stamped_cmd_vel=bool(vals["enable_stamped_cmd_vel"]))
 
     def _check(self, p: NavigatorParams) -> Optional[str]:
         """The reason ``p`` is invalid, or None."""
@@ -217,26 +228,41 @@ class NavigatorNode(Node):
     # ---- control ------------------------------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._odom = (stamp_to_sec(msg.header.stamp), odom_pose(msg))
+        self._odom = (stamp_to_ns(msg.header.stamp), odom_pose(msg))
+        self._base_frame = msg.child_frame_id
         if self._pending_scan is not None and self._odom[0] >= self._pending_scan[0]:
             self._act(*self._pending_scan)
 
     def _on_scan(self, msg: LaserScan) -> None:
-        stamp = stamp_to_sec(msg.header.stamp)
+        stamp = stamp_to_ns(msg.header.stamp)
         ranges = scan_ranges(msg)
         if self._pending_scan is not None:
             # the odometry of the previous step never came: act on it with the latest pose
             self._act(*self._pending_scan)
-        if stamp < self._last_step_stamp:
-            self.get_logger().warning(f"scan stamp went back ({stamp:.3f} s after {self._last_step_stamp:.3f} s); "
-                                      "restarting", throttle_duration_sec=2.0)
-            self._last_step_stamp = -math.inf
+        if self._last_step_stamp is not None and stamp < self._last_step_stamp:
+            self.get_logger().warning(f"scan stamp went back ({stamp / NS_PER_S:.3f} s after "
+                                      f"{self._last_step_stamp / NS_PER_S:.3f} s); restarting",
+                                      throttle_duration_sec=2.0)
+            self._last_step_stamp = None
         if self._odom is None or self._odom[0] < stamp:
             self._pending_scan = (stamp, ranges)  # wait for this step's odometry
         else:
             self._act(stamp, ranges)
 
-    def _act(self, stamp: float, ranges) -> None:
+    def _publish_cmd(self, stamp: int, v: float = 0.0, omega: float = 0.0) -> None:
+        """The command for the observation stamped ``stamp`` (ns), as Twist or TwistStamped."""
+        twist = Twist()
+        twist.linear.x, twist.angular.z = float(v), float(omega)
+        if not self.params.enable_stamped_cmd_vel:
+            self.cmd_pub.publish(twist)
+            return
+        out = TwistStamped(twist=twist)
+        t = Time()
+        ns_to_stamp(stamp, t)
+        out.header.stamp, out.header.frame_id = t, self._base_frame
+        self.cmd_pub.publish(out)
+
+    def _act(self, stamp: int, ranges) -> None:
         self._pending_scan = None
         if self._odom is None:
             self.get_logger().info("waiting for odometry", throttle_duration_sec=5.0)
@@ -251,31 +277,34 @@ class NavigatorNode(Node):
         try:
             cmd = self.nav.step(self._odom[1], ranges)
         except BadInput as e:
-            self.get_logger().warning(f"bad observation at t={stamp:.2f} s: {e}; sending a zero command",
-                                      throttle_duration_sec=2.0)
-            self.cmd_pub.publish(Twist())
+            self.get_logger().warning(f"bad observation at t={stamp / NS_PER_S:.2f} s: {e}; sending a zero "
+                                      "command", throttle_duration_sec=2.0)
+            self._publish_cmd(stamp)
             return
         if cmd.reached:
             if not was_reached:
-                self.cmd_pub.publish(Twist())
+                self._publish_cmd(stamp)
                 g = self.nav.goal
-                self.get_logger().info(f"goal {g.name or '<unnamed>'} reached at t={stamp:.2f} s "
+                self.get_logger().info(f"goal {g.name or '<unnamed>'} reached at t={stamp / NS_PER_S:.2f} s "
                                        f"(distance {cmd.distance:.3f} m)")
             return
-        out = Twist()
-        out.linear.x, out.angular.z = cmd.v, cmd.omega
-        self.cmd_pub.publish(out)
+        self._publish_cmd(stamp, cmd.v, cmd.omega)
 
 
 def main(args=None) -> int:
     """Run the node; exit code 2 on a bad model, world or goal parameter."""
-    rclpy.init(args=args)
+    init(args)
     try:
         node = NavigatorNode()
     except (ModelLoadError, ValueError, KeyError) as e:  # WorldConfigError is a ValueError
         print(f"navigator_node: error: {e}", file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         return 2
+    except KeyboardInterrupt:  # Ctrl-C while the model was loading: a normal stop
+        rclpy.try_shutdown()
+        if args is None:
+            exit_now(0)
+        return 0
     spin_until_shutdown(node)
     if args is None:  # run as a program (not called from Python): skip torch's slow teardown
         exit_now(0)

@@ -1,4 +1,10 @@
-"""Process-level helpers for the executables (rclpy is imported only inside :func:`spin_until_shutdown`).
+"""Process-level helpers for the executables (rclpy is imported only inside the functions that use it).
+
+Ctrl-C in a terminal sends SIGINT to the whole process group: under ``ros2 launch`` a node gets
+it from the terminal and again, a moment later, from launch. :func:`init` and
+:func:`spin_until_shutdown` make the first SIGINT (or SIGTERM) a stop request and ignore the
+repeats, so a node never dies of the second one half-way through its teardown (exit code -2,
+a ``KeyboardInterrupt`` traceback).
 
 The nodes that load torch (navigator, recogniser) can take many seconds to finish Python's
 interpreter teardown on a loaded machine (torch's own finalisers), and during that teardown
@@ -10,7 +16,48 @@ left to clean up, so the executables leave at once.
 from __future__ import annotations
 
 import os
+import signal
 import sys
+
+#: whether a stop was requested (a first SIGINT/SIGTERM, or the spin ended) and whether this
+#: module's handlers are installed under rclpy's
+_STOP = {"requested": False, "installed": False}
+
+
+def _on_stop_signal(signum, _frame) -> None:
+    if _STOP["requested"]:
+        return  # a repeat (launch forwards the terminal's Ctrl-C): the stop is under way
+    _STOP["requested"] = True
+    raise KeyboardInterrupt
+
+
+def _install_stop_handlers() -> None:
+    """Put :func:`_on_stop_signal` under rclpy's signal handlers (which call the Python handler
+    that was in place when they were installed, after waking the executor)."""
+    from rclpy.signals import (SignalHandlerOptions, get_current_signal_handlers_options,
+                               install_signal_handlers, uninstall_signal_handlers)
+
+    if _STOP["installed"]:
+        return
+    opts = get_current_signal_handlers_options()
+    if opts == SignalHandlerOptions.NO:
+        return  # the executable handles signals itself (stop_flag_on_signals)
+    uninstall_signal_handlers()
+    if opts in (SignalHandlerOptions.ALL, SignalHandlerOptions.SIGINT):
+        signal.signal(signal.SIGINT, _on_stop_signal)
+    if opts in (SignalHandlerOptions.ALL, SignalHandlerOptions.SIGTERM):
+        signal.signal(signal.SIGTERM, _on_stop_signal)
+    install_signal_handlers(opts)
+    _STOP["installed"] = True
+
+
+def init(args=None) -> None:
+    """``rclpy.init(args=args)`` with the stop handlers in place from the start, so a Ctrl-C while
+    the node is still being built (loading torch) is one ``KeyboardInterrupt`` too."""
+    import rclpy
+
+    rclpy.init(args=args)
+    _install_stop_handlers()
 
 
 def exit_now(code: int) -> None:
@@ -31,8 +78,6 @@ def default_signal_handling() -> None:
     child would never see a Ctrl-C. Children of the demo and the tests get the default
     dispositions back.
     """
-    import signal
-
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
@@ -43,7 +88,8 @@ def spin_until_shutdown(node, teardown_s: float = 5.0) -> None:
     The one shutdown path of the nodes (house style: try/spin/except/finally). A SIGINT that lands
     while Python runs a finaliser loses its KeyboardInterrupt; the executor then finds the context
     shut down and raises RCLError (a RuntimeError): that is a normal stop too. Anything else
-    propagates after the clean-up.
+    propagates after the clean-up. From the first stop signal on, repeated SIGINTs and SIGTERMs
+    are ignored (see the module docstring).
 
     The clean-up is bounded: on a loaded machine a node has been seen not to end for over a
     minute after SIGINT and SIGTERM (CI: a recogniser, until launch killed it; where it blocked
@@ -57,6 +103,7 @@ def spin_until_shutdown(node, teardown_s: float = 5.0) -> None:
     from rclpy.executors import ExternalShutdownException
 
     try:
+        _install_stop_handlers()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -64,7 +111,18 @@ def spin_until_shutdown(node, teardown_s: float = 5.0) -> None:
         if rclpy.ok():
             raise
     finally:
+        _STOP["requested"] = True
         _bounded_teardown(node, teardown_s)
+        ignore_stop_signals()
+
+
+def ignore_stop_signals() -> None:
+    """Ignore SIGINT and SIGTERM from now on: the node has stopped and only the interpreter's
+    exit is left, during which Python resets its own handlers to the default (a repeated
+    Ctrl-C would then kill the process: exit code -2). Ignored signals it leaves ignored."""
+    _STOP["requested"] = True
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
 
 
 def _bounded_teardown(node, limit_s: float) -> None:
@@ -104,8 +162,11 @@ def stop_flag_on_signals() -> dict:
     For executables that must finish work after a stop request (the recorder drains what DDS has
     delivered and closes the bag; the player lets latched data reach late readers); they init
     rclpy with ``SignalHandlerOptions.NO`` and poll the flag.
+
+    Repeats only set the flag again; from the interpreter's exit on they are ignored (Python
+    would otherwise reset the handlers to the default first, and a late repeat kill the process).
     """
-    import signal
+    import atexit
 
     flag = {"sig": None}
 
@@ -114,4 +175,5 @@ def stop_flag_on_signals() -> dict:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    atexit.register(ignore_stop_signals)
     return flag

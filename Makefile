@@ -58,10 +58,10 @@ demo: venv
 
 test: venv ros2cli
 	@mkdir -p $(ROS_LOG_DIR)
-	@$(PY) -m pytest -q test $(PYTEST_ARGS)
+	@$(PY) -m pytest -q -rs test $(PYTEST_ARGS)
 
 test-fast: venv
-	@$(PY) -m pytest -q test -m "not ros" $(PYTEST_ARGS)
+	@$(PY) -m pytest -q -rs test -m "not ros" $(PYTEST_ARGS)
 
 bench: venv
 	@$(VENV)/bin/benchmark all

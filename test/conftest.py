@@ -3,6 +3,10 @@
 ``ros`` gives a test its own ROS_DOMAIN_ID, a log dir, an initialised rclpy context in the
 test process (loopback discovery) and a ``start(exe, *args)`` that runs venv executables as
 separate processes in the same domain; everything is stopped at teardown.
+
+``ros_tools`` gives the ROS 2 command line tools, launch and colcon (``find_ros_tools``: a
+sourced ROS 2 install's, else the venv's); without them the tests that need them are skipped
+with the reason in one line, except under ``CI=true``, where they fail.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
-from ros_helpers import NodeProcess, allocate_domain_id, ros_env  # noqa: E402
+from ros_helpers import NodeProcess, allocate_domain_id, find_ros_tools, ros_env  # noqa: E402
 
 
 @dataclass
@@ -34,6 +38,18 @@ class RosFixture:
         p = NodeProcess(exe, list(args), self.env, self.tmp / f"{label}-{len(self.procs)}.log")
         self.procs.append(p)
         return p
+
+
+@pytest.fixture(scope="session")
+def ros_tools():
+    """The ROS 2 tools for the tests that run ``ros2``/``ros2 launch``/``colcon``: skipped
+    without them, failed under CI (CI=true), where they are required."""
+    tools = find_ros_tools()
+    if not tools.found:
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail(f"CI=true requires the ROS 2 tools: {tools.origin}", pytrace=False)
+        pytest.skip(tools.origin)
+    return tools
 
 
 @pytest.fixture

@@ -7,16 +7,20 @@
 - :class:`NodeProcess` starts an executable from the venv as its own process group and
   stops it with SIGINT (as Ctrl-C would), collecting its output.
 - :func:`spin_until` spins an rclpy node until a predicate holds or a deadline passes.
+- :func:`find_ros_tools` finds the ROS 2 command line tools, launch and colcon for the tests
+  that need them: a sourced ROS 2 install's, else the venv's (``../shared/ros2cli``), else none.
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+from dataclasses import dataclass
 from typing import Callable, Optional
 
 from gr_drl_ros.nodes.process import default_signal_handling
@@ -24,6 +28,42 @@ from gr_drl_ros.nodes.domain_ids import allocate_domain_id  # noqa: F401  (re-ex
 
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
+
+
+@dataclass(frozen=True)
+class RosTools:
+    """Where ``ros2`` and ``colcon`` come from, or why there are none."""
+
+    ros2: Optional[str]
+    colcon: Optional[str]
+    origin: str  #: one line: whose tools these are, or why there are none
+
+    @property
+    def found(self) -> bool:
+        return self.ros2 is not None and self.colcon is not None
+
+
+def find_ros_tools(env: Optional[dict] = None) -> RosTools:
+    """The ROS 2 command line tools (with launch) and colcon the tests use.
+
+    A sourced ROS 2 install (``ROS_DISTRO`` set, ``ros2`` and ``colcon`` on ``PATH`` outside this
+    venv) first, else the venv's (``make test`` installs them from ``../shared/ros2cli`` when that
+    is there), else none, with the reason. The Makefile's ``ros2cli`` target decides the same way.
+    """
+    env = dict(os.environ if env is None else env)
+    outside = os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep)
+                              if p and Path(p).resolve() != VENV_BIN.resolve())
+    distro = env.get("ROS_DISTRO", "")
+    sys_ros2, sys_colcon = shutil.which("ros2", path=outside), shutil.which("colcon", path=outside)
+    if distro and sys_ros2 and sys_colcon:
+        return RosTools(sys_ros2, sys_colcon, f"the ROS 2 {distro} install's ({sys_ros2})")
+    venv_ros2, venv_colcon = VENV_BIN / "ros2", VENV_BIN / "colcon"
+    if venv_ros2.is_file() and venv_colcon.is_file():
+        return RosTools(str(venv_ros2), str(venv_colcon), f"the venv's ({venv_ros2})")
+    why = ("no ROS 2 command line tools: no sourced ROS 2 install (ROS_DISTRO unset or no ros2/colcon "
+           f"on PATH) and no ros2/colcon in {VENV_BIN} (make test installs them from ../shared/ros2cli "
+           "when it is there)")
+    return RosTools(None, None, why)
 
 
 def ros_env(domain_id: int, log_dir: Path, extra: Optional[dict] = None) -> dict:

@@ -1,7 +1,8 @@
 """The package the ROS way: ``colcon build``, ``ros2 pkg executables``, ``ros2 run``.
 
-Real tools only: colcon and the upstream ros2cli installed into the venv by
-``../shared/ros2cli/install.sh`` (``make test`` does it). One colcon build per test session,
+Real tools only: a sourced ROS 2 install's ``ros2`` and colcon, else the upstream ros2cli and
+colcon installed into the venv by ``../shared/ros2cli/install.sh`` (``make test`` does it);
+without either the tests are skipped (failed under CI=true: the ``ros_tools`` fixture). One colcon build per test session,
 shared with ``test_launch.py`` (the ``colcon_ws`` fixture is imported there): the repository is
 copied into a temporary workspace (``<tmp>/src/gr_drl_ros``) so nothing is written into the
 checkout, built with ``--build-base``/``--install-base``/``--log-base`` in the temp dir, and
@@ -29,10 +30,11 @@ from pathlib import Path
 
 import pytest
 
-from ros_helpers import REPO, VENV_BIN, NodeProcess
+from ros_helpers import REPO, VENV_BIN, NodeProcess, find_ros_tools
 
 PACKAGE = "gr_drl_ros"
-ROS2 = str(VENV_BIN / "ros2")
+TOOLS = find_ros_tools()
+ROS2 = TOOLS.ros2 or "ros2"  #: (the tests that run it need the ``ros_tools`` fixture)
 #: what is not part of the package source (kept out of the workspace copy)
 _NOT_SOURCE = (".venv", ".git", "runs", "out", "build", "install", "log", "__pycache__",
                "*.egg-info", ".pytest_cache", "*.pyc")
@@ -82,7 +84,7 @@ def _base_env() -> dict:
 
 
 @pytest.fixture(scope="session")
-def colcon_ws(tmp_path_factory) -> ColconWorkspace:
+def colcon_ws(tmp_path_factory, ros_tools) -> ColconWorkspace:
     """``colcon build`` of a copy of the repository, once per test session."""
     root = tmp_path_factory.mktemp("colcon_ws")
     src = root / "src" / PACKAGE
@@ -90,7 +92,7 @@ def colcon_ws(tmp_path_factory) -> ColconWorkspace:
     env = _base_env()
     env["COLCON_HOME"] = str(root / "colcon_home")  # no user-level colcon defaults or mixins
     env["PYTHONDONTWRITEBYTECODE"] = "1"
-    cmd = [str(VENV_BIN / "colcon"), "--log-base", str(root / "log"), "build",
+    cmd = [ros_tools.colcon, "--log-base", str(root / "log"), "build",
            "--base-paths", str(root / "src"),
            "--build-base", str(root / "build"), "--install-base", str(root / "install"),
            "--event-handlers", "console_direct+"]

@@ -60,6 +60,7 @@ class ColconWorkspace:
     install: Path
     overlay: dict  #: the variables ``install/setup.bash`` sets, to lay over a child's env
     build_log: str
+    build_stderr: str  #: what ``colcon build`` wrote on stderr (nothing, for a clean build)
 
     @property
     def share(self) -> Path:
@@ -91,7 +92,8 @@ def colcon_ws(tmp_path_factory, ros_tools) -> ColconWorkspace:
     shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(*_NOT_SOURCE), symlinks=True)
     env = _base_env()
     env["COLCON_HOME"] = str(root / "colcon_home")  # no user-level colcon defaults or mixins
-    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    # byte-compiling stays on: with it off setuptools warns on stderr (the build is in tmp anyway)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     cmd = [ros_tools.colcon, "--log-base", str(root / "log"), "build",
            "--base-paths", str(root / "src"),
            "--build-base", str(root / "build"), "--install-base", str(root / "install"),
@@ -107,7 +109,7 @@ def colcon_ws(tmp_path_factory, ros_tools) -> ColconWorkspace:
     sourced = dict(kv.split("=", 1) for kv in probe.stdout.decode().split("\0") if "=" in kv)
     overlay = {k: sourced[k] for k in _OVERLAY_VARS if k in sourced and sourced[k] != env.get(k)}
     assert str(root / "install" / PACKAGE) in overlay.get("AMENT_PREFIX_PATH", ""), overlay
-    return ColconWorkspace(root, root / "install", overlay, log)
+    return ColconWorkspace(root, root / "install", overlay, log, res.stderr)
 
 
 # --- running the tools -------------------------------------------------------------------------
@@ -164,7 +166,17 @@ def group_cmdlines(pgid: int) -> list[str]:
 # --- tests -------------------------------------------------------------------------------------
 
 def test_colcon_build_installs_executables_and_share_data(colcon_ws, tmp_path):
-    """The build lists every setup.py executable and the colcon install finds its own data."""
+    """The build is clean (nothing on stderr), lists every setup.py executable, and the colcon
+    install finds its own data."""
+    # a package's stderr (a setuptools deprecation, tests_require) makes colcon say "1 package
+    # had stderr output" and shows up as a warning on every user's build. The one line allowed is
+    # colcon's own about this test set-up: the venv is on AMENT_PREFIX_PATH without a setup script.
+    stderr = [ln for ln in colcon_ws.build_stderr.splitlines()
+              if ln.strip() and not re.search(r"WARNING:colcon\.colcon_ros\.prefix_path\.ament:The path "
+                                              r"'[^']*' in the environment variable AMENT_PREFIX_PATH doesn't "
+                                              r"contain any 'local_setup\.\*' files\.$", ln)]
+    assert not stderr, "colcon build wrote on stderr:\n" + "\n".join(stderr)[-4000:]
+    assert "had stderr output" not in colcon_ws.build_log, colcon_ws.build_log[-4000:]
     env = colcon_ws.env(_base_env())
     res = ros2(env, "pkg", "executables", PACKAGE)
     assert res.returncode == 0, res.stderr
@@ -178,7 +190,7 @@ def test_colcon_build_installs_executables_and_share_data(colcon_ws, tmp_path):
     for rel in ("package.xml", "launch/demo.launch.py", "launch/recognizer.launch.py",
                 "launch/replay_recognizer.launch.py", "launch/two_robots.launch.py",
                 "config/navigator.yaml", "config/recognizer.yaml", "config/record.yaml",
-                "worlds/test_map.yaml", "worlds/test_map_dynamic.yaml"):
+                "worlds/test_map.yaml", "worlds/test_map_dynamic.yaml", "rviz/gr_drl_ros.rviz"):
         assert (colcon_ws.share / rel).is_file(), f"{rel} not installed to {colcon_ws.share}"
 
     # Python code and data come from the colcon install, not from the checkout or the venv's

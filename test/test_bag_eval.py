@@ -86,7 +86,7 @@ def test_vectorised_decoders_equal_rclpy():
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import LaserScan
 
-    from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges, stamp_to_sec
+    from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges
 
     rng = np.random.default_rng(1)
     frames = ["odom", "o", "map_frame_long", "abc"]  # string lengths change the offsets
@@ -95,7 +95,7 @@ def test_vectorised_decoders_equal_rclpy():
     t, poses = bag_eval.decode_odoms(odoms)
     for i, d in enumerate(odoms):
         m = deserialize_message(d, Odometry)
-        assert t[i] == pytest.approx(stamp_to_sec(m.header.stamp), abs=1e-9)
+        assert t[i] == m.header.stamp.sec * 10**9 + m.header.stamp.nanosec  # exact integer ns
         assert poses[i] == pytest.approx(odom_pose(m), abs=1e-12)
     scans = []
     for i in range(30):
@@ -106,7 +106,7 @@ def test_vectorised_decoders_equal_rclpy():
     t, ranges = bag_eval.decode_scans(scans)
     for i, d in enumerate(scans):
         m = deserialize_message(d, LaserScan)
-        assert t[i] == pytest.approx(stamp_to_sec(m.header.stamp))
+        assert t[i] == m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
         np.testing.assert_array_equal(ranges[i], scan_ranges(m))
     cmds = [_twist(*rng.uniform(-1, 1, 2)) for _ in range(20)]
     got = bag_eval.decode_twists(cmds)
@@ -117,18 +117,11 @@ def test_vectorised_decoders_equal_rclpy():
         assert tuple(got[i]) == (m.linear.x, m.angular.z)
 
 
-def test_pairing_latest_odom_and_scan_before_each_command():
-    O, S, C = 0, 1, 2
-    kinds = np.array([C, O, C, S, C, O, S, C, C, O, S, S, C])
-    oi, si = bag_eval.pair_observations(kinds)
-    assert oi.tolist() == [-1, 0, 0, 1, 1, 2]
-    assert si.tolist() == [-1, -1, 0, 1, 1, 3]  # two scans in a row: the later one
-    assert [x.tolist() for x in bag_eval.pair_observations(np.array([], dtype=np.int8))] == [[], []]
-
-
-def _drive_bag(path: Path, steps: int = 80, goal_switch: bool = False, loop: bool = False) -> dict:
-    """A bag as the live graph would record it, from the real world: clock/odom/scan per step,
-    then the command; candidate goals (latched) and the true goal."""
+def _drive_bag(path: Path, steps: int = 80, goal_switch: bool = False, loop: bool = False,
+               cmd_before_scan: bool = False) -> dict:
+    """A bag as the live graph would record it, from the real world: odom/scan per step, then
+    the command (``cmd_before_scan``: odom, command, scan); candidate goals (latched) and the
+    true goal."""
     from rosbags.typesys.stores.ros2_jazzy import (builtin_interfaces__msg__Time as Time,
                                                    geometry_msgs__msg__Point as Point,
                                                    geometry_msgs__msg__Pose as Pose,
@@ -170,7 +163,7 @@ def _drive_bag(path: Path, steps: int = 80, goal_switch: bool = False, loop: boo
             x, y, yaw = world.pose
             t_ns += 100_000_000
             w.write("/odom", t_ns, _odom(sim_t, x, y, yaw))
-            w.write("/scan", t_ns + 1000, _scan(sim_t, world.scan()))
+            w.write("/scan", t_ns + (6_000_000 if cmd_before_scan else 1000), _scan(sim_t, world.scan()))
             v, om = float(rng.uniform(0, 0.5)), float(rng.uniform(-1, 1))
             w.write("/cmd_vel", t_ns + 5_000_000, _twist(v, om))
             if goal_switch and i == steps // 2:
@@ -181,11 +174,10 @@ def _drive_bag(path: Path, steps: int = 80, goal_switch: bool = False, loop: boo
 
 
 @pytest.mark.parametrize("loop", [True, False], ids=["time-jumps-back", "in-order"])
-def test_offline_equals_online_recognizer(tmp_path, small_model, loop, monkeypatch):
+def test_offline_equals_online_recognizer(tmp_path, small_model, loop):
     """The batched offline path gives what the online Recognizer gives message by message
     under the node's rules: a new goal set and a jump back in time restart it (scores and
-    prev_cmd); the observation time is the odometry stamp. In order, evaluate_data takes
-    its loop-free bookkeeping; with the jump, the message-by-message loop."""
+    prev_cmd); the observation time is the odometry stamp."""
     from gr_drl_ros.core.recognizer import Observation, Recognizer, RecognizerConfig
     from gr_drl_ros.core.td3 import load_policy
     from sim_bridge.world_config import load_world
@@ -194,26 +186,22 @@ def test_offline_equals_online_recognizer(tmp_path, small_model, loop, monkeypat
     policy = load_policy(small_model)
     cfg = RecognizerConfig(measure="advantage", temperature=0.5, score_floor=1.0)
     data = bag_eval.read_bag_data(tmp_path / "b")
-    assert len(data.cmds) == 80 and data.paired.all()
+    assert len(data.cmds) == 80 and len(data.odom_ns) == 80 and len(data.scan_ns) == 80
     w = load_world("test_map")
-    taken = []
-    in_order = bag_eval._bookkeeping_in_order
-    monkeypatch.setattr(bag_eval, "_bookkeeping_in_order", lambda *a: taken.append(in_order(*a)) or taken[-1])
     ev = bag_eval.evaluate_data(data, policy, cfg, world_goals=info["goals"], world_ids=[g.name for g in w.goals])
-    assert len(taken) == 1 and (taken[0] is None) == loop  # which bookkeeping ran
     assert len(ev.t) == 80 and ev.delivered.all()
     rec = Recognizer(policy, info["goals"], cfg, [g.name for g in w.goals])
     prev = (0.0, 0.0)
-    for k in range(80):
+    for k in range(80):  # the bag is written in step order: odometry k, scan k, command k
         if k == 41:  # the 3-goal set arrived after the 41st command: restart
             assert rec.set_goals(info["goals"][:3], ["G1", "G2", "G3"])
             prev = (0.0, 0.0)
         if loop and k == 50:  # time went back (the simulator restarted): restart
             rec.reset()
             prev = (0.0, 0.0)
-        t = float(data.odom_t[data.cmd_odom[k]])
-        p = rec.update(Observation(t, tuple(data.odom_poses[data.cmd_odom[k]]), data.scans[data.cmd_scan[k]],
-                                   prev, tuple(data.cmds[k])))
+        t = float(data.odom_ns[k]) / 1e9
+        assert ev.stamps[k] == data.odom_ns[k] == data.scan_ns[k]
+        p = rec.update(Observation(t, tuple(data.odom_poses[k]), data.scans[k], prev, tuple(data.cmds[k])))
         prev = tuple(data.cmds[k])
         # float32 networks: a 4096-row pass and a 3-row pass may round differently (~1e-8)
         np.testing.assert_allclose(ev.posteriors[k], p, rtol=0, atol=1e-6)
@@ -222,6 +210,25 @@ def test_offline_equals_online_recognizer(tmp_path, small_model, loop, monkeypat
     assert ev.true_goal_id == "G3"
     assert ev.segment.tolist() == ([0] * 41 + [1] * 9 + [2] * 30 if loop else [0] * 41 + [1] * 39)
 
+
+def test_commands_racing_their_scans_pair_as_in_step_order(tmp_path, small_model):
+    """A bag whose commands arrive before the scans of their steps (a zero-latency controller)
+    gives the same observations as the bag in step order: pairing is by stamp, not by the
+    recorder's receive order."""
+    from gr_drl_ros.core.recognizer import RecognizerConfig
+    from gr_drl_ros.core.td3 import load_policy
+
+    _drive_bag(tmp_path / "ordered", steps=40)
+    _drive_bag(tmp_path / "racing", steps=40, cmd_before_scan=True)
+    policy = load_policy(small_model)
+    cfg = RecognizerConfig(measure="likelihood")
+    ev = [bag_eval.evaluate_data(bag_eval.read_bag_data(tmp_path / n), policy, cfg) for n in ("ordered", "racing")]
+    racing = bag_eval.read_bag_data(tmp_path / "racing")
+    k = racing.kinds[racing.kinds != bag_eval.KIND_GOALS]
+    assert k[:3].tolist() == [bag_eval.KIND_ODOM, bag_eval.KIND_CMD, bag_eval.KIND_SCAN]  # the race is in the bag
+    assert ev[0].stamps.tolist() == ev[1].stamps.tolist() and len(ev[0].t) == 40
+    for a, b in zip(ev[0].posteriors, ev[1].posteriors):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_cli_writes_csv_and_plot(tmp_path, small_model):

@@ -78,8 +78,10 @@ class Observer:
         so that every publisher is matched; the test's first real step (time going back by
         more than the reorder tolerance) then resets the recogniser."""
         deadline = time.time() + timeout
+        t = 1e4
         while time.time() < deadline:
-            self.send_state(1e4, (0.0, 0.0, 0.0), np.full(180, 5.0))
+            t += 0.1  # a fresh stamp each try: the node gives one estimate per stamp
+            self.send_state(t, (0.0, 0.0, 0.0), np.full(180, 5.0))
             self.spin_until(lambda: False, 0.05)
             self.send_cmd(0.1, 0.0)
             if self.spin_until(lambda: len(self.est) > 0, 1.0):
@@ -326,7 +328,8 @@ def test_live_parameters_are_validated_and_take_effect(ros, model_path):
     assert set_params(measure="likelihood", sigma=0.5, temperature=2.0, score_floor=3.0)[0].successful
     model = NodeModel(load_policy(model_path), TEST_GOALS, TEST_IDS,
                       RecognizerConfig(measure="likelihood", sigma=0.5, temperature=2.0, score_floor=3.0))
-    model.prev = (0.1, 0.0)  # the priming command: a new measure restarts the scores, not the robot
+    # a new measure restarts the scores, not the robot; the first step goes back in time from
+    # the priming step, which restarts the robot's stream too (prev_cmd (0, 0))
     for t, pose, ranges, cmd in stream(4, seed=4):
         post = model.step(t, pose, ranges, cmd)
         check(lockstep(obs, t, pose, ranges, cmd), post, TEST_IDS, t)
@@ -335,6 +338,7 @@ def test_live_parameters_are_validated_and_take_effect(ros, model_path):
     n0 = len(obs.est)
     for t, pose, ranges, cmd in stream(10, seed=5, t0=10.0):
         lockstep(obs, t, pose, ranges, cmd, expect_estimate=False)
+        obs.spin_until(lambda: False, 0.1)  # the command before the next odometry: one observation each
     obs.spin_until(lambda: len(obs.est) - n0 >= 5, 10)
     assert len(obs.est) - n0 == 5
     assert node.alive()
@@ -351,9 +355,11 @@ def test_odom_twist_action_source(ros, model_path):
     policy = load_policy(model_path)
     # discovery is not symmetric: repeat the first step until the node answers the second
     deadline = time.time() + 30
+    base = 1e4
     while not obs.est and time.time() < deadline:
+        base += 10.0  # fresh stamps each try: the node gives one estimate per stamp
         for t, pose, ranges, cmd in steps[:2]:
-            obs.send_state(1e4 + t, pose, ranges, twist=cmd, scan_first=True)
+            obs.send_state(base + t, pose, ranges, twist=cmd, scan_first=True)
             obs.spin_until(lambda: False, 0.1)
         obs.spin_until(lambda: bool(obs.est), 1.0)
     assert obs.est, node.output()

@@ -35,21 +35,30 @@ DEFAULT_BAG = SOURCE_ROOT / "bags" / "static_G3"
 
 
 def tile(data: bag_eval.BagData, n_obs: int) -> bag_eval.BagData:
-    """``data``'s commands repeated until about ``n_obs``, each repeat shifted in time."""
-    reps = max(1, int(np.ceil(n_obs / max(1, len(data.cmds)))))
-    span_s = float(data.odom_t.max() - data.odom_t.min()) + 0.1
-    span_ns = int(data.cmd_recv.max() - data.cmd_recv.min()) + 100_000_000
-    no, ns = len(data.odom_t), len(data.scans)
+    """``data``'s odometry, scans and commands repeated until about ``n_obs`` commands, each
+    repeat shifted in time (stamps and receive times), one goal set at the start."""
+    n_cmd = max(1, len(data.cmds))
+    reps = max(1, int(np.ceil(n_obs / n_cmd)))
+    keep = data.kinds != bag_eval.KIND_GOALS
+    kinds, index = data.kinds[keep], data.index[keep]
+    span_ns = int(max(data.odom_ns.max(), data.scan_ns.max()) - min(data.odom_ns.min(), data.scan_ns.min())) \
+        + 100_000_000
+    recv_span = int(data.cmd_recv.max() - data.cmd_recv.min()) + 100_000_000
+    sizes = {bag_eval.KIND_ODOM: len(data.odom_ns), bag_eval.KIND_SCAN: len(data.scan_ns),
+             bag_eval.KIND_CMD: len(data.cmds)}
+    per_rep = np.array([sizes[int(k)] for k in kinds.tolist()], dtype=np.int64)
     return dataclasses.replace(
         data,
-        cmds=np.tile(data.cmds, (reps, 1)),
-        cmd_recv=np.concatenate([data.cmd_recv + r * span_ns for r in range(reps)]),
-        cmd_odom=np.concatenate([np.where(data.cmd_odom >= 0, data.cmd_odom + r * no, -1) for r in range(reps)]),
-        cmd_scan=np.concatenate([np.where(data.cmd_scan >= 0, data.cmd_scan + r * ns, -1) for r in range(reps)]),
-        odom_t=np.concatenate([data.odom_t + r * span_s for r in range(reps)]),
+        kinds=np.tile(kinds, reps),
+        index=np.concatenate([index + r * per_rep for r in range(reps)]),
+        odom_ns=np.concatenate([data.odom_ns + r * span_ns for r in range(reps)]),
         odom_poses=np.tile(data.odom_poses, (reps, 1)),
+        scan_ns=np.concatenate([data.scan_ns + r * span_ns for r in range(reps)]),
         scans=np.tile(data.scans, (reps, 1)) if isinstance(data.scans, np.ndarray) else list(data.scans) * reps,
-        goal_sets=data.goal_sets[:1],
+        cmds=np.tile(data.cmds, (reps, 1)),
+        cmd_ns=None if data.cmd_ns is None else np.concatenate([data.cmd_ns + r * span_ns for r in range(reps)]),
+        cmd_recv=np.concatenate([data.cmd_recv + r * recv_span for r in range(reps)]),
+        goal_sets=[],
         estimates=[])
 
 

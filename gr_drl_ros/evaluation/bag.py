@@ -10,16 +10,12 @@ Runs the same recogniser core (:mod:`gr_drl_ros.core.recognizer`) and filters
 
 1. Decode ``odom``, ``scan`` and ``cmd_vel`` straight from their CDR bytes, vectorised with
    numpy (rosbags' deserialiser is the fallback for anything unusual, e.g. big-endian data).
-2. Pair them as the live node does (:func:`pair_observations`): each ``cmd_vel`` is one
-   observation with the latest ``odom`` and ``scan`` received before it, the previous
-   ``cmd_vel`` (clamped to the model's limits) as ``prev_cmd``, and the odometry stamp as
-   its time.
-3. Follow the node's bookkeeping message by message (:func:`evaluate_data`): the goal set in
-   force (the node's start goals, then ``candidate_goals``; a different set restarts), the
-   time rules (older than the last update by at most ``reorder_tolerance_s``: skipped; by
-   more: restart), validation, the online observation filter; ``prev_cmd`` is (0, 0) after
-   every restart.
-4. Score every observation against every goal in one batched pass
+2. Feed them, with the ``candidate_goals`` messages, in the recorder's receive order through
+   the node's own bookkeeping (:class:`gr_drl_ros.core.bookkeeping.Bookkeeper`, see
+   :func:`run_bookkeeping`): pairing by stamp, the time rules, goal ids, restarts, validation,
+   then the online observation filter. The node's start goals (``--world``) are in force until
+   the first ``candidate_goals`` message.
+3. Score every observation against every goal in one batched pass
    (:func:`gr_drl_ros.core.recognizer.score_batch`) and turn running scores into posteriors
    (:func:`gr_drl_ros.core.recognizer.posteriors_from_scores`).
 
@@ -44,6 +40,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from gr_drl_ros.bags import io as bag_io
+from gr_drl_ros.core.bookkeeping import NS_PER_S, Bookkeeper, stamp_ns
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +49,8 @@ from gr_drl_ros.nodes.topics import (CANDIDATE_GOALS, CMD_VEL, GOAL_ESTIMATE, OD
 
 REQUIRED = (ODOM, SCAN, CMD_VEL)
 
-_KIND_ODOM, _KIND_SCAN, _KIND_CMD = 0, 1, 2
+#: event kinds of :attr:`BagData.kinds`
+KIND_ODOM, KIND_SCAN, KIND_CMD, KIND_GOALS = 0, 1, 2, 3
 
 
 # --------------------------------------------------------------------------------------------
@@ -92,22 +90,33 @@ def decode_twists(datas: Sequence[bytes]) -> np.ndarray:
     return out
 
 
+def decode_twist_stampeds(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
+    """geometry_msgs/TwistStamped -> (stamps (N,) integer ns, (N, 2) (linear.x, angular.z))."""
+    n = len(datas)
+    t, out = np.empty(n, dtype=np.int64), np.empty((n, 2))
+    for i, d in enumerate(datas):
+        m = bag_io.deserialize(d, "geometry_msgs/msg/TwistStamped")
+        t[i] = stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec)
+        out[i] = (m.twist.linear.x, m.twist.angular.z)
+    return t, out
+
+
 def _join_with_stamps(datas: Sequence[bytes], idx) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Concatenate the messages ``idx`` into one byte buffer; returns (buffer, offset of each
-    message, header stamp of each in seconds). Every message starts with a std_msgs/Header."""
+    message, header stamp of each in integer ns). Every message starts with a std_msgs/Header."""
     lens = np.array([len(datas[i]) for i in idx])
     buf = np.frombuffer(b"".join(datas[i] for i in idx), np.uint8)
     base = np.concatenate([[0], np.cumsum(lens)[:-1]])
     stamp = _gather(buf, base + 4, 8).copy()
-    sec = stamp[:, :4].copy().view("<i4")[:, 0].astype(np.float64)
-    nsec = stamp[:, 4:].copy().view("<u4")[:, 0].astype(np.float64)
-    return buf, base, sec + nsec * 1e-9
+    sec = stamp[:, :4].copy().view("<i4")[:, 0].astype(np.int64)
+    nsec = stamp[:, 4:].copy().view("<u4")[:, 0].astype(np.int64)
+    return buf, base, sec * NS_PER_S + nsec
 
 
 def decode_odoms(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
-    """nav_msgs/Odometry -> (stamps (N,) s, poses (N, 3) x, y, yaw)."""
+    """nav_msgs/Odometry -> (stamps (N,) integer ns, poses (N, 3) x, y, yaw)."""
     n = len(datas)
-    t, poses = np.empty(n), np.empty((n, 3))
+    t, poses = np.empty(n, dtype=np.int64), np.empty((n, 3))
     if not n:
         return t, poses
     offs = np.full(n, -1)
@@ -132,17 +141,17 @@ def decode_odoms(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
     for i in np.flatnonzero(~fast):
         m = bag_io.deserialize(datas[i], "nav_msgs/msg/Odometry")
         q = m.pose.pose.orientation
-        t[i] = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        t[i] = stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec)
         poses[i] = (m.pose.pose.position.x, m.pose.pose.position.y,
                     math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z)))
     return t, poses
 
 
 def decode_scans(datas: Sequence[bytes]) -> tuple[np.ndarray, list[np.ndarray]]:
-    """sensor_msgs/LaserScan -> (stamps (N,) s, ranges per scan, float64, readings outside
+    """sensor_msgs/LaserScan -> (stamps (N,) integer ns, ranges per scan, float64, readings outside
     [range_min, range_max] or non-finite as inf, as :func:`gr_drl_ros.nodes.conversions.scan_ranges`)."""
     n = len(datas)
-    t = np.empty(n)
+    t = np.empty(n, dtype=np.int64)
     ranges: list[Optional[np.ndarray]] = [None] * n
     if not n:
         return t, []
@@ -169,37 +178,8 @@ def decode_scans(datas: Sequence[bytes]) -> tuple[np.ndarray, list[np.ndarray]]:
             m = bag_io.deserialize(datas[i], "sensor_msgs/msg/LaserScan")
             r = np.asarray(m.ranges, dtype=np.float64)
             ranges[i] = np.where(~np.isfinite(r) | (r < m.range_min) | (r > m.range_max), np.inf, r)
-            t[i] = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+            t[i] = stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec)
     return t, ranges  # type: ignore[return-value]
-
-
-# --------------------------------------------------------------------------------------------
-# Pairing and time rules (pure; the live node follows the same rules message by message)
-
-
-def pair_observations(kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pair a receive-ordered stream of odom/scan/cmd events as ``recognizer_node`` does.
-
-    Each command is paired with the latest odometry and the latest scan received before it
-    (the state it was chosen in). A command with no odometry or no scan before it is no
-    observation, but still becomes the ``prev_cmd`` of the next one.
-
-    Args:
-        kinds: (E,) event kinds in receive order: 0 odom, 1 scan, 2 cmd.
-    Returns:
-        (odom_index, scan_index) per command, in command order: indices into the odometry
-        and scan sequences, -1 where there is none yet.
-    """
-    kinds = np.asarray(kinds)
-    pos = np.arange(len(kinds))
-    is_cmd = kinds == _KIND_CMD
-
-    def latest(kind):
-        is_k = kinds == kind
-        seen = np.maximum.accumulate(np.where(is_k, pos, -1)) >= 0 if len(kinds) else np.zeros(0, bool)
-        return np.where(seen, np.cumsum(is_k) - 1, -1)[is_cmd]
-
-    return latest(_KIND_ODOM), latest(_KIND_SCAN)
 
 
 # --------------------------------------------------------------------------------------------
@@ -208,27 +188,24 @@ def pair_observations(kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class BagData:
-    """What a bag holds for recognition, decoded, in receive order."""
+    """What a bag holds for recognition, decoded; ``kinds``/``index`` give the receive order."""
 
     path: str
-    cmds: np.ndarray  #: (K, 2) every finite cmd_vel (v, omega), in receive order
-    cmd_recv: np.ndarray  #: (K,) their receive times, ns
-    cmd_odom: np.ndarray  #: (K,) index of the latest odometry before each command (-1: none)
-    cmd_scan: np.ndarray  #: (K,) index of the latest scan before each command (-1: none)
-    odom_t: np.ndarray  #: (No,) odometry stamps, s
+    kinds: np.ndarray  #: (E,) int8 event kinds in receive order: KIND_ODOM, KIND_SCAN, KIND_CMD, KIND_GOALS
+    index: np.ndarray  #: (E,) index of each event into its kind's arrays
+    odom_ns: np.ndarray  #: (No,) odometry stamps, integer ns
     odom_poses: np.ndarray  #: (No, 3)
+    scan_ns: np.ndarray  #: (Ns,) scan stamps, integer ns
     #: (Ns, beams) array of ranges when every scan has the same beam count, else a list of arrays
     scans: object
+    cmds: np.ndarray  #: (K, 2) every cmd_vel (v, omega), in receive order
+    cmd_ns: Optional[np.ndarray]  #: (K,) stamps of stamped commands (TwistStamped), None for Twist
+    cmd_recv: np.ndarray  #: (K,) their receive times, ns
     goal_sets: list  #: (receive ns, (G, 2)) of every candidate_goals message
     true_goal: Optional[tuple]
     true_goal_name: str
     estimates: list = field(default_factory=list)  #: recorded goal_estimate messages, decoded
     problems: list = field(default_factory=list)
-
-    @property
-    def paired(self) -> np.ndarray:
-        """(K,) commands that have an odometry and a scan before them (observations)."""
-        return (self.cmd_odom >= 0) & (self.cmd_scan >= 0)
 
 
 def _topic(bag: bag_io.Bag, name: str, ns: str) -> str:
@@ -259,19 +236,24 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
     names = {rel: _topic(bag, rel, ns) for rel in
              (ODOM, SCAN, CMD_VEL, CANDIDATE_GOALS, TRUE_GOAL, TRUE_GOAL_NAME, GOAL_ESTIMATE)}
     bag.require([names[r] for r in REQUIRED])
-    kind_of = {names[ODOM]: _KIND_ODOM, names[SCAN]: _KIND_SCAN, names[CMD_VEL]: _KIND_CMD}
-    streams: dict[int, list] = {0: [], 1: [], 2: []}
-    kinds, cmd_recv, goal_sets, est_msgs = [], [], [], []
+    kind_of = {names[ODOM]: KIND_ODOM, names[SCAN]: KIND_SCAN, names[CMD_VEL]: KIND_CMD}
+    streams: dict[int, list] = {KIND_ODOM: [], KIND_SCAN: [], KIND_CMD: []}
+    kinds, index, cmd_recv, goal_sets, est_msgs = [], [], [], [], []
+    cmd_type = ""
     true_goal, true_name = None, ""
     for m in bag.messages():
         k = kind_of.get(m.topic)
         if k is not None:
             kinds.append(k)
+            index.append(len(streams[k]))
             streams[k].append(m.data)
-            if k == _KIND_CMD:
+            if k == KIND_CMD:
                 cmd_recv.append(m.timestamp)
+                cmd_type = m.msgtype
         elif m.topic == names[CANDIDATE_GOALS]:
             pa = bag_io.deserialize(m.data, m.msgtype)
+            kinds.append(KIND_GOALS)
+            index.append(len(goal_sets))
             goal_sets.append((m.timestamp, np.array([[p.position.x, p.position.y] for p in pa.poses],
                                                     dtype=np.float64).reshape(-1, 2)))
         elif m.topic == names[TRUE_GOAL]:
@@ -281,26 +263,19 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
             true_name = bag_io.deserialize(m.data, m.msgtype).data
         elif m.topic == names[GOAL_ESTIMATE]:
             est_msgs.append(m)
-    problems = list(bag.problems)
-    odom_t, odom_poses = decode_odoms(streams[_KIND_ODOM])
-    _, scans = decode_scans(streams[_KIND_SCAN])
+    odom_ns, odom_poses = decode_odoms(streams[KIND_ODOM])
+    scan_ns, scans = decode_scans(streams[KIND_SCAN])
     if scans and len({len(r) for r in scans}) == 1:
         scans = np.stack(scans)  # one beam count (the usual bag): one array, indexed without a loop
-    cmds = decode_twists(streams[_KIND_CMD])
-    kinds = np.asarray(kinds, dtype=np.int8)
-    # a non-finite command is dropped by the live node (it does not become prev_cmd either)
-    finite = np.all(np.isfinite(cmds), axis=1)
-    if not finite.all():
-        problems.append(f"{names[CMD_VEL]}: {int((~finite).sum())} non-finite commands skipped")
-        cmd_pos = np.flatnonzero(kinds == _KIND_CMD)
-        keep = np.ones(len(kinds), bool)
-        keep[cmd_pos[~finite]] = False
-        kinds, cmds = kinds[keep], cmds[finite]
-        cmd_recv = list(np.asarray(cmd_recv)[finite])
-    cmd_odom, cmd_scan = pair_observations(kinds)
-    return BagData(str(path), cmds.reshape(-1, 2), np.asarray(cmd_recv, dtype=np.int64),
-                   cmd_odom, cmd_scan, odom_t, odom_poses, scans,
-                   goal_sets, true_goal, true_name, decode_estimates(est_msgs), problems)
+    cmd_ns = None
+    if cmd_type == "geometry_msgs/msg/TwistStamped":
+        cmd_ns, cmds = decode_twist_stampeds(streams[KIND_CMD])
+    else:
+        cmds = decode_twists(streams[KIND_CMD])
+    return BagData(str(path), np.asarray(kinds, dtype=np.int8), np.asarray(index, dtype=np.int64),
+                   odom_ns, odom_poses, scan_ns, scans, cmds.reshape(-1, 2), cmd_ns,
+                   np.asarray(cmd_recv, dtype=np.int64), goal_sets, true_goal, true_name,
+                   decode_estimates(est_msgs), list(bag.problems))
 
 
 def decode_estimates(msgs: list) -> list[dict]:
@@ -313,7 +288,8 @@ def decode_estimates(msgs: list) -> list[dict]:
             log.warning("goal_estimate of type %s is not understood; skipped", m.msgtype)
             continue
         js = bag_io.deserialize(m.data, m.msgtype)
-        out.append({"t": js.header.stamp.sec + js.header.stamp.nanosec * 1e-9, "recv_ns": m.timestamp,
+        out.append({"t": js.header.stamp.sec + js.header.stamp.nanosec * 1e-9,
+                    "stamp_ns": stamp_ns(js.header.stamp.sec, js.header.stamp.nanosec), "recv_ns": m.timestamp,
                     "ids": list(js.name), "p": np.asarray(js.position, dtype=np.float64)})
     return out
 
@@ -352,34 +328,115 @@ class BagEvaluation:
     n_matched: int = 0
     problems: list = field(default_factory=list)
     scores: list = field(default_factory=list)
+    stamps: Optional[np.ndarray] = None  #: (T,) observation stamps, integer ns
 
     @property
     def correct(self) -> Optional[bool]:
         return None if self.true_goal_id is None or self.final_id is None else self.final_id == self.true_goal_id
 
 
-def _goal_ids(goals: np.ndarray, known: Optional[np.ndarray], known_ids: Optional[Sequence[str]]) -> list:
-    """Ids as ``recognizer_node`` gives topic goals: the id of the known (parameter/world) goal
-    within 1 mm, else ``P<i>``; all ``P<i>`` if that would duplicate an id."""
-    ids = []
-    for i, (x, y) in enumerate(goals):
-        if known is not None and len(known):
-            d = np.hypot(known[:, 0] - x, known[:, 1] - y)
-            if d.min() < 1e-3:
-                ids.append(known_ids[int(np.argmin(d))])
-                continue
-        ids.append(f"P{i + 1}")
-    return ids if len(set(ids)) == len(ids) else [f"P{i + 1}" for i in range(len(goals))]
+class _Run:
+    """What the bookkeeper gives out over a bag, collected in the order the node would score it."""
+
+    def __init__(self, filt):
+        self.filt = filt
+        self.run = -1  # a new run at every restart (a new goal set, time going back)
+        self.cur_set = -1  # index of the goal set in force (-1: none yet)
+        self.stamps, self.poses, self.ranges, self.prevs, self.cmds = [], [], [], [], []
+        self.runs, self.sets, self.delivered = [], [], []
+        self.skipped: dict[str, list] = {}
+
+    def observe(self, stamp: int, obs) -> None:
+        if self.cur_set < 0:
+            self.skip("nogoals", f"observation at t={obs.t:.3f} s before any goal set; skipped")
+            return
+        seen = obs if self.filt is None else self.filt.apply(obs)
+        delivered = seen is not None
+        seen = obs if seen is None else seen  # undelivered rows score nothing; their values do not matter
+        self.stamps.append(stamp)
+        self.poses.append(seen.pose)
+        self.ranges.append(seen.ranges)
+        self.prevs.append(seen.prev_cmd)
+        self.cmds.append(seen.cmd)
+        self.runs.append(self.run)
+        self.sets.append(self.cur_set)
+        self.delivered.append(delivered)
+
+    def skip(self, kind: str, text: str) -> None:
+        seen = self.skipped.setdefault(kind, [0, text])
+        seen[0] += 1
+
+    def restart(self, _reason: str) -> None:
+        self.run += 1
+        if self.filt is not None:
+            self.filt.reset()
+
+
+def run_bookkeeping(data: BagData, spec, rcfg, fcfg=None, world_goals: Optional[np.ndarray] = None,
+                    world_ids: Optional[Sequence[str]] = None) -> tuple[_Run, list]:
+    """Feed the bag's messages in receive order through the node's
+    :class:`gr_drl_ros.core.bookkeeping.Bookkeeper` (and the online filter); returns what it
+    gave out and the goal sets installed, (goals, ids) in order."""
+    from gr_drl_ros.core import filters
+    from gr_drl_ros.core.recognizer import check_goals
+
+    filt = filters.ObservationFilter(fcfg) if fcfg is not None and not fcfg.passthrough else None
+    out = _Run(filt)
+    book = Bookkeeper(spec, int(round(rcfg.reorder_tolerance_s * NS_PER_S)), "cmd_vel",
+                      on_observation=out.observe, on_skip=out.skip, on_restart=out.restart)
+    sets: list[tuple[np.ndarray, list]] = []
+
+    def install(goals, ids=None, topic=True):
+        try:
+            g, checked = check_goals(goals, ids)
+        except ValueError as e:
+            out.skip("goals", f"{CANDIDATE_GOALS}: a goal set refused ({e}); the old set kept")
+            return
+        change = book.goal_set(g, None if topic else checked)
+        if change is not None:
+            sets.append(change)
+            out.cur_set = len(sets) - 1
+
+    if world_goals is not None:
+        known = np.asarray(world_goals, dtype=np.float64).reshape(-1, 2)
+        book.set_known_goals(known, world_ids)
+        install(known, world_ids, topic=False)
+    poses = data.odom_poses.tolist()
+    odom_ns, scan_ns = data.odom_ns.tolist(), data.scan_ns.tolist()
+    cmds = data.cmds.tolist()
+    cmd_ns = None if data.cmd_ns is None else data.cmd_ns.tolist()
+    scans = data.scans
+    odometry, scan, command = book.odometry, book.scan, book.command
+    for kind, i in zip(data.kinds.tolist(), data.index.tolist()):
+        if kind == KIND_ODOM:
+            odometry(odom_ns[i], poses[i])
+        elif kind == KIND_SCAN:
+            scan(scan_ns[i], scans[i])
+        elif kind == KIND_CMD:
+            v, w = cmds[i]
+            command(v, w, None if cmd_ns is None else cmd_ns[i])
+        else:
+            install(data.goal_sets[i][1])
+    book.flush()
+    if not sets:
+        raise ValueError(f"bag '{data.path}': no {CANDIDATE_GOALS} message and no goals given (--world)")
+    return out, sets
+
+
+_SKIP_WHAT = {"order": "out-of-order observations skipped", "invalid": "observations failed validation",
+              "nogoals": "observations before any goal set skipped", "cmd": "non-finite commands skipped",
+              "duplicate": "second observations for one stamp skipped", "goals": "goal sets refused",
+              "noscan": "commands without a scan at or before their time skipped",
+              "waiting": "commands before any odometry skipped"}
 
 
 def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[np.ndarray] = None,
                   world_ids: Optional[Sequence[str]] = None) -> BagEvaluation:
     """Run the recogniser core over decoded bag data exactly as ``recognizer_node`` would have.
 
-    The bookkeeping follows the node message by message (goal sets, time rules, validation,
-    the online filter, ``prev_cmd`` clamped to the model's limits and zeroed on every
-    restart); the scoring is one batched pass per goal set and the posteriors a cumulative
-    sum per run.
+    The bookkeeping is the node's own (:func:`run_bookkeeping`: pairing, time rules, goal
+    sets, validation, the online filter, message by message in receive order); the scoring is
+    one batched pass per goal set and the posteriors a cumulative sum per run.
 
     Args:
         data: from :func:`read_bag_data`.
@@ -390,111 +447,23 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
             parameters; ids of topic goals are matched to them). Used until the bag's first
             ``candidate_goals`` message.
     Raises:
-        ValueError: no goal set at all, a bad goal set, or no observation.
+        ValueError: no goal set at all, or no observation.
     """
-    from gr_drl_ros.core import filters
     from gr_drl_ros.core import recognizer
 
-    spec = policy.spec
+    out, sets = run_bookkeeping(data, policy.spec, rcfg, fcfg, world_goals, world_ids)
     problems = list(data.problems)
-    known = None if world_goals is None else np.asarray(world_goals, dtype=np.float64).reshape(-1, 2)
-    sets: list[tuple[np.ndarray, list]] = []
-    if known is not None:
-        sets.append(recognizer.check_goals(known, world_ids))
-    for _, g in data.goal_sets:
-        sets.append(recognizer.check_goals(g, _goal_ids(g, known, world_ids)))
-    recv = np.array([r for r, _ in data.goal_sets], dtype=np.int64)
-    # index into ``sets`` of the goal set in force at each command (-1: none yet)
-    epoch = np.searchsorted(recv, data.cmd_recv, side="right") - 1 + (1 if known is not None else 0)
-    if known is None:
-        epoch = np.where(epoch < 0, -1, epoch)
-    if not sets:
-        raise ValueError(f"bag '{data.path}': no {CANDIDATE_GOALS} message and no goals given (--world)")
-    filt = filters.ObservationFilter(fcfg) if fcfg is not None and not fcfg.passthrough else None
-    K = len(data.cmds)
-    # per-command facts, vectorised; the loop below only does the node's bookkeeping
-    o_idx, s_idx = data.cmd_odom, data.cmd_scan
-    paired = (o_idx >= 0) & (s_idx >= 0)
-    t_cmd = np.where(o_idx >= 0, data.odom_t[np.maximum(o_idx, 0)] if len(data.odom_t) else np.nan, np.nan)
-    pose_ok = np.all(np.isfinite(data.odom_poses[np.maximum(o_idx, 0)]), axis=1) if len(data.odom_t) else np.zeros(K, bool)
-    if isinstance(data.scans, np.ndarray):
-        beams = np.where(s_idx >= 0, data.scans.shape[1], -1)
-    else:
-        beams = np.array([len(data.scans[j]) if j >= 0 else -1 for j in s_idx.tolist()])
-    valid = pose_ok & np.isfinite(t_cmd) & (beams == spec.beams)
-    clamped = np.stack([np.clip(data.cmds[:, 0], 0.0, spec.v_max),
-                        np.clip(data.cmds[:, 1], -spec.omega_max, spec.omega_max)], 1) if K else np.zeros((0, 2))
-    rows_k, rows_prev, rows_run, rows_set, rows_del, noisy = [], [], [], [], [], []
-    cur_set, cur_goals, run, last_t, prev = -1, None, -1, None, -1  # prev: index of the prev_cmd (-1: zero)
-    n_skipped = {"order": 0, "invalid": 0, "nogoals": 0}
-    tol = rcfg.reorder_tolerance_s
-    fast = None if filt is not None else _bookkeeping_in_order(epoch, paired, t_cmd, valid, sets)
-    if fast is not None:  # the same rows the loop below would give, found without it
-        rows_k, rows_prev, rows_run, rows_set, n_skipped = fast
-        rows_del = np.ones(len(rows_k), bool)
-    loop_k = K if fast is None else 0  # the message-by-message loop, when the rows are not known yet
-    for k, e, ok_pair, t, ok in zip(range(loop_k), epoch.tolist(), paired.tolist(), t_cmd.tolist(),
-                                    valid.tolist()):
-        if e != cur_set and e >= 0:
-            g, ids = sets[e]
-            same = cur_goals is not None and np.array_equal(g, cur_goals[0]) and ids == cur_goals[1]
-            cur_set = e
-            if not same:  # a new goal set: the node restarts (scores, filter, prev_cmd)
-                cur_goals, run, last_t, prev = (g, ids), run + 1, None, -1
-                if filt is not None:
-                    filt.reset()
-        obs_prev, prev = prev, k  # the node's ``finally``: this command is the next prev_cmd
-        if not ok_pair or cur_goals is None:
-            n_skipped["nogoals"] += ok_pair and cur_goals is None
-            continue
-        if last_t is not None and t < last_t:
-            if last_t - t <= tol:
-                n_skipped["order"] += 1
-                continue
-            run, last_t, obs_prev = run + 1, None, -1  # time went back: restart
-            if filt is not None:
-                filt.reset()
-        if not ok:
-            n_skipped["invalid"] += 1
-            continue
-        delivered = True
-        if filt is not None:
-            pc = tuple(clamped[obs_prev]) if obs_prev >= 0 else (0.0, 0.0)
-            seen = filt.apply(recognizer.Observation(t, tuple(data.odom_poses[o_idx[k]]), data.scans[s_idx[k]], pc,
-                                                     (float(data.cmds[k, 0]), float(data.cmds[k, 1]))))
-            delivered = seen is not None
-            noisy.append(seen)
-        if delivered:
-            last_t = t
-        rows_k.append(k)
-        rows_prev.append(obs_prev)
-        rows_run.append(run)
-        rows_set.append(cur_set)
-        rows_del.append(delivered)
-    for key, what in (("order", "out-of-order observations skipped"),
-                      ("invalid", "observations failed validation (non-finite pose, beam count)"),
-                      ("nogoals", "observations before any goal set skipped")):
-        if n_skipped[key]:
-            problems.append(f"{n_skipped[key]} {what}")
-    T = len(rows_k)
+    for kind, (n, example) in out.skipped.items():
+        problems.append(f"{n} {_SKIP_WHAT.get(kind, kind)} (first: {example})")
+    T = len(out.stamps)
     if T == 0:
         raise ValueError(f"bag '{data.path}': no observation could be made (each needs a {CMD_VEL} "
                          f"after an {ODOM} and a {SCAN}, and a goal set)")
-    kk, pk = np.array(rows_k), np.array(rows_prev)
-    run_arr, set_arr, del_arr = np.array(rows_run), np.array(rows_set), np.array(rows_del, bool)
-    t_arr = t_cmd[kk]
-    poses = data.odom_poses[o_idx[kk]]
-    if isinstance(data.scans, np.ndarray):
-        ranges = data.scans[s_idx[kk]]
-    else:
-        ranges = np.stack([data.scans[j] for j in s_idx[kk].tolist()])
-    prevs = np.where((pk >= 0)[:, None], clamped[np.maximum(pk, 0)], 0.0)
-    cmds = data.cmds[kk]
-    if filt is not None:  # the noisy values the filter delivered (undelivered rows score nothing)
-        for r, seen in enumerate(noisy):
-            if seen is not None:
-                poses[r], ranges[r], prevs[r], cmds[r] = seen.pose, seen.ranges, seen.prev_cmd, seen.cmd
-    step = np.zeros((T, 0))
+    t_arr = np.asarray(out.stamps, dtype=np.int64) / NS_PER_S
+    run_arr, set_arr = np.asarray(out.runs), np.asarray(out.sets)
+    del_arr = np.asarray(out.delivered, dtype=bool)
+    poses, prevs, cmds = (np.asarray(x, dtype=np.float64) for x in (out.poses, out.prevs, out.cmds))
+    ranges = np.stack(out.ranges).astype(np.float64, copy=False)
     posts: list = [None] * T
     running_rows: list = [None] * T
     ids_rows: list = [None] * T
@@ -503,57 +472,19 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
         goals, ids = sets[int(e)]
         step = recognizer.score_batch(policy, ranges[rows], poses[rows], prevs[rows], cmds[rows], goals,
                                       rcfg.measure, rcfg.sigma, rcfg.critic_head, rcfg.denoise)
-        for r_id in np.unique(run_arr[rows]):
-            sel = run_arr[rows] == r_id
-            rr = rows[sel]
-            running, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[rr])
-            if rr[-1] - rr[0] + 1 == len(rr):  # contiguous rows (the usual case): slice assignment
-                posts[rr[0]:rr[-1] + 1] = list(post)
-                running_rows[rr[0]:rr[-1] + 1] = list(running)
-                ids_rows[rr[0]:rr[-1] + 1] = [ids] * len(rr)
-                continue
-            for j, row in enumerate(rr):
+        for run_id in np.unique(run_arr[rows]):
+            sel = run_arr[rows] == run_id
+            run_rows = rows[sel]
+            running, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[run_rows])
+            for j, row in enumerate(run_rows.tolist()):
                 posts[row], running_rows[row], ids_rows[row] = post[j], running[j], ids
     final_ids = ids_rows[-1]
     final_id = final_ids[int(np.argmax(posts[-1]))]
     true_id = match_true_goal(data, sets[int(set_arr[-1])][0], final_ids)
     ev = BagEvaluation(t_arr, run_arr, del_arr, ids_rows, posts, true_id, final_id, problems=problems,
-                       scores=running_rows)
+                       scores=running_rows, stamps=np.asarray(out.stamps, dtype=np.int64))
     compare_recorded(ev, data)
     return ev
-
-
-def _bookkeeping_in_order(epoch: np.ndarray, paired: np.ndarray, t_cmd: np.ndarray, valid: np.ndarray,
-                          sets: list) -> Optional[tuple]:
-    """The node's bookkeeping without a per-message loop, for the usual bag: no filter and
-    observation times that never go back within a goal set (then no observation is skipped
-    as out of order and time never restarts). Returns None when that does not hold (the
-    caller then runs the general loop), else the arrays (command index, index of its
-    prev_cmd or -1, run, goal set) of the observations and the loop's skip counts."""
-    K = len(epoch)
-    run_of = np.full(K, -1)
-    starts = []
-    change = np.flatnonzero(np.diff(epoch, prepend=-2) != 0)
-    cur, run = None, -1
-    for i, c in enumerate(change.tolist()):
-        e = int(epoch[c])
-        if e < 0:
-            continue
-        g, ids = sets[e]
-        if cur is None or not (np.array_equal(g, cur[0]) and ids == cur[1]):
-            cur, run = (g, ids), run + 1
-            starts.append(c)
-        run_of[c:change[i + 1] if i + 1 < len(change) else K] = run
-    cand = np.flatnonzero(paired & (epoch >= 0) & np.isfinite(t_cmd))
-    same_run = run_of[cand[1:]] == run_of[cand[:-1]]
-    if np.any(same_run & (t_cmd[cand[1:]] < t_cmd[cand[:-1]])):
-        return None
-    prev = np.arange(K) - 1
-    prev[np.asarray(starts, dtype=np.int64)] = -1  # a new goal set zeroes prev_cmd
-    has = epoch >= 0
-    kk = np.flatnonzero(paired & has & valid)
-    skipped = {"order": 0, "invalid": int(np.sum(paired & has & ~valid)), "nogoals": int(np.sum(paired & ~has))}
-    return kk, prev[kk], run_of[kk], epoch[kk], skipped
 
 
 def match_true_goal(data: BagData, goals: np.ndarray, ids: list, tol: float = 0.05) -> Optional[str]:

@@ -9,13 +9,13 @@ Inputs:
 - ``candidate_goals`` (geometry_msgs/PoseArray, transient-local): the goal set; the latest
   of this topic and the ``goals``/``goal_ids`` parameters wins.
 
-One update per control step. With ``cmd_vel``: each command is paired with the latest odom
-and the scan of the same stamp (else the latest scan not newer than it, else the latest;
-the state the command was chosen in), the previous command is the previous ``cmd_vel``
-(clamped to the model's limits; (0, 0) at the start and after a reset), and the observation
-time is the odom stamp. With ``odom_twist``: at odometry k the twist of k is the action
-taken in the state of odometry k - 1 (its pose, the scan of that stamp, its twist as the
-previous command); the observation time is the stamp of k - 1.
+One update per control step. Pairing, time rules and goal ids are
+:class:`gr_drl_ros.core.bookkeeping.Bookkeeper`'s (the same code ``evaluate bag`` runs over a
+bag): a ``cmd_vel`` is paired with the latest odometry and the scan of that stamp (waiting for
+it when the command comes first), the previous command is the previous ``cmd_vel`` (clamped;
+(0, 0) at the start and after a reset), the observation time is the odometry stamp, and no two
+estimates share a stamp. With ``odom_twist``: at odometry k the twist of k is the action taken
+in the state of odometry k - 1; the observation time is the stamp of k - 1.
 
 Outputs, one per delivered observation (filters drop some):
 - ``goal_estimate`` (sensor_msgs/JointState): ``header.stamp`` = observation time,
@@ -26,7 +26,8 @@ Outputs, one per delivered observation (filters drop some):
 - ``goal_estimate/markers`` (visualization_msgs/MarkerArray): a sphere per goal sized and
   coloured by its probability, and a text label ``id p``.
 
-All computing is in :mod:`gr_drl_ros.core.recognizer` and :mod:`gr_drl_ros.core.filters`; this file
+All computing is in :mod:`gr_drl_ros.core.bookkeeping`, :mod:`gr_drl_ros.core.recognizer` and
+:mod:`gr_drl_ros.core.filters`; this file
 converts messages. Bad input (non-finite poses or commands, wrong-length scans, out-of-order
 stamps, bad goal sets, observations before any goal set) gives a throttled warning and is
 skipped; a bad model exits at start with one line and exit code 2.
@@ -38,7 +39,6 @@ import math
 import re
 import sys
 import time
-from collections import deque
 from dataclasses import dataclass
 from typing import Optional
 
@@ -50,23 +50,20 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState, LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
 
 from gr_drl_ros.nodes.process import exit_now, spin_until_shutdown
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
-from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges, sec_to_stamp, stamp_to_sec
+from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges
+from gr_drl_ros.core.bookkeeping import ACTION_SOURCES, NS_PER_S, Bookkeeper, split_ns, stamp_ns
 from gr_drl_ros.core.filters import CHANNELS, MODES, NOISES, FilterConfig, ObservationFilter
 from gr_drl_ros.core.recognizer import (CRITIC_HEADS, MEASURES, Observation, Recognizer,
                                    RecognizerConfig, check_goals)
 from gr_drl_ros.core.scan_denoise import MODES as SCAN_DENOISE_MODES, estimate_noise
 from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
-ACTION_SOURCES = ("cmd_vel", "odom_twist")
-#: topic goals closer than this to a parameter goal take that goal's id
-ID_MATCH_M = 1e-3
 WARN_S = 2.0
 #: seconds between two notes that noisy scans are being median-filtered
 DENOISE_NOTE_S = 30.0
@@ -81,6 +78,10 @@ def default_goals() -> tuple[list[float], list[str]]:
         return [v for g in cfg.goals for v in (float(g.x), float(g.y))], [g.name for g in cfg.goals]
     except Exception:  # the node must start without the sim package's data too
         return [3.6, 3.8, 4.0, 1.4, 4.0, -1.4, 3.6, -3.8, 0.4, 4.2], ["G1", "G2", "G3", "G4", "G5"]
+
+
+def _tolerance_ns(cfg: RecognizerConfig) -> int:
+    return int(round(cfg.reorder_tolerance_s * NS_PER_S))
 
 
 def _kind(problem) -> str:
@@ -130,11 +131,8 @@ class RecognizerNode(Node):
         self.rec: Optional[Recognizer] = None
         self.filter = ObservationFilter(self.params.filter)
         self._markers_reset = True
-        self._odom: Optional[tuple] = None  # (stamp, pose, twist, frame_id)
-        self._scan: Optional[tuple] = None  # (stamp, ranges)
-        self._scans: deque = deque(maxlen=8)  # recent (stamp, ranges) for odom_twist pairing
-        self._prev_odom: Optional[tuple] = None  # odom_twist: the previous odometry
-        self._prev_cmd = (0.0, 0.0)
+        self.book = Bookkeeper(self.spec, _tolerance_ns(self.params.recognizer), self.params.action_source,
+                               on_observation=self._observe, on_skip=self._skipped, on_restart=self._restarted)
         self._frame = self.params.frame_id
         self.updates = 0
 
@@ -149,6 +147,7 @@ class RecognizerNode(Node):
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
 
+        self._set_known_goals()
         if self.params.goals:
             self._install_goals(np.reshape(self.params.goals, (-1, 2)), list(self.params.goal_ids) or None,
                                 "parameters")
@@ -312,9 +311,11 @@ class RecognizerNode(Node):
         old = self.params
         self.params = self._read()
         if changed & {"goals", "goal_ids"}:
+            self._set_known_goals()
             if self.params.goals:
                 self._install_goals(np.reshape(self.params.goals, (-1, 2)), list(self.params.goal_ids) or None,
                                     "parameters")
+        self.book.reorder_tolerance_ns = _tolerance_ns(self.params.recognizer)
         if self.rec is not None and self.params.recognizer != old.recognizer:
             try:
                 self.rec.configure(self.params.recognizer)
@@ -326,147 +327,88 @@ class RecognizerNode(Node):
 
     # ---- goals --------------------------------------------------------------------------------
 
-    def _install_goals(self, goals: np.ndarray, ids: Optional[list], source: str) -> bool:
+    def _install_goals(self, goals: np.ndarray, ids: Optional[list], source: str, from_topic: bool = False) -> bool:
+        """Validate and install a goal set (``from_topic``: ids matched to the parameter goals
+        by the bookkeeper); a changed set restarts the observer. Returns whether it changed."""
         try:
-            if self.rec is None:
-                self.rec = Recognizer(self.policy, goals, self.params.recognizer, ids)
-            elif not self.rec.set_goals(goals, ids):
+            g, checked = check_goals(goals, ids)
+            change = self.book.goal_set(g, None if from_topic else checked)
+            if change is None:
                 return False
+            g, ids = change
+            if self.rec is None:
+                self.rec = Recognizer(self.policy, g, self.params.recognizer, ids)
+            else:
+                self.rec.set_goals(g, ids)
         except ValueError as e:
             self._warn("goals " + _kind(e), f"candidate goals from {source} refused: {e}")
             return False
-        self._restart()
         self._markers_reset = True
-        self.get_logger().info(f"{len(goals)} candidate goals from {source}: "
-                               + ", ".join(f"{i} ({x:.2f}, {y:.2f})" for i, (x, y) in zip(self.rec.goal_ids, goals)))
+        self.get_logger().info(f"{len(g)} candidate goals from {source}: "
+                               + ", ".join(f"{i} ({x:.2f}, {y:.2f})" for i, (x, y) in zip(self.rec.goal_ids, g)))
         return True
+
+    def _set_known_goals(self) -> None:
+        known = np.reshape(self.params.goals, (-1, 2)) if self.params.goals else None
+        self.book.set_known_goals(known, list(self.params.goal_ids) or None)
 
     def _on_goals(self, msg: PoseArray) -> None:
         g = np.array([[p.position.x, p.position.y] for p in msg.poses], dtype=np.float64).reshape(-1, 2)
         if msg.header.frame_id and msg.header.frame_id != self._frame:
             self._warn("frame", f"candidate goals in frame '{msg.header.frame_id}', odometry in "
                                f"'{self._frame}'; using them as given (no TF here)")
-        known = np.reshape(self.params.goals, (-1, 2)) if self.params.goals else np.zeros((0, 2))
-        known_ids = list(self.params.goal_ids) or [f"G{i + 1}" for i in range(len(known))]
-        ids = []
-        for i, (x, y) in enumerate(g):
-            d = np.hypot(known[:, 0] - x, known[:, 1] - y) if len(known) else np.zeros(0)
-            ids.append(known_ids[int(np.argmin(d))] if len(d) and d.min() < ID_MATCH_M else f"P{i + 1}")
-        if len(set(ids)) != len(ids):
-            ids = [f"P{i + 1}" for i in range(len(g))]
-        self._install_goals(g, ids, f"topic '{qos.CANDIDATE_GOALS}'")
+        self._install_goals(g, None, f"topic '{qos.CANDIDATE_GOALS}'", from_topic=True)
 
-    def _restart(self) -> None:
-        """A new episode for the observer: scores, filter streams and the previous command."""
+    def _restarted(self, reason: str) -> None:
+        """The bookkeeper restarted the observer: scores and filter streams start over."""
+        if reason.startswith(("time went back", "odometry time went back")):
+            self._warn("timeback", f"{reason}: recogniser reset")
         if self.rec is not None:
             self.rec.reset()
         self.filter.reset()
-        self._prev_cmd = (0.0, 0.0)
-        self._prev_odom = None
 
     # ---- inputs -------------------------------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
         tw = msg.twist.twist
-        odom = (stamp_to_sec(msg.header.stamp), odom_pose(msg), (tw.linear.x, tw.angular.z), msg.header.frame_id)
-        if odom[3]:
-            self._frame = odom[3]
-        self._odom = odom
-        if self.params.action_source != "odom_twist":
-            return
-        prev = self._prev_odom
-        if prev is not None and odom[0] < prev[0]:
-            if prev[0] - odom[0] <= self.params.recognizer.reorder_tolerance_s:
-                self._warn("order", f"out-of-order odometry: stamp {odom[0]:.3f} s is older than the "
-                                    f"previous one ({prev[0]:.3f} s); skipped")
-                return
-            self._warn("timeback", f"odometry time went back from {prev[0]:.3f} s to {odom[0]:.3f} s "
-                                   "(a loop or a restart): recogniser reset")
-            self._restart()
-            prev = None
-        self._prev_odom = odom
-        if prev is None:
-            return
-        scan = self._scan_at(prev[0])
-        if scan is None:
-            self._warn("noscan", f"no scan at or before t={prev[0]:.3f} s yet; skipping")
-            return
-        self._observe(Observation(prev[0], prev[1], scan, prev[2], odom[2]), None)
-
-    def _scan_at(self, t: float) -> Optional[np.ndarray]:
-        best = None
-        for st, r in self._scans:
-            if st <= t + 1e-6 and (best is None or st >= best[0]):
-                best = (st, r)
-        return None if best is None else best[1]
+        if msg.header.frame_id:
+            self._frame = msg.header.frame_id
+        st = msg.header.stamp
+        self.book.odometry(stamp_ns(st.sec, st.nanosec), odom_pose(msg), (tw.linear.x, tw.angular.z))
 
     def _on_scan(self, msg: LaserScan) -> None:
-        self._scan = (stamp_to_sec(msg.header.stamp), scan_ranges(msg))
-        self._scans.append(self._scan)
+        st = msg.header.stamp
+        self.book.scan(stamp_ns(st.sec, st.nanosec), scan_ranges(msg))
 
     def _on_cmd(self, msg: Twist) -> None:
-        cmd = (float(msg.linear.x), float(msg.angular.z))
-        if not all(math.isfinite(c) for c in cmd):
-            self._warn("cmd", f"cmd_vel (linear.x, angular.z) = {cmd} is not finite; skipped")
-            return
-        if self._odom is None or self._scan is None:
-            self.get_logger().info(f"waiting for {'odom' if self._odom is None else 'scan'} before recognising",
-                                   throttle_duration_sec=5.0)
-            self._prev_cmd = self._clamp(cmd)
-            return
-        t, pose = self._odom[0], self._odom[1]
-        # the scan of the odometry's step when it is here (the simulator stamps both alike)
-        ranges = self._scan[1] if abs(self._scan[0] - t) < 1e-6 else self._scan_at(t)
-        obs = Observation(t, pose, self._scan[1] if ranges is None else ranges, self._prev_cmd, cmd)
-        self._observe(obs, cmd)
+        self.book.command(float(msg.linear.x), float(msg.angular.z))
 
-    def _clamp(self, cmd: tuple) -> tuple:
-        return (min(max(cmd[0], 0.0), self.spec.v_max), min(max(cmd[1], -self.spec.omega_max), self.spec.omega_max))
+    def _skipped(self, kind: str, text: str) -> None:
+        if kind == "waiting":
+            self.get_logger().info(text, throttle_duration_sec=5.0)
+        else:
+            self._warn(_kind(text) if kind == "invalid" else kind, text)
 
     # ---- the update ---------------------------------------------------------------------------
 
-    def _observe(self, obs: Observation, cmd: Optional[tuple]) -> None:
-        """Validate, filter, update and publish one observation; ``cmd`` (cmd_vel mode) becomes
-        the next previous command once the observation was handled (or skipped)."""
+    def _observe(self, stamp: int, obs: Observation) -> None:
+        """Filter, update and publish one observation from the bookkeeper."""
+        if self.rec is None:
+            self._warn("nogoals", f"observation at t={obs.t:.3f} s before any candidate goal set "
+                                  f"(parameter 'goals' or topic '{qos.CANDIDATE_GOALS}'); skipped")
+            return
+        seen = obs if self.params.filter.passthrough else self.filter.apply(obs)
+        if seen is None:
+            return
         try:
-            if self.rec is None:
-                self._warn("nogoals", f"observation at t={obs.t:.3f} s before any candidate goal set "
-                                      f"(parameter 'goals' or topic '{qos.CANDIDATE_GOALS}'); skipped")
-                return
-            last = self.rec.last_time
-            if last is not None and obs.t < last:
-                tol = self.params.recognizer.reorder_tolerance_s
-                if last - obs.t <= tol:
-                    self._warn("order", f"out-of-order observation: stamp {obs.t:.3f} s is older than the "
-                                        f"last update ({last:.3f} s); skipped")
-                    return
-                self._warn("timeback", f"time went back from {last:.3f} s to {obs.t:.3f} s (a loop or a "
-                                       "restart): recogniser reset")
-                keep = self._prev_odom
-                self._restart()
-                self._prev_odom = keep
-                if cmd is not None:
-                    obs = Observation(obs.t, obs.pose, obs.ranges, (0.0, 0.0), obs.cmd)
-            try:
-                obs.validate(self.spec)
-            except ValueError as e:
-                self._warn(_kind(e), f"bad observation at t={obs.t:.3f} s skipped: {e}")
-                return
-            seen = obs if self.params.filter.passthrough else self.filter.apply(obs)
-            if seen is None:
-                return
-            try:
-                post = self.rec.update(seen)
-            except ValueError as e:
-                self._warn("score", f"observation at t={obs.t:.3f} s not scored: {e}")
-                return
-            self.updates += 1
-            if self.rec.last_scan_filtered:
-                self._warn("denoise", lambda: self._denoise_note(seen), every_s=DENOISE_NOTE_S, info=True)
-            self._publish(seen.t, post)
-        finally:
-            if cmd is not None:
-                self._prev_cmd = self._clamp(cmd)
+            post = self.rec.update(seen)
+        except ValueError as e:
+            self._warn("score", f"observation at t={obs.t:.3f} s not scored: {e}")
+            return
+        self.updates += 1
+        if self.rec.last_scan_filtered:
+            self._warn("denoise", lambda: self._denoise_note(seen), every_s=DENOISE_NOTE_S, info=True)
+        self._publish(stamp, post)
 
     def _denoise_note(self, seen: Observation) -> str:
         r = self.params.recognizer
@@ -475,10 +417,10 @@ class RecognizerNode(Node):
                 f"scan_noise_threshold {r.scan_noise_threshold:g} m): median over {r.scan_median_window} "
                 f"beams before pooling (scan_denoise: {r.scan_denoise})")
 
-    def _publish(self, t: float, post: np.ndarray) -> None:
+    def _publish(self, stamp: int, post: np.ndarray) -> None:
         rec = self.rec
         msg = JointState()
-        sec_to_stamp(t, msg.header.stamp)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = split_ns(stamp)
         msg.header.frame_id = self._frame
         msg.name = rec.goal_ids
         msg.position = post.tolist()

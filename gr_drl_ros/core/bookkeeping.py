@@ -1,0 +1,329 @@
+"""The observer's bookkeeping: from a stream of odometry, scans and commands to observations.
+
+One pure class, :class:`Bookkeeper`, used message by message by both ``recognizer_node`` (live)
+and ``evaluate bag`` (offline, in the recorder's receive order), so that the two give the same
+observations. It owns every rule about time and pairing; the recogniser only scores.
+
+Stamps are integer nanoseconds (``sec * 10**9 + nanosec``), compared exactly.
+
+Pairing (``action_source: cmd_vel``). A command has a reference time tau: its own stamp (a
+stamped command, ``geometry_msgs/TwistStamped``), or, for an unstamped ``geometry_msgs/Twist``,
+the stamp of the latest odometry received before it (the state it answers). Its observation is
+the odometry with the latest stamp <= tau, the scan with the latest stamp <= tau, the previous
+command (clamped to the model's limits; (0, 0) at the start and after a restart) and the command;
+the observation time is the odometry's stamp. The observation waits until the scan stream (and,
+for a stamped command, the odometry stream) has reached tau, i.e. a message with a stamp >= tau
+has arrived, so that a command arriving before the scan of its own step (a fast controller)
+is paired with that scan whatever the arrival order; it is settled without waiting for more
+when the next odometry arrives (unstamped) or when :data:`MAX_PENDING` observations wait.
+
+Time rules, on the observation time, against the last observation given out: older by at most
+the reorder tolerance: skipped (out of order); older by more: time restarted (a looping bag,
+a reset simulator), so the observer restarts and takes it; equal: skipped, so that no two
+observations share a stamp (a burst of unstamped commands after one odometry gives one).
+
+``action_source: odom_twist``: at odometry k the twist of k is the action taken in the state of
+odometry k - 1 (its pose, the latest scan not newer than it, its twist as the previous command);
+the observation time is the stamp of k - 1. The time rules then apply to the odometry stream.
+
+A restart (time going back, or a new goal set through :meth:`Bookkeeper.goal_set`) zeroes the
+previous command and calls ``on_restart``, where the caller resets its recogniser and filters.
+
+Goal ids: a goal set from the topic takes the id of a known goal (the ``goals`` parameter)
+within :data:`ID_MATCH_M` of it, else ``P<i>``; all ``P<i>`` if that would repeat an id.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from gr_drl_ros.core.observation import Observation
+from gr_drl_ros.core.state import StateSpec
+
+NS_PER_S = 1_000_000_000
+#: topic goals closer than this (metres) to a known goal take that goal's id
+ID_MATCH_M = 1e-3
+#: recent odometry and scans kept to pair with (stamped commands, late commands)
+HISTORY = 16
+#: observations waiting for their scan at most; the oldest is then settled with what is there
+MAX_PENDING = 4
+ACTION_SOURCES = ("cmd_vel", "odom_twist")
+
+#: why a message gave no observation (the ``kind`` of ``on_skip``)
+SKIP_KINDS = ("cmd", "waiting", "noscan", "order", "duplicate", "invalid")
+
+
+def stamp_ns(sec: int, nanosec: int) -> int:
+    """A ``builtin_interfaces/Time`` (sec, nanosec) as integer nanoseconds."""
+    return int(sec) * NS_PER_S + int(nanosec)
+
+
+def split_ns(ns: int) -> tuple[int, int]:
+    """Integer nanoseconds as (sec, nanosec), nanosec in [0, 10**9)."""
+    return divmod(int(ns), NS_PER_S)
+
+
+def ns_to_s(ns: int) -> float:
+    """Integer nanoseconds as float seconds (for printing and the recogniser's ``t``)."""
+    return ns / NS_PER_S
+
+
+def topic_goal_ids(goals: np.ndarray, known: Optional[np.ndarray], known_ids: Optional[Sequence[str]]) -> list[str]:
+    """Ids for a goal set from the topic: the id of the known goal within :data:`ID_MATCH_M`,
+    else ``P<i>`` (1-based); all ``P<i>`` if that would repeat an id.
+
+    Args:
+        goals: (G, 2) the new goal set.
+        known: (K, 2) the known goals (the ``goals`` parameter), or None.
+        known_ids: their K ids (None: ``G1..GK``).
+    """
+    g = np.asarray(goals, dtype=np.float64).reshape(-1, 2)
+    k = np.zeros((0, 2)) if known is None else np.asarray(known, dtype=np.float64).reshape(-1, 2)
+    kid = list(known_ids) if known_ids else [f"G{i + 1}" for i in range(len(k))]
+    ids = []
+    for i, (x, y) in enumerate(g):
+        if len(k):
+            d = np.hypot(k[:, 0] - x, k[:, 1] - y)
+            j = int(np.argmin(d))
+            if d[j] < ID_MATCH_M:
+                ids.append(kid[j])
+                continue
+        ids.append(f"P{i + 1}")
+    return ids if len(set(ids)) == len(ids) else [f"P{i + 1}" for i in range(len(g))]
+
+
+def _noop(*_args) -> None:
+    return None
+
+
+class Bookkeeper:
+    """Odometry, scans and commands in, :class:`Observation` out (see the module docstring).
+
+    Args:
+        spec: the model's state spec (beam count, command limits for the clamp).
+        reorder_tolerance_ns: see "Time rules" in the module docstring.
+        action_source: ``cmd_vel`` or ``odom_twist``.
+        on_observation: called ``(stamp_ns, observation)`` for every observation, in order.
+        on_skip: called ``(kind, text)`` when a message gives no observation (kinds in
+            :data:`SKIP_KINDS`; ``text`` names the message and what was wrong).
+        on_restart: called ``(reason)`` before the first observation of a restart.
+    Raises:
+        ValueError: an unknown action source or a negative tolerance.
+    """
+
+    def __init__(self, spec: StateSpec, reorder_tolerance_ns: int, action_source: str = "cmd_vel",
+                 on_observation: Callable[[int, Observation], None] = _noop,
+                 on_skip: Callable[[str, str], None] = _noop,
+                 on_restart: Callable[[str], None] = _noop):
+        if action_source not in ACTION_SOURCES:
+            raise ValueError(f"action_source '{action_source}' is not one of {', '.join(ACTION_SOURCES)}")
+        self.spec = spec
+        self.reorder_tolerance_ns = reorder_tolerance_ns
+        self.action_source = action_source
+        self.on_observation, self.on_skip, self.on_restart = on_observation, on_skip, on_restart
+        self._v_max, self._w_max, self._beams = float(spec.v_max), float(spec.omega_max), int(spec.beams)
+        self._odoms: deque = deque(maxlen=HISTORY)  # (stamp_ns, pose, twist)
+        self._scans: deque = deque(maxlen=HISTORY)  # (stamp_ns, ranges)
+        self._pending: deque = deque()  # (tau_ns, odom or None, prev_cmd, cmd)
+        self._known: Optional[np.ndarray] = None
+        self._known_ids: Optional[list] = None
+        self._goals: Optional[tuple] = None  # the goal set in force (goals, ids)
+        self._prev_cmd = (0.0, 0.0)
+        self._prev_odom: Optional[tuple] = None  # odom_twist: the odometry the next action starts from
+        self._last_ns: Optional[int] = None
+
+    @property
+    def reorder_tolerance_ns(self) -> int:
+        return self._tol
+
+    @reorder_tolerance_ns.setter
+    def reorder_tolerance_ns(self, value: int) -> None:
+        if not int(value) >= 0:
+            raise ValueError(f"reorder tolerance {value} ns must be >= 0")
+        self._tol = int(value)
+
+    @property
+    def last_stamp_ns(self) -> Optional[int]:
+        """Stamp of the last observation given out; None at the start and after a restart."""
+        return self._last_ns
+
+    # ---- inputs ---------------------------------------------------------------------------
+
+    def odometry(self, stamp: int, pose: Sequence[float], twist: Sequence[float] = (0.0, 0.0)) -> None:
+        """One odometry message: ``pose`` (x, y, yaw), ``twist`` (v, omega)."""
+        if self._pending:  # unstamped commands answer the odometry before this one: settle them
+            self._settle(force_unstamped=True)
+        odom = (stamp, pose, twist)
+        self._odoms.append(odom)
+        if self.action_source == "odom_twist":
+            self._odom_twist(odom)
+        elif self._pending:
+            self._settle()
+
+    def scan(self, stamp: int, ranges: np.ndarray) -> None:
+        """One laser scan: ``ranges`` (beams,) in metres, inf = no return."""
+        self._scans.append((stamp, ranges))
+        if self._pending:
+            self._settle()
+
+    def command(self, v: float, omega: float, stamp: Optional[int] = None) -> None:
+        """One observed command (SI units); ``stamp`` for a stamped command, None for a
+        plain ``Twist`` (paired with the latest odometry)."""
+        if not (math.isfinite(v) and math.isfinite(omega)):
+            self.on_skip("cmd", f"cmd_vel (linear.x, angular.z) = {(v, omega)} is not finite; skipped")
+            return
+        prev, cmd = self._prev_cmd, (v, omega)
+        self._prev_cmd = (min(max(v, 0.0), self._v_max), min(max(omega, -self._w_max), self._w_max))
+        if stamp is None:
+            if not self._odoms:
+                self.on_skip("waiting", "cmd_vel before any odometry: waiting for odom before recognising")
+                return
+            odom = self._odoms[-1]
+            self._pending.append((odom[0], odom, prev, cmd))
+        else:
+            self._pending.append((stamp, None, prev, cmd))
+        self._settle()
+
+    def goal_set(self, goals: np.ndarray, ids: Optional[Sequence[str]] = None) -> Optional[tuple]:
+        """A candidate goal set (the caller validates it first): ids from :func:`topic_goal_ids`
+        when ``ids`` is None. If it differs from the set in force, waiting observations are
+        settled first (they belong to the old set), then the observer restarts.
+
+        Returns:
+            (goals (G, 2), ids) when the set changed, else None.
+        """
+        g = np.asarray(goals, dtype=np.float64).reshape(-1, 2)
+        ids = list(ids) if ids is not None else topic_goal_ids(g, self._known, self._known_ids)
+        cur = self._goals
+        if cur is not None and cur[0].shape == g.shape and np.array_equal(cur[0], g) and cur[1] == ids:
+            return None
+        self.flush()
+        self._goals = (g, ids)
+        self.restart("a new goal set")
+        return g, ids
+
+    def set_known_goals(self, goals: Optional[np.ndarray], ids: Optional[Sequence[str]]) -> None:
+        """The goals whose ids topic goal sets take (the ``goals``/``goal_ids`` parameters)."""
+        self._known = None if goals is None else np.asarray(goals, dtype=np.float64).reshape(-1, 2)
+        self._known_ids = list(ids) if ids else None
+
+    def flush(self) -> None:
+        """Settle every waiting observation with what has arrived (end of a bag, a new goal set)."""
+        while self._pending:
+            self._settle(force_unstamped=True, force_oldest=True)
+
+    def restart(self, reason: str) -> None:
+        """A new episode: the previous command is (0, 0), time starts over; ``on_restart``."""
+        self._prev_cmd = (0.0, 0.0)
+        self._prev_odom = None
+        self._restart_time(reason)
+
+    def _restart_time(self, reason: str) -> None:
+        """Time starts over (the inputs that led here are kept); ``on_restart``."""
+        self._last_ns = None
+        self.on_restart(reason)
+
+    # ---- pairing --------------------------------------------------------------------------
+
+    def _settle(self, force_unstamped: bool = False, force_oldest: bool = False) -> None:
+        """Give out the waiting observations whose streams have reached their time; with
+        ``force_unstamped`` those of unstamped commands, with ``force_oldest`` the oldest one,
+        and always the oldest beyond :data:`MAX_PENDING`, with what has arrived."""
+        pending = self._pending
+        while pending:
+            tau, odom, prev, cmd = pending[0]
+            if odom is not None:
+                ready = force_unstamped or bool(self._scans) and self._scans[-1][0] >= tau
+            else:
+                ready = bool(self._scans) and self._scans[-1][0] >= tau and self._odoms[-1][0] >= tau \
+                    if self._odoms else False
+            if not (ready or force_oldest or len(pending) > MAX_PENDING):
+                return
+            force_oldest = False
+            pending.popleft()
+            if odom is None:
+                odom = _latest_at(self._odoms, tau)
+                if odom is None:
+                    self.on_skip("waiting", f"no odometry at or before the command's stamp "
+                                            f"t={ns_to_s(tau):.3f} s; skipped")
+                    continue
+            scan = _latest_at(self._scans, tau)
+            if scan is None:
+                self.on_skip("noscan", f"no scan at or before t={ns_to_s(tau):.3f} s yet; skipping")
+                continue
+            self._give(odom[0], odom[1], scan[1], prev, cmd)
+
+    def _odom_twist(self, odom: tuple) -> None:
+        prev = self._prev_odom
+        if prev is not None and odom[0] <= prev[0]:
+            if odom[0] == prev[0]:
+                self.on_skip("duplicate", f"odometry stamp t={ns_to_s(odom[0]):.3f} s repeated; skipped")
+                return
+            if prev[0] - odom[0] <= self._tol:
+                self.on_skip("order", f"out-of-order odometry: stamp {ns_to_s(odom[0]):.3f} s is older than "
+                                      f"the previous one ({ns_to_s(prev[0]):.3f} s); skipped")
+                return
+            self.restart(f"odometry time went back from {ns_to_s(prev[0]):.3f} s to {ns_to_s(odom[0]):.3f} s "
+                         "(a loop or a restart)")
+            prev = None
+        self._prev_odom = odom
+        if prev is None:
+            return
+        scan = _latest_at(self._scans, prev[0])
+        if scan is None:
+            self.on_skip("noscan", f"no scan at or before t={ns_to_s(prev[0]):.3f} s yet; skipping")
+            return
+        self._give(prev[0], prev[1], scan[1], tuple(prev[2]), tuple(odom[2]))
+
+    def _give(self, t: int, pose, ranges, prev: tuple, cmd: tuple) -> None:
+        """The time rules, validation, then ``on_observation``."""
+        last = self._last_ns
+        if last is not None and t <= last:
+            if t == last:
+                self.on_skip("duplicate", f"a second observation for stamp t={ns_to_s(t):.3f} s; skipped")
+                return
+            if last - t <= self._tol:
+                self.on_skip("order", f"out-of-order observation: stamp {ns_to_s(t):.3f} s is older than the "
+                                      f"last update ({ns_to_s(last):.3f} s); skipped")
+                return
+            self._restart_time(f"time went back from {ns_to_s(last):.3f} s to {ns_to_s(t):.3f} s "
+                               "(a loop or a restart)")
+            if self.action_source == "cmd_vel":
+                prev = (0.0, 0.0)
+        obs = Observation(t / NS_PER_S, pose, ranges, prev, cmd)
+        if not self._looks_valid(pose, ranges, prev, cmd):
+            try:
+                obs.validate(self.spec)
+            except ValueError as e:
+                self.on_skip("invalid", f"bad observation at t={ns_to_s(t):.3f} s skipped: {e}")
+                return
+        self._last_ns = t
+        self.on_observation(t, obs)
+
+    def _looks_valid(self, pose, ranges, prev, cmd) -> bool:
+        """A fast sufficient test for :meth:`Observation.validate` (called when this fails,
+        for its verdict and its message)."""
+        isf = math.isfinite
+        try:
+            return (len(pose) == 3 and isf(pose[0]) and isf(pose[1]) and isf(pose[2])
+                    and len(prev) == 2 and isf(prev[0]) and isf(prev[1])
+                    and len(cmd) == 2 and isf(cmd[0]) and isf(cmd[1])
+                    and getattr(ranges, "ndim", 0) == 1 and len(ranges) == self._beams)
+        except TypeError:
+            return False
+
+
+def _latest_at(history: deque, t: int) -> Optional[tuple]:
+    """The entry with the latest stamp <= ``t`` (the newest first: the usual answer)."""
+    best = None
+    for item in reversed(history):
+        s = item[0]
+        if s <= t and (best is None or s > best[0]):
+            best = item
+            if s == t:
+                break
+    return best

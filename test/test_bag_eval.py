@@ -82,39 +82,66 @@ def test_topic_names_are_the_nodes_names():
 
 
 def test_vectorised_decoders_equal_rclpy():
+    from geometry_msgs.msg import Twist, TwistStamped
     from nav_msgs.msg import Odometry
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import LaserScan
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState, LaserScan
 
+    from gr_drl_ros.bags import cdr
     from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges
 
+    def ns(stamp):
+        return stamp.sec * 10**9 + stamp.nanosec  # exact integer ns
+
     rng = np.random.default_rng(1)
-    frames = ["odom", "o", "map_frame_long", "abc"]  # string lengths change the offsets
+    frames = ["odom", "o", "map_frame_long", "abc", ""]  # string lengths change the offsets
     odoms = [_odom(rng.uniform(0, 1e4), *rng.uniform(-9, 9, 2), rng.uniform(-math.pi, math.pi),
-                   frame=frames[i % 4], child=frames[(i + 1) % 4]) for i in range(40)]
-    t, poses = bag_eval.decode_odoms(odoms)
+                   frame=frames[i % 5], child=frames[(i + 1) % 5]) for i in range(40)]
+    odoms.append(odoms[0][:30])  # a short message: the fallback reader says what is wrong
+    with pytest.raises(Exception):
+        cdr.decode_odoms(odoms)
+    odoms.pop()
+    t, poses = cdr.decode_odoms(odoms)
     for i, d in enumerate(odoms):
         m = deserialize_message(d, Odometry)
-        assert t[i] == m.header.stamp.sec * 10**9 + m.header.stamp.nanosec  # exact integer ns
+        assert t[i] == ns(m.header.stamp)
         assert poses[i] == pytest.approx(odom_pose(m), abs=1e-12)
     scans = []
     for i in range(30):
         r = rng.uniform(0.0, 8.0, 180 if i % 5 else 90)
         r[::17] = np.inf
         r[::23] = np.nan
-        scans.append(_scan(float(i), r, frame=frames[i % 4]))
-    t, ranges = bag_eval.decode_scans(scans)
+        scans.append(_scan(float(i), r, frame=frames[i % 5]))
+    t, ranges = cdr.decode_scans(scans)
     for i, d in enumerate(scans):
         m = deserialize_message(d, LaserScan)
-        assert t[i] == m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        assert t[i] == ns(m.header.stamp)
         np.testing.assert_array_equal(ranges[i], scan_ranges(m))
     cmds = [_twist(*rng.uniform(-1, 1, 2)) for _ in range(20)]
-    got = bag_eval.decode_twists(cmds)
-    from geometry_msgs.msg import Twist
-
+    got = cdr.decode_twists(cmds)
     for i, d in enumerate(cmds):
         m = deserialize_message(d, Twist)
         assert tuple(got[i]) == (m.linear.x, m.angular.z)
+    stamped = []
+    for i in range(20):
+        m = TwistStamped()
+        m.header.stamp.sec, m.header.stamp.nanosec = int(rng.integers(0, 2**31)), int(rng.integers(0, 10**9))
+        m.header.frame_id = frames[i % 5]
+        m.twist.linear.x, m.twist.angular.z = rng.uniform(-1, 1, 2)
+        stamped.append(serialize_message(m))
+    t, got = cdr.decode_twist_stampeds(stamped)
+    for i, d in enumerate(stamped):
+        m = deserialize_message(d, TwistStamped)
+        assert t[i] == ns(m.header.stamp) and tuple(got[i]) == (m.twist.linear.x, m.twist.angular.z)
+    for i in range(10):
+        m = JointState()
+        m.header.stamp.sec, m.header.stamp.nanosec = i, 999_999_999 - i
+        m.header.frame_id = frames[i % 5]
+        m.name = [f"G{k}" * (k + 1) for k in range(i % 4)]
+        m.position = rng.uniform(0, 1, i % 4).tolist()
+        m.velocity = rng.uniform(0, 1, i % 3).tolist()
+        stamp, names, pos = cdr.decode_joint_state(serialize_message(m))
+        assert (stamp, names, pos.tolist()) == (ns(m.header.stamp), list(m.name), list(m.position))
 
 
 def _drive_bag(path: Path, steps: int = 80, goal_switch: bool = False, loop: bool = False,

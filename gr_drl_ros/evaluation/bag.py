@@ -30,8 +30,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
-import struct
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,7 +38,9 @@ from typing import Optional, Sequence
 import numpy as np
 
 from gr_drl_ros.bags import io as bag_io
-from gr_drl_ros.core.bookkeeping import NS_PER_S, Bookkeeper, stamp_ns
+from gr_drl_ros.bags.cdr import (decode_joint_state, decode_odoms, decode_pose_array_xy,
+                                 decode_scans, decode_twist_stampeds, decode_twists)
+from gr_drl_ros.core.bookkeeping import NS_PER_S, Bookkeeper
 
 log = logging.getLogger(__name__)
 
@@ -51,135 +51,6 @@ REQUIRED = (ODOM, SCAN, CMD_VEL)
 
 #: event kinds of :attr:`BagData.kinds`
 KIND_ODOM, KIND_SCAN, KIND_CMD, KIND_GOALS = 0, 1, 2, 3
-
-
-# --------------------------------------------------------------------------------------------
-# Vectorised CDR decoding (little-endian CDR as rclpy writes it; offsets are relative to the
-# byte after the 4-byte encapsulation header, with natural alignment).
-
-
-def _align(r: int, n: int) -> int:
-    return (r + n - 1) // n * n
-
-
-def _gather(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
-    """(N, width) bytes at ``starts`` of a flat uint8 buffer."""
-    return buf[starts[:, None] + np.arange(width)[None, :]]
-
-
-def _is_le(d: bytes) -> bool:
-    return len(d) >= 4 and d[1] == 0x01
-
-
-def decode_twists(datas: Sequence[bytes]) -> np.ndarray:
-    """geometry_msgs/Twist -> (N, 2) (linear.x, angular.z)."""
-    out = np.empty((len(datas), 2))
-    if not datas:
-        return out
-    fast = np.array([_is_le(d) and len(d) >= 52 for d in datas])
-    if fast.any():
-        idx = np.flatnonzero(fast)
-        lens = np.array([len(datas[i]) for i in idx])
-        buf = np.frombuffer(b"".join(datas[i] for i in idx), np.uint8)
-        starts = np.concatenate([[0], np.cumsum(lens)[:-1]]) + 4
-        vals = _gather(buf, starts, 48).copy().view("<f8")
-        out[idx, 0], out[idx, 1] = vals[:, 0], vals[:, 5]
-    for i in np.flatnonzero(~fast):
-        m = bag_io.deserialize(datas[i], "geometry_msgs/msg/Twist")
-        out[i] = (m.linear.x, m.angular.z)
-    return out
-
-
-def decode_twist_stampeds(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
-    """geometry_msgs/TwistStamped -> (stamps (N,) integer ns, (N, 2) (linear.x, angular.z))."""
-    n = len(datas)
-    t, out = np.empty(n, dtype=np.int64), np.empty((n, 2))
-    for i, d in enumerate(datas):
-        m = bag_io.deserialize(d, "geometry_msgs/msg/TwistStamped")
-        t[i] = stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec)
-        out[i] = (m.twist.linear.x, m.twist.angular.z)
-    return t, out
-
-
-def _join_with_stamps(datas: Sequence[bytes], idx) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Concatenate the messages ``idx`` into one byte buffer; returns (buffer, offset of each
-    message, header stamp of each in integer ns). Every message starts with a std_msgs/Header."""
-    lens = np.array([len(datas[i]) for i in idx])
-    buf = np.frombuffer(b"".join(datas[i] for i in idx), np.uint8)
-    base = np.concatenate([[0], np.cumsum(lens)[:-1]])
-    stamp = _gather(buf, base + 4, 8).copy()
-    sec = stamp[:, :4].copy().view("<i4")[:, 0].astype(np.int64)
-    nsec = stamp[:, 4:].copy().view("<u4")[:, 0].astype(np.int64)
-    return buf, base, sec * NS_PER_S + nsec
-
-
-def decode_odoms(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
-    """nav_msgs/Odometry -> (stamps (N,) integer ns, poses (N, 3) x, y, yaw)."""
-    n = len(datas)
-    t, poses = np.empty(n, dtype=np.int64), np.empty((n, 3))
-    if not n:
-        return t, poses
-    offs = np.full(n, -1)
-    for i, d in enumerate(datas):
-        if not _is_le(d):
-            continue
-        (l1,) = struct.unpack_from("<I", d, 12)
-        r = _align(12 + l1, 4)
-        (l2,) = struct.unpack_from("<I", d, 4 + r)
-        r = _align(r + 4 + l2, 8)
-        if 4 + r + 56 <= len(d):
-            offs[i] = 4 + r
-    fast = offs >= 0
-    if fast.any():
-        idx = np.flatnonzero(fast)
-        buf, base, stamps = _join_with_stamps(datas, idx)
-        p = _gather(buf, base + offs[idx], 56).copy().view("<f8")
-        qx, qy, qz, qw = p[:, 3], p[:, 4], p[:, 5], p[:, 6]
-        t[idx] = stamps
-        poses[idx, 0], poses[idx, 1] = p[:, 0], p[:, 1]
-        poses[idx, 2] = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    for i in np.flatnonzero(~fast):
-        m = bag_io.deserialize(datas[i], "nav_msgs/msg/Odometry")
-        q = m.pose.pose.orientation
-        t[i] = stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec)
-        poses[i] = (m.pose.pose.position.x, m.pose.pose.position.y,
-                    math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z)))
-    return t, poses
-
-
-def decode_scans(datas: Sequence[bytes]) -> tuple[np.ndarray, list[np.ndarray]]:
-    """sensor_msgs/LaserScan -> (stamps (N,) integer ns, ranges per scan, float64, readings outside
-    [range_min, range_max] or non-finite as inf, as :func:`gr_drl_ros.nodes.conversions.scan_ranges`)."""
-    n = len(datas)
-    t = np.empty(n, dtype=np.int64)
-    ranges: list[Optional[np.ndarray]] = [None] * n
-    if not n:
-        return t, []
-    groups: dict[tuple[int, int], list[int]] = {}
-    for i, d in enumerate(datas):
-        if not _is_le(d):
-            continue
-        (l1,) = struct.unpack_from("<I", d, 12)
-        r = _align(12 + l1, 4)  # angle_min
-        (count,) = struct.unpack_from("<I", d, 4 + r + 28)
-        if 4 + r + 32 + 4 * count <= len(d):
-            groups.setdefault((4 + r, count), []).append(i)
-    for (off, count), idx in groups.items():
-        buf, base, stamps = _join_with_stamps(datas, idx)
-        hdr = _gather(buf, base + off, 28).copy().view("<f4").astype(np.float64)
-        rmin, rmax = hdr[:, 5:6], hdr[:, 6:7]
-        r = _gather(buf, base + off + 32, 4 * count).copy().view("<f4").astype(np.float64)
-        r = np.where(~np.isfinite(r) | (r < rmin) | (r > rmax), np.inf, r)
-        t[idx] = stamps
-        for k, i in enumerate(idx):
-            ranges[i] = r[k]
-    for i in range(n):
-        if ranges[i] is None:
-            m = bag_io.deserialize(datas[i], "sensor_msgs/msg/LaserScan")
-            r = np.asarray(m.ranges, dtype=np.float64)
-            ranges[i] = np.where(~np.isfinite(r) | (r < m.range_min) | (r > m.range_max), np.inf, r)
-            t[i] = stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec)
-    return t, ranges  # type: ignore[return-value]
 
 
 # --------------------------------------------------------------------------------------------
@@ -251,11 +122,9 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
                 cmd_recv.append(m.timestamp)
                 cmd_type = m.msgtype
         elif m.topic == names[CANDIDATE_GOALS]:
-            pa = bag_io.deserialize(m.data, m.msgtype)
             kinds.append(KIND_GOALS)
             index.append(len(goal_sets))
-            goal_sets.append((m.timestamp, np.array([[p.position.x, p.position.y] for p in pa.poses],
-                                                    dtype=np.float64).reshape(-1, 2)))
+            goal_sets.append((m.timestamp, decode_pose_array_xy(m.data, m.msgtype)))
         elif m.topic == names[TRUE_GOAL]:
             ps = bag_io.deserialize(m.data, m.msgtype)
             true_goal = (ps.pose.position.x, ps.pose.position.y)
@@ -281,16 +150,14 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
 def decode_estimates(msgs: list) -> list[dict]:
     """Recorded ``goal_estimate`` messages (sensor_msgs/JointState: ``name`` = goal ids,
     ``position`` = posterior, ``header.stamp`` = observation time) -> dicts with ``t``,
-    ``recv_ns``, ``ids``, ``p``. Messages of another type are skipped with a warning."""
+    ``stamp_ns``, ``recv_ns``, ``ids``, ``p``. Messages of another type are skipped with a warning."""
     out = []
     for m in msgs:
         if m.msgtype != "sensor_msgs/msg/JointState":
             log.warning("goal_estimate of type %s is not understood; skipped", m.msgtype)
             continue
-        js = bag_io.deserialize(m.data, m.msgtype)
-        out.append({"t": js.header.stamp.sec + js.header.stamp.nanosec * 1e-9,
-                    "stamp_ns": stamp_ns(js.header.stamp.sec, js.header.stamp.nanosec), "recv_ns": m.timestamp,
-                    "ids": list(js.name), "p": np.asarray(js.position, dtype=np.float64)})
+        stamp, names, pos = decode_joint_state(m.data)
+        out.append({"t": stamp / NS_PER_S, "stamp_ns": stamp, "recv_ns": m.timestamp, "ids": names, "p": pos})
     return out
 
 

@@ -1,0 +1,194 @@
+"""Decoding of the recorded message types from their CDR bytes into plain arrays, fast.
+
+``odom``, ``scan``, ``cmd_vel`` (``Twist`` or ``TwistStamped``) and ``goal_estimate``
+(``JointState``) as rclpy serialises them: little-endian CDR, offsets relative to the byte after
+the 4-byte encapsulation header, natural alignment. The fixed-layout messages are decoded for a
+whole bag at once with numpy (one concatenated buffer, string lengths read vectorised); anything
+unusual (big-endian data, short or odd messages) goes through rosbags' deserialiser, so the
+result is the same either way (``test_vectorised_decoders_equal_rclpy``). Stamps are integer
+nanoseconds. No rclpy, no message types.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from typing import Sequence
+
+import numpy as np
+
+from gr_drl_ros.bags import io as bag_io
+
+NS_PER_S = 1_000_000_000
+
+
+def _align(r, n: int):
+    return (r + n - 1) // n * n
+
+
+def _gather(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """(N, width) bytes at ``starts`` of a flat uint8 buffer."""
+    return buf[starts[:, None] + np.arange(width)[None, :]]
+
+
+def _u32(buf: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    return _gather(buf, starts, 4).view("<u4")[:, 0].astype(np.int64)
+
+
+class _Joined:
+    """Little-endian messages concatenated into one buffer; ``rows`` are their indices in
+    the input, ``base`` their offsets, ``size`` their lengths."""
+
+    def __init__(self, datas: Sequence[bytes], min_len: int):
+        ok = [i for i, d in enumerate(datas) if len(d) >= min_len and d[1] == 0x01]
+        self.rows = np.asarray(ok, dtype=np.int64)
+        self.size = np.array([len(datas[i]) for i in ok], dtype=np.int64)
+        joined = b"".join(datas[i] for i in ok)
+        # zero padding so that a gather past a short message's end stays inside the buffer
+        self.buf = np.frombuffer(joined + bytes(64), np.uint8)
+        self.base = np.concatenate([[0], np.cumsum(self.size)[:-1]]).astype(np.int64) if ok else np.zeros(0, np.int64)
+
+    def stamps(self) -> np.ndarray:
+        """Header stamps (every message here starts with a std_msgs/Header), integer ns."""
+        b = _gather(self.buf, self.base + 4, 8)
+        sec = b[:, :4].copy().view("<i4")[:, 0].astype(np.int64)
+        nsec = b[:, 4:].copy().view("<u4")[:, 0].astype(np.int64)
+        return sec * NS_PER_S + nsec
+
+    def after_string(self, rel: np.ndarray, align: int) -> np.ndarray:
+        """Relative offset after the string whose length sits at relative ``rel``, aligned."""
+        return _align(rel + 4 + _u32(self.buf, self.base + 4 + rel), align)
+
+
+def _stamp_of(m) -> int:
+    return int(m.header.stamp.sec) * NS_PER_S + int(m.header.stamp.nanosec)
+
+
+def decode_twists(datas: Sequence[bytes]) -> np.ndarray:
+    """geometry_msgs/Twist -> (N, 2) (linear.x, angular.z)."""
+    out = np.empty((len(datas), 2))
+    j = _Joined(datas, 52)
+    if len(j.rows):
+        vals = _gather(j.buf, j.base + 4, 48).copy().view("<f8")
+        out[j.rows, 0], out[j.rows, 1] = vals[:, 0], vals[:, 5]
+    for i in sorted(set(range(len(datas))) - set(j.rows.tolist())):
+        m = bag_io.deserialize(datas[i], "geometry_msgs/msg/Twist")
+        out[i] = (m.linear.x, m.angular.z)
+    return out
+
+
+def decode_twist_stampeds(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
+    """geometry_msgs/TwistStamped -> (stamps (N,) integer ns, (N, 2) (linear.x, angular.z))."""
+    n = len(datas)
+    t, out = np.empty(n, dtype=np.int64), np.empty((n, 2))
+    j = _Joined(datas, 16)
+    fast = np.zeros(n, bool)
+    if len(j.rows):
+        r = j.after_string(np.full(len(j.rows), 8), 8)  # header.frame_id, then the twist
+        ok = 4 + r + 48 <= j.size
+        rows = j.rows[ok]
+        vals = _gather(j.buf, (j.base + 4 + r)[ok], 48).copy().view("<f8")
+        t[rows] = j.stamps()[ok]
+        out[rows, 0], out[rows, 1] = vals[:, 0], vals[:, 5]
+        fast[rows] = True
+    for i in np.flatnonzero(~fast):
+        m = bag_io.deserialize(datas[i], "geometry_msgs/msg/TwistStamped")
+        t[i], out[i] = _stamp_of(m), (m.twist.linear.x, m.twist.angular.z)
+    return t, out
+
+
+def decode_odoms(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
+    """nav_msgs/Odometry -> (stamps (N,) integer ns, poses (N, 3) x, y, yaw)."""
+    n = len(datas)
+    t, poses = np.empty(n, dtype=np.int64), np.empty((n, 3))
+    j = _Joined(datas, 20)
+    fast = np.zeros(n, bool)
+    if len(j.rows):
+        r = j.after_string(np.full(len(j.rows), 8), 4)  # header.frame_id
+        ok = 4 + r + 4 <= j.size
+        r = np.where(ok, r, 0)
+        r = j.after_string(r, 8)  # child_frame_id, then pose.pose (position, orientation)
+        ok &= 4 + r + 56 <= j.size
+        rows = j.rows[ok]
+        p = _gather(j.buf, (j.base + 4 + r)[ok], 56).copy().view("<f8")
+        qx, qy, qz, qw = p[:, 3], p[:, 4], p[:, 5], p[:, 6]
+        t[rows] = j.stamps()[ok]
+        poses[rows, 0], poses[rows, 1] = p[:, 0], p[:, 1]
+        poses[rows, 2] = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        fast[rows] = True
+    for i in np.flatnonzero(~fast):
+        m = bag_io.deserialize(datas[i], "nav_msgs/msg/Odometry")
+        q = m.pose.pose.orientation
+        t[i] = _stamp_of(m)
+        poses[i] = (m.pose.pose.position.x, m.pose.pose.position.y,
+                    math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z)))
+    return t, poses
+
+
+def _no_return(r: np.ndarray, rmin, rmax) -> np.ndarray:
+    """Readings outside [range_min, range_max] or non-finite as inf, as
+    :func:`gr_drl_ros.nodes.conversions.scan_ranges` (REP 117)."""
+    return np.where(~np.isfinite(r) | (r < rmin) | (r > rmax), np.inf, r)
+
+
+def decode_scans(datas: Sequence[bytes]) -> tuple[np.ndarray, list[np.ndarray]]:
+    """sensor_msgs/LaserScan -> (stamps (N,) integer ns, ranges per scan as float64, readings
+    outside [range_min, range_max] or non-finite as inf)."""
+    n = len(datas)
+    t = np.empty(n, dtype=np.int64)
+    ranges: list = [None] * n
+    j = _Joined(datas, 20)
+    if len(j.rows):
+        off = j.after_string(np.full(len(j.rows), 8), 4)  # angle_min
+        ok = 4 + off + 32 <= j.size
+        off = np.where(ok, off, 0)
+        count = _u32(j.buf, j.base + 4 + off + 28)
+        ok &= 4 + off + 32 + 4 * count <= j.size
+        stamps = j.stamps()
+        for o, c in {(int(a), int(b)) for a, b in zip(off[ok], count[ok])}:
+            sel = np.flatnonzero(ok & (off == o) & (count == c))
+            base = j.base[sel] + 4 + o
+            hdr = _gather(j.buf, base, 28).copy().view("<f4").astype(np.float64)
+            r = _gather(j.buf, base + 32, 4 * c).copy().view("<f4").astype(np.float64)
+            r = _no_return(r, hdr[:, 5:6], hdr[:, 6:7])
+            rows = j.rows[sel]
+            t[rows] = stamps[sel]
+            for k, i in enumerate(rows.tolist()):
+                ranges[i] = r[k]
+    for i in range(n):
+        if ranges[i] is None:
+            m = bag_io.deserialize(datas[i], "sensor_msgs/msg/LaserScan")
+            ranges[i] = _no_return(np.asarray(m.ranges, dtype=np.float64), m.range_min, m.range_max)
+            t[i] = _stamp_of(m)
+    return t, ranges
+
+
+def decode_joint_state(data: bytes) -> tuple[int, list[str], np.ndarray]:
+    """sensor_msgs/JointState -> (stamp ns, name, position) (velocity and effort are not read)."""
+    try:
+        if data[1] != 0x01:
+            raise ValueError("big-endian")
+        sec, nsec, flen = struct.unpack_from("<iII", data, 4)
+        r = _align(12 + flen, 4)
+        (count,) = struct.unpack_from("<I", data, 4 + r)
+        r += 4
+        names = []
+        for _ in range(count):
+            (ln,) = struct.unpack_from("<I", data, 4 + r)
+            names.append(data[4 + r + 4:4 + r + 4 + ln - 1].decode("utf8"))
+            r = _align(r + 4 + ln, 4)
+        (npos,) = struct.unpack_from("<I", data, 4 + r)
+        r = _align(r + 4, 8)
+        if 4 + r + 8 * npos > len(data):
+            raise ValueError("short")
+        pos = np.frombuffer(data, "<f8", npos, 4 + r).copy()
+        return sec * NS_PER_S + nsec, names, pos
+    except (ValueError, struct.error, UnicodeDecodeError, IndexError):
+        m = bag_io.deserialize(data, "sensor_msgs/msg/JointState")
+        return _stamp_of(m), list(m.name), np.asarray(m.position, dtype=np.float64)
+
+
+def decode_pose_array_xy(data: bytes, msgtype: str) -> np.ndarray:
+    """geometry_msgs/PoseArray -> (G, 2) positions x, y."""
+    pa = bag_io.deserialize(data, msgtype)
+    return np.array([[p.position.x, p.position.y] for p in pa.poses], dtype=np.float64).reshape(-1, 2)

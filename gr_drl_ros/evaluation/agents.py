@@ -1,0 +1,904 @@
+"""The agent zoo: observed robots that drive a :class:`sim_bridge.world.World` to a goal.
+
+The recogniser is trained as one policy; the robots a user watches are not that policy. Each
+agent here models one way a robot (or a person) gets to a goal, so the evaluation can ask how
+the recogniser does on robots it was not trained as (issue 12, design section 5):
+
+- ``self``: the recogniser's own TD3 actor (:class:`gr_drl_ros.core.navigator.Navigator`),
+  exactly what ``navigator_node`` drives with. The recogniser's likelihood compares the
+  observed action with this very actor, so this is the upper bound, not a test.
+- ``td3:PATH``: another trained TD3 policy (another seed or other reward weights) driving
+  through the same navigator core.
+- ``planner``: a global grid planner and a path follower, the way most real robots move
+  (Nav2's planner server and regulated pure pursuit controller). The static map is
+  rasterised and inflated (a lethal radius plus an exponentially decaying cost, as Nav2's
+  inflation layer), the shortest path is found with :func:`scipy.sparse.csgraph.dijkstra`
+  on the 8-connected grid, and the follower steers at a lookahead point, slows down on
+  tight curvature, near obstacles seen by the laser and on approach, and turns on the spot
+  when the path is behind it. When the laser shows an obstacle on the path ahead (a moving
+  obstacle), it replans with the laser's returns marked lethal.
+- ``dwa``: a local planner that samples (v, omega) within the acceleration limits, rolls
+  each pair out for ``sim_time`` seconds and scores progress on a geodesic distance field
+  (scikit-fmm's fast marching from the goal over the inflated map, the role of DWB's
+  GoalDist critic), heading (the final yaw against the field's descent direction: DWB's
+  GoalAlign/PathAlign) and clearance from the laser's returns (BaseObstacle); trajectories
+  that hit a return or an inflated cell are discarded; none left, it turns on the spot.
+- ``teleop``: a person with a joystick who knows the map (the planner's route) and steers by
+  eye at a point ahead: commands reach the robot after a reaction lag, the stick moves
+  smoothly with a high gain (so turns overshoot), cruising speed changes now and then,
+  there are pauses, and in some trials a wrong turn (heading for a wrong place for a few
+  seconds) that is then corrected by re-planning from where the robot is.
+
+Every agent has ``reset(world, goal, seed=None)`` and ``act(pose, ranges, prev_cmd) ->
+(v, omega)``; it reads the static map at reset (a robot's map) and only its own pose and
+laser afterwards. Parameters are frozen dataclasses; randomness comes from a generator
+seeded by the parameters' ``seed`` and the trial's seed. :func:`parse_agent_spec` reads
+``NAME[:key=value,...]``; :func:`make_agent` builds one; :func:`run_trial` drives one trial
+and returns the arrays :mod:`gr_drl_ros.evaluation.trajectories` stores. ``python -m
+gr_drl_ros.evaluation.agents --report`` prints every agent's own success rate on every
+evaluation map. No rclpy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import math
+import sys
+from collections import deque
+from dataclasses import dataclass, fields, replace
+from typing import Any, Optional, Protocol, Sequence
+
+import numpy as np
+
+from sim_bridge.world_config import Goal, WorldConfig
+
+log = logging.getLogger(__name__)
+
+#: how a trial ended (the same codes as :data:`gr_drl_ros.evaluation.trajectories.EVENTS`)
+EVENTS = ("running", "goal", "collision", "timeout")
+
+
+# ---- the static map and its grid searches ----------------------------------------------------
+
+
+def world_map(world) -> WorldConfig:
+    """The world's static geometry as a config: its own obstacles plus those drawn at the last
+    reset (a training world's random boxes and cylinders), without the moving obstacles."""
+    return replace(world.cfg, boxes=tuple(world.boxes), cylinders=tuple(world.cylinders))
+
+
+@dataclass
+class CostMap:
+    """An inflated occupancy grid: ``lethal`` cells the robot's centre must not enter, and a
+    traversal cost factor >= 1 per cell (1 far from obstacles, rising near them)."""
+
+    x0: float
+    y0: float
+    resolution: float
+    lethal: np.ndarray  #: (H, W) bool
+    cost: np.ndarray  #: (H, W) float, >= 1
+    clearance: np.ndarray  #: (H, W) distance from the cell centre to the nearest obstacle, m
+
+    @classmethod
+    def from_map(cls, cfg: WorldConfig, resolution: float, inflation: float,
+                 cost_scale: float = 3.0, cost_decay: float = 0.25) -> "CostMap":
+        """Rasterise ``cfg``'s walls and static obstacles. A cell is lethal within ``inflation``
+        of an obstacle; beyond, its cost factor is ``1 + cost_scale exp(-(d - inflation) /
+        cost_decay)`` at clearance ``d`` (Nav2's inflation layer, in a factor form)."""
+        from scipy import ndimage
+
+        from gr_drl_ros.core.baselines import OccupancyGrid
+
+        raw = OccupancyGrid.from_world(cfg, resolution, inflation=0.0)
+        clearance = ndimage.distance_transform_edt(~raw.occ) * resolution
+        lethal = clearance <= inflation
+        cost = 1.0 + cost_scale * np.exp(-np.maximum(clearance - inflation, 0.0) / cost_decay)
+        return cls(raw.x0, raw.y0, resolution, lethal, cost, clearance)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.lethal.shape  # type: ignore[return-value]
+
+    def cell(self, x: float, y: float) -> tuple[int, int]:
+        h, w = self.shape
+        j = int(np.clip(math.floor((x - self.x0) / self.resolution), 0, w - 1))
+        i = int(np.clip(math.floor((y - self.y0) / self.resolution), 0, h - 1))
+        return i, j
+
+    def centre(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        return np.stack([self.x0 + (np.asarray(j) + 0.5) * self.resolution,
+                         self.y0 + (np.asarray(i) + 0.5) * self.resolution], -1)
+
+    def cells_of(self, xy: np.ndarray, radius: float) -> np.ndarray:
+        """A (H, W) mask of every cell within ``radius`` of any of the (N, 2) points."""
+        from scipy import ndimage
+
+        mask = np.zeros(self.shape, dtype=bool)
+        if len(xy):
+            h, w = self.shape
+            j = np.floor((xy[:, 0] - self.x0) / self.resolution).astype(int)
+            i = np.floor((xy[:, 1] - self.y0) / self.resolution).astype(int)
+            ok = (i >= 0) & (i < h) & (j >= 0) & (j < w)
+            mask[i[ok], j[ok]] = True
+            r = int(math.ceil(radius / self.resolution))
+            yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
+            mask = ndimage.binary_dilation(mask, structure=(xx * xx + yy * yy) <= r * r)
+        return mask
+
+    def nearest_free(self, i: int, j: int, blocked: np.ndarray) -> tuple[int, int]:
+        """The free cell nearest to (i, j) (itself when free)."""
+        if not blocked[i, j]:
+            return i, j
+        fi, fj = np.nonzero(~blocked)
+        if fi.size == 0:
+            raise RuntimeError("the cost map has no free cell")
+        k = int(np.argmin((fi - i) ** 2 + (fj - j) ** 2))
+        return int(fi[k]), int(fj[k])
+
+
+_MOVES = ((0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
+def grid_path(cmap: CostMap, start_xy: Sequence[float], goal_xy: Sequence[float],
+              extra_lethal: Optional[np.ndarray] = None) -> Optional[np.ndarray]:
+    """The least-cost path on the 8-connected grid (no corner cutting), from the cell of
+    ``start_xy`` to the cell of ``goal_xy`` (each moved to the nearest free cell when lethal),
+    by :func:`scipy.sparse.csgraph.dijkstra`; a step costs its length times the mean cost
+    factor of its two cells.
+
+    Returns:
+        (N, 2) cell centres from start to goal, the goal itself appended; None when the goal
+        cannot be reached.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    blocked = cmap.lethal if extra_lethal is None else (cmap.lethal | extra_lethal)
+    h, w = cmap.shape
+    si, sj = cmap.nearest_free(*cmap.cell(*start_xy), blocked)
+    gi, gj = cmap.nearest_free(*cmap.cell(*goal_xy), blocked)
+    free = ~blocked
+    idx = np.arange(h * w).reshape(h, w)
+    rows, cols, wts = [], [], []
+    for di, dj in _MOVES:
+        a = (slice(max(0, -di), h - max(0, di)), slice(max(0, -dj), w - max(0, dj)))
+        b = (slice(max(0, di), h + min(0, di)), slice(max(0, dj), w + min(0, dj)))
+        ok = free[a] & free[b]
+        if di and dj:  # a diagonal step must not cut past a blocked corner
+            ok &= free[b[0], a[1]] & free[a[0], b[1]]
+        step = math.hypot(di, dj) * cmap.resolution
+        rows.append(idx[a][ok]), cols.append(idx[b][ok])
+        wts.append(step * 0.5 * (cmap.cost[a][ok] + cmap.cost[b][ok]))
+    graph = coo_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
+                       shape=(h * w, h * w)).tocsr()
+    s, g = int(idx[si, sj]), int(idx[gi, gj])
+    dist, pred = dijkstra(graph, directed=True, indices=s, return_predecessors=True)
+    if not np.isfinite(dist[g]):
+        return None
+    nodes = [g]
+    while nodes[-1] != s:
+        nodes.append(int(pred[nodes[-1]]))
+    nodes = np.array(nodes[::-1])
+    path = cmap.centre(nodes // w, nodes % w)
+    return np.vstack([path, np.asarray(goal_xy, dtype=float)[None, :2]])
+
+
+def geodesic_field(cmap: CostMap, goal_xy: Sequence[float]) -> np.ndarray:
+    """Travel distance (m) from every cell to the goal around lethal cells, by scikit-fmm's
+    fast marching; lethal and unreachable cells get ``inf``."""
+    import skfmm
+
+    gi, gj = cmap.nearest_free(*cmap.cell(*goal_xy), cmap.lethal)
+    phi = np.ones(cmap.shape)
+    phi[gi, gj] = -1.0
+    d = skfmm.distance(np.ma.MaskedArray(phi, cmap.lethal), dx=cmap.resolution)
+    out = np.ma.filled(d.astype(float), np.inf)
+    out[gi, gj] = 0.0
+    return out
+
+
+def sample_field(field: np.ndarray, cmap: CostMap, xy: np.ndarray) -> np.ndarray:
+    """Bilinear value of a cell-centred field at (..., 2) positions; inf when any of the four
+    neighbouring cells is inf (a position next to a lethal cell reads as lethal)."""
+    h, w = field.shape
+    fx = np.clip((xy[..., 0] - cmap.x0) / cmap.resolution - 0.5, 0.0, w - 1.001)
+    fy = np.clip((xy[..., 1] - cmap.y0) / cmap.resolution - 0.5, 0.0, h - 1.001)
+    j0, i0 = np.floor(fx).astype(int), np.floor(fy).astype(int)
+    tx, ty = fx - j0, fy - i0
+    with np.errstate(invalid="ignore"):
+        v = ((1 - tx) * (1 - ty) * field[i0, j0] + tx * (1 - ty) * field[i0, j0 + 1]
+             + (1 - tx) * ty * field[i0 + 1, j0] + tx * ty * field[i0 + 1, j0 + 1])
+    return np.where(np.isnan(v), np.inf, v)
+
+
+def laser_points(pose: Sequence[float], ranges: np.ndarray, beam_angles: np.ndarray,
+                 range_max: float) -> np.ndarray:
+    """(P, 2) world positions of the laser's returns (beams that hit something)."""
+    r = np.asarray(ranges, dtype=float)
+    ok = np.isfinite(r) & (r < range_max)
+    a = pose[2] + beam_angles[ok]
+    return np.stack([pose[0] + r[ok] * np.cos(a), pose[1] + r[ok] * np.sin(a)], -1)
+
+
+def _wrap(a):
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+# ---- agents -----------------------------------------------------------------------------------
+
+
+class Agent(Protocol):
+    """What every agent of the zoo offers."""
+
+    name: str
+
+    def reset(self, world, goal: Goal, seed: Optional[int] = None) -> None:
+        """Start a trial in ``world`` (already reset) towards ``goal``."""
+
+    def act(self, pose: Sequence[float], ranges: np.ndarray, prev_cmd: Sequence[float]
+            ) -> tuple[float, float]:
+        """The command (v, omega) for this observation."""
+
+
+def _rng(seed: int, trial_seed: Optional[int]) -> np.random.Generator:
+    return np.random.default_rng([seed] if trial_seed is None else [seed, int(trial_seed)])
+
+
+@dataclass(frozen=True)
+class PolicyParams:
+    """A trained TD3 actor driving through :class:`gr_drl_ros.core.navigator.Navigator`."""
+
+    #: the checkpoint; ``self`` uses the recogniser's model when empty
+    path: str = ""
+    seed: int = 0  #: unused (the actor is deterministic); kept so every agent has a seed
+
+
+class PolicyAgent:
+    """``self`` and ``td3:PATH``: a trained actor, exactly as ``navigator_node`` drives."""
+
+    def __init__(self, params: PolicyParams, name: str = "td3"):
+        from gr_drl_ros.core.navigator import load_for
+        from gr_drl_ros.paths import resolve
+
+        if not params.path:
+            raise ValueError(f"agent '{name}' needs a model path (td3:PATH)")
+        self.name, self.params = name, params
+        self.policy = load_for(resolve(params.path))
+        self.nav = None
+
+    def reset(self, world, goal: Goal, seed: Optional[int] = None) -> None:
+        from gr_drl_ros.core.navigator import NavGoal, Navigator, spec_mismatches
+        from gr_drl_ros.core.state import StateSpec
+
+        cfg = world.cfg
+        bad = spec_mismatches(self.policy.spec, StateSpec(
+            beams=cfg.laser.beams, range_max=cfg.laser.range_max, v_max=cfg.robot.v_max,
+            omega_max=cfg.robot.omega_max))
+        if bad:
+            raise ValueError(f"model {self.params.path} does not fit world '{cfg.name}': {'; '.join(bad)}")
+        self.nav = Navigator(self.policy, cfg.goal_tolerance, NavGoal(goal.name, goal.x, goal.y))
+
+    def act(self, pose, ranges, prev_cmd) -> tuple[float, float]:
+        cmd = self.nav.step(pose, ranges)
+        return cmd.v, cmd.omega
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Global grid planner + regulated pure pursuit (``planner``)."""
+
+    speed: float = 0.5  #: cruising speed, m/s (clamped to the robot's v_max)
+    lookahead: float = 0.6  #: lookahead distance along the path, m
+    inflation: float = 0.3  #: lethal radius around obstacles for the robot's centre, m
+    resolution: float = 0.05  #: grid cell, m
+    cost_scale: float = 3.0  #: extra traversal cost right at the inflation edge
+    cost_decay: float = 0.25  #: decay length of that cost, m
+    min_turn_radius: float = 0.6  #: below this path radius the speed scales down (curvature)
+    slow_distance: float = 0.6  #: laser clearance ahead below which the speed scales down, m
+    approach_distance: float = 0.6  #: distance to the goal below which the speed scales down, m
+    min_speed: float = 0.08  #: floor of the regulated speed while moving, m/s
+    rotate_angle: float = 0.9  #: turn on the spot when the lookahead point is this far off, rad
+    heading_gain: float = 2.0  #: omega per rad of heading error when turning on the spot
+    check_distance: float = 1.5  #: how far along the path the laser is checked for blockage, m
+    replan_period: float = 1.0  #: at most one replan per this many seconds
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for f in ("speed", "lookahead", "resolution", "min_turn_radius", "slow_distance",
+                  "approach_distance", "heading_gain", "check_distance", "cost_decay"):
+            if not getattr(self, f) > 0:
+                raise ValueError(f"planner {f} must be > 0, got {getattr(self, f)}")
+        if self.inflation < 0 or self.cost_scale < 0 or self.min_speed < 0 or self.replan_period < 0:
+            raise ValueError("planner inflation, cost_scale, min_speed and replan_period must be >= 0")
+
+
+class _Follower:
+    """A global path, how far along it the robot is, and replanning when the laser shows it
+    blocked: the part the planner and the teleoperator share."""
+
+    def __init__(self, inflation: float, resolution: float, cost_scale: float, cost_decay: float,
+                 check_distance: float, replan_period: float):
+        self.inflation, self.resolution = inflation, resolution
+        self.cost_scale, self.cost_decay = cost_scale, cost_decay
+        self.check_distance, self.replan_period = check_distance, replan_period
+
+    def reset(self, world, goal: Goal) -> None:
+        self.cfg = world.cfg
+        self.beam_angles = np.asarray(world.beam_angles, dtype=float)
+        self.cmap = CostMap.from_map(world_map(world), self.resolution, self.inflation,
+                                     self.cost_scale, self.cost_decay)
+        self.goal = np.array([goal.x, goal.y])
+        self.dt = world.cfg.dt
+        self.t = 0.0
+        self.last_plan = -math.inf
+        self.path: Optional[np.ndarray] = None
+        self.k = 0
+        self.replans = 0
+
+    def plan(self, xy: Sequence[float], points: Optional[np.ndarray] = None,
+             target: Optional[np.ndarray] = None) -> bool:
+        extra = None
+        if points is not None and len(points):
+            # the returns are marked lethal only away from the robot itself
+            far = np.hypot(points[:, 0] - xy[0], points[:, 1] - xy[1]) > self.inflation + 0.1
+            extra = self.cmap.cells_of(points[far], self.inflation)
+        path = grid_path(self.cmap, xy, self.goal if target is None else target, extra)
+        self.last_plan = self.t
+        if path is None:
+            return False
+        self.path, self.k = path, 0
+        return True
+
+    def advance(self, xy: Sequence[float]) -> None:
+        """Move the path index to the nearest path point within the next 2 m of path."""
+        seg = self.path[self.k:self.k + int(2.0 / self.resolution) + 2]
+        self.k += int(np.argmin(np.hypot(seg[:, 0] - xy[0], seg[:, 1] - xy[1])))
+
+    def lookahead_point(self, xy: Sequence[float], distance: float) -> np.ndarray:
+        rest = self.path[self.k:]
+        d = np.hypot(rest[:, 0] - xy[0], rest[:, 1] - xy[1])
+        far = np.flatnonzero(d >= distance)
+        return rest[far[0]] if far.size else rest[-1]
+
+    def blocked(self, xy: Sequence[float], points: np.ndarray) -> bool:
+        """A laser return within the robot's clearance of the next ``check_distance`` of path."""
+        if not len(points):
+            return False
+        n = int(self.check_distance / self.resolution) + 1
+        ahead = self.path[self.k:self.k + n]
+        near = points[np.hypot(points[:, 0] - xy[0], points[:, 1] - xy[1]) < self.check_distance + 0.5]
+        if not len(near) or not len(ahead):
+            return False
+        d = np.hypot(ahead[:, None, 0] - near[None, :, 0], ahead[:, None, 1] - near[None, :, 1])
+        return bool(np.min(d) < self.cfg.robot.radius + 0.05)
+
+    def step(self, pose: Sequence[float], ranges: np.ndarray) -> np.ndarray:
+        """Update the path for this observation; returns the laser points."""
+        points = laser_points(pose, ranges, self.beam_angles, self.cfg.laser.range_max)
+        xy = pose[:2]
+        if self.path is None:
+            self.plan(xy)
+        if self.path is not None:
+            self.advance(xy)
+            if self.blocked(xy, points) and self.t - self.last_plan >= self.replan_period:
+                if self.plan(xy, points):
+                    self.replans += 1
+        self.t += self.dt
+        return points
+
+
+class PlannerAgent:
+    """``planner``: global grid planner with inflation and a regulated pure pursuit follower."""
+
+    name = "planner"
+
+    def __init__(self, params: PlannerParams = PlannerParams()):
+        self.params = params
+        self.follower = _Follower(params.inflation, params.resolution, params.cost_scale,
+                                  params.cost_decay, params.check_distance, params.replan_period)
+
+    def reset(self, world, goal: Goal, seed: Optional[int] = None) -> None:
+        self.follower.reset(world, goal)
+        self.robot = world.cfg.robot
+        self.front = np.abs(np.asarray(world.beam_angles)) < 1.0
+
+    def act(self, pose, ranges, prev_cmd) -> tuple[float, float]:
+        p, f = self.params, self.follower
+        points = f.step(pose, ranges)
+        if f.path is None:  # no way through right now: wait, turning towards the goal
+            err = math.remainder(math.atan2(f.goal[1] - pose[1], f.goal[0] - pose[0]) - pose[2], 2 * math.pi)
+            return 0.0, float(np.clip(p.heading_gain * err, -self.robot.omega_max, self.robot.omega_max))
+        look = f.lookahead_point(pose[:2], p.lookahead)
+        dx, dy = look[0] - pose[0], look[1] - pose[1]
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        xr, yr = c * dx + s * dy, -s * dx + c * dy
+        alpha = math.atan2(yr, xr)
+        wmax = self.robot.omega_max
+        if abs(alpha) > p.rotate_angle:
+            return 0.0, float(np.clip(p.heading_gain * alpha, -wmax, wmax))
+        L2 = max(xr * xr + yr * yr, 1e-6)
+        curvature = 2.0 * yr / L2
+        v = min(p.speed, self.robot.v_max)
+        if abs(curvature) > 1e-9 and 1.0 / abs(curvature) < p.min_turn_radius:
+            v *= (1.0 / abs(curvature)) / p.min_turn_radius
+        r = np.asarray(ranges, dtype=float)[self.front]
+        clear = float(np.min(r)) if r.size else math.inf
+        if clear < p.slow_distance:
+            v *= max(clear - self.robot.radius, 0.0) / max(p.slow_distance - self.robot.radius, 1e-6)
+        dist = float(np.hypot(*(f.goal - np.asarray(pose[:2]))))
+        if dist < p.approach_distance:
+            v *= max(dist / p.approach_distance, 0.3)
+        v = max(v, p.min_speed) if clear > self.robot.radius + 0.1 else 0.0
+        omega = v * curvature
+        if abs(omega) > wmax:
+            v, omega = wmax / abs(curvature), math.copysign(wmax, omega)
+        if v == 0.0:
+            omega = float(np.clip(p.heading_gain * alpha, -wmax, wmax))
+        return float(v), float(omega)
+
+
+@dataclass(frozen=True)
+class DWAParams:
+    """Sampling local planner in the manner of Nav2's DWB (``dwa``)."""
+
+    speed: float = 0.5  #: top speed, m/s (clamped to the robot's v_max)
+    sim_time: float = 1.5  #: how far ahead each sample is rolled out, s
+    v_samples: int = 7
+    omega_samples: int = 15
+    acc_v: float = 1.0  #: acceleration limit, m/s^2 (the dynamic window)
+    acc_omega: float = 4.0  #: angular acceleration limit, rad/s^2
+    inflation: float = 0.25  #: lethal radius for the static map, m
+    resolution: float = 0.05
+    progress_weight: float = 3.0  #: per metre of geodesic distance left at the rollout's end
+    heading_weight: float = 0.8  #: per rad between the final yaw and the field's descent
+    clearance_weight: float = 0.6  #: scale of exp(-(clearance - radius) / 0.15)
+    safety: float = 0.05  #: a rollout closer than radius + safety to a laser return is dropped
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for f in ("speed", "sim_time", "acc_v", "acc_omega", "resolution"):
+            if not getattr(self, f) > 0:
+                raise ValueError(f"dwa {f} must be > 0, got {getattr(self, f)}")
+        if self.v_samples < 2 or self.omega_samples < 3:
+            raise ValueError(f"dwa needs v_samples >= 2 and omega_samples >= 3, got "
+                             f"{self.v_samples}, {self.omega_samples}")
+
+
+class DWAAgent:
+    """``dwa``: samples (v, omega), rolls out arcs, scores progress, heading and clearance."""
+
+    name = "dwa"
+
+    def __init__(self, params: DWAParams = DWAParams()):
+        self.params = params
+
+    def reset(self, world, goal: Goal, seed: Optional[int] = None) -> None:
+        p = self.params
+        self.cfg = world.cfg
+        self.beam_angles = np.asarray(world.beam_angles, dtype=float)
+        self.cmap = CostMap.from_map(world_map(world), p.resolution, p.inflation)
+        self.field = geodesic_field(self.cmap, (goal.x, goal.y))
+        gy, gx = np.gradient(np.where(np.isfinite(self.field), self.field, np.nan), p.resolution)
+        self.descent = np.arctan2(-np.nan_to_num(gy), -np.nan_to_num(gx))
+        self.goal = np.array([goal.x, goal.y])
+        n = max(2, int(round(p.sim_time / world.cfg.dt)))
+        self.times = np.arange(1, n + 1) * world.cfg.dt
+
+    def _rollout(self, pose, v: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(S, N, 2) positions and (S,) final yaws of constant-(v, w) arcs over ``times``."""
+        x, y, th = pose
+        t = self.times[None, :]
+        v, w = v[:, None], w[:, None]
+        straight = np.abs(w) < 1e-6
+        ws = np.where(straight, 1.0, w)
+        px = np.where(straight, x + v * t * math.cos(th), x + v / ws * (np.sin(th + ws * t) - math.sin(th)))
+        py = np.where(straight, y + v * t * math.sin(th), y - v / ws * (np.cos(th + ws * t) - math.cos(th)))
+        return np.stack([px, py], -1), th + w[:, 0] * self.times[-1]
+
+    def act(self, pose, ranges, prev_cmd) -> tuple[float, float]:
+        p, robot, dt = self.params, self.cfg.robot, self.cfg.dt
+        v0, w0 = float(prev_cmd[0]), float(prev_cmd[1])
+        vmax = min(p.speed, robot.v_max)
+        vs = np.linspace(max(0.0, v0 - p.acc_v * dt), min(vmax, v0 + p.acc_v * dt), p.v_samples)
+        ws = np.linspace(max(-robot.omega_max, w0 - p.acc_omega * dt),
+                         min(robot.omega_max, w0 + p.acc_omega * dt), p.omega_samples)
+        V, W = (a.ravel() for a in np.meshgrid(vs, ws))
+        traj, yaw_end = self._rollout(pose, V, W)
+        pts = laser_points(pose, ranges, self.beam_angles, self.cfg.laser.range_max)
+        if len(pts):
+            near = pts[np.hypot(pts[:, 0] - pose[0], pts[:, 1] - pose[1]) < vmax * p.sim_time + 1.0]
+        else:
+            near = pts
+        if len(near):
+            d = np.hypot(traj[..., None, 0] - near[:, 0], traj[..., None, 1] - near[:, 1])
+            clearance = d.min(axis=(1, 2))
+        else:
+            clearance = np.full(len(V), np.inf)
+        dist = sample_field(self.field, self.cmap, traj)
+        ok = (clearance > robot.radius + p.safety) & np.all(np.isfinite(dist), axis=1)
+        if not ok.any():  # DWB's recovery: turn on the spot towards the way to the goal
+            i, j = self.cmap.cell(pose[0], pose[1])
+            err = math.remainder(self.descent[i, j] - pose[2], 2 * math.pi)
+            return 0.0, float(math.copysign(robot.omega_max, err))
+        end = traj[:, -1]
+        ii = np.clip(((end[:, 1] - self.cmap.y0) / p.resolution).astype(int), 0, self.cmap.shape[0] - 1)
+        jj = np.clip(((end[:, 0] - self.cmap.x0) / p.resolution).astype(int), 0, self.cmap.shape[1] - 1)
+        to_goal = np.hypot(self.goal[0] - end[:, 0], self.goal[1] - end[:, 1])
+        want = np.where(to_goal < 0.5, np.arctan2(self.goal[1] - end[:, 1], self.goal[0] - end[:, 0]),
+                        self.descent[ii, jj])
+        heading = np.abs(_wrap(yaw_end - want))
+        score = (p.progress_weight * dist[:, -1] + p.heading_weight * heading
+                 + p.clearance_weight * np.exp(-(np.minimum(clearance, 10.0) - robot.radius) / 0.15))
+        score = np.where(ok, score, np.inf)
+        k = int(np.argmin(score))
+        return float(V[k]), float(W[k])
+
+
+@dataclass(frozen=True)
+class TeleopParams:
+    """A person with a joystick (``teleop``)."""
+
+    speed: float = 0.45  #: usual cruising speed, m/s
+    speed_low: float = 0.6  #: the cruising speed is redrawn in [speed_low, 1] x speed ...
+    speed_change_period: float = 4.0  #: ... every this many seconds on average
+    reaction_lag: float = 0.3  #: seconds from seeing to the command reaching the robot
+    stick_smoothing: float = 0.35  #: fraction of the way the stick moves to its target per step
+    steer_gain: float = 2.5  #: omega per rad of heading error (high: turns overshoot)
+    gaze: float = 0.8  #: how far ahead along the route the person aims, m
+    pause_rate: float = 0.03  #: pauses per second
+    pause_duration: tuple = (0.5, 2.0)  #: seconds, uniform
+    wrong_turn_prob: float = 0.3  #: chance per trial of one wrong turn
+    wrong_turn_duration: tuple = (2.0, 4.0)  #: seconds heading the wrong way, uniform
+    inflation: float = 0.3
+    resolution: float = 0.05
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for f in ("speed", "speed_change_period", "steer_gain", "gaze", "resolution"):
+            if not getattr(self, f) > 0:
+                raise ValueError(f"teleop {f} must be > 0, got {getattr(self, f)}")
+        if not 0 < self.stick_smoothing <= 1:
+            raise ValueError(f"teleop stick_smoothing must be in (0, 1], got {self.stick_smoothing}")
+        if not 0 <= self.wrong_turn_prob <= 1 or self.pause_rate < 0 or self.reaction_lag < 0:
+            raise ValueError("teleop wrong_turn_prob must be in [0, 1], pause_rate and reaction_lag >= 0")
+
+
+class TeleopAgent:
+    """``teleop``: a person steering by eye along the route they know, with human habits."""
+
+    name = "teleop"
+
+    def __init__(self, params: TeleopParams = TeleopParams()):
+        self.params = params
+        self.follower = _Follower(params.inflation, params.resolution, 3.0, 0.25, 1.2, 1.0)
+
+    def reset(self, world, goal: Goal, seed: Optional[int] = None) -> None:
+        p = self.params
+        self.rng = _rng(p.seed, seed)
+        self.follower.reset(world, goal)
+        self.robot, self.dt = world.cfg.robot, world.cfg.dt
+        self.front = np.abs(np.asarray(world.beam_angles)) < 0.6
+        self.queue: deque = deque([(0.0, 0.0)] * int(round(p.reaction_lag / self.dt)))
+        self.stick = np.zeros(2)
+        self.cruise = p.speed
+        self.pause_left = 0.0
+        self.t = 0.0
+        self.wrong_at = (self.rng.uniform(1.0, 6.0) if self.rng.random() < p.wrong_turn_prob else math.inf)
+        self.wrong_left = 0.0
+        self.wrong_target: Optional[np.ndarray] = None
+        self.goal = goal
+
+    def _wrong_target(self, world_xy) -> np.ndarray:
+        """A free place off to one side of the route: where a person who took the wrong turn heads."""
+        f = self.follower
+        free = np.argwhere(~f.cmap.lethal)
+        c = f.cmap.centre(free[:, 0], free[:, 1])
+        d = np.hypot(c[:, 0] - world_xy[0], c[:, 1] - world_xy[1])
+        cand = c[(d > 1.5) & (d < 3.0)]
+        return cand[self.rng.integers(len(cand))] if len(cand) else np.asarray(world_xy, float)
+
+    def _target(self, pose, ranges) -> Optional[tuple[float, float]]:
+        """What the person wants the stick to say now (before lag and smoothing); None while
+        pausing (the stick is let go and springs back to zero)."""
+        p, f = self.params, self.follower
+        f.step(pose, ranges)
+        self.t += self.dt
+        if self.t >= self.wrong_at:  # takes the wrong turn: heads somewhere else for a while
+            self.wrong_at = math.inf
+            self.wrong_target = self._wrong_target(pose[:2])
+            if f.plan(pose[:2], target=self.wrong_target):
+                self.wrong_left = self.rng.uniform(*p.wrong_turn_duration)
+        if self.wrong_left > 0:
+            self.wrong_left -= self.dt
+            if self.wrong_left <= 0:  # notices, and finds the way to the goal from here
+                f.plan(pose[:2])
+        if self.pause_left > 0:
+            self.pause_left -= self.dt
+            return None
+        if self.rng.random() < p.pause_rate * self.dt:
+            self.pause_left = self.rng.uniform(*p.pause_duration)
+        if self.rng.random() < self.dt / p.speed_change_period:
+            self.cruise = p.speed * self.rng.uniform(p.speed_low, 1.0)
+        if f.path is None:
+            return 0.0, 0.0
+        look = f.lookahead_point(pose[:2], p.gaze)
+        err = math.remainder(math.atan2(look[1] - pose[1], look[0] - pose[0]) - pose[2], 2 * math.pi)
+        v = self.cruise * max(0.0, math.cos(err)) ** 2
+        r = np.asarray(ranges, dtype=float)[self.front]
+        if r.size and float(np.min(r)) < self.robot.radius + 0.35:
+            v = 0.0  # a person stops short of what is right in front
+        dist = float(np.hypot(self.goal.x - pose[0], self.goal.y - pose[1]))
+        if dist < 0.8:
+            v *= max(dist / 0.8, 0.4)
+        return v, p.steer_gain * err
+
+    def act(self, pose, ranges, prev_cmd) -> tuple[float, float]:
+        target = self._target(pose, ranges)
+        if target is None:
+            self.stick[:] = 0.0
+        else:
+            self.stick += self.params.stick_smoothing * (np.array(target) - self.stick)
+        self.queue.append((float(self.stick[0]), float(self.stick[1])))
+        v, w = self.queue.popleft()
+        # the robot's own safety stop, as any teleoperated base has: no driving into a return
+        # closer than the robot's radius plus a hand's width
+        r = np.asarray(ranges, dtype=float)[self.front]
+        if v > 0 and r.size and float(np.min(r)) < self.robot.radius + 0.12:
+            v = 0.0
+        return float(np.clip(v, 0.0, self.robot.v_max)), float(np.clip(w, -self.robot.omega_max,
+                                                                       self.robot.omega_max))
+
+
+# ---- specs --------------------------------------------------------------------------------------
+
+AGENTS: dict[str, tuple[type, Any]] = {
+    "self": (PolicyAgent, PolicyParams),
+    "td3": (PolicyAgent, PolicyParams),
+    "planner": (PlannerAgent, PlannerParams),
+    "dwa": (DWAAgent, DWAParams),
+    "teleop": (TeleopAgent, TeleopParams),
+}
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """A parsed ``NAME[:key=value,...]``: the agent's kind and its parameters."""
+
+    kind: str
+    params: Any  #: the kind's frozen parameter dataclass
+
+    @property
+    def label(self) -> str:
+        """The spec written back, only the fields that differ from the defaults."""
+        default = AGENTS[self.kind][1]()
+        diff = [f"{f.name}={getattr(self.params, f.name)}" for f in fields(self.params)
+                if getattr(self.params, f.name) != getattr(default, f.name)]
+        if self.kind == "td3":
+            return f"td3:{self.params.path}"
+        return self.kind + (":" + ",".join(diff) if diff else "")
+
+
+def _convert(kind: str, f: dataclasses.Field, text: str) -> Any:
+    default = f.default
+    try:
+        if isinstance(default, bool):
+            if text.lower() not in ("true", "false", "1", "0"):
+                raise ValueError
+            return text.lower() in ("true", "1")
+        if isinstance(default, int):
+            return int(text)
+        if isinstance(default, float):
+            return float(text)
+        if isinstance(default, tuple):
+            lo, hi = (float(x) for x in text.split("/"))
+            return (lo, hi)
+    except ValueError:
+        raise ValueError(f"agent '{kind}': {f.name}={text!r} is not a valid "
+                         f"{type(default).__name__}" + (" (write lo/hi)" if isinstance(default, tuple) else "")
+                         ) from None
+    return text
+
+
+def parse_agent_spec(spec: str, self_model: str = "") -> AgentSpec:
+    """Read ``NAME[:key=value,...]``; ``td3:PATH`` takes the model path after the colon
+    (``td3:path=PATH,...`` also works); ``self`` drives with ``self_model``.
+
+    Raises:
+        ValueError: an unknown agent, an unknown key (the message lists the known ones) or a
+            value of the wrong type.
+    """
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"agent spec must be a non-empty string, got {spec!r}")
+    kind, _, rest = spec.strip().partition(":")
+    if kind not in AGENTS:
+        raise ValueError(f"unknown agent {kind!r} in spec {spec!r} (known: {sorted(AGENTS)})")
+    cls = AGENTS[kind][1]
+    known = {f.name: f for f in fields(cls)}
+    kw: dict[str, Any] = {}
+    if kind == "td3" and rest and "=" not in rest:
+        kw["path"] = rest
+    elif rest:
+        for item in rest.split(","):
+            key, eq, val = item.partition("=")
+            key = key.strip()
+            if not eq:
+                raise ValueError(f"agent spec {spec!r}: expected key=value, got {item!r}")
+            if key not in known:
+                raise ValueError(f"agent '{kind}' has no parameter {key!r} (known: {sorted(known)})")
+            kw[key] = _convert(kind, known[key], val.strip())
+    if kind == "self":
+        if "path" in kw:
+            raise ValueError("agent 'self' drives with the recogniser's model; use td3:PATH for another")
+        kw["path"] = self_model
+    if kind == "td3" and not kw.get("path"):
+        raise ValueError(f"agent spec {spec!r}: td3 needs a model path (td3:PATH)")
+    return AgentSpec(kind, cls(**kw))
+
+
+def make_agent(spec: str | AgentSpec, self_model: str = "") -> Agent:
+    """Build an agent from a spec string (see :func:`parse_agent_spec`) or a parsed spec."""
+    s = parse_agent_spec(spec, self_model) if isinstance(spec, str) else spec
+    cls = AGENTS[s.kind][0]
+    if cls is PolicyAgent:
+        return PolicyAgent(s.params, s.kind)
+    return cls(s.params)
+
+
+# ---- trials -------------------------------------------------------------------------------------
+
+
+def run_trial(agent: Agent, world, goal: Optional[Goal], seed: int, max_steps: int = 500) -> dict:
+    """Drive one trial: reset the world (seeded) and the agent, then observe, act and step
+    until the goal (distance below the world's ``goal_tolerance``), a collision or
+    ``max_steps``. With ``goal`` None the world draws one (a training world's random goal).
+
+    Returns:
+        The arrays :func:`gr_drl_ros.evaluation.trajectories.rollout` returns: ``pose``,
+        ``ranges`` (float32), ``prev_cmd``, ``cmd``, ``moving`` (one row per control step, the
+        step at which the goal is reached excluded) and ``event`` (an index into
+        :data:`EVENTS`).
+    """
+    cfg = world.cfg
+    world.reset(goal=goal, seed=seed)
+    goal = world.goal
+    agent.reset(world, goal, seed=seed)
+    M = cfg.moving.count
+    poses, scans, prevs, cmds, moving = [], [], [], [], []
+    prev = (0.0, 0.0)
+    event = 3
+    for _ in range(max_steps):
+        pose = world.pose
+        if math.hypot(goal.x - pose[0], goal.y - pose[1]) < cfg.goal_tolerance:
+            event = 1
+            break
+        scan = world.scan()
+        v, omega = world.clamp_command(*agent.act(pose, scan, prev))
+        mv = np.full((M, 2), np.nan)
+        mv[:len(world.moving_xy)] = world.moving_xy
+        poses.append(pose), scans.append(scan.astype(np.float32)), prevs.append(prev)
+        cmds.append((v, omega)), moving.append(mv)
+        prev = (v, omega)
+        if world.step(v, omega).collided:
+            event = 2
+            break
+    else:
+        if math.hypot(goal.x - world.x, goal.y - world.y) < cfg.goal_tolerance:
+            event = 1
+    n = len(poses)
+    return {"pose": np.asarray(poses, dtype=float).reshape(-1, 3),
+            "ranges": np.asarray(scans).reshape(n, -1),
+            "prev_cmd": np.asarray(prevs, dtype=float).reshape(-1, 2),
+            "cmd": np.asarray(cmds, dtype=float).reshape(-1, 2),
+            "moving": np.asarray(moving, dtype=float).reshape(n, M, 2), "event": event}
+
+
+# ---- the success report ---------------------------------------------------------------------------
+
+REPORT_AGENTS = ("self", "planner", "dwa", "teleop")
+REPORT_MAPS = ("test_map", "eval_rooms", "eval_corridor", "eval_clutter")
+
+_W: dict = {}
+
+
+def _report_job(job: tuple) -> tuple:
+    spec, self_model, world_name, i, seed, max_steps = job
+    from sim_bridge.world import World
+    from sim_bridge.world_config import load_world
+
+    from gr_drl_ros.evaluation.trajectories import balanced_goals
+
+    if ("world", world_name) not in _W:
+        _W[("world", world_name)] = World(load_world(world_name), seed=0)
+    if ("agent", spec) not in _W:
+        _W[("agent", spec)] = make_agent(spec, self_model)
+    world, agent = _W[("world", world_name)], _W[("agent", spec)]
+    goals = world.cfg.goals
+    goal = goals[int(balanced_goals(i + 1, len(goals), seed)[i])] if goals else None
+    r = run_trial(agent, world, goal, seed + i, max_steps)
+    return spec, world_name, EVENTS[r["event"]], len(r["pose"]) * world.cfg.dt
+
+
+def success_report(specs: Sequence[str], worlds: Sequence[str], trials: int, seed: int = 10_000,
+                   max_steps: int = 500, workers: int = 1, self_model: str = "",
+                   progress=None) -> dict:
+    """Each agent's own outcome counts on each world: ``{spec: {world: {event: count, ...,
+    "mean_duration_s": ...}}}``. Trial i of a world uses seed ``seed + i`` and the i-th goal
+    of a balanced shuffle, the same for every agent."""
+    import multiprocessing as mp
+
+    for s in specs:  # fail on a bad spec before starting anything
+        parse_agent_spec(s, self_model or "x")
+    jobs = [(s, self_model, w, i, seed, max_steps) for s in specs for w in worlds for i in range(trials)]
+    out: dict = {s: {w: {"goal": 0, "collision": 0, "timeout": 0, "durations": []} for w in worlds} for s in specs}
+    if workers > 1:
+        from gr_drl_ros.evaluation.trajectories import init_worker
+
+        pool = mp.get_context("spawn").Pool(workers, initializer=init_worker)
+        it = pool.imap_unordered(_report_job, jobs, chunksize=2)
+    else:
+        pool, it = None, map(_report_job, jobs)
+    try:
+        for spec, w, event, dur in it:
+            cell = out[spec][w]
+            cell[event] += 1
+            cell["durations"].append(dur)
+            if progress:
+                progress(1)
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
+    for s in specs:
+        for w in worlds:
+            c = out[s][w]
+            c["mean_duration_s"] = float(np.mean(c.pop("durations")))
+            c["success"] = c["goal"] / trials
+    return out
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``python -m gr_drl_ros.evaluation.agents --report``: every agent's success rate."""
+    from gr_drl_ros.paths import DEFAULT_MODEL
+
+    ap = argparse.ArgumentParser(prog="python -m gr_drl_ros.evaluation.agents", description=__doc__.split("\n")[0])
+    ap.add_argument("--report", action="store_true", help="print each agent's success rate per world")
+    ap.add_argument("--agent", action="append", help=f"agent spec NAME[:key=value,...] (repeatable; default {list(REPORT_AGENTS)})")
+    ap.add_argument("--world", action="append", help="world name or file (repeatable; default: every "
+                    "evaluation map, static and dynamic)")
+    ap.add_argument("--trials", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=10_000)
+    ap.add_argument("--max-steps", type=int, default=500)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--model", default=DEFAULT_MODEL, help="the model 'self' drives with")
+    a = ap.parse_args(argv)
+    if not a.report:
+        ap.print_help()
+        return 0
+    if a.trials < 1:
+        ap.error(f"--trials must be >= 1, got {a.trials}")
+    specs = a.agent or list(REPORT_AGENTS)
+    worlds = a.world or [w for m in REPORT_MAPS for w in (m, f"{m}_dynamic")]
+    try:
+        for s in specs:
+            parse_agent_spec(s, a.model)
+    except ValueError as e:
+        ap.error(str(e))
+    from tqdm import tqdm
+
+    with tqdm(total=len(specs) * len(worlds) * a.trials, desc="trials", file=sys.stderr) as bar:
+        rep = success_report(specs, worlds, a.trials, a.seed, a.max_steps, a.workers, a.model, bar.update)
+    width = max(len(w) for w in worlds)
+    print(f"success rate of each agent ({a.trials} trials per world, seeds {a.seed}..{a.seed + a.trials - 1}, "
+          f"max {a.max_steps} steps); collisions / timeouts in brackets")
+    print(f"{'world':<{width}} | " + " | ".join(f"{s:>18}" for s in specs))
+    for w in worlds:
+        cells = [f"{rep[s][w]['success']:.2f} ({rep[s][w]['collision']}/{rep[s][w]['timeout']}) {rep[s][w]['mean_duration_s']:4.1f}s"
+                 for s in specs]
+        print(f"{w:<{width}} | " + " | ".join(f"{c:>18}" for c in cells))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,148 @@
+"""The agent zoo (gr_drl_ros.evaluation.agents): every agent reaches a goal in a simple world,
+the spec parser reads and refuses specs, trials are seeded, and the grid searches agree
+with geometry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gr_drl_ros.evaluation import agents as A
+from gr_drl_ros.paths import DEFAULT_MODEL
+from sim_bridge.world_config import parse_world
+
+SIMPLE = {
+    "name": "simple", "arena": {"x": [-3.0, 3.0], "y": [-3.0, 3.0]},
+    "obstacles": [{"type": "box", "x": 0.0, "y": 0.0, "size": [0.6, 2.0]}],
+    "goals": [{"name": "A", "x": 2.2, "y": 0.3}, {"name": "B", "x": 1.0, "y": 2.2}],
+    "start_region": {"x": [-2.6, -1.8], "y": [-0.6, 0.6]}, "start_yaw": [-0.3, 0.3],
+}
+
+
+@pytest.fixture(scope="module")
+def world():
+    from sim_bridge.world import World
+
+    w = World(parse_world(SIMPLE), seed=0)
+    yield w
+    w.close()
+
+
+@pytest.fixture(scope="module")
+def dynamic_world():
+    from sim_bridge.world import World
+
+    w = World(parse_world({**SIMPLE, "name": "simple_dynamic",
+                           "moving_obstacles": {"count": 2, "speed_max": 0.2}}), seed=0)
+    yield w
+    w.close()
+
+
+SPECS = ["self", "planner", "dwa", "teleop", "teleop:wrong_turn_prob=1.0,pause_rate=0.2"]
+
+
+@pytest.mark.parametrize("spec", SPECS)
+def test_every_agent_reaches_the_goal_behind_an_obstacle(world, spec):
+    agent = A.make_agent(spec, DEFAULT_MODEL)
+    for seed, goal in ((1, world.cfg.goals[0]), (2, world.cfg.goals[1])):
+        r = A.run_trial(agent, world, goal, seed, max_steps=600)
+        assert A.EVENTS[r["event"]] == "goal", (spec, seed, A.EVENTS[r["event"]])
+        end = r["pose"][-1]
+        # the last recorded pose is one step short of the goal, the box was driven round
+        assert math.hypot(end[0] - goal.x, end[1] - goal.y) < world.cfg.goal_tolerance + 0.1
+        assert np.all(r["cmd"][:, 0] >= 0) and np.all(np.abs(r["cmd"][:, 1]) <= world.cfg.robot.omega_max)
+        n = len(r["pose"])
+        assert r["ranges"].shape == (n, world.cfg.laser.beams) and r["ranges"].dtype == np.float32
+        assert r["prev_cmd"].shape == r["cmd"].shape == (n, 2)
+        np.testing.assert_array_equal(r["prev_cmd"][1:], r["cmd"][:-1])
+        assert r["moving"].shape == (n, 0, 2)
+
+
+@pytest.mark.parametrize("spec", ["planner", "dwa", "teleop"])
+def test_agents_avoid_moving_obstacles(dynamic_world, spec):
+    agent = A.make_agent(spec)
+    events = [A.EVENTS[A.run_trial(agent, dynamic_world, dynamic_world.cfg.goals[k % 2], 20 + k, 600)["event"]]
+              for k in range(4)]
+    assert events.count("goal") >= 3, events
+
+
+@pytest.mark.parametrize("spec", ["planner", "dwa", "teleop", "self"])
+def test_trials_are_seeded(world, dynamic_world, spec):
+    agent = A.make_agent(spec, DEFAULT_MODEL)
+    for w in (world, dynamic_world):
+        a = A.run_trial(agent, w, w.cfg.goals[1], 7, 300)
+        b = A.run_trial(A.make_agent(spec, DEFAULT_MODEL), w, w.cfg.goals[1], 7, 300)
+        np.testing.assert_array_equal(a["pose"], b["pose"])
+        np.testing.assert_array_equal(a["cmd"], b["cmd"])
+
+
+def test_teleop_differs_between_seeds_and_from_the_planner(world):
+    runs = [A.run_trial(A.make_agent("teleop:pause_rate=0.5"), world, world.cfg.goals[0], s, 600) for s in (3, 4)]
+    assert len(runs[0]["cmd"]) != len(runs[1]["cmd"]) or not np.array_equal(runs[0]["cmd"], runs[1]["cmd"])
+    # pauses: the person stops (v = 0) for stretches of at least 0.5 s
+    stopped = runs[0]["cmd"][:, 0] == 0.0
+    assert stopped.sum() >= 5
+    plan = A.run_trial(A.make_agent("planner"), world, world.cfg.goals[0], 3, 600)
+    assert not np.array_equal(plan["cmd"][:20], runs[0]["cmd"][:20])
+
+
+def test_spec_parser():
+    s = A.parse_agent_spec("planner:speed=0.3,lookahead=0.9")
+    assert s.kind == "planner" and s.params.speed == 0.3 and s.params.lookahead == 0.9
+    assert s.params == A.PlannerParams(speed=0.3, lookahead=0.9)
+    assert s.label == "planner:speed=0.3,lookahead=0.9"
+    assert A.parse_agent_spec("dwa").params == A.DWAParams()
+    assert A.parse_agent_spec("dwa").label == "dwa"
+    t = A.parse_agent_spec("td3:models/other.pt")
+    assert t.kind == "td3" and t.params.path == "models/other.pt" and t.label == "td3:models/other.pt"
+    assert A.parse_agent_spec("td3:path=models/x.pt,seed=3").params == A.PolicyParams("models/x.pt", 3)
+    assert A.parse_agent_spec("self", "models/m.pt").params.path == "models/m.pt"
+    tp = A.parse_agent_spec("teleop:pause_duration=1/3,wrong_turn_prob=0,seed=5")
+    assert tp.params.pause_duration == (1.0, 3.0) and tp.params.wrong_turn_prob == 0.0 and tp.params.seed == 5
+    with pytest.raises(ValueError, match="unknown agent 'rrt'"):
+        A.parse_agent_spec("rrt")
+    with pytest.raises(ValueError, match=r"no parameter 'sped' \(known: .*'speed'"):
+        A.parse_agent_spec("planner:sped=0.3")
+    with pytest.raises(ValueError, match="speed='fast' is not a valid float"):
+        A.parse_agent_spec("planner:speed=fast")
+    with pytest.raises(ValueError, match="expected key=value"):
+        A.parse_agent_spec("dwa:0.3")
+    with pytest.raises(ValueError, match="needs a model path"):
+        A.parse_agent_spec("td3")
+    with pytest.raises(ValueError, match="use td3:PATH"):
+        A.parse_agent_spec("self:path=x.pt")
+    with pytest.raises(ValueError, match="must be > 0"):
+        A.parse_agent_spec("planner:lookahead=0")
+    with pytest.raises(ValueError, match="non-empty"):
+        A.parse_agent_spec("  ")
+
+
+def test_grid_path_goes_round_the_box_and_fmm_agrees(world):
+    cmap = A.CostMap.from_map(A.world_map(world), 0.05, 0.25, cost_scale=0.0)
+    start, goal = (-2.0, 0.0), (2.0, 0.0)
+    path = A.grid_path(cmap, start, goal)
+    assert path is not None and np.allclose(path[-1], goal)
+    length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
+    # round the 0.6 x 2.0 box (half-height 1.0 + inflation 0.25): at least the taut string
+    taut = 2 * math.hypot(1.7, 1.25) + 0.6
+    assert taut - 0.05 < length < taut * 1.12
+    # no path point inside the inflated box
+    assert not np.any((np.abs(path[:, 0]) < 0.3 + 0.2) & (np.abs(path[:, 1]) < 1.0 + 0.2))
+    field = A.geodesic_field(cmap, goal)
+    d = float(A.sample_field(field, cmap, np.array(start)))
+    assert taut - 0.1 < d < taut * 1.08
+    assert math.isinf(float(A.sample_field(field, cmap, np.array([0.0, 0.0]))))
+    # walled off: no path
+    blocked = cmap.cells_of(np.array([[1.2, y] for y in np.linspace(-3, 3, 61)]), 0.1)
+    assert A.grid_path(cmap, start, goal, blocked) is None
+
+
+def test_agents_module_imports_without_rclpy():
+    import subprocess
+    import sys
+
+    code = "import sys; sys.modules['rclpy'] = None\nimport gr_drl_ros.evaluation.agents\nprint('ok')"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "ok" in r.stdout, r.stderr

@@ -146,3 +146,25 @@ def test_agents_module_imports_without_rclpy():
     code = "import sys; sys.modules['rclpy'] = None\nimport gr_drl_ros.evaluation.agents\nprint('ok')"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "ok" in r.stdout, r.stderr
+
+
+def test_trajectories_generate_drives_with_any_agent():
+    """The sweep's hook: ``generate(..., agent=SPEC)``; ``self`` gives exactly the
+    navigator's own rollouts, another agent other trajectories in the same arrays."""
+    from gr_drl_ros.evaluation import trajectories as T
+    from sim_bridge.world_config import load_world
+
+    cfg = load_world("test_map")
+    nav = T.generate(cfg, cfg.goals, DEFAULT_MODEL, 2, seed0=5, max_steps=60, workers=1)
+    own = T.generate(cfg, cfg.goals, DEFAULT_MODEL, 2, seed0=5, max_steps=60, workers=1, agent="self")
+    for f in ("pose", "ranges", "prev_cmd", "cmd", "offsets", "true_goal", "event"):
+        np.testing.assert_array_equal(getattr(nav, f), getattr(own, f), err_msg=f)
+    plan = T.generate(cfg, cfg.goals, DEFAULT_MODEL, 2, seed0=5, max_steps=60, workers=1, agent="planner")
+    assert plan.meta["agent"] == "planner" and "agent" not in nav.meta
+    np.testing.assert_array_equal(plan.true_goal, nav.true_goal)
+    np.testing.assert_array_equal(plan.pose[0], nav.pose[0])  # same seeded start
+    assert not np.array_equal(plan.cmd[:60], nav.cmd[:60])
+    keys = {T.cache_key(cfg, cfg.goals, DEFAULT_MODEL, 2, 5, 60, a) for a in (None, "self", "planner", "planner:speed=0.3")}
+    assert len(keys) == 4
+    with pytest.raises(ValueError, match="unknown agent"):
+        T.generate(cfg, cfg.goals, DEFAULT_MODEL, 2, agent="astar", workers=1)

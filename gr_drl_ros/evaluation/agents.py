@@ -783,9 +783,6 @@ def run_trial(agent: Agent, world, goal: Optional[Goal], seed: int, max_steps: i
         if world.step(v, omega).collided:
             event = 2
             break
-    else:
-        if math.hypot(goal.x - world.x, goal.y - world.y) < cfg.goal_tolerance:
-            event = 1
     n = len(poses)
     return {"pose": np.asarray(poses, dtype=float).reshape(-1, 3),
             "ranges": np.asarray(scans).reshape(n, -1),

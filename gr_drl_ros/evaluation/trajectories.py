@@ -14,7 +14,8 @@ acted on: pose (x, y, yaw), the raw laser ranges (inf = no return), the previous
 (v, omega) and the command it sent (SI units), plus the positions of moving obstacles (for
 plots). Steps of all trials are concatenated; ``offsets[i]:offsets[i+1]`` are trial i's.
 The cache is a compressed ``.npz`` keyed by the world file, the goal set, the model file's
-contents, the trial count, seeds and step cap. Rollouts use every core through
+contents, the trial count, seeds and step cap (and the agent spec when another agent of
+:mod:`gr_drl_ros.evaluation.agents` drives instead of the navigator: ``agent="planner"``). Rollouts use every core through
 :mod:`multiprocessing`. No rclpy.
 """
 
@@ -181,9 +182,22 @@ def rollout(world, policy, goal: Goal, seed: int, max_steps: int) -> dict:
             "moving": np.asarray(moving, dtype=float).reshape(len(poses), M, 2), "event": event}
 
 
+def _agent(spec: str, model_path: str):
+    from gr_drl_ros.evaluation.agents import make_agent
+
+    key = ("agent", spec, model_path)
+    if key not in _W:
+        _W[key] = make_agent(spec, model_path)
+    return _W[key]
+
+
 def _rollout_job(job: tuple) -> tuple[int, dict]:
-    cfg, model_path, i, goal, seed, max_steps = job
-    return i, rollout(_world(cfg), _policy(model_path), goal, seed, max_steps)
+    cfg, model_path, i, goal, seed, max_steps, agent = job
+    if agent is None:
+        return i, rollout(_world(cfg), _policy(model_path), goal, seed, max_steps)
+    from gr_drl_ros.evaluation.agents import run_trial
+
+    return i, run_trial(_agent(agent, model_path), _world(cfg), goal, seed, max_steps)
 
 
 def _file_digest(path: str | os.PathLike) -> str:
@@ -195,19 +209,34 @@ def _file_digest(path: str | os.PathLike) -> str:
 
 
 def cache_key(world_cfg: WorldConfig, goals: Sequence[Goal], model_path: str, n_trials: int,
-              seed0: int, max_steps: int) -> str:
+              seed0: int, max_steps: int, agent: Optional[str] = None) -> str:
     """A short hash of everything a trajectory set depends on."""
     src = world_cfg.source
     world_digest = _file_digest(src) if os.path.isfile(src) else repr(world_cfg)
-    blob = json.dumps({"v": CACHE_VERSION, "world": world_digest, "name": world_cfg.name,
-                       "goals": [(g.name, g.x, g.y) for g in goals], "model": _file_digest(model_path),
-                       "n": n_trials, "seed0": seed0, "max_steps": max_steps}, sort_keys=True)
+    d = {"v": CACHE_VERSION, "world": world_digest, "name": world_cfg.name,
+         "goals": [(g.name, g.x, g.y) for g in goals], "model": _file_digest(model_path),
+         "n": n_trials, "seed0": seed0, "max_steps": max_steps}
+    if agent is not None:  # the navigator's sets keep the keys they had
+        from gr_drl_ros.evaluation.agents import parse_agent_spec
+
+        spec = parse_agent_spec(agent, str(model_path))
+        d["agent"] = [spec.kind, repr(spec.params)]
+        if spec.kind in ("self", "td3"):
+            d["agent_model"] = _file_digest(_resolve_model(spec.params.path))
+    blob = json.dumps(d, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _resolve_model(path: str) -> str:
+    from gr_drl_ros.paths import resolve
+
+    return str(resolve(path))
 
 
 def generate(world_cfg: WorldConfig, goals: Sequence[Goal], model_path: str, n_trials: int,
              seed0: int = 0, max_steps: int = 500, workers: Optional[int] = None,
-             progress: Optional[Callable[[int], None]] = None, pool=None) -> TrajectorySet:
+             progress: Optional[Callable[[int], None]] = None, pool=None,
+             agent: Optional[str] = None) -> TrajectorySet:
     """Roll out ``n_trials`` trials (see the module docstring).
 
     Args:
@@ -221,14 +250,22 @@ def generate(world_cfg: WorldConfig, goals: Sequence[Goal], model_path: str, n_t
         progress: called with 1 after each finished trial.
         pool: a ``multiprocessing`` pool to use (initialised with :func:`init_worker`)
             instead of starting one.
+        agent: an agent spec of :mod:`gr_drl_ros.evaluation.agents` (``"planner"``,
+            ``"td3:PATH"``, ...) that drives instead of the navigator; ``"self"`` is the
+            navigator with ``model_path``. None: the navigator (:func:`rollout`).
     """
     if n_trials < 1:
         raise ValueError(f"n_trials must be >= 1, got {n_trials}")
     if not goals:
         raise ValueError("the goal set is empty")
     goals = list(goals)
+    if agent is not None:
+        from gr_drl_ros.evaluation.agents import parse_agent_spec
+
+        parse_agent_spec(agent, str(model_path))  # a bad spec fails here, not in a worker
     idx = balanced_goals(n_trials, len(goals), seed0)
-    jobs = [(world_cfg, str(model_path), i, goals[int(idx[i])], seed0 + i, max_steps) for i in range(n_trials)]
+    jobs = [(world_cfg, str(model_path), i, goals[int(idx[i])], seed0 + i, max_steps, agent)
+            for i in range(n_trials)]
     workers = max(1, min(workers or os.cpu_count() or 1, n_trials))
     results: dict[int, dict] = {}
     if pool is not None:
@@ -255,6 +292,8 @@ def generate(world_cfg: WorldConfig, goals: Sequence[Goal], model_path: str, n_t
     meta = {"model": str(model_path), "model_sha256": _file_digest(model_path),
             "world_source": world_cfg.source, "n_trials": n_trials, "seed0": seed0,
             "max_steps": max_steps, "cache_version": CACHE_VERSION}
+    if agent is not None:
+        meta["agent"] = agent
     return TrajectorySet(
         world=world_cfg.name, goal_names=[g.name for g in goals],
         goals=np.array([(g.x, g.y) for g in goals], dtype=float), dt=world_cfg.dt,
@@ -269,19 +308,21 @@ def load_or_generate(world_cfg: WorldConfig, goals: Sequence[Goal], model_path: 
                      cache_dir: Path, seed0: int = 0, max_steps: int = 500,
                      workers: Optional[int] = None,
                      progress: Optional[Callable[[int], None]] = None,
-                     pool=None) -> tuple[TrajectorySet, Path, bool]:
-    """The cached set for these inputs, generating (and caching) it when missing.
+                     pool=None, agent: Optional[str] = None) -> tuple[TrajectorySet, Path, bool]:
+    """The cached set for these inputs, generating (and caching) it when missing (``agent``:
+    see :func:`generate`).
 
     Returns:
         (trajectories, cache path, whether it came from the cache).
     """
-    key = cache_key(world_cfg, goals, model_path, n_trials, seed0, max_steps)
-    path = Path(cache_dir) / f"traj_{world_cfg.name}_{n_trials}_{key}.npz"
+    key = cache_key(world_cfg, goals, model_path, n_trials, seed0, max_steps, agent)
+    tag = "" if agent is None else "_" + "".join(c if c.isalnum() else "-" for c in agent.split(":")[0])
+    path = Path(cache_dir) / f"traj_{world_cfg.name}{tag}_{n_trials}_{key}.npz"
     if path.is_file():
         try:
             return TrajectorySet.load(path), path, True
         except (OSError, ValueError, KeyError) as e:
             log.warning("trajectory cache %s unreadable (%s); regenerating", path, e)
-    ts = generate(world_cfg, goals, model_path, n_trials, seed0, max_steps, workers, progress, pool)
+    ts = generate(world_cfg, goals, model_path, n_trials, seed0, max_steps, workers, progress, pool, agent)
     ts.save(path)
     return ts, path, False

@@ -169,3 +169,17 @@ def test_absurd_layer_sizes_are_refused_before_allocating(tmp_path, field, value
     torch.save(ck, p)
     with pytest.raises(ModelLoadError, match=f"td3.{field}"):
         load_policy(p)
+
+
+def test_evaluate_bag_refuses_a_nan_model_instead_of_scoring_it(tmp_path):
+    # before: a NaN model gave NaN posteriors, reported as a plain wrong answer
+    ck = torch.load(Path(__file__).resolve().parents[1] / "models" / "gr_drl_td3.pt", weights_only=True)
+    ck["critic"]["q1.weight"].view(-1)[0] = float("nan")
+    p = tmp_path / "nan.pt"
+    torch.save(ck, p)
+    exe = Path(sys.executable).parent / "evaluate"
+    bag = Path(__file__).resolve().parents[1] / "bags" / "static_G3"
+    r = subprocess.run([str(exe), "bag", str(bag), "--model", str(p), "--json"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert "critic.q1.weight" in r.stderr and "non-finite" in r.stderr and r.stdout == ""

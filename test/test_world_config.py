@@ -111,3 +111,17 @@ def test_parse_world_defaults_and_with_moving():
     assert cfg.name == "mem" and cfg.robot.radius == 0.2 and cfg.laser.range_max == 7.0
     assert cfg.with_moving(3).moving.count == 3 and cfg.moving.count == 0
     assert cfg.arena.contains(0.5, -1.5) and not cfg.arena.contains(1.5, 0.0)
+
+
+@pytest.mark.parametrize("extra,field", [
+    ("start_region: {x: [-4, -3.8], y: [0, 1]}\n", "start_region"),  # narrower than the robot
+    ("start_region: {x: [-4, .inf], y: [-1, 1]}\n", "start_region.x"),
+])
+def test_sim_node_refuses_a_bad_world_in_one_line(ros, extra, field):
+    """Before: sim_node died with a traceback (no free start position; non-finite region)."""
+    path = ros.tmp / "bad_world.yaml"
+    path.write_text(ARENA + extra)
+    p = ros.start("sim_node", "--ros-args", "-p", f"world:={path}")
+    assert p.proc.wait(120) == 2, p.output()
+    out = p.output()
+    assert "Traceback" not in out and str(path) in out and f"field '{field}'" in out, out

@@ -409,6 +409,8 @@ def test_record_stops_within_a_second_while_topics_are_live(ros, sig, to_group):
         exit_after = time.monotonic() - t_sig
     finally:
         stop_graph()
+    print(f"record_bag {signal.Signals(sig).name}{' (group)' if to_group else ''}: bag closed "
+          f"{closed_after:.3f} s, process gone {exit_after:.3f} s after the signal")  # shown with -s
     assert closed_after is not None and closed_after < 1.0, (closed_after, rec.output()[-2000:])
     assert code == 0 and exit_after < 5.0, (code, exit_after, rec.output()[-2000:])
     assert "Traceback" not in rec.output()

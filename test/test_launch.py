@@ -2,9 +2,11 @@
 
 Uses the session's colcon build (``colcon_ws`` from ``test_colcon.py``) and the shipped model
 (the nodes' default, ``paths.default_model()``, found in the colcon install's share dir).
-``ros2 launch`` runs as its own process group and is stopped as ``../shared/ros2cli/README.md``
-says: SIGINT to the launch process only (it forwards SIGINT to its nodes and exits 0); the group
-gets SIGINT, then SIGKILL, only if that fails, and the test then fails too.
+``ros2 launch`` runs as its own process group and is stopped either as a terminal's Ctrl-C does
+(SIGINT to the whole group: every node gets it from the "terminal" and again from launch) or
+with SIGINT to the launch process only (it forwards SIGINT to its nodes); both must end with
+exit code 0, nothing left running and no traceback. The group gets SIGINT, then SIGKILL, only
+if that fails, and the test then fails too.
 """
 
 from __future__ import annotations
@@ -43,14 +45,21 @@ class Launch:
     def alive(self) -> bool:
         return self.proc.poll() is None
 
-    def stop(self, timeout: float = 60.0) -> tuple[int, list[str]]:
-        """SIGINT to the launch process only; returns (exit code, processes its group left behind)."""
+    def stop(self, timeout: float = 60.0, terminal: bool = False) -> tuple[int, list[str]]:
+        """SIGINT to the launch process only, or with ``terminal`` to its whole process group (a
+        Ctrl-C); returns (exit code, processes its group left behind). ``self.stop_s``: seconds
+        from the SIGINT to the exit of ``ros2 launch``."""
+        t0 = time.monotonic()
         if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
+            if terminal:
+                os.killpg(self.proc.pid, signal.SIGINT)
+            else:
+                self.proc.send_signal(signal.SIGINT)
             try:
                 self.proc.wait(timeout)
             except subprocess.TimeoutExpired:
                 pass
+        self.stop_s = time.monotonic() - t0
         # the `ros2` entry point can return a moment before the processes it started have
         # finished exiting: give the group a short deadline to empty
         deadline = time.time() + 30.0
@@ -218,9 +227,11 @@ def test_demo_launch_estimate_params_and_bag(ros, colcon_ws, launcher):  # noqa:
     assert "Double value is: 0.5" in got.stdout, got.stdout + got.stderr
     assert demo.alive(), demo.output()[-4000:]  # (the robot may have reached G2 by now: no new estimates)
 
-    rc, leftover = demo.stop()
+    rc, leftover = demo.stop(terminal=True)  # Ctrl-C in the terminal
     out = demo.output()
     assert rc == 0 and not leftover, f"ros2 launch rc {rc}, left running: {leftover}\n{out[-4000:]}"
+    assert "KeyboardInterrupt" not in out and "exit code -2" not in out, out[-6000:]
+    print(f"demo.launch.py: ros2 launch exited {demo.stop_s:.1f} s after a group SIGINT")
     assert "parameters changed: observability" in out, out[-4000:]
     assert "Traceback" not in out and "process has died" not in out, out[-6000:]
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]

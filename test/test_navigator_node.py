@@ -322,3 +322,43 @@ def test_bad_parameters_exit_2_with_one_clear_message(ros, small_model, args, ex
     assert node.proc.returncode == 2, out
     assert "navigator_node: error: " in out and expect in out, out
     assert "Traceback" not in out
+
+
+def test_stamped_commands_carry_the_stamp_of_the_scan_they_answer(ros):
+    """enable_stamped_cmd_vel on navigator and simulator: the robot drives on TwistStamped, and
+    every command is stamped with the stamp of a scan (the observation it acts on), exactly, in
+    the odometry's child frame."""
+    import rclpy
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import LaserScan
+
+    from gr_drl_ros.nodes.conversions import stamp_to_ns
+
+    stamped = ["-p", "enable_stamped_cmd_vel:=true"]
+    sim = ros.start("sim_node", "--ros-args", "-p", "world:=test_map", "-p", "seed:=1",
+                    "-p", "real_time_factor:=3.0", *stamped)
+    nav = ros.start("navigator_node", "--ros-args", "-p", "world:=test_map", "-p", "goal_name:=G3",
+                    "-p", "use_sim_time:=true", *stamped)
+    node = rclpy.create_node("stamped_probe", context=ros.context)
+    ex = SingleThreadedExecutor(context=ros.context)
+    ex.add_node(node)
+    cmds: list = []
+    scans: set[int] = set()
+    node.create_subscription(TwistStamped, qos.CMD_VEL, cmds.append, qos.RELIABLE_QOS)
+    node.create_subscription(LaserScan, qos.SCAN, lambda m: scans.add(stamp_to_ns(m.header.stamp)), qos.SENSOR_QOS)
+    try:
+        ok = spin_until(node, lambda: sum(c.twist.linear.x > 0.05 for c in cmds) >= 20, 150.0, executor=ex)
+        assert ok, f"{len(cmds)} stamped commands\n{nav.output()[-2000:]}\n{sim.output()[-2000:]}"
+        assert "cmd_vel TwistStamped" in nav.output() and "cmd_vel TwistStamped" in sim.output()
+        cmd_ns = [stamp_to_ns(c.header.stamp) for c in cmds]
+        assert all(c.header.frame_id == "base_link" for c in cmds), {c.header.frame_id for c in cmds}
+        # (the probe's best-effort scan subscription may miss a scan the navigator got)
+        seen = [t for t in cmd_ns if t in scans]
+        assert len(seen) >= 0.8 * len(cmd_ns), (len(seen), len(cmd_ns))
+        assert all(t % 100_000_000 == 0 for t in cmd_ns), "a command stamp off the 0.1 s step grid"
+        assert cmd_ns == sorted(cmd_ns) and len(set(cmd_ns)) == len(cmd_ns), "one command per observation"
+    finally:
+        ex.remove_node(node)
+        node.destroy_node()
+    assert nav.stop() == 0 and sim.stop() == 0

@@ -95,6 +95,16 @@ def _destroy_nodes(ctx) -> None:
             pass
 
 
+def pytest_terminal_summary(terminalreporter):
+    """One line saying which ROS 2 tools the tool tests used, or why they were skipped."""
+    tools = find_ros_tools()
+    skipped = [r for r in terminalreporter.stats.get("skipped", []) if tools.origin in str(r.longrepr)]
+    if skipped:
+        terminalreporter.write_line(f"ROS 2 tool tests: {len(skipped)} skipped: {tools.origin}")
+    elif tools.found:
+        terminalreporter.write_line(f"ROS 2 tool tests: using {tools.origin}")
+
+
 def pytest_collection_modifyitems(items):
     # any test using the ``ros`` fixture is a ROS test (deselect with -m "not ros")
     for item in items:

@@ -60,9 +60,8 @@ def find_ros_tools(env: Optional[dict] = None) -> RosTools:
     venv_ros2, venv_colcon = VENV_BIN / "ros2", VENV_BIN / "colcon"
     if venv_ros2.is_file() and venv_colcon.is_file():
         return RosTools(str(venv_ros2), str(venv_colcon), f"the venv's ({venv_ros2})")
-    why = ("no ROS 2 command line tools: no sourced ROS 2 install (ROS_DISTRO unset or no ros2/colcon "
-           f"on PATH) and no ros2/colcon in {VENV_BIN} (make test installs them from ../shared/ros2cli "
-           "when it is there)")
+    why = (f"no ROS 2 tools: no sourced ROS 2 install, no ros2/colcon in {VENV_BIN} "
+           "(make test puts them there from ../shared/ros2cli)")
     return RosTools(None, None, why)
 
 

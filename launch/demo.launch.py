@@ -78,6 +78,8 @@ ARGUMENTS = (
     ("frame_prefix", "", "prefix of the simulator's frame ids (robot1/ gives robot1/odom, "
      "robot1/base_link, robot1/base_scan), used by the navigator and recogniser too"),
     ("real_time_factor", "1.0", "simulator pace: sim seconds per wall second (0 = as fast as possible)"),
+    ("enable_stamped_cmd_vel", "false", "cmd_vel is geometry_msgs/TwistStamped (true) or Twist (false) "
+     "for simulator, navigator and recogniser, as Nav2's parameter of that name"),
     ("seed", "0", "simulator seed (start pose and moving obstacles)"),
     ("model", "", "TD3 checkpoint for navigator and recogniser ('' = the shipped model)"),
     ("record", "false", "also run record_bag on the demo's topics"),
@@ -105,6 +107,7 @@ def _stack(context):
     sim_frames = ({"odom_frame": f"{prefix}odom", "base_frame": f"{prefix}base_link",
                    "laser_frame": f"{prefix}base_scan"} if prefix else {})
     frame = {"frame_id": f"{prefix}odom"} if prefix else {}
+    stamped = _flag(context, "enable_stamped_cmd_vel")
 
     def files(arg: str) -> list:
         f = LaunchConfiguration(arg).perform(context).strip()
@@ -116,11 +119,11 @@ def _stack(context):
         *files("sim_params_file"),
         {"world": ParameterValue(world, value_type=str), "seed": _num(context, "seed", int),
          "real_time_factor": _num(context, "real_time_factor"),
-         **sim_frames,
+         **sim_frames, "enable_stamped_cmd_vel": stamped,
          "use_sim_time": False}])  # the simulator owns the clock: it never follows one
     goal = LaunchConfiguration("true_goal").perform(context)
     nav_over = {"world": ParameterValue(world, value_type=str), "goal_name": ParameterValue(goal, value_type=str),
-                **frame, "use_sim_time": sim_time}
+                **frame, "enable_stamped_cmd_vel": stamped, "use_sim_time": sim_time}
     if model:
         nav_over["model"] = ParameterValue(model, value_type=str)
     nav = Node(**node_executable("navigator_node"), name="navigator_node", **common,
@@ -136,6 +139,7 @@ def _stack(context):
             "namespace": ns, "use_sim_time": str(sim_time).lower(), "clock_topic": clock,
             "world": world, "candidate_goals": goals,
             "model": model, "frame_id": frame.get("frame_id", ""),
+            "enable_stamped_cmd_vel": str(stamped).lower(),
             "params_file": LaunchConfiguration("recognizer_params_file").perform(context),
             "log_level": LaunchConfiguration("log_level").perform(context),
         }.items())

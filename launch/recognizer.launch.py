@@ -48,7 +48,10 @@ ARGUMENTS = (
     ("params_file", str(CONFIG / "recognizer.yaml"), "params file of recognizer_node ('' = none)"),
     ("odom_topic", "odom", "odometry topic (nav_msgs/Odometry)"),
     ("scan_topic", "scan", "laser topic (sensor_msgs/LaserScan)"),
-    ("cmd_vel_topic", "cmd_vel", "command topic (geometry_msgs/Twist)"),
+    ("cmd_vel_topic", "cmd_vel", "command topic (geometry_msgs/Twist, or TwistStamped with "
+     "enable_stamped_cmd_vel)"),
+    ("enable_stamped_cmd_vel", "", "cmd_vel is geometry_msgs/TwistStamped (true) or Twist (false) "
+     "('' = the params file's, else false)"),
     ("log_level", "info", "log level (debug, info, warn, error)"),
 )
 
@@ -84,6 +87,11 @@ def _recognizer(context):
     for name in ("model", "action_source", "frame_id"):
         if arg(name):
             over[name] = ParameterValue(arg(name), value_type=str)
+    stamped = arg("enable_stamped_cmd_vel").lower()
+    if stamped:
+        if stamped not in ("true", "false"):
+            raise ValueError(f"launch argument 'enable_stamped_cmd_vel' must be true or false, got '{stamped}'")
+        over["enable_stamped_cmd_vel"] = stamped == "true"
     remap = [(default, arg(f"{default}_topic")) for default in ("odom", "scan", "cmd_vel")
              if arg(f"{default}_topic") not in ("", default)]
     if arg("clock_topic") not in ("", "/clock"):

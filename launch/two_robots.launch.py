@@ -33,6 +33,7 @@ ARGUMENTS = (
     ("candidate_goals", "", "candidate goals of both recognisers ('' = every goal of the world)"),
     ("use_sim_time", "true", "nodes follow their own robot's simulator clock"),
     ("real_time_factor", "1.0", "pace of both simulators (0 = as fast as possible)"),
+    ("enable_stamped_cmd_vel", "false", "cmd_vel is geometry_msgs/TwistStamped (true) or Twist (false)"),
     ("model", "", "TD3 checkpoint ('' = the shipped model)"),
     ("record", "false", "record each robot's topics into its own bag"),
     ("bag_prefix", "", "bag directories are <bag_prefix>robot1 and <bag_prefix>robot2 "
@@ -46,7 +47,7 @@ def _stacks(context):
         return LaunchConfiguration(name).perform(context).strip()
 
     shared = {k: arg(k) for k in ("world", "candidate_goals", "use_sim_time", "real_time_factor", "model",
-                                  "record", "log_level")}
+                                  "record", "log_level", "enable_stamped_cmd_vel")}
     out = []
     for ns, _, _ in ROBOTS:
         args = dict(shared, namespace=ns, true_goal=arg(f"{ns}_goal"), seed=arg(f"{ns}_seed"),

@@ -38,3 +38,35 @@ def test_benchmark_recognizer_times_every_measure_clean_and_noisy():
     assert [r["measure"] for r in updates if r["scan_noise_m"]] == ["likelihood"]
     assert all(0 < r["p50_ms"] <= r["p99_ms"] <= r["max_ms"] for r in updates)
     assert len(offline) == 4 and all(r["obs_per_s"] > 0 for r in offline)
+
+
+LOAD_FIELDS = {"rate_hz", "duration_s", "sent", "sent_hz", "delivered", "delivered_fraction", "p50_ms", "p99_ms",
+               "max_ms", "cpu_percent", "rss_start_mb", "rss_end_mb", "load_avg_1min"}
+
+
+def test_benchmark_e2e_load_curve_prints_a_row_per_rate(ros):
+    """Smoke test of ``benchmark e2e --load-curve`` (2 rates, 1 s each) against a real
+    recognizer_node in the test's domain: the rows and their fields, not the figures."""
+    p = subprocess.run([sys.executable, "-m", "gr_drl_ros.benchmarks.cli", "e2e", "--load-curve", "--rates", "20,40",
+                        "--duration", "1", "--domain-id", str(ros.domain_id), "--json"],
+                       capture_output=True, text=True, timeout=240, cwd=SOURCE_ROOT,
+                       env={**ros.env, "PYTHONPATH": str(SOURCE_ROOT)})
+    assert p.returncode == 0, p.stdout + p.stderr
+    rows = [json.loads(line) for line in p.stdout.splitlines() if line.startswith("{")]
+    assert [r["rate_hz"] for r in rows] == [20, 40]
+    for r in rows:
+        assert r["benchmark"] == "e2e_load" and LOAD_FIELDS <= set(r), r
+        assert 0.0 <= r["delivered_fraction"] <= 1.0 and r["delivered"] <= r["sent"] == round(r["rate_hz"]), r
+        assert r["cpu_percent"] >= 0 and r["rss_start_mb"] > 0 and r["rss_end_mb"] > 0, r
+        if r["delivered"]:
+            assert 0 < r["p50_ms"] <= r["p99_ms"] <= r["max_ms"], r
+
+
+def test_benchmark_e2e_refuses_bad_load_curve_flags():
+    for flags in (["--rates", "50,nan"], ["--rates", "0"], ["--rates", "x"], ["--duration", "inf"],
+                  ["--duration", "-1"]):
+        p = subprocess.run([sys.executable, "-m", "gr_drl_ros.benchmarks.cli", "e2e", "--load-curve", *flags],
+                           capture_output=True, text=True, timeout=60, cwd=SOURCE_ROOT,
+                           env={**os.environ, "PYTHONPATH": str(SOURCE_ROOT)})
+        assert p.returncode == 2, (flags, p.stdout, p.stderr)
+        assert flags[0] in p.stderr and "Traceback" not in p.stderr, (flags, p.stderr)

@@ -4,6 +4,7 @@
     benchmark train [--json]        TD3 training throughput (env steps/s, updates/s)
     benchmark recognizer [--json]   recogniser update latency p50/p99, 5 and 100 goals
     benchmark e2e [--json]          cmd_vel published -> goal_estimate received, over DDS
+    benchmark e2e --load-curve      the same at 50..1000 Hz: delivered fraction, latency, node CPU and RSS
     benchmark offline [--json]      offline recognition throughput over a bag (observations/s)
     benchmark all [--json]          all of the above in turn
 

@@ -280,7 +280,14 @@ class Bookkeeper:
         self._give(prev[0], prev[1], scan[1], tuple(prev[2]), tuple(odom[2]))
 
     def _give(self, t: int, pose, ranges, prev: tuple, cmd: tuple) -> None:
-        """The time rules, validation, then ``on_observation``."""
+        """Validation, the time rules, then ``on_observation``. An observation that cannot be
+        scored is skipped before the time rules see it: its stamp restarts nothing."""
+        if not self._looks_valid(pose, ranges, prev, cmd):
+            try:
+                Observation(t / NS_PER_S, pose, ranges, prev, cmd).validate(self.spec)
+            except ValueError as e:
+                self.on_skip("invalid", f"bad observation at t={ns_to_s(t):.3f} s skipped: {e}")
+                return
         last = self._last_ns
         if last is not None and t <= last:
             if t == last:
@@ -294,15 +301,8 @@ class Bookkeeper:
                                "(a loop or a restart)")
             if self.action_source == "cmd_vel":
                 prev = (0.0, 0.0)
-        obs = Observation(t / NS_PER_S, pose, ranges, prev, cmd)
-        if not self._looks_valid(pose, ranges, prev, cmd):
-            try:
-                obs.validate(self.spec)
-            except ValueError as e:
-                self.on_skip("invalid", f"bad observation at t={ns_to_s(t):.3f} s skipped: {e}")
-                return
         self._last_ns = t
-        self.on_observation(t, obs)
+        self.on_observation(t, Observation(t / NS_PER_S, pose, ranges, prev, cmd))
 
     def _looks_valid(self, pose, ranges, prev, cmd) -> bool:
         """A fast sufficient test for :meth:`Observation.validate` (called when this fails,

@@ -69,14 +69,15 @@ STAMPS = st.one_of(
 class NodePath:
     """RecognizerNode's callbacks without the node: messages in, posteriors and refusals out."""
 
-    def __init__(self):
+    def __init__(self, action_source: str = "cmd_vel"):
+        self.action_source = action_source
         self.posts: list[tuple[int, np.ndarray]] = []
         self.n_goals: list[int] = []  # goals in force at each posterior
         self.texts: list[str] = []  # skips and refusals, as the node would log them
         self.restarts: list[str] = []
         self.rec: Optional[Recognizer] = None
         self.filter = ObservationFilter(FilterConfig())
-        self.book = Bookkeeper(POLICY.spec, int(round(CFG.reorder_tolerance_s * NS_PER_S)), "cmd_vel",
+        self.book = Bookkeeper(POLICY.spec, int(round(CFG.reorder_tolerance_s * NS_PER_S)), action_source,
                                on_observation=self._observe, on_skip=self._skip, on_restart=self._restart)
         self.book.set_known_goals(GOALS, GOAL_IDS)
         assert self._install(GOALS, GOAL_IDS, from_topic=False)
@@ -124,6 +125,8 @@ class NodePath:
             self.book.odometry(stamp_ns(st_.sec, st_.nanosec), odom_pose(msg), (tw.linear.x, tw.angular.z))
         elif isinstance(msg, LaserScan):
             self.book.scan(stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec), scan_ranges(msg))
+        elif isinstance(msg, (Twist, TwistStamped)) and self.action_source != "cmd_vel":
+            pass  # the node subscribes to no command topic then
         elif isinstance(msg, Twist):
             self.book.command(float(msg.linear.x), float(msg.angular.z))
         elif isinstance(msg, TwistStamped):
@@ -301,10 +304,11 @@ def _check_outputs(path: NodePath) -> None:
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(ANY_MESSAGE, min_size=1, max_size=12), st.booleans())
-def test_any_message_stream_gives_finite_posteriors_or_named_refusals(msgs, good_first):
-    """Any mix of hostile messages, on their own or after good steps: no exception escapes."""
-    path = NodePath()
+@given(st.lists(ANY_MESSAGE, min_size=1, max_size=12), st.booleans(), st.sampled_from(["cmd_vel", "odom_twist"]))
+def test_any_message_stream_gives_finite_posteriors_or_named_refusals(msgs, good_first, action_source):
+    """Any mix of hostile messages, on their own or after good steps, with either action
+    source: no exception escapes."""
+    path = NodePath(action_source)
     for m in ([m for step in GOOD[:3] for m in step] if good_first else []) + msgs:
         path.feed(m)
     path.book.flush()
@@ -366,3 +370,26 @@ def test_a_refused_observation_with_an_old_stamp_restarts_nothing():
     assert any("pose=(nan, nan" in t for t in path.texts), path.texts
     for (_, got), (_, want) in zip(path.posts, BASELINE.posts, strict=True):
         np.testing.assert_array_equal(got, want)
+
+
+def test_odom_twist_a_non_finite_odometry_with_an_old_stamp_restarts_nothing():
+    """The same with ``action_source: odom_twist``, where the time rules see each odometry:
+    a NaN-pose odometry stamped far back restarted the observer and cost the next observation."""
+    def odoms(path, ks):
+        for k in ks:
+            path.feed(GOOD[k][1])
+            st_ = GOOD[k][0].header.stamp
+            path.feed(_odom((st_.sec, st_.nanosec), *odom_pose(GOOD[k][0])[:2],
+                            yaw_to_quaternion(odom_pose(GOOD[k][0])[2]), GOOD[k][2].linear.x, GOOD[k][2].angular.z))
+
+    want, got = NodePath("odom_twist"), NodePath("odom_twist")
+    odoms(want, range(N_STEPS))
+    odoms(got, range(4))
+    got.feed(_odom(split_ns(T0_NS - 10 * NS_PER_S), math.nan, math.nan, (0.0, 0.0, 0.0, 1.0)))
+    odoms(got, range(4, N_STEPS))
+    assert got.restarts == ["a new goal set"], got.restarts
+    assert any("non-finite pose (nan, nan" in t for t in got.texts), got.texts
+    assert len(want.posts) == N_STEPS - 1
+    for (s1, p1), (s2, p2) in zip(got.posts, want.posts, strict=True):
+        assert s1 == s2
+        np.testing.assert_array_equal(p1, p2)

@@ -260,6 +260,11 @@ class Bookkeeper:
     def _odom_twist(self, odom: tuple) -> None:
         prev = self._prev_odom
         if prev is not None and odom[0] <= prev[0]:
+            if not all(math.isfinite(v) for v in (*odom[1], *odom[2])):  # no scoreable use: restarts nothing
+                self.on_skip("invalid", f"odometry at t={ns_to_s(odom[0]):.3f} s (not newer than the previous "
+                                        f"one) has a non-finite pose {tuple(odom[1])} or twist {tuple(odom[2])}; "
+                                        "skipped")
+                return
             if odom[0] == prev[0]:
                 self.on_skip("duplicate", f"odometry stamp t={ns_to_s(odom[0]):.3f} s repeated; skipped")
                 return

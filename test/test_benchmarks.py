@@ -64,7 +64,7 @@ def test_benchmark_e2e_load_curve_prints_a_row_per_rate(ros):
 
 def test_benchmark_e2e_refuses_bad_load_curve_flags():
     for flags in (["--rates", "50,nan"], ["--rates", "0"], ["--rates", "x"], ["--duration", "inf"],
-                  ["--duration", "-1"]):
+                  ["--duration", "-1"], ["--domain-id", "233"], ["--steps", "0"]):
         p = subprocess.run([sys.executable, "-m", "gr_drl_ros.benchmarks.cli", "e2e", "--load-curve", *flags],
                            capture_output=True, text=True, timeout=60, cwd=SOURCE_ROOT,
                            env={**os.environ, "PYTHONPATH": str(SOURCE_ROOT)})

@@ -90,6 +90,16 @@ def _positive_int(text: str) -> int:
     return n
 
 
+def _domain_id(text: str) -> int:
+    try:
+        d = int(text)
+    except ValueError:
+        d = -1
+    if not 0 <= d <= 232:
+        raise argparse.ArgumentTypeError(f"must be a ROS_DOMAIN_ID in 0..232, got '{text}'")
+    return d
+
+
 # ---- the node process and /proc ---------------------------------------------------------------
 
 @contextlib.contextmanager
@@ -129,7 +139,7 @@ def proc_rss_mb(pid: int) -> float:
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
         if line.startswith("VmRSS:"):
             return int(line.split()[1]) / 1024
-    raise RuntimeError(f"no VmRSS in /proc/{pid}/status")
+    raise ProcessLookupError(f"no VmRSS in /proc/{pid}/status: the process has exited")
 
 
 # ---- the feeder (this process's side of the graph) -----------------------------------------------
@@ -310,7 +320,7 @@ def main(argv=None) -> int:
                     help=f"load curve rates in Hz, comma-separated (default {','.join(map(str, LOAD_RATES_HZ))})")
     ap.add_argument("--duration", type=_duration, default=LOAD_DURATION_S,
                     help=f"load curve seconds per rate (default {LOAD_DURATION_S:g})")
-    ap.add_argument("--domain-id", type=int, default=None)
+    ap.add_argument("--domain-id", type=_domain_id, default=None, help="ROS_DOMAIN_ID (default: a free one)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     try:
@@ -334,7 +344,10 @@ def main(argv=None) -> int:
                 elif args.load_curve:
                     rows = []
                     for rate in args.rates:
-                        row, stamp = measure_rate(feeder, proc.pid, stamp, rate, args.duration)
+                        try:
+                            row, stamp = measure_rate(feeder, proc.pid, stamp, rate, args.duration)
+                        except (FileNotFoundError, ProcessLookupError):  # the node exited
+                            break
                         rows.append(row)
                 else:
                     rows = [measure_latency(feeder, stamp, args.steps)]
@@ -345,6 +358,10 @@ def main(argv=None) -> int:
             lock.unlink(missing_ok=True)
     if rows is None:
         print(f"benchmark e2e: no estimates from recognizer_node (log: {log_path})")
+        return 1
+    if args.load_curve and len(rows) < len(args.rates):
+        print(f"benchmark e2e: recognizer_node exited (code {proc.returncode}) during the load curve, after "
+              f"{len(rows)} of {len(args.rates)} rates (log: {log_path})")
         return 1
     for r in rows:
         r.update({"goals": args.goals, "measure": args.measure, "model": model, "domain_id": domain})

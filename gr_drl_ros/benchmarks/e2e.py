@@ -48,6 +48,10 @@ LOAD_RATES_HZ = (50, 100, 200, 500, 1000)
 LOAD_DURATION_S = 5.0
 #: seconds after a rate's last step for its estimates to arrive before the rest count as lost
 DRAIN_S = 1.0
+#: depth of this process's goal_estimate queue (the node publishes with qos.RELIABLE_QOS, depth 10):
+#: deep, so that while the feeder is busy publishing, estimates wait for it instead of being
+#: dropped; the losses a rate shows are then the node's and DDS's, not the feeder's backlog
+FEEDER_ESTIMATE_DEPTH = 10_000
 #: the step period (ns of stamp time) of the one-at-a-time latency figure: a 10 Hz control loop
 LATENCY_STEP_NS = 100_000_000
 
@@ -155,6 +159,7 @@ class Feeder:
         from nav_msgs.msg import Odometry
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile
         from sensor_msgs.msg import JointState, LaserScan
 
         from gr_drl_ros.nodes import qos
@@ -174,7 +179,9 @@ class Feeder:
         self.odom_pub = self.node.create_publisher(Odometry, qos.ODOM, qos.RELIABLE_QOS)
         self.scan_pub = self.node.create_publisher(LaserScan, qos.SCAN, qos.SENSOR_QOS)
         self.cmd_pub = self.node.create_publisher(Twist, qos.CMD_VEL, qos.RELIABLE_QOS)
-        self.node.create_subscription(JointState, qos.GOAL_ESTIMATE, on_est, qos.RELIABLE_QOS)
+        deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=FEEDER_ESTIMATE_DEPTH,
+                          reliability=qos.RELIABLE_QOS.reliability, durability=qos.RELIABLE_QOS.durability)
+        self.node.create_subscription(JointState, qos.GOAL_ESTIMATE, on_est, deep)
         self.rng = np.random.default_rng(1)
         self.scan = LaserScan()
         self.scan.header.frame_id = "base_scan"

@@ -21,6 +21,8 @@ from gr_drl_ros.core.state import StateSpec, build_states, cmd_to_action, laser_
 from gr_drl_ros.core.td3 import TD3, TD3Config, load_policy
 from sim_bridge.world_config import load_world, parse_world
 
+#: the measures :func:`reference_scores` defines goal by goal (the others: test_measures.py)
+REFERENCE_MEASURES = ("maxutil", "advantage", "likelihood")
 GOALS = np.array([[3.6, 3.8], [4.0, 1.4], [4.0, -1.4], [3.6, -3.8], [0.4, 4.2]])
 
 
@@ -64,7 +66,7 @@ def reference_scores(policy, obs: Observation, goals, measure, sigma=0.3, head="
     return np.array(out)
 
 
-@pytest.mark.parametrize("measure", MEASURES)
+@pytest.mark.parametrize("measure", REFERENCE_MEASURES)
 @pytest.mark.parametrize("head", ["min", "q1"])
 def test_batched_equals_per_goal_loop(policy, measure, head):
     obs = random_stream(3, seed=1)[2]
@@ -88,8 +90,9 @@ def test_incremental_equals_scoring_the_whole_prefix(policy, measure):
         rec.update(obs)
         if k in (1, 7, 40):
             arr = observations_to_arrays(stream[:k])
-            prefix = score_batch(policy, arr["ranges"], arr["poses"], arr["prev_cmds"], arr["cmds"], GOALS,
-                                 measure).sum(0)
+            steps = score_batch(policy, arr["ranges"], arr["poses"], arr["prev_cmds"], arr["cmds"], GOALS,
+                                measure)
+            prefix = posteriors_from_scores(steps, RecognizerConfig(measure=measure))[0][-1]
             np.testing.assert_allclose(rec.scores, prefix, rtol=1e-5, atol=1e-4)
     assert rec.n_updates == 40 and rec.last_time == pytest.approx(3.9)
 
@@ -298,7 +301,7 @@ def test_map_drives(shipped):
     return [(gi, *actor_trajectory(shipped, gi, seed=10 + gi)) for gi in range(len(cfg.goals))]
 
 
-@pytest.mark.parametrize("measure", MEASURES)
+@pytest.mark.parametrize("measure", REFERENCE_MEASURES)
 def test_each_measure_ranks_the_goal_the_actor_drives_to_first_in_the_open(shipped, measure):
     world = open_arena()
     goals = np.array([[g.x, g.y] for g in world.goals])

@@ -19,6 +19,25 @@ For each candidate goal g the goal-relative state s_i^g is rebuilt with
 - ``likelihood``: -||a_i - mu(s_i^g)||^2 / (2 sigma^2), the log-density of the observed
   action under a Gaussian around the actor's action for g (the continuous analogue of
   GRAQL's KL / DRACO's distance); with ``temperature`` 1 the posterior is Bayes' rule.
+- ``boltzmann``: log P(a_i | s_i^g) of a Boltzmann-rational actor on the critic,
+  beta Q(s_i^g, a_i) - log sum_{a' in A} exp(beta Q(s_i^g, a')), with A the
+  ``action_grid`` x ``action_grid`` grid over the actor's [-1, 1]^2 (the log-probability of
+  a_i when it is a grid point; for other actions the grid's log-probability at that Q). Q is
+  used at the action the robot took *and* against every action it could have taken, so a
+  state that is good for g whatever the robot does adds nothing. One pass: the critic's
+  state layer runs once per goal and the combined layer once per (goal, grid action),
+  A x G rows of the combined layer per observation.
+- ``progress``: value progress, V(s_i^g) - V(s_j^g) with the learned cost-to-go
+  V(s, g) = Q(s, mu(s), g) and j the previous *delivered* observation (0 at the first):
+  how much the robot advanced towards g since it was last seen, the learned analogue of
+  Masters and Sardina's cost difference. The running sum telescopes to
+  V(s_now^g) - V(s_first^g), so it does not depend on how often the robot is seen.
+- ``progress_facing``: the same with V evaluated as if the robot faced g (the state's goal
+  bearing set to 0, everything else as observed): a critic that values facing a goal
+  credits a robot turning in place towards it with progress it has not made; this
+  variant removes the bearing from V and keeps the distance and the laser.
+- mixtures ``A+B`` of one action measure A (``likelihood`` or ``boltzmann``) and one
+  progress measure B: score_A + ``progress_weight`` * score_B.
 
 Which Q (``critic_head``): ``auto`` (default) uses the clipped double-Q value min(Q1, Q2)
 (:meth:`gr_drl_ros.core.td3.Critic.q_min`, the value TD3 trusts for its targets) for ``maxutil``
@@ -27,6 +46,11 @@ is Q(s, mu(s)) the maximum the advantage is measured against. ``q1`` or ``min`` 
 for both (docs/recognizer.md compares them). Every observation costs one batched critic pass
 over all goals (``maxutil``), one actor pass (``likelihood``), or one actor and one critic pass
 over 2G rows (``advantage``).
+
+Progress measures keep state between observations (the previous delivered observation's
+V); the offline path therefore returns, for them, the action part and V itself per step
+((T, 2, G), see :func:`score_batch`), and :func:`posteriors_from_scores` takes the
+differences over the delivered steps.
 
 Laser noise: before pooling, each scan goes through :class:`gr_drl_ros.core.scan_denoise.ScanDenoise`
 (``scan_denoise``: by default ``auto``, a median over ``scan_median_window`` neighbouring beams
@@ -39,7 +63,8 @@ floored, ``score_g <- log(exp(score_g) + exp(-F))``, so one action the actor wou
 costs a goal at most about F. For ``likelihood`` this is the log-density of a mixture of the
 Gaussian with a small uniform outlier part, so a robot that is not the recogniser's own policy
 cannot make it overconfident through a few odd steps. It applies to the scores <= 0 of
-``likelihood`` and ``advantage``; ``maxutil`` (raw Q) ignores it.
+``likelihood``, ``advantage`` and ``boltzmann`` (in a mixture, to its action part); ``maxutil``
+(raw Q) and progress ignore it.
 
 Running score and posterior: ``S_g <- (1 - forgetting) * S_g + score_g`` at every delivered
 observation (``forgetting`` = 0 keeps the paper's plain sum), and
@@ -64,7 +89,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Iterable, Optional, Sequence
 
 import numpy as np
@@ -77,14 +102,36 @@ from gr_drl_ros.core.td3 import Policy
 
 log = logging.getLogger(__name__)
 
-MEASURES = ("maxutil", "advantage", "likelihood")
+#: measures of one observation alone
+ACTION_MEASURES = ("maxutil", "advantage", "likelihood", "boltzmann")
+#: value-progress measures (differences of V between delivered observations)
+PROGRESS_MEASURES = ("progress", "progress_facing")
+#: action measures a progress measure can be mixed with (``A+B``)
+MIXABLE = ("likelihood", "boltzmann")
+MEASURES = ACTION_MEASURES + PROGRESS_MEASURES + tuple(f"{a}+{b}" for a in MIXABLE for b in PROGRESS_MEASURES)
 #: the measures whose scores are <= 0 and take ``score_floor`` (raw Q does not)
-FLOORED_MEASURES = ("advantage", "likelihood")
+FLOORED_MEASURES = ("advantage", "likelihood", "boltzmann")
 CRITIC_HEADS = ("auto", "q1", "min")
 #: rows per forward pass in the offline path: small enough that a layer's activations stay in
 #: the CPU cache (4096 x 256 float32 = 4 MiB; on the 2-core development machine the actor runs
 #: 2x faster than with 65536-row passes); the result does not depend on it
 _CHUNK_ROWS = 4096
+#: (row, grid action) pairs per chunk of the ``boltzmann`` measure's combined layer
+_CHUNK_PAIRS = 65536
+
+
+def measure_parts(measure: str) -> tuple[Optional[str], Optional[str]]:
+    """(action measure or None, progress measure or None) of a measure name.
+
+    Raises:
+        ValueError: not one of :data:`MEASURES`.
+    """
+    if measure not in MEASURES:
+        raise ValueError(f"measure '{measure}' is not one of {', '.join(MEASURES)}")
+    if "+" in measure:
+        a, b = measure.split("+")
+        return a, b
+    return (None, measure) if measure in PROGRESS_MEASURES else (measure, None)
 
 
 @dataclass(frozen=True)
@@ -109,6 +156,10 @@ class RecognizerConfig:
         scan_noise_threshold: metres of estimated per-beam noise above which ``auto`` filters.
         score_floor: >= 0, soft floor -F on each observation's score (0 = off, the default;
             ``maxutil`` ignores it); see "Robust scores" in the module docstring.
+        beta: > 0, rationality of the ``boltzmann`` action model, per unit of Q.
+        action_grid: >= 2, points per action dimension of the ``boltzmann`` normaliser
+            (``action_grid`` ** 2 actions over [-1, 1]^2).
+        progress_weight: >= 0, weight of the progress part of a mixture ``A+B``.
     """
 
     measure: str = "likelihood"
@@ -122,10 +173,19 @@ class RecognizerConfig:
     scan_median_window: int = 9
     scan_noise_threshold: float = 0.05
     score_floor: float = 0.0
+    beta: float = 1.0
+    action_grid: int = 11
+    progress_weight: float = 1.0
 
     def __post_init__(self):
-        if self.measure not in MEASURES:
-            raise ValueError(f"measure '{self.measure}' is not one of {', '.join(MEASURES)}")
+        measure_parts(self.measure)  # validates the name
+        if not (math.isfinite(self.beta) and self.beta > 0):
+            raise ValueError(f"beta={self.beta!r} must be a finite number > 0")
+        if isinstance(self.action_grid, bool) or not isinstance(self.action_grid, (int, np.integer)) \
+                or self.action_grid < 2:
+            raise ValueError(f"action_grid={self.action_grid!r} must be an integer >= 2")
+        if not (math.isfinite(self.progress_weight) and self.progress_weight >= 0):
+            raise ValueError(f"progress_weight={self.progress_weight!r} must be a finite number >= 0")
         if not (math.isfinite(self.temperature) and self.temperature > 0):
             raise ValueError(f"temperature={self.temperature!r} must be a finite number > 0")
         if not (math.isfinite(self.forgetting) and 0.0 <= self.forgetting < 1.0):
@@ -148,7 +208,13 @@ class RecognizerConfig:
     @property
     def floor(self) -> float:
         """The score floor in force: ``score_floor``, or 0 for a measure that ignores it."""
-        return self.score_floor if self.measure in FLOORED_MEASURES else 0.0
+        return self.score_floor if measure_parts(self.measure)[0] in FLOORED_MEASURES else 0.0
+
+    @property
+    def scoring(self) -> tuple:
+        """The settings that make the per-observation scores (a change restarts the sums)."""
+        return (self.measure, self.critic_head, self.sigma, self.denoise, self.floor, self.beta,
+                self.action_grid, self.progress_weight)
 
     @property
     def denoise(self) -> ScanDenoise:
@@ -201,8 +267,78 @@ def _q(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str) -> torch.Ten
     return policy.critic(s, a)[0].squeeze(-1)
 
 
+def action_grid(n: int) -> np.ndarray:
+    """The (n * n, 2) grid of actions over [-1, 1]^2 that ``boltzmann`` normalises over."""
+    if n < 2:
+        raise ValueError(f"action_grid={n!r} must be an integer >= 2")
+    u = np.linspace(-1.0, 1.0, int(n), dtype=np.float32)
+    return np.stack(np.meshgrid(u, u, indexing="ij"), -1).reshape(-1, 2)
+
+
+def _q_many(policy: Policy, s: torch.Tensor, acts: torch.Tensor, head: str) -> torch.Tensor:
+    """Q(s_n, acts_k) for every row n and action k: (N, K). The critic's state layer runs once
+    per row and the action enters the combined layer linearly (L_c = ReLU(L_s W_s + a W_a + b),
+    :class:`gr_drl_ros.core.td3.Critic`), so only the combined and output layers run N x K times."""
+    c = policy.critic
+    heads = [(c.s1, c.c1, c.q1)] + ([(c.s2, c.c2, c.q2)] if head == "min" else [])
+    out = []
+    for s_l, c_l, q_l in heads:
+        h = torch.relu(s_l(s))
+        w_s, w_a = c_l.weight[:, :h.shape[-1]], c_l.weight[:, h.shape[-1]:]
+        pre_s = h @ w_s.T + c_l.bias  # (N, H2)
+        pre_a = acts @ w_a.T  # (K, H2)
+        out.append(torch.relu(pre_s[:, None, :] + pre_a[None, :, :]) @ q_l.weight[0] + q_l.bias[0])
+    return out[0] if len(out) == 1 else torch.minimum(out[0], out[1])
+
+
+def _boltzmann(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str, beta: float,
+               grid: torch.Tensor) -> torch.Tensor:
+    """beta Q(s, a) - logsumexp_k beta Q(s, grid_k) per row, in chunks of rows."""
+    rows = max(1, _CHUNK_PAIRS // (grid.shape[0] + 1))
+    out = []
+    for lo in range(0, s.shape[0], rows):
+        ss, aa = s[lo:lo + rows], a[lo:lo + rows]
+        q_grid = beta * _q_many(policy, ss, grid, head)
+        q_obs = beta * _q(policy, ss, aa, head)
+        out.append(q_obs - torch.logsumexp(q_grid.double(), -1).to(q_obs.dtype))
+    return torch.cat(out)
+
+
+def _face_goal(s: torch.Tensor, spec: StateSpec) -> torch.Tensor:
+    """States with the goal bearing set to 0 (cos 1, sin 0), the layout of
+    :func:`gr_drl_ros.core.state.build_states`: sectors, distance, cos, sin, prev v, prev omega."""
+    s = s.clone()
+    s[:, spec.sectors + 1] = 1.0
+    s[:, spec.sectors + 2] = 0.0
+    return s
+
+
+def _value(policy: Policy, s: torch.Tensor, kind: str, head: str) -> torch.Tensor:
+    """V(s) = Q(s, mu(s)) (``progress``) or the same facing the goal (``progress_facing``)."""
+    if kind == "progress_facing":
+        s = _face_goal(s, policy.spec)
+    return _q(policy, s, policy.actor(s), head)
+
+
+def _action_scores(policy: Policy, s: torch.Tensor, a: torch.Tensor, measure: str, sigma: float,
+                   head: str, beta: float, grid: Optional[torch.Tensor]) -> torch.Tensor:
+    if measure == "maxutil":
+        return _q(policy, s, a, head)
+    if measure == "likelihood":
+        mu = policy.actor(s)
+        return -((a - mu) ** 2).sum(-1) / (2.0 * sigma * sigma)
+    if measure == "boltzmann":
+        return _boltzmann(policy, s, a, head, beta, grid)
+    # advantage: one critic pass over [s, a] and [s, mu(s)] stacked
+    mu = policy.actor(s)
+    q = _q(policy, torch.cat([s, s]), torch.cat([a, mu]), head)
+    n = s.shape[0]
+    return q[:n] - q[n:]
+
+
 def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measure: str,
-                 sigma: float = 0.3, critic_head: str = "auto") -> np.ndarray:
+                 sigma: float = 0.3, critic_head: str = "auto", beta: float = 1.0,
+                 grid_size: int = 11) -> np.ndarray:
     """Per-row scores of goal-relative states against the observed actions.
 
     Args:
@@ -212,40 +348,41 @@ def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measur
         measure: one of :data:`MEASURES`.
         sigma: likelihood width (actor units).
         critic_head: ``auto``, ``q1`` or ``min`` (see :func:`resolve_head`).
+        beta, grid_size: the ``boltzmann`` action model (``RecognizerConfig.beta`` and
+            ``action_grid``).
     Returns:
-        (..., G) float64 scores.
+        (..., G) float64 scores of an action measure; for a measure with a progress part
+        (..., 2, G): the action part (zeros for a pure progress measure) and V(s) (the
+        progress is taken between observations, by the caller).
     """
-    if measure not in MEASURES:
-        raise ValueError(f"measure '{measure}' is not one of {', '.join(MEASURES)}")
+    act_m, prog_m = measure_parts(measure)
     if critic_head not in CRITIC_HEADS:
         raise ValueError(f"critic_head '{critic_head}' is not one of {', '.join(CRITIC_HEADS)}")
-    critic_head = resolve_head(measure, critic_head)
     states = np.asarray(states, dtype=np.float32)
     lead = states.shape[:-1]
     flat_s = states.reshape(-1, states.shape[-1])
     acts = np.broadcast_to(np.asarray(actions, dtype=np.float32)[..., None, :], (*lead, 2)).reshape(-1, 2)
-    out = np.empty(flat_s.shape[0], dtype=np.float64)
+    grid = torch.from_numpy(action_grid(grid_size)) if act_m == "boltzmann" else None
+    out = np.zeros((2, flat_s.shape[0]), dtype=np.float64)
     with torch.inference_mode():
         for lo in range(0, flat_s.shape[0], _CHUNK_ROWS):
             s = torch.from_numpy(np.ascontiguousarray(flat_s[lo:lo + _CHUNK_ROWS]))
-            a = torch.from_numpy(np.ascontiguousarray(acts[lo:lo + _CHUNK_ROWS]))
-            if measure == "maxutil":
-                sc = _q(policy, s, a, critic_head)
-            elif measure == "likelihood":
-                mu = policy.actor(s)
-                sc = -((a - mu) ** 2).sum(-1) / (2.0 * sigma * sigma)
-            else:  # advantage: one critic pass over [s, a] and [s, mu(s)] stacked
-                mu = policy.actor(s)
-                q = _q(policy, torch.cat([s, s]), torch.cat([a, mu]), critic_head)
-                n = s.shape[0]
-                sc = q[:n] - q[n:]
-            out[lo:lo + s.shape[0]] = sc.double().numpy()
-    return out.reshape(lead)
+            hi = lo + s.shape[0]
+            if act_m is not None:
+                a = torch.from_numpy(np.ascontiguousarray(acts[lo:hi]))
+                out[0, lo:hi] = _action_scores(policy, s, a, act_m, sigma, resolve_head(act_m, critic_head),
+                                               beta, grid).double().numpy()
+            if prog_m is not None:
+                out[1, lo:hi] = _value(policy, s, prog_m, resolve_head(prog_m, critic_head)).double().numpy()
+    if prog_m is None:
+        return out[0].reshape(lead)
+    return np.moveaxis(out.reshape(2, *lead), 0, -2)
 
 
 def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray,
                 cmds: np.ndarray, goals: np.ndarray, measure: str = "likelihood", sigma: float = 0.3,
-                critic_head: str = "auto", denoise: ScanDenoise = ScanDenoise()) -> np.ndarray:
+                critic_head: str = "auto", denoise: ScanDenoise = ScanDenoise(), beta: float = 1.0,
+                grid_size: int = 11) -> np.ndarray:
     """Offline path: per-step scores of a whole trajectory for every goal, batched over time.
 
     Args:
@@ -256,10 +393,14 @@ def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds:
         prev_cmds: (T, 2) command in force before each step (SI).
         cmds: (T, 2) observed command at each step (SI).
         goals: (G, 2).
-        measure, sigma, critic_head: as in :class:`RecognizerConfig`.
+        measure, sigma, critic_head, beta: as in :class:`RecognizerConfig`; ``grid_size`` is
+            its ``action_grid``.
         denoise: the scan denoiser (:attr:`RecognizerConfig.denoise`; default ``auto``).
     Returns:
-        (T, G) per-step scores, equal to what :class:`Recognizer` computes per observation.
+        (T, G) per-step scores for an action measure, equal to what :class:`Recognizer`
+        computes per observation; (T, 2, G) for a measure with a progress part (the action
+        part, and V per step), which :func:`posteriors_from_scores` (or
+        :func:`delivered_step_scores`) turns into the per-observation scores.
     """
     spec = policy.spec
     scans = np.asarray(scans)
@@ -270,7 +411,8 @@ def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds:
     poses, prev_cmds = np.asarray(poses, dtype=np.float64), np.asarray(prev_cmds, dtype=np.float64)
     actions = cmd_to_action(np.asarray(cmds, dtype=np.float64), spec)
     T = scans.shape[0]
-    out = np.empty((T, goals.shape[0]))
+    progress = measure_parts(measure)[1] is not None
+    out = np.empty((T, 2, goals.shape[0]) if progress else (T, goals.shape[0]))
     # in blocks of time steps, so that scans, states and activations of a block stay in the cache
     step = max(1, _CHUNK_ROWS // max(1, goals.shape[0]))
     for lo in range(0, T, step):
@@ -278,7 +420,7 @@ def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds:
         block = np.asarray(scans[lo:hi], dtype=np.float64)
         sectors = block if pooled else laser_sectors(denoise.apply(block), spec)
         states = build_states(sectors, poses[lo:hi], prev_cmds[lo:hi], goals, spec)
-        out[lo:hi] = score_states(policy, states, actions[lo:hi], measure, sigma, critic_head)
+        out[lo:hi] = score_states(policy, states, actions[lo:hi], measure, sigma, critic_head, beta, grid_size)
     return out
 
 
@@ -288,6 +430,55 @@ def floor_scores(scores: np.ndarray, floor: float) -> np.ndarray:
     if floor == 0.0:
         return scores
     return np.logaddexp(np.asarray(scores, dtype=np.float64), -float(floor))
+
+
+def combine(action_part: np.ndarray, progress: np.ndarray, cfg: RecognizerConfig) -> np.ndarray:
+    """One observation's score from its action part and its value progress: the floored action
+    part, plus the progress (weighted by ``progress_weight`` in a mixture)."""
+    act_m, prog_m = measure_parts(cfg.measure)
+    x = floor_scores(action_part, cfg.floor) if act_m is not None else 0.0
+    if prog_m is None:
+        return x
+    return x + (cfg.progress_weight if act_m is not None else 1.0) * progress
+
+
+def delivered_step_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
+                          delivered: Optional[np.ndarray] = None) -> np.ndarray:
+    """The score each delivered observation adds (after ``score_floor``; 0 at undelivered steps).
+
+    Args:
+        step_scores: (T, G) or, for a progress measure, (T, 2, G) from :func:`score_batch`.
+        cfg: measure, score_floor and progress_weight are used.
+        delivered: (T,) bool mask, None = all.
+    Returns:
+        (T, G).
+    """
+    x = np.asarray(step_scores, dtype=np.float64)
+    progress = measure_parts(cfg.measure)[1] is not None
+    want = 3 if progress else 2
+    if x.ndim != want or (progress and x.shape[1] != 2):
+        shape = "(T, 2, G)" if progress else "(T, G)"
+        raise ValueError(f"step scores have shape {x.shape}, expected {shape} for measure '{cfg.measure}'")
+    T = x.shape[0]
+    m = np.ones(T, bool) if delivered is None else np.asarray(delivered, bool)
+    if m.shape != (T,):
+        raise ValueError(f"delivery mask has shape {m.shape}, expected ({T},)")
+    if not progress:
+        return np.where(m[:, None], floor_scores(x, cfg.floor), 0.0)
+    idx = np.flatnonzero(m)
+    v = x[idx, 1]
+    dv = np.zeros_like(v)
+    dv[1:] = v[1:] - v[:-1]
+    out = np.zeros((T, x.shape[2]))
+    out[idx] = combine(x[idx, 0], dv, cfg)
+    return out
+
+
+def _replace_floor(cfg: RecognizerConfig) -> RecognizerConfig:
+    """``cfg`` without its score floor."""
+    if cfg.score_floor == 0.0:
+        return cfg
+    return replace(cfg, score_floor=0.0)
 
 
 def _log_prior(prior: Optional[Sequence[float]], n_goals: int) -> np.ndarray:
@@ -319,20 +510,15 @@ def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
     one to :meth:`Recognizer.update`.
 
     Args:
-        step_scores: (T, G) from :func:`score_batch`.
-        cfg: temperature, prior, forgetting and score_floor are used.
+        step_scores: (T, G) or (T, 2, G) from :func:`score_batch`.
+        cfg: measure, temperature, prior, forgetting, score_floor and progress_weight are used.
         delivered: (T,) bool mask (from :func:`gr_drl_ros.core.filters.delivery_mask`), None = all.
     Returns:
         (running scores (T, G), posteriors (T, G)).
     """
-    x = np.asarray(step_scores, dtype=np.float64)
-    if x.ndim != 2:
-        raise ValueError(f"step scores have shape {x.shape}, expected (T, G)")
+    x = delivered_step_scores(step_scores, cfg, delivered)
     T, G = x.shape
     m = np.ones(T, bool) if delivered is None else np.asarray(delivered, bool)
-    if m.shape != (T,):
-        raise ValueError(f"delivery mask has shape {m.shape}, expected ({T},)")
-    x = np.where(m[:, None], floor_scores(x, cfg.floor), 0.0)
     if cfg.forgetting == 0.0:
         running = np.cumsum(x, axis=0)
     else:
@@ -429,6 +615,7 @@ class Recognizer:
         self._last_step = np.zeros(len(self._goals))
         self._n = 0
         self._last_t: Optional[float] = None
+        self._last_v: Optional[np.ndarray] = None  # V of the last observation (progress measures)
 
     def set_goals(self, goals, goal_ids: Optional[Sequence[str]] = None) -> bool:
         """Install a goal set; resets only if it differs from the current one. Returns whether it did."""
@@ -439,20 +626,20 @@ class Recognizer:
         return True
 
     def configure(self, cfg: RecognizerConfig) -> None:
-        """Install a new config; the running scores restart when the measure, critic head,
-        sigma, scan denoising or score floor change (old scores are in other units or on other
-        states), otherwise they are kept."""
+        """Install a new config; the running scores restart when a setting of the scores
+        changes (:attr:`RecognizerConfig.scoring`: measure, critic head, sigma, scan denoising,
+        score floor, beta, action grid, progress weight; old scores are in other units or on
+        other states), otherwise they are kept."""
         lp = _log_prior(cfg.prior, len(self._goals))
         old = self._cfg
         self._cfg, self._log_prior, self._denoise = cfg, lp, cfg.denoise
-        if (cfg.measure, cfg.critic_head, cfg.sigma, cfg.denoise, cfg.floor) != \
-                (old.measure, old.critic_head, old.sigma, old.denoise, old.floor):
+        if cfg.scoring != old.scoring:
             self.reset()
 
     # ---- the update -----------------------------------------------------------------------
 
-    def step_scores(self, obs: Observation) -> np.ndarray:
-        """(G,) scores of one observation for every goal (one batched pass), without updating."""
+    def _parts(self, obs: Observation) -> tuple[np.ndarray, Optional[np.ndarray]]:
+        """(action part (G,), V (G,) or None) of one observation (one batched pass)."""
         obs.validate(self.spec)
         ranges, filtered = self._denoise.apply_with_mask(np.asarray(obs.ranges, dtype=np.float64))
         self._last_filtered = bool(filtered)
@@ -461,7 +648,24 @@ class Recognizer:
                               np.asarray(obs.prev_cmd, dtype=np.float64), self._goals, self.spec)
         action = cmd_to_action(np.asarray(obs.cmd, dtype=np.float64), self.spec)
         c = self._cfg
-        return score_states(self.policy, states, action, c.measure, c.sigma, c.critic_head)
+        out = score_states(self.policy, states, action, c.measure, c.sigma, c.critic_head, c.beta, c.action_grid)
+        if out.ndim == 1:
+            return out, None
+        return out[0], out[1]
+
+    def _progress(self, v: Optional[np.ndarray]) -> np.ndarray:
+        if v is None or self._last_v is None:
+            return np.zeros(len(self._goals))
+        return v - self._last_v
+
+    def step_scores(self, obs: Observation) -> np.ndarray:
+        """(G,) scores of one observation for every goal (one batched pass), without updating:
+        the action measure, and for a progress measure the progress since the last observation
+        taken (0 for the first), weighted as in :func:`combine`; before ``score_floor``."""
+        act, v = self._parts(obs)
+        if v is None:
+            return act
+        return combine(act, self._progress(v), _replace_floor(self._cfg))
 
     def update(self, obs: Observation) -> np.ndarray:
         """Take one observation and return the posterior (G,).
@@ -478,7 +682,9 @@ class Recognizer:
                 return self.posterior
             log.info("time went back from %.3f to %.3f s: recogniser reset", self._last_t, t)
             self.reset()
-        x = floor_scores(self.step_scores(obs), self._cfg.floor)
+        act, v = self._parts(obs)
+        x = floor_scores(act, self._cfg.floor) if v is None else combine(act, self._progress(v), self._cfg)
+        self._last_v = v
         self._scores = (1.0 - self._cfg.forgetting) * self._scores + x
         self._last_step = x
         self._n += 1

@@ -116,8 +116,10 @@ CRITIC_HEADS = ("auto", "q1", "min")
 #: the CPU cache (4096 x 256 float32 = 4 MiB; on the 2-core development machine the actor runs
 #: 2x faster than with 65536-row passes); the result does not depend on it
 _CHUNK_ROWS = 4096
-#: (row, grid action) pairs per chunk of the ``boltzmann`` measure's combined layer
-_CHUNK_PAIRS = 65536
+#: (row, grid action) pairs per chunk of the ``boltzmann`` measure's combined layer: a chunk's
+#: activations (2048 x 256 float32 = 2 MiB) stay in the cache; on the 2-core development machine
+#: 2x faster than 65536 pairs; the result does not depend on it
+_CHUNK_PAIRS = 2048
 
 
 def measure_parts(measure: str) -> tuple[Optional[str], Optional[str]]:
@@ -287,7 +289,7 @@ def _q_many(policy: Policy, s: torch.Tensor, acts: torch.Tensor, head: str) -> t
         w_s, w_a = c_l.weight[:, :h.shape[-1]], c_l.weight[:, h.shape[-1]:]
         pre_s = h @ w_s.T + c_l.bias  # (N, H2)
         pre_a = acts @ w_a.T  # (K, H2)
-        out.append(torch.relu(pre_s[:, None, :] + pre_a[None, :, :]) @ q_l.weight[0] + q_l.bias[0])
+        out.append((pre_s[:, None, :] + pre_a[None, :, :]).relu_() @ q_l.weight[0] + q_l.bias[0])
     return out[0] if len(out) == 1 else torch.minimum(out[0], out[1])
 
 

@@ -315,6 +315,16 @@ def render(results: dict, scored_names: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
+def render_per_map(results: dict, scored_names: Sequence[str]) -> str:
+    """Online accuracy / online log loss per candidate and evaluation map."""
+    lines = ["| candidate | " + " | ".join(scored_names) + " |", "|---|" + "---|" * len(scored_names)]
+    for cand, r in results.items():
+        cells = " | ".join(f"{r['cells'][n]['online_accuracy']:.2f} / {r['cells'][n]['log_loss_online']:.2f}"
+                           for n in scored_names)
+        lines.append(f"| {cand} | {cells} |")
+    return "\n".join(lines)
+
+
 def main(argv: Optional[list[str]] = None) -> int:
     ap = argparse.ArgumentParser(prog="measures_study", description=__doc__.splitlines()[0])
     src = ap.add_mutually_exclusive_group()
@@ -330,7 +340,17 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap.add_argument("--candidates", default=",".join(CANDIDATES), help="comma-separated candidates")
     ap.add_argument("--cache", type=Path, default=Path("out/study_cache"), help="trajectory cache")
     ap.add_argument("--json", type=Path, default=None, help="also write the results as JSON here")
+    ap.add_argument("--from-json", type=Path, default=None,
+                    help="print the tables of a finished study's --json file and exit")
     args = ap.parse_args(argv)
+    if args.from_json is not None:
+        doc = json.loads(args.from_json.read_text())
+        names = list(next(iter(doc["results"].values()))["cells"])
+        print(render(doc["results"], names))
+        print()
+        print("online accuracy / online log loss per map")
+        print(render_per_map(doc["results"], names))
+        return 0
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     log.setLevel(logging.INFO)
     import torch

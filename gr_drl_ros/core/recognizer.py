@@ -24,9 +24,7 @@ For each candidate goal g the goal-relative state s_i^g is rebuilt with
   ``action_grid`` x ``action_grid`` grid over the actor's [-1, 1]^2 (the log-probability of
   a_i when it is a grid point; for other actions the grid's log-probability at that Q). Q is
   used at the action the robot took *and* against every action it could have taken, so a
-  state that is good for g whatever the robot does adds nothing. One pass: the critic's
-  state layer runs once per goal and the combined layer once per (goal, grid action),
-  A x G rows of the combined layer per observation.
+  state that is good for g whatever the robot does adds nothing.
 - ``progress``: value progress, V(s_i^g) - V(s_j^g) with the learned cost-to-go
   V(s, g) = Q(s, mu(s), g) and j the previous *delivered* observation (0 at the first):
   how much the robot advanced towards g since it was last seen, the learned analogue of
@@ -41,11 +39,13 @@ For each candidate goal g the goal-relative state s_i^g is rebuilt with
 
 Which Q (``critic_head``): ``auto`` (default) uses the clipped double-Q value min(Q1, Q2)
 (:meth:`gr_drl_ros.core.td3.Critic.q_min`, the value TD3 trusts for its targets) for ``maxutil``
-and the first head Q1 for ``advantage``: TD3's actor is trained to maximise Q1, so only with Q1
-is Q(s, mu(s)) the maximum the advantage is measured against. ``q1`` or ``min`` force one head
+and the first head Q1 for every other measure: TD3's actor is trained to maximise Q1, so only
+with Q1 is Q(s, mu(s)) the maximum the advantage is measured against (and V the actor's value). ``q1`` or ``min`` force one head
 for both (docs/recognizer.md compares them). Every observation costs one batched critic pass
-over all goals (``maxutil``), one actor pass (``likelihood``), or one actor and one critic pass
-over 2G rows (``advantage``).
+over all goals (``maxutil``), one actor pass (``likelihood``), one actor and one critic pass
+over 2G rows (``advantage``), one actor and one critic pass over G rows (progress), or the
+critic's state layer over G rows and its combined layer over ``action_grid``^2 x G rows
+(``boltzmann``).
 
 Progress measures keep state between observations (the previous delivered observation's
 V); the offline path therefore returns, for them, the action part and V itself per step
@@ -141,8 +141,9 @@ class RecognizerConfig:
     """How observations are scored and turned into posteriors.
 
     Attributes:
-        measure: ``likelihood`` (default), ``advantage`` or ``maxutil`` (the paper's); see the
-            module docstring.
+        measure: ``likelihood`` (default), ``advantage``, ``maxutil`` (the paper's),
+            ``boltzmann``, ``progress``, ``progress_facing`` or a mixture ``A+B``
+            (:data:`MEASURES`); see the module docstring.
         temperature: Boltzmann temperature of the posterior, > 0, in units of the measure;
             it changes no argmax, only how sure the posterior is. The default is the value
             the evaluator fitted for the default measure (docs/results.md says on what).

@@ -1,6 +1,6 @@
 """The agent zoo (gr_drl_ros.evaluation.agents): every agent reaches a goal in a simple world,
-the spec parser reads and refuses specs, trials are seeded, and the grid searches agree
-with geometry."""
+the spec parser reads and refuses specs, trials are seeded, and the grid searches of
+gr_drl_ros.evaluation.costmap agree with geometry."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from gr_drl_ros.evaluation import agents as A
+from gr_drl_ros.evaluation import costmap as C
 from gr_drl_ros.paths import DEFAULT_MODEL
 from sim_bridge.world_config import parse_world
 
@@ -18,6 +19,17 @@ SIMPLE = {
     "obstacles": [{"type": "box", "x": 0.0, "y": 0.0, "size": [0.6, 2.0]}],
     "goals": [{"name": "A", "x": 2.2, "y": 0.3}, {"name": "B", "x": 1.0, "y": 2.2}],
     "start_region": {"x": [-2.6, -1.8], "y": [-0.6, 0.6]}, "start_yaw": [-0.3, 0.3],
+}
+
+
+#: a corridor with a 0.7 m side door (the robot is 0.4 m across) to goal A
+DOOR = {
+    "name": "side_door", "arena": {"x": [-3.0, 3.0], "y": [-3.0, 3.0]},
+    "obstacles": [{"type": "box", "x": -1.425, "y": 1.1, "size": [3.15, 0.2]},
+                  {"type": "box", "x": 1.925, "y": 1.1, "size": [2.15, 0.2]},
+                  {"type": "box", "x": 0.0, "y": -1.1, "size": [6.0, 0.2]}],
+    "goals": [{"name": "A", "x": 0.5, "y": 2.3}, {"name": "B", "x": 2.5, "y": 0.0}],
+    "start_region": {"x": [-2.6, -1.8], "y": [-0.5, 0.5]}, "start_yaw": [-0.3, 0.3],
 }
 
 
@@ -58,6 +70,19 @@ def test_every_agent_reaches_the_goal_behind_an_obstacle(world, spec):
         assert r["prev_cmd"].shape == r["cmd"].shape == (n, 2)
         np.testing.assert_array_equal(r["prev_cmd"][1:], r["cmd"][:-1])
         assert r["moving"].shape == (n, 0, 2)
+
+
+@pytest.mark.parametrize("spec", ["planner", "dwa", "teleop"])
+def test_agents_pass_a_narrow_side_door(spec):
+    from sim_bridge.world import World
+
+    w = World(parse_world(DOOR), seed=0)
+    try:
+        agent = A.make_agent(spec)
+        events = [A.EVENTS[A.run_trial(agent, w, w.cfg.goals[0], s, 500)["event"]] for s in range(3)]
+    finally:
+        w.close()
+    assert events == ["goal"] * 3, events
 
 
 @pytest.mark.parametrize("spec", ["planner", "dwa", "teleop"])
@@ -120,9 +145,9 @@ def test_spec_parser():
 
 
 def test_grid_path_goes_round_the_box_and_fmm_agrees(world):
-    cmap = A.CostMap.from_map(A.world_map(world), 0.05, 0.25, cost_scale=0.0)
+    cmap = C.CostMap.from_map(C.world_map(world), 0.05, 0.25, cost_scale=0.0)
     start, goal = (-2.0, 0.0), (2.0, 0.0)
-    path = A.grid_path(cmap, start, goal)
+    path = C.grid_path(cmap, start, goal)
     assert path is not None and np.allclose(path[-1], goal)
     length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
     # round the 0.6 x 2.0 box (half-height 1.0 + inflation 0.25): at least the taut string
@@ -130,13 +155,13 @@ def test_grid_path_goes_round_the_box_and_fmm_agrees(world):
     assert taut - 0.05 < length < taut * 1.12
     # no path point inside the inflated box
     assert not np.any((np.abs(path[:, 0]) < 0.3 + 0.2) & (np.abs(path[:, 1]) < 1.0 + 0.2))
-    field = A.geodesic_field(cmap, goal)
-    d = float(A.sample_field(field, cmap, np.array(start)))
+    field = C.geodesic_field(cmap, goal)
+    d = float(C.sample_field(field, cmap, np.array(start)))
     assert taut - 0.1 < d < taut * 1.08
-    assert math.isinf(float(A.sample_field(field, cmap, np.array([0.0, 0.0]))))
+    assert math.isinf(float(C.sample_field(field, cmap, np.array([0.0, 0.0]))))
     # walled off: no path
     blocked = cmap.cells_of(np.array([[1.2, y] for y in np.linspace(-3, 3, 61)]), 0.1)
-    assert A.grid_path(cmap, start, goal, blocked) is None
+    assert C.grid_path(cmap, start, goal, blocked) is None
 
 
 def test_agents_module_imports_without_rclpy():
@@ -168,3 +193,54 @@ def test_trajectories_generate_drives_with_any_agent():
     assert len(keys) == 4
     with pytest.raises(ValueError, match="unknown agent"):
         T.generate(cfg, cfg.goals, DEFAULT_MODEL, 2, agent="astar", workers=1)
+
+
+def _deviation(r, ref) -> float:
+    """The farthest any pose of trial ``r`` gets from the path of trial ``ref``."""
+    d = np.hypot(r["pose"][:, None, 0] - ref["pose"][None, :, 0], r["pose"][:, None, 1] - ref["pose"][None, :, 1])
+    return float(d.min(axis=1).max())
+
+
+#: an open 10 m x 10 m floor with a few boxes, a long drive from corner to corner
+OPEN = {
+    "name": "open", "arena": {"x": [-5.0, 5.0], "y": [-5.0, 5.0]},
+    "obstacles": [{"type": "box", "x": -1.5, "y": 1.5, "size": [1.0, 1.0]},
+                  {"type": "box", "x": 1.5, "y": -1.5, "size": [1.0, 1.0]}],
+    "goals": [{"name": "A", "x": 4.0, "y": 4.0}],
+    "start_region": {"x": [-4.4, -3.6], "y": [-4.4, -3.6]}, "start_yaw": [0.5, 1.0],
+}
+
+
+def test_teleop_wrong_turn_leaves_the_route_then_corrects():
+    from sim_bridge.world import World
+
+    w = World(parse_world(OPEN), seed=0)
+    goal = w.cfg.goals[0]
+    dev = []
+    try:
+        for prob in (0.0, 1.0):
+            agent = A.make_agent(f"teleop:wrong_turn_prob={prob},pause_rate=0")
+            worst = []
+            for seed in (11, 12, 13):
+                ref = A.run_trial(A.make_agent("planner"), w, goal, seed, 800)
+                r = A.run_trial(agent, w, goal, seed, 800)
+                assert A.EVENTS[r["event"]] == "goal", (prob, seed)  # corrected: it still arrives
+                worst.append(_deviation(r, ref))
+            dev.append(worst)
+    finally:
+        w.close()
+    assert max(dev[0]) < 0.3 and min(dev[1]) > 0.6, dev
+
+
+def test_report_command_prints_success_rates(tmp_path, capsys):
+    import yaml
+
+    path = tmp_path / "simple.yaml"
+    path.write_text(yaml.safe_dump(SIMPLE))
+    assert A.main(["--report", "--trials", "2", "--agent", "planner", "--agent", "dwa",
+                   "--world", str(path), "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    row = [line for line in out.splitlines() if line.startswith(str(path))]
+    assert len(row) == 1 and row[0].count("1.00 (0/0)") == 2, out
+    with pytest.raises(SystemExit):
+        A.main(["--report", "--agent", "planner:fast=1"])

@@ -20,9 +20,10 @@ the recogniser does on robots it was not trained as (issue 12, design section 5)
 - ``dwa``: a local planner that samples (v, omega) within the acceleration limits, rolls
   each pair out for ``sim_time`` seconds and scores progress on a geodesic distance field
   (scikit-fmm's fast marching from the goal over the inflated map, the role of DWB's
-  GoalDist critic), heading (the final yaw against the field's descent direction: DWB's
-  GoalAlign/PathAlign) and clearance from the laser's returns (BaseObstacle); trajectories
-  that hit a return or an inflated cell are discarded; none left, it turns on the spot.
+  GoalDist critic), distance to and heading along a global plan made once at the start
+  (PathDist, PathAlign) and clearance from the laser's returns (BaseObstacle); trajectories
+  that hit a return or a lethal cell are discarded; none left, it turns on the spot. It
+  does not replan: dynamic obstacles are the local planner's business.
 - ``teleop``: a person with a joystick who knows the map (the planner's route) and steers by
   eye at a point ahead: commands reach the robot after a reaction lag, the stick moves
   smoothly with a high gain (so turns overshoot), cruising speed changes now and then,
@@ -30,8 +31,8 @@ the recogniser does on robots it was not trained as (issue 12, design section 5)
   seconds) that is then corrected by re-planning from where the robot is.
 
 Every agent has ``reset(world, goal, seed=None)`` and ``act(pose, ranges, prev_cmd) ->
-(v, omega)``; it reads the static map at reset (a robot's map) and only its own pose and
-laser afterwards. Parameters are frozen dataclasses; randomness comes from a generator
+(v, omega)``; it reads the static map at reset (a robot's map, :mod:`gr_drl_ros.evaluation.costmap`)
+and only its own pose and laser afterwards. Parameters are frozen dataclasses; randomness comes from a generator
 seeded by the parameters' ``seed`` and the trial's seed. :func:`parse_agent_spec` reads
 ``NAME[:key=value,...]``; :func:`make_agent` builds one; :func:`run_trial` drives one trial
 and returns the arrays :mod:`gr_drl_ros.evaluation.trajectories` stores. ``python -m
@@ -47,183 +48,19 @@ import logging
 import math
 import sys
 from collections import deque
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from typing import Any, Optional, Protocol, Sequence
 
 import numpy as np
 
-from sim_bridge.world_config import Goal, WorldConfig
+from gr_drl_ros.evaluation.costmap import (CostMap, ahead_distance, geodesic_field, grid_path, laser_points,
+                                          sample_field, world_map, wrap_angles)
+from sim_bridge.world_config import Goal
 
 log = logging.getLogger(__name__)
 
 #: how a trial ended (the same codes as :data:`gr_drl_ros.evaluation.trajectories.EVENTS`)
 EVENTS = ("running", "goal", "collision", "timeout")
-
-
-# ---- the static map and its grid searches ----------------------------------------------------
-
-
-def world_map(world) -> WorldConfig:
-    """The world's static geometry as a config: its own obstacles plus those drawn at the last
-    reset (a training world's random boxes and cylinders), without the moving obstacles."""
-    return replace(world.cfg, boxes=tuple(world.boxes), cylinders=tuple(world.cylinders))
-
-
-@dataclass
-class CostMap:
-    """An inflated occupancy grid: ``lethal`` cells the robot's centre must not enter, and a
-    traversal cost factor >= 1 per cell (1 far from obstacles, rising near them)."""
-
-    x0: float
-    y0: float
-    resolution: float
-    lethal: np.ndarray  #: (H, W) bool
-    cost: np.ndarray  #: (H, W) float, >= 1
-    clearance: np.ndarray  #: (H, W) distance from the cell centre to the nearest obstacle, m
-
-    @classmethod
-    def from_map(cls, cfg: WorldConfig, resolution: float, inflation: float,
-                 cost_scale: float = 3.0, cost_decay: float = 0.25) -> "CostMap":
-        """Rasterise ``cfg``'s walls and static obstacles. A cell is lethal within ``inflation``
-        of an obstacle; beyond, its cost factor is ``1 + cost_scale exp(-(d - inflation) /
-        cost_decay)`` at clearance ``d`` (Nav2's inflation layer, in a factor form)."""
-        from scipy import ndimage
-
-        from gr_drl_ros.core.baselines import OccupancyGrid
-
-        raw = OccupancyGrid.from_world(cfg, resolution, inflation=0.0)
-        clearance = ndimage.distance_transform_edt(~raw.occ) * resolution
-        lethal = clearance <= inflation
-        cost = 1.0 + cost_scale * np.exp(-np.maximum(clearance - inflation, 0.0) / cost_decay)
-        return cls(raw.x0, raw.y0, resolution, lethal, cost, clearance)
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return self.lethal.shape  # type: ignore[return-value]
-
-    def cell(self, x: float, y: float) -> tuple[int, int]:
-        h, w = self.shape
-        j = int(np.clip(math.floor((x - self.x0) / self.resolution), 0, w - 1))
-        i = int(np.clip(math.floor((y - self.y0) / self.resolution), 0, h - 1))
-        return i, j
-
-    def centre(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-        return np.stack([self.x0 + (np.asarray(j) + 0.5) * self.resolution,
-                         self.y0 + (np.asarray(i) + 0.5) * self.resolution], -1)
-
-    def cells_of(self, xy: np.ndarray, radius: float) -> np.ndarray:
-        """A (H, W) mask of every cell within ``radius`` of any of the (N, 2) points."""
-        from scipy import ndimage
-
-        mask = np.zeros(self.shape, dtype=bool)
-        if len(xy):
-            h, w = self.shape
-            j = np.floor((xy[:, 0] - self.x0) / self.resolution).astype(int)
-            i = np.floor((xy[:, 1] - self.y0) / self.resolution).astype(int)
-            ok = (i >= 0) & (i < h) & (j >= 0) & (j < w)
-            mask[i[ok], j[ok]] = True
-            r = int(math.ceil(radius / self.resolution))
-            yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
-            mask = ndimage.binary_dilation(mask, structure=(xx * xx + yy * yy) <= r * r)
-        return mask
-
-    def nearest_free(self, i: int, j: int, blocked: np.ndarray) -> tuple[int, int]:
-        """The free cell nearest to (i, j) (itself when free)."""
-        if not blocked[i, j]:
-            return i, j
-        fi, fj = np.nonzero(~blocked)
-        if fi.size == 0:
-            raise RuntimeError("the cost map has no free cell")
-        k = int(np.argmin((fi - i) ** 2 + (fj - j) ** 2))
-        return int(fi[k]), int(fj[k])
-
-
-_MOVES = ((0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
-
-
-def grid_path(cmap: CostMap, start_xy: Sequence[float], goal_xy: Sequence[float],
-              extra_lethal: Optional[np.ndarray] = None) -> Optional[np.ndarray]:
-    """The least-cost path on the 8-connected grid (no corner cutting), from the cell of
-    ``start_xy`` to the cell of ``goal_xy`` (each moved to the nearest free cell when lethal),
-    by :func:`scipy.sparse.csgraph.dijkstra`; a step costs its length times the mean cost
-    factor of its two cells.
-
-    Returns:
-        (N, 2) cell centres from start to goal, the goal itself appended; None when the goal
-        cannot be reached.
-    """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import dijkstra
-
-    blocked = cmap.lethal if extra_lethal is None else (cmap.lethal | extra_lethal)
-    h, w = cmap.shape
-    si, sj = cmap.nearest_free(*cmap.cell(*start_xy), blocked)
-    gi, gj = cmap.nearest_free(*cmap.cell(*goal_xy), blocked)
-    free = ~blocked
-    idx = np.arange(h * w).reshape(h, w)
-    rows, cols, wts = [], [], []
-    for di, dj in _MOVES:
-        a = (slice(max(0, -di), h - max(0, di)), slice(max(0, -dj), w - max(0, dj)))
-        b = (slice(max(0, di), h + min(0, di)), slice(max(0, dj), w + min(0, dj)))
-        ok = free[a] & free[b]
-        if di and dj:  # a diagonal step must not cut past a blocked corner
-            ok &= free[b[0], a[1]] & free[a[0], b[1]]
-        step = math.hypot(di, dj) * cmap.resolution
-        rows.append(idx[a][ok]), cols.append(idx[b][ok])
-        wts.append(step * 0.5 * (cmap.cost[a][ok] + cmap.cost[b][ok]))
-    graph = coo_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
-                       shape=(h * w, h * w)).tocsr()
-    s, g = int(idx[si, sj]), int(idx[gi, gj])
-    dist, pred = dijkstra(graph, directed=True, indices=s, return_predecessors=True)
-    if not np.isfinite(dist[g]):
-        return None
-    nodes = [g]
-    while nodes[-1] != s:
-        nodes.append(int(pred[nodes[-1]]))
-    nodes = np.array(nodes[::-1])
-    path = cmap.centre(nodes // w, nodes % w)
-    return np.vstack([path, np.asarray(goal_xy, dtype=float)[None, :2]])
-
-
-def geodesic_field(cmap: CostMap, goal_xy: Sequence[float]) -> np.ndarray:
-    """Travel distance (m) from every cell to the goal around lethal cells, by scikit-fmm's
-    fast marching; lethal and unreachable cells get ``inf``."""
-    import skfmm
-
-    gi, gj = cmap.nearest_free(*cmap.cell(*goal_xy), cmap.lethal)
-    phi = np.ones(cmap.shape)
-    phi[gi, gj] = -1.0
-    d = skfmm.distance(np.ma.MaskedArray(phi, cmap.lethal), dx=cmap.resolution)
-    out = np.ma.filled(d.astype(float), np.inf)
-    out[gi, gj] = 0.0
-    return out
-
-
-def sample_field(field: np.ndarray, cmap: CostMap, xy: np.ndarray) -> np.ndarray:
-    """Bilinear value of a cell-centred field at (..., 2) positions; inf when any of the four
-    neighbouring cells is inf (a position next to a lethal cell reads as lethal)."""
-    h, w = field.shape
-    fx = np.clip((xy[..., 0] - cmap.x0) / cmap.resolution - 0.5, 0.0, w - 1.001)
-    fy = np.clip((xy[..., 1] - cmap.y0) / cmap.resolution - 0.5, 0.0, h - 1.001)
-    j0, i0 = np.floor(fx).astype(int), np.floor(fy).astype(int)
-    tx, ty = fx - j0, fy - i0
-    with np.errstate(invalid="ignore"):
-        v = ((1 - tx) * (1 - ty) * field[i0, j0] + tx * (1 - ty) * field[i0, j0 + 1]
-             + (1 - tx) * ty * field[i0 + 1, j0] + tx * ty * field[i0 + 1, j0 + 1])
-    return np.where(np.isnan(v), np.inf, v)
-
-
-def laser_points(pose: Sequence[float], ranges: np.ndarray, beam_angles: np.ndarray,
-                 range_max: float) -> np.ndarray:
-    """(P, 2) world positions of the laser's returns (beams that hit something)."""
-    r = np.asarray(ranges, dtype=float)
-    ok = np.isfinite(r) & (r < range_max)
-    a = pose[2] + beam_angles[ok]
-    return np.stack([pose[0] + r[ok] * np.cos(a), pose[1] + r[ok] * np.sin(a)], -1)
-
-
-def _wrap(a):
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 # ---- agents -----------------------------------------------------------------------------------
@@ -406,7 +243,7 @@ class PlannerAgent:
 
     def act(self, pose, ranges, prev_cmd) -> tuple[float, float]:
         p, f = self.params, self.follower
-        points = f.step(pose, ranges)
+        f.step(pose, ranges)
         if f.path is None:  # no way through right now: wait, turning towards the goal
             err = math.remainder(math.atan2(f.goal[1] - pose[1], f.goal[0] - pose[0]) - pose[2], 2 * math.pi)
             return 0.0, float(np.clip(p.heading_gain * err, -self.robot.omega_max, self.robot.omega_max))
@@ -449,16 +286,19 @@ class DWAParams:
     omega_samples: int = 15
     acc_v: float = 1.0  #: acceleration limit, m/s^2 (the dynamic window)
     acc_omega: float = 4.0  #: angular acceleration limit, rad/s^2
-    inflation: float = 0.25  #: lethal radius for the static map, m
+    inflation: float = 0.2  #: lethal radius for the static map, m (laser clearance adds ``safety``)
+    path_inflation: float = 0.3  #: lethal radius of the global plan's map, m
     resolution: float = 0.05
     progress_weight: float = 3.0  #: per metre of geodesic distance left at the rollout's end
-    heading_weight: float = 0.8  #: per rad between the final yaw and the field's descent
+    path_weight: float = 2.0  #: per metre between the rollout's end and the global plan
+    heading_weight: float = 0.8  #: per rad between the final yaw and the plan's direction there
     clearance_weight: float = 0.6  #: scale of exp(-(clearance - radius) / 0.15)
+    align_lookahead: float = 0.5  #: how far along the plan the heading critic looks, m
     safety: float = 0.05  #: a rollout closer than radius + safety to a laser return is dropped
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for f in ("speed", "sim_time", "acc_v", "acc_omega", "resolution"):
+        for f in ("speed", "sim_time", "acc_v", "acc_omega", "resolution", "align_lookahead"):
             if not getattr(self, f) > 0:
                 raise ValueError(f"dwa {f} must be > 0, got {getattr(self, f)}")
         if self.v_samples < 2 or self.omega_samples < 3:
@@ -467,7 +307,9 @@ class DWAParams:
 
 
 class DWAAgent:
-    """``dwa``: samples (v, omega), rolls out arcs, scores progress, heading and clearance."""
+    """``dwa``: samples (v, omega) in the dynamic window, rolls out arcs and scores them with
+    DWB's critics: GoalDist (progress on the geodesic field), PathDist and PathAlign (distance
+    to, and heading along, the global plan) and BaseObstacle (laser clearance)."""
 
     name = "dwa"
 
@@ -478,10 +320,13 @@ class DWAAgent:
         p = self.params
         self.cfg = world.cfg
         self.beam_angles = np.asarray(world.beam_angles, dtype=float)
-        self.cmap = CostMap.from_map(world_map(world), p.resolution, p.inflation)
+        static = world_map(world)
+        self.cmap = CostMap.from_map(static, p.resolution, p.inflation)
         self.field = geodesic_field(self.cmap, (goal.x, goal.y))
-        gy, gx = np.gradient(np.where(np.isfinite(self.field), self.field, np.nan), p.resolution)
-        self.descent = np.arctan2(-np.nan_to_num(gy), -np.nan_to_num(gx))
+        plan = grid_path(CostMap.from_map(static, p.resolution, p.path_inflation), world.pose[:2],
+                         (goal.x, goal.y))
+        self.path = plan if plan is not None else np.array([[goal.x, goal.y]])
+        self.k = 0
         self.goal = np.array([goal.x, goal.y])
         n = max(2, int(round(p.sim_time / world.cfg.dt)))
         self.times = np.arange(1, n + 1) * world.cfg.dt
@@ -497,6 +342,19 @@ class DWAAgent:
         py = np.where(straight, y + v * t * math.sin(th), y - v / ws * (np.cos(th + ws * t) - math.cos(th)))
         return np.stack([px, py], -1), th + w[:, 0] * self.times[-1]
 
+    def _plan_terms(self, pose, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distance from each rollout end to the plan ahead, and the plan's direction there."""
+        p = self.params
+        window = self.path[self.k:self.k + int(3.0 / p.resolution) + 2]
+        self.k += int(np.argmin(np.hypot(window[:, 0] - pose[0], window[:, 1] - pose[1])))
+        ahead = self.path[self.k:self.k + int(3.0 / p.resolution) + 2]
+        d = np.hypot(end[:, None, 0] - ahead[None, :, 0], end[:, None, 1] - ahead[None, :, 1])
+        near = np.argmin(d, axis=1)
+        carrot = ahead[np.minimum(near + int(p.align_lookahead / p.resolution), len(ahead) - 1)]
+        want = np.arctan2(carrot[:, 1] - end[:, 1], carrot[:, 0] - end[:, 0])
+        at_goal = np.hypot(*(carrot - end).T) < 1e-6
+        return d[np.arange(len(end)), near], np.where(at_goal, np.nan, want)
+
     def act(self, pose, ranges, prev_cmd) -> tuple[float, float]:
         p, robot, dt = self.params, self.cfg.robot, self.cfg.dt
         v0, w0 = float(prev_cmd[0]), float(prev_cmd[1])
@@ -507,10 +365,7 @@ class DWAAgent:
         V, W = (a.ravel() for a in np.meshgrid(vs, ws))
         traj, yaw_end = self._rollout(pose, V, W)
         pts = laser_points(pose, ranges, self.beam_angles, self.cfg.laser.range_max)
-        if len(pts):
-            near = pts[np.hypot(pts[:, 0] - pose[0], pts[:, 1] - pose[1]) < vmax * p.sim_time + 1.0]
-        else:
-            near = pts
+        near = pts[np.hypot(pts[:, 0] - pose[0], pts[:, 1] - pose[1]) < vmax * p.sim_time + 1.0]
         if len(near):
             d = np.hypot(traj[..., None, 0] - near[:, 0], traj[..., None, 1] - near[:, 1])
             clearance = d.min(axis=(1, 2))
@@ -518,18 +373,13 @@ class DWAAgent:
             clearance = np.full(len(V), np.inf)
         dist = sample_field(self.field, self.cmap, traj)
         ok = (clearance > robot.radius + p.safety) & np.all(np.isfinite(dist), axis=1)
-        if not ok.any():  # DWB's recovery: turn on the spot towards the way to the goal
-            i, j = self.cmap.cell(pose[0], pose[1])
-            err = math.remainder(self.descent[i, j] - pose[2], 2 * math.pi)
+        path_dist, want = self._plan_terms(pose, traj[:, -1])
+        if not ok.any():  # DWB's recovery: turn on the spot towards the plan
+            err = math.remainder(math.atan2(*(self.path[min(self.k + 10, len(self.path) - 1)] - pose[:2])[::-1])
+                                 - pose[2], 2 * math.pi)
             return 0.0, float(math.copysign(robot.omega_max, err))
-        end = traj[:, -1]
-        ii = np.clip(((end[:, 1] - self.cmap.y0) / p.resolution).astype(int), 0, self.cmap.shape[0] - 1)
-        jj = np.clip(((end[:, 0] - self.cmap.x0) / p.resolution).astype(int), 0, self.cmap.shape[1] - 1)
-        to_goal = np.hypot(self.goal[0] - end[:, 0], self.goal[1] - end[:, 1])
-        want = np.where(to_goal < 0.5, np.arctan2(self.goal[1] - end[:, 1], self.goal[0] - end[:, 0]),
-                        self.descent[ii, jj])
-        heading = np.abs(_wrap(yaw_end - want))
-        score = (p.progress_weight * dist[:, -1] + p.heading_weight * heading
+        heading = np.nan_to_num(np.abs(wrap_angles(yaw_end - want)), nan=0.0)
+        score = (p.progress_weight * dist[:, -1] + p.path_weight * path_dist + p.heading_weight * heading
                  + p.clearance_weight * np.exp(-(np.minimum(clearance, 10.0) - robot.radius) / 0.15))
         score = np.where(ok, score, np.inf)
         k = int(np.argmin(score))
@@ -546,11 +396,12 @@ class TeleopParams:
     reaction_lag: float = 0.3  #: seconds from seeing to the command reaching the robot
     stick_smoothing: float = 0.35  #: fraction of the way the stick moves to its target per step
     steer_gain: float = 2.5  #: omega per rad of heading error (high: turns overshoot)
-    gaze: float = 0.8  #: how far ahead along the route the person aims, m
+    gaze: float = 0.6  #: how far ahead along the route the person aims, m
+    slow_distance: float = 0.5  #: the person slows down over this much free room ahead, m
     pause_rate: float = 0.03  #: pauses per second
     pause_duration: tuple = (0.5, 2.0)  #: seconds, uniform
     wrong_turn_prob: float = 0.3  #: chance per trial of one wrong turn
-    wrong_turn_duration: tuple = (2.0, 4.0)  #: seconds heading the wrong way, uniform
+    wrong_turn_duration: tuple = (3.0, 6.0)  #: seconds heading the wrong way, uniform
     inflation: float = 0.3
     resolution: float = 0.05
     seed: int = 0
@@ -579,7 +430,7 @@ class TeleopAgent:
         self.rng = _rng(p.seed, seed)
         self.follower.reset(world, goal)
         self.robot, self.dt = world.cfg.robot, world.cfg.dt
-        self.front = np.abs(np.asarray(world.beam_angles)) < 0.6
+        self.beams = np.asarray(world.beam_angles, dtype=float)
         self.queue: deque = deque([(0.0, 0.0)] * int(round(p.reaction_lag / self.dt)))
         self.stick = np.zeros(2)
         self.cruise = p.speed
@@ -590,14 +441,21 @@ class TeleopAgent:
         self.wrong_target: Optional[np.ndarray] = None
         self.goal = goal
 
-    def _wrong_target(self, world_xy) -> np.ndarray:
-        """A free place off to one side of the route: where a person who took the wrong turn heads."""
+    def _wrong_target(self, pose) -> np.ndarray:
+        """Where a person who took the wrong turn heads: a free place 1.5-3 m away, off to a
+        side of the route (60-120 degrees from the way the route goes from here)."""
         f = self.follower
         free = np.argwhere(~f.cmap.lethal)
         c = f.cmap.centre(free[:, 0], free[:, 1])
-        d = np.hypot(c[:, 0] - world_xy[0], c[:, 1] - world_xy[1])
-        cand = c[(d > 1.5) & (d < 3.0)]
-        return cand[self.rng.integers(len(cand))] if len(cand) else np.asarray(world_xy, float)
+        d = np.hypot(c[:, 0] - pose[0], c[:, 1] - pose[1])
+        route = f.lookahead_point(pose[:2], 1.0) if f.path is not None else np.array([self.goal.x, self.goal.y])
+        way = math.atan2(route[1] - pose[1], route[0] - pose[0])
+        off = np.abs(wrap_angles(np.arctan2(c[:, 1] - pose[1], c[:, 0] - pose[0]) - way))
+        for ok in ((d > 1.5) & (d < 3.0) & (off > math.pi / 3) & (off < 2 * math.pi / 3),
+                   (d > 1.0) & (d < 3.0) & (off > math.pi / 3)):
+            if ok.any():
+                return c[self.rng.choice(np.flatnonzero(ok))]
+        return np.asarray(pose[:2], float)
 
     def _target(self, pose, ranges) -> Optional[tuple[float, float]]:
         """What the person wants the stick to say now (before lag and smoothing); None while
@@ -607,7 +465,7 @@ class TeleopAgent:
         self.t += self.dt
         if self.t >= self.wrong_at:  # takes the wrong turn: heads somewhere else for a while
             self.wrong_at = math.inf
-            self.wrong_target = self._wrong_target(pose[:2])
+            self.wrong_target = self._wrong_target(pose)
             if f.plan(pose[:2], target=self.wrong_target):
                 self.wrong_left = self.rng.uniform(*p.wrong_turn_duration)
         if self.wrong_left > 0:
@@ -626,9 +484,15 @@ class TeleopAgent:
         look = f.lookahead_point(pose[:2], p.gaze)
         err = math.remainder(math.atan2(look[1] - pose[1], look[0] - pose[0]) - pose[2], 2 * math.pi)
         v = self.cruise * max(0.0, math.cos(err)) ** 2
-        r = np.asarray(ranges, dtype=float)[self.front]
-        if r.size and float(np.min(r)) < self.robot.radius + 0.35:
-            v = 0.0  # a person stops short of what is right in front
+        # a person slows down for, and stops short of, what is in the robot's way
+        room = ahead_distance(ranges, self.beams, self.robot.radius + 0.05) - (self.robot.radius + 0.1)
+        v *= float(np.clip(room / p.slow_distance, 0.0, 1.0))
+        if v == 0.0 and abs(err) < 0.3:
+            # stopped facing something: turn towards the more open side to look for a way
+            half = len(self.beams) // 2
+            left = float(np.mean(np.minimum(np.asarray(ranges[half:], float), 3.0)))
+            right = float(np.mean(np.minimum(np.asarray(ranges[:half], float), 3.0)))
+            return 0.0, 0.6 if left >= right else -0.6
         dist = float(np.hypot(self.goal.x - pose[0], self.goal.y - pose[1]))
         if dist < 0.8:
             v *= max(dist / 0.8, 0.4)
@@ -642,10 +506,9 @@ class TeleopAgent:
             self.stick += self.params.stick_smoothing * (np.array(target) - self.stick)
         self.queue.append((float(self.stick[0]), float(self.stick[1])))
         v, w = self.queue.popleft()
-        # the robot's own safety stop, as any teleoperated base has: no driving into a return
-        # closer than the robot's radius plus a hand's width
-        r = np.asarray(ranges, dtype=float)[self.front]
-        if v > 0 and r.size and float(np.min(r)) < self.robot.radius + 0.12:
+        # the robot's own safety stop, as any teleoperated base has: no driving on when a
+        # return in the swept corridor is closer than a hand's width to the front
+        if v > 0 and ahead_distance(ranges, self.beams, self.robot.radius + 0.02) < self.robot.radius + 0.08:
             v = 0.0
         return float(np.clip(v, 0.0, self.robot.v_max)), float(np.clip(w, -self.robot.omega_max,
                                                                        self.robot.omega_max))
@@ -794,7 +657,15 @@ def run_trial(agent: Agent, world, goal: Optional[Goal], seed: int, max_steps: i
 # ---- the success report ---------------------------------------------------------------------------
 
 REPORT_AGENTS = ("self", "planner", "dwa", "teleop")
-REPORT_MAPS = ("test_map", "eval_rooms", "eval_corridor", "eval_clutter")
+
+
+def evaluation_maps() -> list[str]:
+    """The shipped evaluation maps, static variants: ``test_map`` and every ``eval_*``."""
+    from sim_bridge.world_config import WORLDS_DIR
+
+    return ["test_map"] + sorted(p.stem for p in WORLDS_DIR.glob("eval_*.yaml")
+                                 if not p.stem.endswith("_dynamic"))
+
 
 _W: dict = {}
 
@@ -876,7 +747,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if a.trials < 1:
         ap.error(f"--trials must be >= 1, got {a.trials}")
     specs = a.agent or list(REPORT_AGENTS)
-    worlds = a.world or [w for m in REPORT_MAPS for w in (m, f"{m}_dynamic")]
+    worlds = a.world or [w for m in evaluation_maps() for w in (m, f"{m}_dynamic")]
     try:
         for s in specs:
             parse_agent_spec(s, a.model)

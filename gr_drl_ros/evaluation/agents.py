@@ -55,12 +55,10 @@ import numpy as np
 
 from gr_drl_ros.evaluation.costmap import (CostMap, ahead_distance, geodesic_field, grid_path, laser_points,
                                           sample_field, world_map, wrap_angles)
+from gr_drl_ros.evaluation.trajectories import EVENTS  # how a trial ended: the stored codes
 from sim_bridge.world_config import Goal
 
 log = logging.getLogger(__name__)
-
-#: how a trial ended (the same codes as :data:`gr_drl_ros.evaluation.trajectories.EVENTS`)
-EVENTS = ("running", "goal", "collision", "timeout")
 
 
 # ---- agents -----------------------------------------------------------------------------------
@@ -87,7 +85,7 @@ def _rng(seed: int, trial_seed: Optional[int]) -> np.random.Generator:
 class PolicyParams:
     """A trained TD3 actor driving through :class:`gr_drl_ros.core.navigator.Navigator`."""
 
-    #: the checkpoint; ``self`` uses the recogniser's model when empty
+    #: the checkpoint (``self``: the recogniser's model, filled in by :func:`parse_agent_spec`)
     path: str = ""
     seed: int = 0  #: unused (the actor is deterministic); kept so every agent has a seed
 

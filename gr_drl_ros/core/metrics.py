@@ -3,7 +3,8 @@
 Everything here is pure numpy over plain arrays, so the offline sweep, the bag evaluator and
 the tests use the same definitions. Two kinds of input:
 
-- **labels**: ``y_true`` and ``y_pred``, integer goal indices in ``0..G-1`` (one per trial);
+- **labels**: ``y_true`` and ``y_pred``, integer goal indices in ``0..G-1`` (one per trial;
+  ``y_pred`` may also be :data:`NO_ANSWER`);
 - **a trace** of one trial: the times of the observer's updates (seconds of sim time since
   the trajectory began), the posterior after each update ``(K, G)``, the true goal index and
   the trajectory's duration.
@@ -34,8 +35,8 @@ Definitions (the choices are stated so the numbers can be reproduced):
   trial is not recognised (:func:`recognition_time`). The *censored* recognition time counts
   an unrecognised trial at its end (its duration, fraction 1): :func:`censored_recognition_time`;
   the summaries report its mean with the recognised rate beside it.
-- *convergence point*: the time (and fraction) of the first update after which the argmax
-  stays on the true goal to the end; NaN when the final answer is wrong.
+- *convergence point*: the time (and fraction) of the first update after which the answer
+  stays the true goal to the end; NaN when the final answer is wrong (or a tie).
 - *accuracy against the fraction seen*: at each fraction f, the posterior after the last
   update with time <= f * duration; before any update it is the prior (uniform). A tie at the
   maximum is no answer and scores 0, so an uninformed uniform posterior scores 0, not the

@@ -39,6 +39,7 @@ def test_one_vs_rest_accuracy_equals_relation_to_top1(n_goals):
     rng = np.random.default_rng(n_goals)
     y = rng.integers(0, n_goals, 200)
     p = np.where(rng.random(200) < 0.8, y, rng.integers(0, n_goals, 200))
+    p = np.where(rng.random(200) < 0.1, M.NO_ANSWER, p)  # some ties too
     top1 = M.top1_accuracy(y, p)
     assert M.one_vs_rest_accuracy(y, p, n_goals) == pytest.approx(M.paper_acc_from_top1(top1, n_goals))
     assert M.top1_from_paper_acc(M.paper_acc_from_top1(top1, n_goals), n_goals) == pytest.approx(top1)
@@ -165,8 +166,8 @@ def test_a_final_tie_is_wrong_in_every_label_metric():
     assert M.no_answer_counts(y, p, 2).tolist() == [1, 0]
     prec, rec, f1 = M.macro_prf(y, p, 2)
     assert prec == 1.0 and rec == pytest.approx((0.5 + 1.0) / 2)
-    # one false negative (goal 0), no false positive: goal 0's binary accuracy 3/4, goal 1's 1
-    assert M.one_vs_rest_accuracy(y, p, 2) == pytest.approx((0.75 + 1.0) / 2)
+    # the paper's acc counts the tie as a wrong answer (one FN, one FP): the relation holds
+    assert M.one_vs_rest_accuracy(y, p, 2) == pytest.approx(M.paper_acc_from_top1(0.75, 2)) == 0.75
     with pytest.raises(ValueError, match="y_true holds a label outside 0..1"):
         M.confusion_matrix([M.NO_ANSWER], [0], 2)
 

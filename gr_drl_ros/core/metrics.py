@@ -24,8 +24,8 @@ Definitions (the choices are stated so the numbers can be reproduced):
 - *one-vs-rest accuracy* (the paper's "acc"): the binary accuracy (TP + TN) / N of each
   goal's one-vs-rest problem, averaged over goals. Every wrong single-label prediction is
   one false negative (its true goal) and one false positive (the predicted goal), so
-  ``acc = 1 - 2 (1 - top1) / G`` exactly when every trial has an answer
-  (:func:`paper_acc_from_top1`; a tie costs one error instead of two).
+  ``acc = 1 - 2 (1 - top1) / G`` exactly (:func:`paper_acc_from_top1`); a trial with no
+  answer is counted as one false negative and one false positive, like a wrong answer.
 - *recognised*: the answer is the true goal at the last update and has been at least at
   the last three consecutive observer updates (a trial whose answer later turns wrong, or
   ends wrong, is not recognised).
@@ -143,7 +143,12 @@ def macro_prf(y_true: Sequence[int], y_pred: Sequence[int], n_goals: int) -> tup
 
 
 def one_vs_rest_accuracy(y_true: Sequence[int], y_pred: Sequence[int], n_goals: int) -> float:
-    """The paper's "acc": binary accuracy (TP+TN)/N of each goal's one-vs-rest problem, averaged."""
+    """The paper's "acc": binary accuracy (TP+TN)/N of each goal's one-vs-rest problem, averaged.
+
+    A trial with no answer costs what a wrong answer costs: the false negative of its true
+    goal and one false positive (of no particular goal: only the total enters the mean), so
+    ``acc = 1 - 2 (1 - top1) / G`` holds for every set of predictions.
+    """
     c = confusion_matrix(y_true, y_pred, n_goals)
     none = no_answer_counts(y_true, y_pred, n_goals)
     n = c.sum() + none.sum()
@@ -152,8 +157,8 @@ def one_vs_rest_accuracy(y_true: Sequence[int], y_pred: Sequence[int], n_goals: 
     tp = np.diag(c)
     fp = c.sum(0) - tp
     fn = c.sum(1) + none - tp
-    tn = n - tp - fp - fn
-    return float(np.mean((tp + tn) / n))
+    # mean over goals of (TP + TN) / N = 1 - (all FP + all FN) / (G N)
+    return float(1.0 - (fp.sum() + fn.sum() + none.sum()) / (n_goals * n))
 
 
 def paper_acc_from_top1(top1: float, n_goals: int) -> float:

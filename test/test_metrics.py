@@ -110,6 +110,11 @@ def test_censored_recognition_time_counts_unrecognised_trials_at_their_end():
     assert s["recognition_fraction"]["mean"] == pytest.approx((0.5 + 1.0 + 0.3) / 3)
     assert s["recognised"] == [True, False, True]
     assert s["recognition_times"] == [2.0, None, 3.0]
+    # a final tie lands in the confusion matrix's last column (no answer), and is wrong
+    tie = M.Trace([0.0, 1.0], np.array([[0.8, 0.1, 0.1], [0.45, 0.45, 0.1]]), 0, 2.0)
+    s = M.summarise(traces + [tie])
+    assert s["confusion"] == [[2, 1, 0, 1], [0, 0, 0, 0], [0, 0, 0, 0]]
+    assert s["top1"] == pytest.approx(2 / 4)
 
 
 def test_headline_accuracy_at_25_50_75_and_online_accuracy():

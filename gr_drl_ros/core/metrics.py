@@ -345,7 +345,8 @@ def summarise(traces: Sequence[Trace], fractions: Sequence[float] = FRACTIONS,
 
     Returns:
         A JSON-ready dict: ``n``, ``top1``, ``acc_ovr`` (the paper's acc), ``precision``,
-        ``recall``, ``f1`` (macro), ``confusion``, ``no_answer`` (final ties per true goal),
+        ``recall``, ``f1`` (macro), ``confusion`` (G rows of true goals by G + 1 columns: the
+        predicted goals, then the trials that ended in a tie, with no answer),
         ``recognition_time_s`` / ``recognition_fraction`` (censored: ``mean``, ``median``,
         ``std`` over every trial with the unrecognised ones at their end, ``rate`` the
         recognised fraction, ``mean_recognised`` over the recognised trials only),
@@ -378,8 +379,7 @@ def summarise(traces: Sequence[Trace], fractions: Sequence[float] = FRACTIONS,
         "top1": top1_accuracy(y, pred),
         "acc_ovr": one_vs_rest_accuracy(y, pred, G),
         "precision": prec, "recall": rec, "f1": f1,
-        "confusion": confusion_matrix(y, pred, G).tolist(),
-        "no_answer": no_answer_counts(y, pred, G).tolist(),
+        "confusion": np.column_stack([confusion_matrix(y, pred, G), no_answer_counts(y, pred, G)]).tolist(),
         "recognition_time_s": _censored_stats(cens[:, 0], recognised),
         "recognition_fraction": _censored_stats(cens[:, 1], recognised),
         "recognised_rate": float(recognised.mean()),

@@ -244,3 +244,33 @@ def test_report_command_prints_success_rates(tmp_path, capsys):
     assert len(row) == 1 and row[0].count("1.00 (0/0)") == 2, out
     with pytest.raises(SystemExit):
         A.main(["--report", "--agent", "planner:fast=1"])
+
+
+def test_planner_replans_round_what_the_laser_shows_on_its_path():
+    """An obstacle the map does not have (a returned beam cluster on the path ahead) makes
+    the planner replan a path that keeps clear of it."""
+    from sim_bridge.world import World
+
+    w = World(parse_world(OPEN), seed=0)
+    try:
+        w.reset(start=(-3.0, -3.0, math.pi / 4), goal=w.cfg.goals[0])
+        agent = A.make_agent("planner:replan_period=0")
+        agent.reset(w, w.cfg.goals[0])
+        pose = w.pose
+        clear = np.full(len(w.beam_angles), np.inf)
+        agent.act(pose, clear, (0.0, 0.0))
+        old = agent.follower.path.copy()
+        assert agent.follower.replans == 0
+        # a wall of returns 0.8 m straight ahead, 1 m wide, across the planned path
+        d, half = 0.8, 0.5
+        ang = np.asarray(w.beam_angles)
+        ranges = np.where(np.abs(d * np.tan(ang)) < half, d / np.cos(ang), np.inf)
+        ranges[np.abs(ang) >= math.pi / 2 - 1e-6] = np.inf
+        agent.act(pose, ranges, (0.0, 0.0))
+        assert agent.follower.replans == 1
+        new = agent.follower.path
+        pts = C.laser_points(pose, ranges, ang, w.cfg.laser.range_max)
+        gap = lambda path: np.hypot(path[:, None, 0] - pts[:, 0], path[:, None, 1] - pts[:, 1]).min()  # noqa: E731
+        assert gap(old) < 0.1 and gap(new) > agent.params.inflation - 0.05
+    finally:
+        w.close()

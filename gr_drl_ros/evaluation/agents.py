@@ -669,7 +669,7 @@ _W: dict = {}
 
 
 def _report_job(job: tuple) -> tuple:
-    spec, self_model, world_name, i, seed, max_steps = job
+    spec, self_model, world_name, i, trials, seed, max_steps = job
     from sim_bridge.world import World
     from sim_bridge.world_config import load_world
 
@@ -681,7 +681,7 @@ def _report_job(job: tuple) -> tuple:
         _W[("agent", spec)] = make_agent(spec, self_model)
     world, agent = _W[("world", world_name)], _W[("agent", spec)]
     goals = world.cfg.goals
-    goal = goals[int(balanced_goals(i + 1, len(goals), seed)[i])] if goals else None
+    goal = goals[int(balanced_goals(trials, len(goals), seed)[i])] if goals else None
     r = run_trial(agent, world, goal, seed + i, max_steps)
     return spec, world_name, EVENTS[r["event"]], len(r["pose"]) * world.cfg.dt
 
@@ -691,12 +691,14 @@ def success_report(specs: Sequence[str], worlds: Sequence[str], trials: int, see
                    progress=None) -> dict:
     """Each agent's own outcome counts on each world: ``{spec: {world: {event: count, ...,
     "mean_duration_s": ...}}}``. Trial i of a world uses seed ``seed + i`` and the i-th goal
-    of a balanced shuffle, the same for every agent."""
+    of the balanced shuffle :func:`gr_drl_ros.evaluation.trajectories.balanced_goals`
+    (``trials`` goals, seeded by ``seed``), as :func:`~gr_drl_ros.evaluation.trajectories.generate`
+    draws them, the same for every agent."""
     import multiprocessing as mp
 
     for s in specs:  # fail on a bad spec before starting anything
         parse_agent_spec(s, self_model or "x")
-    jobs = [(s, self_model, w, i, seed, max_steps) for s in specs for w in worlds for i in range(trials)]
+    jobs = [(s, self_model, w, i, trials, seed, max_steps) for s in specs for w in worlds for i in range(trials)]
     out: dict = {s: {w: {"goal": 0, "collision": 0, "timeout": 0, "durations": []} for w in worlds} for s in specs}
     if workers > 1:
         from gr_drl_ros.evaluation.trajectories import init_worker

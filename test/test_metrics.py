@@ -39,6 +39,7 @@ def test_one_vs_rest_accuracy_equals_relation_to_top1(n_goals):
     rng = np.random.default_rng(n_goals)
     y = rng.integers(0, n_goals, 200)
     p = np.where(rng.random(200) < 0.8, y, rng.integers(0, n_goals, 200))
+    p = np.where(rng.random(200) < 0.1, M.NO_ANSWER, p)  # some ties too
     top1 = M.top1_accuracy(y, p)
     assert M.one_vs_rest_accuracy(y, p, n_goals) == pytest.approx(M.paper_acc_from_top1(top1, n_goals))
     assert M.top1_from_paper_acc(M.paper_acc_from_top1(top1, n_goals), n_goals) == pytest.approx(top1)
@@ -109,6 +110,11 @@ def test_censored_recognition_time_counts_unrecognised_trials_at_their_end():
     assert s["recognition_fraction"]["mean"] == pytest.approx((0.5 + 1.0 + 0.3) / 3)
     assert s["recognised"] == [True, False, True]
     assert s["recognition_times"] == [2.0, None, 3.0]
+    # a final tie lands in the confusion matrix's last column (no answer), and is wrong
+    tie = M.Trace([0.0, 1.0], np.array([[0.8, 0.1, 0.1], [0.45, 0.45, 0.1]]), 0, 2.0)
+    s = M.summarise(traces + [tie])
+    assert s["confusion"] == [[2, 1, 0, 1], [0, 0, 0, 0], [0, 0, 0, 0]]
+    assert s["top1"] == pytest.approx(2 / 4)
 
 
 def test_headline_accuracy_at_25_50_75_and_online_accuracy():
@@ -165,8 +171,8 @@ def test_a_final_tie_is_wrong_in_every_label_metric():
     assert M.no_answer_counts(y, p, 2).tolist() == [1, 0]
     prec, rec, f1 = M.macro_prf(y, p, 2)
     assert prec == 1.0 and rec == pytest.approx((0.5 + 1.0) / 2)
-    # one false negative (goal 0), no false positive: goal 0's binary accuracy 3/4, goal 1's 1
-    assert M.one_vs_rest_accuracy(y, p, 2) == pytest.approx((0.75 + 1.0) / 2)
+    # the paper's acc counts the tie as a wrong answer (one FN, one FP): the relation holds
+    assert M.one_vs_rest_accuracy(y, p, 2) == pytest.approx(M.paper_acc_from_top1(0.75, 2)) == 0.75
     with pytest.raises(ValueError, match="y_true holds a label outside 0..1"):
         M.confusion_matrix([M.NO_ANSWER], [0], 2)
 

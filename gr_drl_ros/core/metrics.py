@@ -3,7 +3,8 @@
 Everything here is pure numpy over plain arrays, so the offline sweep, the bag evaluator and
 the tests use the same definitions. Two kinds of input:
 
-- **labels**: ``y_true`` and ``y_pred``, integer goal indices in ``0..G-1`` (one per trial);
+- **labels**: ``y_true`` and ``y_pred``, integer goal indices in ``0..G-1`` (one per trial;
+  ``y_pred`` may also be :data:`NO_ANSWER`);
 - **a trace** of one trial: the times of the observer's updates (seconds of sim time since
   the trajectory began), the posterior after each update ``(K, G)``, the true goal index and
   the trajectory's duration.
@@ -23,8 +24,8 @@ Definitions (the choices are stated so the numbers can be reproduced):
 - *one-vs-rest accuracy* (the paper's "acc"): the binary accuracy (TP + TN) / N of each
   goal's one-vs-rest problem, averaged over goals. Every wrong single-label prediction is
   one false negative (its true goal) and one false positive (the predicted goal), so
-  ``acc = 1 - 2 (1 - top1) / G`` exactly when every trial has an answer
-  (:func:`paper_acc_from_top1`; a tie costs one error instead of two).
+  ``acc = 1 - 2 (1 - top1) / G`` exactly (:func:`paper_acc_from_top1`); a trial with no
+  answer is counted as one false negative and one false positive, like a wrong answer.
 - *recognised*: the answer is the true goal at the last update and has been at least at
   the last three consecutive observer updates (a trial whose answer later turns wrong, or
   ends wrong, is not recognised).
@@ -34,8 +35,8 @@ Definitions (the choices are stated so the numbers can be reproduced):
   trial is not recognised (:func:`recognition_time`). The *censored* recognition time counts
   an unrecognised trial at its end (its duration, fraction 1): :func:`censored_recognition_time`;
   the summaries report its mean with the recognised rate beside it.
-- *convergence point*: the time (and fraction) of the first update after which the argmax
-  stays on the true goal to the end; NaN when the final answer is wrong.
+- *convergence point*: the time (and fraction) of the first update after which the answer
+  stays the true goal to the end; NaN when the final answer is wrong (or a tie).
 - *accuracy against the fraction seen*: at each fraction f, the posterior after the last
   update with time <= f * duration; before any update it is the prior (uniform). A tie at the
   maximum is no answer and scores 0, so an uninformed uniform posterior scores 0, not the
@@ -142,7 +143,12 @@ def macro_prf(y_true: Sequence[int], y_pred: Sequence[int], n_goals: int) -> tup
 
 
 def one_vs_rest_accuracy(y_true: Sequence[int], y_pred: Sequence[int], n_goals: int) -> float:
-    """The paper's "acc": binary accuracy (TP+TN)/N of each goal's one-vs-rest problem, averaged."""
+    """The paper's "acc": binary accuracy (TP+TN)/N of each goal's one-vs-rest problem, averaged.
+
+    A trial with no answer costs what a wrong answer costs: the false negative of its true
+    goal and one false positive (of no particular goal: only the total enters the mean), so
+    ``acc = 1 - 2 (1 - top1) / G`` holds for every set of predictions.
+    """
     c = confusion_matrix(y_true, y_pred, n_goals)
     none = no_answer_counts(y_true, y_pred, n_goals)
     n = c.sum() + none.sum()
@@ -151,8 +157,8 @@ def one_vs_rest_accuracy(y_true: Sequence[int], y_pred: Sequence[int], n_goals: 
     tp = np.diag(c)
     fp = c.sum(0) - tp
     fn = c.sum(1) + none - tp
-    tn = n - tp - fp - fn
-    return float(np.mean((tp + tn) / n))
+    # mean over goals of (TP + TN) / N = 1 - (all FP + all FN) / (G N)
+    return float(1.0 - (fp.sum() + fn.sum() + none.sum()) / (n_goals * n))
 
 
 def paper_acc_from_top1(top1: float, n_goals: int) -> float:
@@ -339,7 +345,8 @@ def summarise(traces: Sequence[Trace], fractions: Sequence[float] = FRACTIONS,
 
     Returns:
         A JSON-ready dict: ``n``, ``top1``, ``acc_ovr`` (the paper's acc), ``precision``,
-        ``recall``, ``f1`` (macro), ``confusion``, ``no_answer`` (final ties per true goal),
+        ``recall``, ``f1`` (macro), ``confusion`` (G rows of true goals by G + 1 columns: the
+        predicted goals, then the trials that ended in a tie, with no answer),
         ``recognition_time_s`` / ``recognition_fraction`` (censored: ``mean``, ``median``,
         ``std`` over every trial with the unrecognised ones at their end, ``rate`` the
         recognised fraction, ``mean_recognised`` over the recognised trials only),
@@ -372,8 +379,7 @@ def summarise(traces: Sequence[Trace], fractions: Sequence[float] = FRACTIONS,
         "top1": top1_accuracy(y, pred),
         "acc_ovr": one_vs_rest_accuracy(y, pred, G),
         "precision": prec, "recall": rec, "f1": f1,
-        "confusion": confusion_matrix(y, pred, G).tolist(),
-        "no_answer": no_answer_counts(y, pred, G).tolist(),
+        "confusion": np.column_stack([confusion_matrix(y, pred, G), no_answer_counts(y, pred, G)]).tolist(),
         "recognition_time_s": _censored_stats(cens[:, 0], recognised),
         "recognition_fraction": _censored_stats(cens[:, 1], recognised),
         "recognised_rate": float(recognised.mean()),

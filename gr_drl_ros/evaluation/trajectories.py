@@ -1,20 +1,21 @@
 """Trajectories of the observed agent for offline evaluation: roll the navigator policy out in
-the :class:`sim_bridge.world.World` (no ROS graph), record what an observer would receive,
+the :class:`sim_bridge.world.World` (no ROS graph), or any other observed agent of
+:mod:`gr_drl_ros.evaluation.agents`, record what an observer would receive,
 and cache the result so every evaluation condition reuses the same trials.
 
 Trial ``i`` of a set is fully determined by ``seed0 + i``: the world is reseeded with it,
 the start is drawn from the world's start region and the true goal is taken from a
 balanced, seeded shuffle of the goal set (each goal equally often, up to rounding). The
-navigator acts exactly as ``navigator_node`` does: the actor on the state built from the
-clean scan, pose and previous command for the true goal. A trial ends at the goal
+default agent, the navigator policy, acts exactly as ``navigator_node`` does: the actor on the
+state built from the clean scan, pose and previous command for the true goal. A trial ends at the goal
 (distance < ``goal_tolerance``), on a collision, or at ``max_steps``.
 
 Per step ``k`` (time ``k * dt`` from the trial's start) we store the observation the agent
 acted on: pose (x, y, yaw), the raw laser ranges (inf = no return), the previous command
 (v, omega) and the command it sent (SI units), plus the positions of moving obstacles (for
 plots). Steps of all trials are concatenated; ``offsets[i]:offsets[i+1]`` are trial i's.
-The cache is a compressed ``.npz`` keyed by the world file, the goal set, the model file's
-contents, the trial count, seeds and step cap. Rollouts use every core through
+The cache is a compressed ``.npz`` keyed by the world file, the goal set, the agent (for the
+navigator policy: the model file's contents), the trial count, seeds and step cap. Rollouts use every core through
 :mod:`multiprocessing`. No rclpy.
 """
 
@@ -31,6 +32,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
+from gr_drl_ros.evaluation.agents import Agent, PolicyAgent, file_digest
 from sim_bridge.world_config import Goal, WorldConfig
 
 log = logging.getLogger(__name__)
@@ -110,7 +112,7 @@ def balanced_goals(n_trials: int, n_goals: int, seed: int) -> np.ndarray:
 
 # ---- rollouts (one worker per core) ---------------------------------------------------------
 
-_W: dict = {}
+_WORLDS: dict = {}
 
 
 def init_worker(threads: int = 1) -> None:
@@ -120,31 +122,26 @@ def init_worker(threads: int = 1) -> None:
     torch.set_num_threads(threads)
 
 
-def _policy(model_path: str):
-    from gr_drl_ros.core.td3 import load_policy
-
-    key = ("policy", model_path)
-    if key not in _W:
-        _W[key] = load_policy(model_path)
-    return _W[key]
-
-
 def _world(cfg: WorldConfig):
     from sim_bridge.world import World
 
-    key = ("world", cfg.name, cfg.source, repr(cfg))
-    if key not in _W:
-        _W[key] = World(cfg, seed=0)
-    return _W[key]
+    key = (cfg.name, cfg.source, repr(cfg))
+    if key not in _WORLDS:
+        _WORLDS[key] = World(cfg, seed=0)
+    return _WORLDS[key]
 
 
-def rollout(world, policy, goal: Goal, seed: int, max_steps: int) -> dict:
-    """Drive one trial with the navigator core (:class:`gr_drl_ros.core.navigator.Navigator`, the
-    deterministic actor, as ``navigator_node`` drives) and record it.
+def as_agent(agent: Agent | str | os.PathLike) -> Agent:
+    """An agent as given, or the :class:`PolicyAgent` of a checkpoint path."""
+    return PolicyAgent(str(agent)) if isinstance(agent, (str, os.PathLike)) else agent
+
+
+def rollout(world, agent: Agent, goal: Goal, seed: int, max_steps: int) -> dict:
+    """Drive one trial with an agent and record it.
 
     Args:
         world: a :class:`sim_bridge.world.World` (reset here).
-        policy: a :class:`gr_drl_ros.core.td3.Policy`.
+        agent: the observed agent (:mod:`gr_drl_ros.evaluation.agents`).
         goal: the true goal.
         seed: reseeds the world (start position, moving obstacles).
         max_steps: step cap.
@@ -153,59 +150,60 @@ def rollout(world, policy, goal: Goal, seed: int, max_steps: int) -> dict:
         step, the final zero command at the goal excluded) and ``event`` (an index into
         :data:`EVENTS`).
     """
-    from gr_drl_ros.core.navigator import Navigator, NavGoal
-
     cfg = world.cfg
     world.reset(goal=goal, seed=seed)
-    nav = Navigator(policy, cfg.goal_tolerance, NavGoal(goal.name, goal.x, goal.y))
-    M = cfg.moving.count
+    driver = agent.drive(world, goal)
+    n_moving = cfg.moving.count
     poses, scans, prevs, cmds, moving = [], [], [], [], []
-    event = 3
+    event = EVENTS.index("timeout")
     for _ in range(max_steps):
         scan = world.scan()
         pose = world.pose
-        prev = nav.prev_cmd
-        cmd = nav.step(pose, scan)
+        prev = driver.prev_cmd
+        cmd = driver.step(pose, scan)
         if cmd.reached:
-            event = 1
+            event = EVENTS.index("goal")
             break
-        mv = np.full((M, 2), np.nan)
-        mv[:len(world.moving_xy)] = world.moving_xy
+        obstacles = np.full((n_moving, 2), np.nan)
+        obstacles[:len(world.moving_xy)] = world.moving_xy
         poses.append(pose), scans.append(scan.astype(np.float32)), prevs.append(prev)
-        cmds.append((cmd.v, cmd.omega)), moving.append(mv)
+        cmds.append((cmd.v, cmd.omega)), moving.append(obstacles)
         if world.step(cmd.v, cmd.omega).collided:
-            event = 2
+            event = EVENTS.index("collision")
             break
     return {"pose": np.asarray(poses).reshape(-1, 3), "ranges": np.asarray(scans).reshape(len(poses), -1),
             "prev_cmd": np.asarray(prevs).reshape(-1, 2), "cmd": np.asarray(cmds).reshape(-1, 2),
-            "moving": np.asarray(moving, dtype=float).reshape(len(poses), M, 2), "event": event}
+            "moving": np.asarray(moving, dtype=float).reshape(len(poses), n_moving, 2), "event": event}
 
 
-def _rollout_job(job: tuple) -> tuple[int, dict]:
-    cfg, model_path, i, goal, seed, max_steps = job
-    return i, rollout(_world(cfg), _policy(model_path), goal, seed, max_steps)
+@dataclass(frozen=True)
+class RolloutJob:
+    """One trial for a rollout worker."""
+
+    world: WorldConfig
+    agent: Agent
+    index: int  #: the trial's index in its set
+    goal: Goal  #: its true goal
+    seed: int
+    max_steps: int
 
 
-def _file_digest(path: str | os.PathLike) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+def _rollout_job(job: RolloutJob) -> tuple[int, dict]:
+    return job.index, rollout(_world(job.world), job.agent, job.goal, job.seed, job.max_steps)
 
 
-def cache_key(world_cfg: WorldConfig, goals: Sequence[Goal], model_path: str, n_trials: int,
+def cache_key(world_cfg: WorldConfig, goals: Sequence[Goal], agent: Agent | str, n_trials: int,
               seed0: int, max_steps: int) -> str:
-    """A short hash of everything a trajectory set depends on."""
+    """A short hash of everything a trajectory set depends on (``agent``: an agent or a checkpoint path)."""
     src = world_cfg.source
-    world_digest = _file_digest(src) if os.path.isfile(src) else repr(world_cfg)
+    world_digest = file_digest(src) if os.path.isfile(src) else repr(world_cfg)
     blob = json.dumps({"v": CACHE_VERSION, "world": world_digest, "name": world_cfg.name,
-                       "goals": [(g.name, g.x, g.y) for g in goals], "model": _file_digest(model_path),
+                       "goals": [(g.name, g.x, g.y) for g in goals], **as_agent(agent).identity(),
                        "n": n_trials, "seed0": seed0, "max_steps": max_steps}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def generate(world_cfg: WorldConfig, goals: Sequence[Goal], model_path: str, n_trials: int,
+def generate(world_cfg: WorldConfig, goals: Sequence[Goal], agent: Agent | str, n_trials: int,
              seed0: int = 0, max_steps: int = 500, workers: Optional[int] = None,
              progress: Optional[Callable[[int], None]] = None, pool=None) -> TrajectorySet:
     """Roll out ``n_trials`` trials (see the module docstring).
@@ -213,7 +211,8 @@ def generate(world_cfg: WorldConfig, goals: Sequence[Goal], model_path: str, n_t
     Args:
         world_cfg: the world.
         goals: the candidate goals; the true goal of each trial is one of them.
-        model_path: the navigator's checkpoint.
+        agent: the observed agent (:mod:`gr_drl_ros.evaluation.agents`), or the checkpoint of
+            the navigator policy that drives (a :class:`PolicyAgent`).
         n_trials: number of trials.
         seed0: trial i uses seed ``seed0 + i``.
         max_steps: step cap per trial.
@@ -227,8 +226,9 @@ def generate(world_cfg: WorldConfig, goals: Sequence[Goal], model_path: str, n_t
     if not goals:
         raise ValueError("the goal set is empty")
     goals = list(goals)
-    idx = balanced_goals(n_trials, len(goals), seed0)
-    jobs = [(world_cfg, str(model_path), i, goals[int(idx[i])], seed0 + i, max_steps) for i in range(n_trials)]
+    agent = as_agent(agent)
+    true_goals = balanced_goals(n_trials, len(goals), seed0)
+    jobs = [RolloutJob(world_cfg, agent, i, goals[int(true_goals[i])], seed0 + i, max_steps) for i in range(n_trials)]
     workers = max(1, min(workers or os.cpu_count() or 1, n_trials))
     results: dict[int, dict] = {}
     if pool is not None:
@@ -248,24 +248,23 @@ def generate(world_cfg: WorldConfig, goals: Sequence[Goal], model_path: str, n_t
         if pool is None and workers > 1:
             own.close()
             own.join()
-    rs = [results[i] for i in range(n_trials)]
-    lengths = np.array([len(r["pose"]) for r in rs])
+    rollouts = [results[i] for i in range(n_trials)]
+    lengths = np.array([len(r["pose"]) for r in rollouts])
     offsets = np.concatenate([[0], np.cumsum(lengths)])
     t = np.concatenate([np.arange(n) * world_cfg.dt for n in lengths])
-    meta = {"model": str(model_path), "model_sha256": _file_digest(model_path),
-            "world_source": world_cfg.source, "n_trials": n_trials, "seed0": seed0,
+    meta = {**agent.describe(), "world_source": world_cfg.source, "n_trials": n_trials, "seed0": seed0,
             "max_steps": max_steps, "cache_version": CACHE_VERSION}
     return TrajectorySet(
         world=world_cfg.name, goal_names=[g.name for g in goals],
         goals=np.array([(g.x, g.y) for g in goals], dtype=float), dt=world_cfg.dt,
-        seeds=np.arange(seed0, seed0 + n_trials), true_goal=idx,
-        event=np.array([r["event"] for r in rs], dtype=int), offsets=offsets, t=t,
-        pose=np.concatenate([r["pose"] for r in rs]), ranges=np.concatenate([r["ranges"] for r in rs]),
-        prev_cmd=np.concatenate([r["prev_cmd"] for r in rs]), cmd=np.concatenate([r["cmd"] for r in rs]),
-        moving=np.concatenate([r["moving"] for r in rs]), meta=meta)
+        seeds=np.arange(seed0, seed0 + n_trials), true_goal=true_goals,
+        event=np.array([r["event"] for r in rollouts], dtype=int), offsets=offsets, t=t,
+        pose=np.concatenate([r["pose"] for r in rollouts]), ranges=np.concatenate([r["ranges"] for r in rollouts]),
+        prev_cmd=np.concatenate([r["prev_cmd"] for r in rollouts]), cmd=np.concatenate([r["cmd"] for r in rollouts]),
+        moving=np.concatenate([r["moving"] for r in rollouts]), meta=meta)
 
 
-def load_or_generate(world_cfg: WorldConfig, goals: Sequence[Goal], model_path: str, n_trials: int,
+def load_or_generate(world_cfg: WorldConfig, goals: Sequence[Goal], agent: Agent | str, n_trials: int,
                      cache_dir: Path, seed0: int = 0, max_steps: int = 500,
                      workers: Optional[int] = None,
                      progress: Optional[Callable[[int], None]] = None,
@@ -275,13 +274,13 @@ def load_or_generate(world_cfg: WorldConfig, goals: Sequence[Goal], model_path: 
     Returns:
         (trajectories, cache path, whether it came from the cache).
     """
-    key = cache_key(world_cfg, goals, model_path, n_trials, seed0, max_steps)
+    key = cache_key(world_cfg, goals, agent, n_trials, seed0, max_steps)
     path = Path(cache_dir) / f"traj_{world_cfg.name}_{n_trials}_{key}.npz"
     if path.is_file():
         try:
             return TrajectorySet.load(path), path, True
         except (OSError, ValueError, KeyError) as e:
             log.warning("trajectory cache %s unreadable (%s); regenerating", path, e)
-    ts = generate(world_cfg, goals, model_path, n_trials, seed0, max_steps, workers, progress, pool)
+    ts = generate(world_cfg, goals, agent, n_trials, seed0, max_steps, workers, progress, pool)
     ts.save(path)
     return ts, path, False

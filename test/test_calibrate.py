@@ -33,14 +33,14 @@ def _run(*args: str) -> subprocess.CompletedProcess:
 def test_a_recogniser_right_everywhere_gets_the_largest_temperature_within_tolerance():
     # the true goal (0) ahead by 20 score units at every point: the loss only falls with T
     scores = np.tile([0.0, -20.0, -20.0], (10, 1))
-    fit = calibrate.fit_temperature([(scores, 0)], GRID, tolerance=0.01)
+    fit = calibrate.fit_to_points([(scores, 0)], GRID, tolerance=0.01)
     losses = {T: ll for T, ll, _ in fit["grid"]}
     assert fit["lowest"][0] == GRID[0]
     assert losses[fit["temperature"]] <= fit["lowest"][1] + 0.01
     larger = [T for T in GRID if T > fit["temperature"]]
     assert larger and all(losses[T] > fit["lowest"][1] + 0.01 for T in larger)
     # tolerance 0: the lowest loss itself (ties, here exact zeros, go to the largest temperature)
-    tight = calibrate.fit_temperature([(scores, 0)], GRID, tolerance=0.0)
+    tight = calibrate.fit_to_points([(scores, 0)], GRID, tolerance=0.0)
     assert losses[tight["temperature"]] == fit["lowest"][1] < fit["log_loss"]
     assert all(losses[T] > fit["lowest"][1] for T in GRID if T > tight["temperature"])
 
@@ -48,7 +48,7 @@ def test_a_recogniser_right_everywhere_gets_the_largest_temperature_within_toler
 def test_a_recogniser_that_is_wrong_gets_a_hot_posterior():
     # half the points favour the wrong goal by 10: a sharp posterior is punished there
     right, wrong = np.tile([0.0, -10.0], (5, 1)), np.tile([-10.0, 0.0], (5, 1))
-    fit = calibrate.fit_temperature([(right, 0), (wrong, 0)], GRID, tolerance=0.0)
+    fit = calibrate.fit_to_points([(right, 0), (wrong, 0)], GRID, tolerance=0.0)
     assert fit["temperature"] == GRID[-1]  # the loss falls towards log 2 as the posterior flattens
     assert fit["log_loss"] == pytest.approx(np.log(2), abs=1e-3) and fit["n"] == 10
 

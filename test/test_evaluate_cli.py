@@ -6,7 +6,6 @@ import json
 import math
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +42,8 @@ def test_small_sweep_writes_tables_json_and_plots_and_reuses_trajectories(tiny_m
     doc = json.loads((out / "sweep.json").read_text())
     assert doc["command"].startswith("evaluate sweep --trials 3")
     assert set(doc["worlds"]) == {"test_map", "test_map_dynamic"}
+    assert doc["worlds"]["test_map"]["source"] == "sim_bridge/worlds/test_map.yaml"
+    assert doc["worlds"]["test_map"]["navigation"]["cache"].startswith(str(cache))  # outside: as given
     assert {w["label"] for w in doc["worlds"].values()} == {"static", "dynamic"}
     for world in ("test_map", "test_map_dynamic"):
         assert list(doc["results"][world]) == ["sampling-100", "gaussian-10db-50"]
@@ -114,7 +115,8 @@ def test_another_agent_drives_the_trials(tiny_model, tmp_path):
              "--cache", str(tmp_path / "cache"), "--max-steps", "40", "--workers", "1", "--no-plots")
     assert r.returncode == 0, r.stderr[-3000:]
     doc = json.loads((out / "sweep.json").read_text())
-    assert doc["model"]["path"] == str(tiny_model) and doc["agent_model"]["path"] == str(shipped)
+    # a file inside the checkout is named relative to it, one outside as it was given
+    assert doc["model"]["path"] == str(tiny_model) and doc["agent_model"]["path"] == "models/gr_drl_td3.pt"
     assert doc["agent_model"]["sha256"] != doc["model"]["sha256"]
     cached = sorted((tmp_path / "cache").glob("*.npz"))
     assert len(cached) == 2  # the sweep's and the tuning trials: the agent drove both
@@ -123,7 +125,9 @@ def test_another_agent_drives_the_trials(tiny_model, tmp_path):
             assert json.loads(str(z["meta"]))["model_sha256"] == doc["agent_model"]["sha256"]
     assert doc["temperature_tuning"]["driven_by"] == "agent"
     assert doc["recognizers"]["likelihood"]["score_floor"] == 5.0
-    assert "The observed agent is another model" in (out / "tables.md").read_text()
+    tables = (out / "tables.md").read_text()
+    assert "The observed agent is another model: `models/gr_drl_td3.pt`" in tables
+    assert str(ROOT) not in tables and str(ROOT) not in (out / "sweep.json").read_text()
 
 
 @pytest.mark.parametrize("args,needle", [
@@ -159,6 +163,56 @@ def test_bag_subcommand_dispatches_to_the_bag_evaluator(tmp_path):
     assert r.stderr.startswith("evaluate bag:") and "no_such_bag" in r.stderr
     h = _run("bag", "--help", timeout=300)
     assert h.returncode == 0 and "--measure" in h.stdout
+
+
+def test_display_path_is_relative_inside_the_checkout_and_as_given_outside(tmp_path, monkeypatch):
+    from gr_drl_ros.evaluation.sweep import display_path
+
+    assert display_path(ROOT / "models" / "gr_drl_td3.pt") == "models/gr_drl_td3.pt"
+    assert display_path(str(tmp_path / "m.pt")) == str(tmp_path / "m.pt")
+    monkeypatch.chdir(ROOT / "docs")
+    assert display_path("../models/gr_drl_td3.pt") == "models/gr_drl_td3.pt"
+    assert display_path("../../elsewhere/m.pt") == "../../elsewhere/m.pt"
+
+
+class _StraightAgent:
+    """A hand-made agent: drives straight at 0.2 m/s and says it arrived after five steps."""
+
+    def __init__(self):
+        self.prev_cmd = (0.0, 0.0)
+        self.steps = 0
+
+    def drive(self, world, goal):
+        return _StraightAgent()
+
+    def step(self, pose, ranges):
+        from gr_drl_ros.core.navigator import NavCommand
+
+        self.steps += 1
+        if self.steps > 5:
+            return NavCommand(0.0, 0.0, True, 0.0)
+        self.prev_cmd = (0.2, 0.0)
+        return NavCommand(0.2, 0.0, False, 1.0)
+
+    def identity(self):
+        return {"agent": "straight"}
+
+    def describe(self):
+        return {"agent": "straight"}
+
+
+def test_any_agent_drives_the_trials(tmp_path):
+    from gr_drl_ros.evaluation.trajectories import generate, load_or_generate
+    from sim_bridge.world_config import load_world
+
+    cfg = load_world("test_map")
+    ts = generate(cfg, cfg.goals, _StraightAgent(), 2, seed0=3, max_steps=30, workers=1)
+    assert ts.event_counts()["goal"] == 2 and ts.meta["agent"] == "straight"
+    tr = ts.trial(0)
+    assert len(tr["t"]) == 5 and np.allclose(tr["cmd"], [0.2, 0.0])
+    assert np.allclose(tr["prev_cmd"][0], 0.0) and np.allclose(tr["prev_cmd"][1:], tr["cmd"][:-1])
+    _, path, _ = load_or_generate(cfg, cfg.goals, _StraightAgent(), 2, tmp_path, seed0=3, max_steps=30, workers=1)
+    assert path.is_file()
 
 
 def test_trajectories_are_seeded_balanced_and_cached(tiny_model, tmp_path):

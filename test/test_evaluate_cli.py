@@ -127,7 +127,9 @@ def test_another_agent_drives_the_trials(tiny_model, tmp_path):
     assert doc["recognizers"]["likelihood"]["score_floor"] == 5.0
     tables = (out / "tables.md").read_text()
     assert "The observed agent is another model: `models/gr_drl_td3.pt`" in tables
-    assert str(ROOT) not in tables and str(ROOT) not in (out / "sweep.json").read_text()
+    # only the command line, as typed, names the checkout's absolute path
+    assert str(ROOT) not in tables.replace(doc["command"], "")
+    assert str(ROOT) not in json.dumps({k: v for k, v in doc.items() if k != "command"})
 
 
 @pytest.mark.parametrize("args,needle", [

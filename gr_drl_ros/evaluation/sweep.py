@@ -248,7 +248,8 @@ def tune_temperatures(pool, setups: Sequence[WorldSetup], recognizers: Sequence[
     jobs = [TuningJob(s, standard[name][1], 1000 + standard[name][0], tuple(recognizers))
             for s in setups for name in TUNE_CONDITIONS]
     totals = {r: GridLoss.zeros(len(T_GRID[r])) for r in recognizers}
-    for result in _imap(pool, run_tuning_job, jobs):
+    # summed in job order, not in the order the workers finish: a float sum depends on its order
+    for result in (pool.imap(run_tuning_job, jobs) if pool is not None else map(run_tuning_job, jobs)):
         for r in recognizers:
             totals[r] = totals[r] + result[r]
         if progress:

@@ -174,25 +174,28 @@ def test_agents_module_imports_without_rclpy():
 
 
 def test_trajectories_generate_drives_with_any_agent():
-    """The sweep's hook: ``generate(..., agent=SPEC)``; ``self`` gives exactly the
-    navigator's own rollouts, another agent other trajectories in the same arrays."""
+    """The sweep's rollouts take any agent: ``self`` of the zoo gives exactly the navigator's
+    own rollouts, another agent other trajectories in the same arrays and another cache key."""
     from gr_drl_ros.evaluation import trajectories as T
+    from gr_drl_ros.evaluation.agents import ZooAgent
     from sim_bridge.world_config import load_world
 
     cfg = load_world("test_map")
     nav = T.generate(cfg, cfg.goals, DEFAULT_MODEL, 2, seed0=5, max_steps=60, workers=1)
-    own = T.generate(cfg, cfg.goals, DEFAULT_MODEL, 2, seed0=5, max_steps=60, workers=1, agent="self")
+    own = T.generate(cfg, cfg.goals, ZooAgent("self", DEFAULT_MODEL), 2, seed0=5, max_steps=60, workers=1)
     for f in ("pose", "ranges", "prev_cmd", "cmd", "offsets", "true_goal", "event"):
         np.testing.assert_array_equal(getattr(nav, f), getattr(own, f), err_msg=f)
-    plan = T.generate(cfg, cfg.goals, DEFAULT_MODEL, 2, seed0=5, max_steps=60, workers=1, agent="planner")
+    plan = T.generate(cfg, cfg.goals, ZooAgent("planner"), 2, seed0=5, max_steps=60, workers=1)
     assert plan.meta["agent"] == "planner" and "agent" not in nav.meta
     np.testing.assert_array_equal(plan.true_goal, nav.true_goal)
     np.testing.assert_array_equal(plan.pose[0], nav.pose[0])  # same seeded start
     assert not np.array_equal(plan.cmd[:60], nav.cmd[:60])
-    keys = {T.cache_key(cfg, cfg.goals, DEFAULT_MODEL, 2, 5, 60, a) for a in (None, "self", "planner", "planner:speed=0.3")}
+    keys = {T.cache_key(cfg, cfg.goals, a, 2, 5, 60)
+            for a in (DEFAULT_MODEL, ZooAgent("self", DEFAULT_MODEL), ZooAgent("planner"),
+                      ZooAgent("planner:speed=0.3"))}
     assert len(keys) == 4
     with pytest.raises(ValueError, match="unknown agent"):
-        T.generate(cfg, cfg.goals, DEFAULT_MODEL, 2, agent="astar", workers=1)
+        ZooAgent("astar").identity()
 
 
 def _deviation(r, ref) -> float:

@@ -55,7 +55,7 @@ import numpy as np
 
 from gr_drl_ros.evaluation.costmap import (CostMap, ahead_distance, geodesic_field, grid_path, laser_points,
                                           sample_field, world_map, wrap_angles)
-from gr_drl_ros.evaluation.trajectories import EVENTS  # how a trial ended: the stored codes
+from gr_drl_ros.evaluation.drivers import EVENTS, file_digest, rollout
 from sim_bridge.world_config import Goal
 
 log = logging.getLogger(__name__)
@@ -64,8 +64,8 @@ log = logging.getLogger(__name__)
 # ---- agents -----------------------------------------------------------------------------------
 
 
-class Agent(Protocol):
-    """What every agent of the zoo offers."""
+class Controller(Protocol):
+    """What every agent of the zoo offers: a controller that drives one trial at a time."""
 
     name: str
 
@@ -90,7 +90,7 @@ class PolicyParams:
     seed: int = 0  #: unused (the actor is deterministic); kept so every agent has a seed
 
 
-class PolicyAgent:
+class TD3Agent:
     """``self`` and ``td3:PATH``: a trained actor, exactly as ``navigator_node`` drives."""
 
     def __init__(self, params: PolicyParams, name: str = "td3"):
@@ -515,8 +515,8 @@ class TeleopAgent:
 # ---- specs --------------------------------------------------------------------------------------
 
 AGENTS: dict[str, tuple[type, Any]] = {
-    "self": (PolicyAgent, PolicyParams),
-    "td3": (PolicyAgent, PolicyParams),
+    "self": (TD3Agent, PolicyParams),
+    "td3": (TD3Agent, PolicyParams),
     "planner": (PlannerAgent, PlannerParams),
     "dwa": (DWAAgent, DWAParams),
     "teleop": (TeleopAgent, TeleopParams),
@@ -538,6 +538,8 @@ class AgentSpec:
                 if getattr(self.params, f.name) != getattr(default, f.name)]
         if self.kind == "td3":
             return f"td3:{self.params.path}"
+        if self.kind == "self":  # its path is the recogniser's model, said elsewhere
+            return "self"
         return self.kind + (":" + ",".join(diff) if diff else "")
 
 
@@ -598,58 +600,102 @@ def parse_agent_spec(spec: str, self_model: str = "") -> AgentSpec:
     return AgentSpec(kind, cls(**kw))
 
 
-def make_agent(spec: str | AgentSpec, self_model: str = "") -> Agent:
+def make_agent(spec: str | AgentSpec, self_model: str = "") -> Controller:
     """Build an agent from a spec string (see :func:`parse_agent_spec`) or a parsed spec."""
     s = parse_agent_spec(spec, self_model) if isinstance(spec, str) else spec
     cls = AGENTS[s.kind][0]
-    if cls is PolicyAgent:
-        return PolicyAgent(s.params, s.kind)
+    if cls is TD3Agent:
+        return TD3Agent(s.params, s.kind)
     return cls(s.params)
 
 
 # ---- trials -------------------------------------------------------------------------------------
 
 
-def run_trial(agent: Agent, world, goal: Optional[Goal], seed: int, max_steps: int = 500) -> dict:
-    """Drive one trial: reset the world (seeded) and the agent, then observe, act and step
-    until the goal (distance below the world's ``goal_tolerance``), a collision or
-    ``max_steps``. With ``goal`` None the world draws one (a training world's random goal).
+def run_trial(agent: Controller, world, goal: Optional[Goal], seed: int, max_steps: int = 500) -> dict:
+    """Drive one trial with a controller (:func:`gr_drl_ros.evaluation.drivers.rollout`, the
+    loop every trial of the evaluation runs): the goal is reached below the world's
+    ``goal_tolerance``; with ``goal`` None the world draws one (a training world's random goal).
 
     Returns:
-        The arrays :func:`gr_drl_ros.evaluation.trajectories.rollout` returns: ``pose``,
-        ``ranges`` (float32), ``prev_cmd``, ``cmd``, ``moving`` (one row per control step, the
-        step at which the goal is reached excluded) and ``event`` (an index into
+        ``pose``, ``ranges`` (float32), ``prev_cmd``, ``cmd``, ``moving`` (one row per control
+        step, the step at which the goal is reached excluded) and ``event`` (an index into
         :data:`EVENTS`).
     """
-    cfg = world.cfg
-    world.reset(goal=goal, seed=seed)
-    goal = world.goal
-    agent.reset(world, goal, seed=seed)
-    M = cfg.moving.count
-    poses, scans, prevs, cmds, moving = [], [], [], [], []
-    prev = (0.0, 0.0)
-    event = 3
-    for _ in range(max_steps):
-        pose = world.pose
-        if math.hypot(goal.x - pose[0], goal.y - pose[1]) < cfg.goal_tolerance:
-            event = 1
-            break
-        scan = world.scan()
-        v, omega = world.clamp_command(*agent.act(pose, scan, prev))
-        mv = np.full((M, 2), np.nan)
-        mv[:len(world.moving_xy)] = world.moving_xy
-        poses.append(pose), scans.append(scan.astype(np.float32)), prevs.append(prev)
-        cmds.append((v, omega)), moving.append(mv)
-        prev = (v, omega)
-        if world.step(v, omega).collided:
-            event = 2
-            break
-    n = len(poses)
-    return {"pose": np.asarray(poses, dtype=float).reshape(-1, 3),
-            "ranges": np.asarray(scans).reshape(n, -1),
-            "prev_cmd": np.asarray(prevs, dtype=float).reshape(-1, 2),
-            "cmd": np.asarray(cmds, dtype=float).reshape(-1, 2),
-            "moving": np.asarray(moving, dtype=float).reshape(n, M, 2), "event": event}
+    return rollout(world, _Given(agent), goal, seed, max_steps)
+
+
+@dataclass(frozen=True)
+class _Step:
+    v: float
+    omega: float
+    reached: bool
+
+
+class _ControllerDriver:
+    """A zoo controller as a :class:`gr_drl_ros.evaluation.drivers.Driver`: the goal is
+    reached below the world's tolerance; commands are clamped as the simulator clamps them."""
+
+    def __init__(self, controller: Controller, world, goal: Goal):
+        self.controller, self.world, self.goal = controller, world, goal
+        self.prev_cmd = (0.0, 0.0)
+
+    def step(self, pose: Sequence[float], ranges: np.ndarray) -> _Step:
+        if math.hypot(self.goal.x - pose[0], self.goal.y - pose[1]) < self.world.cfg.goal_tolerance:
+            return _Step(0.0, 0.0, True)
+        v, omega = self.world.clamp_command(*self.controller.act(pose, ranges, self.prev_cmd))
+        self.prev_cmd = (v, omega)
+        return _Step(v, omega, False)
+
+
+class _Given:
+    """One controller instance as an agent of the rollout (used by :func:`run_trial`)."""
+
+    def __init__(self, controller: Controller):
+        self.controller = controller
+
+    def drive(self, world, goal: Goal, seed: int) -> _ControllerDriver:
+        self.controller.reset(world, goal, seed=seed)
+        return _ControllerDriver(self.controller, world, goal)
+
+
+_CONTROLLERS: dict = {}
+
+
+@dataclass(frozen=True)
+class ZooAgent:
+    """An agent of the zoo by its spec (``planner:speed=0.4``), as the sweep's rollout workers
+    get it (:class:`gr_drl_ros.evaluation.drivers.Agent`: small, picklable, part of the cache
+    key through :meth:`identity`).
+
+    Attributes:
+        spec: ``NAME[:key=value,...]`` (see :func:`parse_agent_spec`).
+        self_model: the recogniser's checkpoint, which ``self`` drives with.
+    """
+
+    spec: str
+    self_model: str = ""
+
+    def parsed(self) -> "AgentSpec":
+        return parse_agent_spec(self.spec, self.self_model)
+
+    def drive(self, world, goal: Goal, seed: int) -> _ControllerDriver:
+        key = (self.spec, self.self_model)
+        if key not in _CONTROLLERS:
+            _CONTROLLERS[key] = make_agent(self.spec, self.self_model)
+        return _Given(_CONTROLLERS[key]).drive(world, goal, seed)
+
+    def identity(self) -> dict:
+        s = self.parsed()
+        out = {"agent": [s.kind, repr(s.params)]}
+        if s.kind in ("self", "td3"):
+            from gr_drl_ros.paths import resolve
+
+            out["agent_model"] = file_digest(resolve(s.params.path))
+        return out
+
+    def describe(self) -> dict:
+        return {"agent": self.parsed().label}
 
 
 # ---- the success report ---------------------------------------------------------------------------

@@ -278,3 +278,14 @@ def test_bad_construction():
         Bookkeeper(SPEC, 0, "joy")
     with pytest.raises(ValueError, match="must be >= 0"):
         Bookkeeper(SPEC, -1)
+
+
+def test_after_time_goes_back_a_command_waits_for_the_scan_of_its_new_stamp():
+    """Scans from before a restart are newer than the new stamps: they do not count as the
+    scan stream having reached the command's step."""
+    log = Log()
+    for k in range(3):
+        feed(log, step_events(k, "osc", t_ns=100 * NS_PER_S + k * 100 * MS))
+    feed(log, step_events(3, "ocs", t_ns=0))  # the command before its scan, just after a restart
+    assert log.stamps[-1] == 0 and float(log.out[-1][1].ranges[0]) == ranges(3)[0]
+    assert log.skips == [] and len(log.restarts) == 1

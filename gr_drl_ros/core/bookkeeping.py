@@ -12,8 +12,9 @@ the stamp of the latest odometry received before it (the state it answers). Its 
 the odometry with the latest stamp <= tau, the scan with the latest stamp <= tau, the previous
 command (clamped to the model's limits; (0, 0) at the start and after a restart) and the command;
 the observation time is the odometry's stamp. The observation waits until the scan stream (and,
-for a stamped command, the odometry stream) has reached tau, i.e. a message with a stamp >= tau
-has arrived, so that a command arriving before the scan of its own step (a fast controller)
+for a stamped command, the odometry stream) has reached tau: its latest message has a stamp
+>= tau (if that message came before the command, at most the reorder tolerance newer: much
+newer data is from before a restart), so that a command arriving before the scan of its own step (a fast controller)
 is paired with that scan whatever the arrival order; it is settled without waiting for more
 when the next odometry arrives (unstamped) or when :data:`MAX_PENDING` observations wait.
 
@@ -128,7 +129,8 @@ class Bookkeeper:
         self._v_max, self._w_max, self._beams = float(spec.v_max), float(spec.omega_max), int(spec.beams)
         self._odoms: deque = deque(maxlen=HISTORY)  # (stamp_ns, pose, twist)
         self._scans: deque = deque(maxlen=HISTORY)  # (stamp_ns, ranges)
-        self._pending: deque = deque()  # (tau_ns, odom or None, prev_cmd, cmd)
+        self._pending: deque = deque()  # (tau_ns, odom or None, prev_cmd, cmd, (n_scans, n_odoms) then)
+        self._n_scans = self._n_odoms = 0  # messages so far, to tell what arrived after a command
         self._known: Optional[np.ndarray] = None
         self._known_ids: Optional[list] = None
         self._goals: Optional[tuple] = None  # the goal set in force (goals, ids)
@@ -159,6 +161,7 @@ class Bookkeeper:
             self._settle(force_unstamped=True)
         odom = (stamp, pose, twist)
         self._odoms.append(odom)
+        self._n_odoms += 1
         if self.action_source == "odom_twist":
             self._odom_twist(odom)
         elif self._pending:
@@ -167,6 +170,7 @@ class Bookkeeper:
     def scan(self, stamp: int, ranges: np.ndarray) -> None:
         """One laser scan: ``ranges`` (beams,) in metres, inf = no return."""
         self._scans.append((stamp, ranges))
+        self._n_scans += 1
         if self._pending:
             self._settle()
 
@@ -183,9 +187,13 @@ class Bookkeeper:
                 self.on_skip("waiting", "cmd_vel before any odometry: waiting for odom before recognising")
                 return
             odom = self._odoms[-1]
-            self._pending.append((odom[0], odom, prev, cmd))
+            scans = self._scans
+            if not self._pending and scans and scans[-1][0] == odom[0]:  # the usual step: all here
+                self._give(odom[0], odom[1], scans[-1][1], prev, cmd)
+                return
+            self._pending.append((odom[0], odom, prev, cmd, (self._n_scans, self._n_odoms)))
         else:
-            self._pending.append((stamp, None, prev, cmd))
+            self._pending.append((stamp, None, prev, cmd, (self._n_scans, self._n_odoms)))
         self._settle()
 
     def goal_set(self, goals: np.ndarray, ids: Optional[Sequence[str]] = None) -> Optional[tuple]:
@@ -235,12 +243,12 @@ class Bookkeeper:
         and always the oldest beyond :data:`MAX_PENDING`, with what has arrived."""
         pending = self._pending
         while pending:
-            tau, odom, prev, cmd = pending[0]
+            tau, odom, prev, cmd, seen = pending[0]
             if odom is not None:
-                ready = force_unstamped or bool(self._scans) and self._scans[-1][0] >= tau
+                ready = force_unstamped or self._reached(self._scans, self._n_scans, seen[0], tau)
             else:
-                ready = bool(self._scans) and self._scans[-1][0] >= tau and self._odoms[-1][0] >= tau \
-                    if self._odoms else False
+                ready = self._reached(self._scans, self._n_scans, seen[0], tau) and \
+                    self._reached(self._odoms, self._n_odoms, seen[1], tau)
             if not (ready or force_oldest or len(pending) > MAX_PENDING):
                 return
             force_oldest = False
@@ -256,6 +264,15 @@ class Bookkeeper:
                 self.on_skip("noscan", f"no scan at or before t={ns_to_s(tau):.3f} s yet; skipping")
                 continue
             self._give(odom[0], odom[1], scan[1], prev, cmd)
+
+    def _reached(self, history: deque, n_now: int, n_then: int, tau: int) -> bool:
+        """Whether a stream has reached time ``tau``: its latest stamp is at or just after it
+        (within the reorder tolerance: much newer data is from before a restart), or a message
+        at or after ``tau`` arrived since the command did."""
+        if not history:
+            return False
+        s = history[-1][0]
+        return s >= tau and (s - tau <= self._tol or n_now > n_then)
 
     def _odom_twist(self, odom: tuple) -> None:
         prev = self._prev_odom
@@ -306,12 +323,11 @@ class Bookkeeper:
 
     def _looks_valid(self, pose, ranges, prev, cmd) -> bool:
         """A fast sufficient test for :meth:`Observation.validate` (called when this fails,
-        for its verdict and its message)."""
-        isf = math.isfinite
+        for its verdict and its message): NaN and inf survive a sum (an overflow only sends
+        a good observation the slow way)."""
         try:
-            return (len(pose) == 3 and isf(pose[0]) and isf(pose[1]) and isf(pose[2])
-                    and len(prev) == 2 and isf(prev[0]) and isf(prev[1])
-                    and len(cmd) == 2 and isf(cmd[0]) and isf(cmd[1])
+            return (len(pose) == 3 and len(prev) == 2 and len(cmd) == 2
+                    and math.isfinite(pose[0] + pose[1] + pose[2] + prev[0] + prev[1] + cmd[0] + cmd[1])
                     and getattr(ranges, "ndim", 0) == 1 and len(ranges) == self._beams)
         except TypeError:
             return False

@@ -344,6 +344,43 @@ def test_live_parameters_are_validated_and_take_effect(ros, model_path):
     assert node.alive()
 
 
+def test_parameter_requests_that_broke_the_node_are_refused_or_harmless(ros, model_path):
+    """Unsetting ``prior`` through the parameter services (rclpy undeclares a dynamically typed
+    parameter set to NOT_SET, after which every later request failed) is refused, by set and by
+    set-atomically; prior weights that are huge but finite (their sum overflowed: NaN
+    posteriors) give the posterior of the same prior normalised."""
+    node = start_node(ros, model_path)
+    obs = Observer(ros)
+    assert obs.connected(), node.output()
+    client = AsyncParameterClient(obs.node, "recognizer_node")
+    assert client.wait_for_services(timeout_sec=30.0)
+
+    def done(fut):
+        assert obs.spin_until(fut.done, 15)
+        return fut.result()
+
+    unset = [Parameter("prior", Parameter.Type.NOT_SET)]
+    r = done(client.set_parameters(unset)).results[0]
+    assert not r.successful and "cannot be unset" in r.reason, r.reason
+    r = done(client.set_parameters_atomically(unset)).result
+    assert not r.successful and "cannot be unset" in r.reason, r.reason
+    r = done(client.set_parameters([Parameter("temperature", value=2.0)])).results[0]
+    assert r.successful, r.reason  # later requests still work
+    names = done(client.list_parameters(["prior"], 1)).result.names
+    assert "prior" in names
+    huge = [1e308, 1e308, 1.0, 1.0, 1.0]
+    r = done(client.set_parameters([Parameter("prior", value=huge)])).results[0]
+    assert r.successful, r.reason
+    model = NodeModel(load_policy(model_path), TEST_GOALS, TEST_IDS,
+                      RecognizerConfig(temperature=2.0, prior=(1.0, 1.0, 1e-308, 1e-308, 1e-308)))
+    for t, pose, ranges, cmd in stream(3, seed=8):
+        post = model.step(t, pose, ranges, cmd)
+        est = lockstep(obs, t, pose, ranges, cmd)
+        assert np.all(np.isfinite(est.position)), list(est.position)
+        check(est, post, TEST_IDS, t)
+    assert node.alive() and "Traceback" not in node.output()
+
+
 def test_odom_twist_action_source(ros, model_path):
     """The action is the twist of odometry k, taken in the state of odometry k - 1."""
     node = start_node(ros, model_path, "action_source:=odom_twist")

@@ -48,8 +48,9 @@ from geometry_msgs.msg import PoseArray, PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import ParameterNotDeclaredException, ParameterUninitializedException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState, LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -82,6 +83,17 @@ def default_goals() -> tuple[list[float], list[str]]:
 
 def _tolerance_ns(cfg: RecognizerConfig) -> int:
     return int(round(cfg.reorder_tolerance_s * NS_PER_S))
+
+
+def _scaled_prior(prior) -> tuple:
+    """Prior weights divided by the largest, so that their sum cannot overflow (huge but finite
+    weights would otherwise normalise to 0 and give NaN posteriors); the normalised prior is
+    unchanged. Non-positive or non-finite weights are left for RecognizerConfig to refuse."""
+    p = [float(x) for x in prior]
+    top = max(p)
+    if not (math.isfinite(top) and top > 0.0 and all(math.isfinite(x) and x > 0.0 for x in p)):
+        return tuple(p)
+    return tuple(x / top for x in p)
 
 
 def _kind(problem) -> str:
@@ -244,7 +256,7 @@ class RecognizerNode(Node):
             return overrides[name]
         try:
             return self.get_parameter(name).value
-        except ParameterUninitializedException:
+        except (ParameterUninitializedException, ParameterNotDeclaredException):
             return None
 
     def _read(self, overrides: Optional[dict] = None) -> RecognizerParams:
@@ -276,7 +288,7 @@ class RecognizerNode(Node):
                 isinstance(x, (int, float)) and not isinstance(x, bool) for x in prior):
             raise ValueError(f"prior must be a list of positive numbers (one per goal), got {prior!r}")
         rec_kw = {n: v(n) for n in _REC_FIELDS}
-        rec_kw["prior"] = tuple(float(x) for x in prior) if prior else None
+        rec_kw["prior"] = _scaled_prior(prior) if prior else None
         rec_kw = {k: (float(x) if isinstance(x, (int, float)) and k not in ("prior", "scan_median_window") else x) for k, x in rec_kw.items()}
         try:
             rcfg = RecognizerConfig(**rec_kw)
@@ -296,6 +308,12 @@ class RecognizerNode(Node):
                                 publish_markers=bool(v("publish_markers")))
 
     def _validate(self, params) -> SetParametersResult:
+        # rclpy undeclares a dynamically typed parameter (``prior``) set to NOT_SET; the node
+        # reads every parameter, so it must stay declared
+        unset = [q.name for q in params if q.type_ == Parameter.Type.NOT_SET]
+        if unset:
+            return SetParametersResult(successful=False, reason=f"parameter '{unset[0]}' cannot be unset "
+                                       "(undeclared); give it a value (prior: [] for uniform)")
         try:
             p = self._read({q.name: q.value for q in params})
             n_goals = len(p.goals) // 2 if any(q.name == "goals" for q in params) or self.rec is None \

@@ -381,6 +381,36 @@ def test_parameter_requests_that_broke_the_node_are_refused_or_harmless(ros, mod
     assert node.alive() and "Traceback" not in node.output()
 
 
+def test_goal_set_size_is_bounded(ros, model_path):
+    """A goal set above ``max_goals`` is refused before anything of its size is built (100,000
+    poses made the node allocate a G x G matrix and die, and die again on every restart: the
+    topic is latched); the old set stays. A large accepted set costs linear work per update
+    and markers for only the most likely goals."""
+    node = start_node(ros, model_path, "max_goals:=500")
+    obs = Observer(ros)
+    assert obs.connected(), node.output()
+    rng = np.random.default_rng(4)
+    obs.send_goals(rng.uniform(-50, 50, (100_000, 2)))
+    assert obs.spin_until(lambda: "100000 goals, more than max_goals=500" in node.output(), 60), \
+        node.output()[-2000:]
+    steps = list(stream(4, seed=12))
+    est = lockstep(obs, *steps[0])
+    assert node.alive() and list(est.name) == TEST_IDS
+    big = rng.uniform(-50, 50, (400, 2))
+    obs.send_goals(big)
+    assert obs.spin_until(lambda: "400 candidate goals from topic" in node.output(), 60), node.output()[-2000:]
+    obs.markers.clear()
+    est = lockstep(obs, *steps[1])
+    assert len(est.name) == 400 and abs(sum(est.position) - 1.0) < 1e-9
+    assert obs.spin_until(lambda: bool(obs.markers), 10)
+    m = obs.markers[-1].markers
+    assert m[0].action == m[0].DELETEALL and len(m) == 1 + 2 * 50
+    shown = sorted({k.id for k in m[1:]})
+    top = sorted(np.argsort(-np.asarray(est.position), kind="stable")[:50].tolist())
+    assert shown == top  # the 50 most likely goals
+    assert node.alive() and "Traceback" not in node.output()
+
+
 def test_odom_twist_action_source(ros, model_path):
     """The action is the twist of odometry k, taken in the state of odometry k - 1."""
     node = start_node(ros, model_path, "action_source:=odom_twist")

@@ -188,11 +188,15 @@ def check_goals(goals, goal_ids: Optional[Sequence[str]] = None) -> tuple[np.nda
         raise ValueError(f"{len(ids)} goal ids for {len(g)} goals")
     if len(set(ids)) != len(ids):
         raise ValueError(f"goal ids {ids} contain duplicates")
-    d = np.hypot(g[:, None, 0] - g[None, :, 0], g[:, None, 1] - g[None, :, 1])
-    np.fill_diagonal(d, np.inf)
-    if np.min(d) < 1e-6:
-        i, j = np.unravel_index(np.argmin(d), d.shape)
-        raise ValueError(f"candidate goals {ids[i]} and {ids[j]} are at the same position {tuple(g[i].tolist())}")
+    if len(g) > 1:  # nearest neighbours by a k-d tree: memory linear in G (no G x G matrix)
+        from scipy.spatial import cKDTree
+
+        d, nn = cKDTree(g).query(g, k=2)
+        i = int(np.argmin(d[:, 1]))
+        if d[i, 1] < 1e-6:
+            other = int(nn[i, 1]) if int(nn[i, 1]) != i else int(nn[i, 0])  # ties list either first
+            i, j = sorted((i, other))
+            raise ValueError(f"candidate goals {ids[i]} and {ids[j]} are at the same position {tuple(g[i].tolist())}")
     return g, ids
 
 

@@ -68,6 +68,10 @@ from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 WARN_S = 2.0
 #: seconds between two notes that noisy scans are being median-filtered
 DENOISE_NOTE_S = 30.0
+#: default of the ``max_goals`` parameter
+DEFAULT_MAX_GOALS = 1000
+#: markers are drawn for at most this many goals (the most likely), so their cost is bounded
+MAX_MARKER_GOALS = 50
 
 
 def default_goals() -> tuple[list[float], list[str]]:
@@ -114,6 +118,7 @@ class RecognizerParams:
     recognizer: RecognizerConfig
     filter: FilterConfig
     publish_markers: bool
+    max_goals: int
 
 
 _REC_FIELDS = ("measure", "temperature", "prior", "forgetting", "sigma", "critic_head", "reorder_tolerance_s",
@@ -230,7 +235,11 @@ class RecognizerNode(Node):
         self.declare_parameter("noise_channels", list(fc.channels), d(f"channels that get noise: {', '.join(CHANNELS)}"))
         self.declare_parameter("outage_steps", fc.outage_steps,
                                d("mean outage length in observations (failure mode)", lo=1.0, hi=1e6))
-        self.declare_parameter("publish_markers", True, d("publish goal_estimate/markers"))
+        self.declare_parameter("publish_markers", True, d(f"publish goal_estimate/markers (for the "
+                                                          f"{MAX_MARKER_GOALS} most likely goals)"))
+        self.declare_parameter("max_goals", DEFAULT_MAX_GOALS,
+                               d("largest candidate goal set accepted (parameter or topic); larger sets are "
+                                 "refused with a warning", lo=1, hi=1_000_000, integer=True))
 
     def _warn(self, key: str, text, every_s: float = WARN_S, info: bool = False) -> None:
         """A warning (or ``info``) throttled per kind of problem (``key``) to one per
@@ -270,6 +279,11 @@ class RecognizerNode(Node):
         src = str(v("action_source"))
         if src not in ACTION_SOURCES:
             raise ValueError(f"action_source '{src}' is not one of {', '.join(ACTION_SOURCES)}")
+        max_goals = v("max_goals")
+        if isinstance(max_goals, bool) or not isinstance(max_goals, int) or max_goals < 1:
+            raise ValueError(f"max_goals {max_goals!r} must be a positive integer")
+        if len(v("goals") or ()) > 2 * max_goals:
+            raise ValueError(f"goals has {len(v('goals')) // 2} goals, more than max_goals={max_goals}")
         goals = tuple(float(x) for x in (v("goals") or ()))
         ids = tuple(str(x) for x in (v("goal_ids") or ()))
         if len(goals) % 2:
@@ -305,7 +319,7 @@ class RecognizerNode(Node):
             raise ValueError(str(e)) from None
         return RecognizerParams(model=str(v("model")), action_source=src, frame_id=str(v("frame_id")),
                                 goals=goals, goal_ids=ids, recognizer=rcfg, filter=fcfg,
-                                publish_markers=bool(v("publish_markers")))
+                                publish_markers=bool(v("publish_markers")), max_goals=max_goals)
 
     def _validate(self, params) -> SetParametersResult:
         # rclpy undeclares a dynamically typed parameter (``prior``) set to NOT_SET; the node
@@ -371,6 +385,10 @@ class RecognizerNode(Node):
         self.book.set_known_goals(known, list(self.params.goal_ids) or None)
 
     def _on_goals(self, msg: PoseArray) -> None:
+        if len(msg.poses) > self.params.max_goals:  # refused before anything of its size is built
+            self._warn("goals max", f"candidate goals from topic '{qos.CANDIDATE_GOALS}' refused: "
+                                    f"{len(msg.poses)} goals, more than max_goals={self.params.max_goals}")
+            return
         g = np.array([[p.position.x, p.position.y] for p in msg.poses], dtype=np.float64).reshape(-1, 2)
         if msg.header.frame_id and msg.header.frame_id != self._frame:
             self._warn("frame", f"candidate goals in frame '{msg.header.frame_id}', odometry in "
@@ -456,15 +474,21 @@ class RecognizerNode(Node):
             self.marker_pub.publish(self._markers(msg.header, goals, rec.goal_ids, post))
 
     def _markers(self, header, goals: np.ndarray, ids: list, post: np.ndarray) -> MarkerArray:
+        """A sphere and a label for each of the :data:`MAX_MARKER_GOALS` most likely goals
+        (marker id = goal index; with more goals than that, every array starts by deleting
+        the previous markers, so goals that dropped out of the top disappear)."""
         arr = MarkerArray()
-        if self._markers_reset:
+        many = len(goals) > MAX_MARKER_GOALS
+        if self._markers_reset or many:
             clear = Marker()
             clear.header = header
             clear.action = Marker.DELETEALL
             arr.markers.append(clear)
             self._markers_reset = False
-        for i, ((x, y), name, p) in enumerate(zip(goals, ids, post)):
-            p = float(p)
+        shown = np.argsort(-post, kind="stable")[:MAX_MARKER_GOALS] if many else range(len(goals))
+        for i in shown:
+            i = int(i)
+            (x, y), name, p = goals[i], ids[i], float(post[i])
             s = Marker()
             s.header, s.ns, s.id, s.type, s.action = header, "goal_estimate", i, Marker.SPHERE, Marker.ADD
             s.pose.position.x, s.pose.position.y, s.pose.position.z = float(x), float(y), 0.2

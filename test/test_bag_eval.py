@@ -258,6 +258,40 @@ def test_commands_racing_their_scans_pair_as_in_step_order(tmp_path, small_model
         np.testing.assert_array_equal(a, b)
 
 
+def test_non_finite_message_fields_are_skipped_before_conversion(tmp_path, small_model):
+    """An odometry whose quaternion has an infinite component (it converts to a finite yaw) and a
+    scan whose range_max is NaN are skipped as messages, as recognizer_node skips them."""
+    from gr_drl_ros.core.recognizer import RecognizerConfig
+    from gr_drl_ros.core.td3 import load_policy
+
+    with bag_io.BagWriter(tmp_path / "b") as w:
+        for name, typ in (("/odom", "nav_msgs/msg/Odometry"), ("/scan", "sensor_msgs/msg/LaserScan"),
+                          ("/cmd_vel", "geometry_msgs/msg/Twist")):
+            w.add_topic(name, typ)
+        for k in range(6):
+            t, ns = 0.1 * k, 10**9 + k * 10**8
+            odom = _odom(t, -4.0 + 0.1 * k, 0.0, 0.0)
+            if k == 2:
+                from nav_msgs.msg import Odometry
+                from rclpy.serialization import deserialize_message, serialize_message
+
+                m = deserialize_message(odom, Odometry)
+                m.pose.pose.orientation.z = math.inf
+                odom = serialize_message(m)
+            w.write("/odom", ns, odom)
+            w.write("/scan", ns + 1, _scan(t, [3.0] * 180, rmax=math.nan if k == 4 else 7.0))
+            w.write("/cmd_vel", ns + 2, _twist(0.2, 0.0))
+    data = bag_eval.read_bag_data(tmp_path / "b")
+    assert data.odom_ok.tolist() == [True, True, False, True, True, True]
+    assert data.scan_ok.tolist() == [True, True, True, True, False, True]
+    goals, ids = bag_eval.node_goals(None, data)
+    ev = bag_eval.evaluate_data(data, load_policy(small_model), RecognizerConfig(), world_goals=goals, world_ids=ids)
+    # step 2's command answers step 1's odometry (a second observation for its stamp: skipped);
+    # step 4's command gets step 3's scan, as for a lost scan
+    assert ev.stamps.tolist() == [10**8 * k for k in (0, 1, 3, 4, 5)]
+    assert any("2 messages with a non-finite field skipped" in p for p in ev.problems), ev.problems
+
+
 def test_cli_writes_csv_and_plot(tmp_path, small_model):
     _drive_bag(tmp_path / "b", steps=30)
     out = subprocess.run([sys.executable, "-m", "gr_drl_ros.evaluation.bag", str(tmp_path / "b"), "--model",

@@ -91,13 +91,15 @@ class Observer:
                 return True
         return False
 
-    def send_state(self, t: float, pose, ranges, frame: str = "odom", twist=(0.0, 0.0), scan_first=False) -> None:
+    def send_state(self, t: float, pose, ranges, frame: str = "odom", twist=(0.0, 0.0), scan_first=False,
+                   quat=None, range_max: float = 7.0) -> None:
         o = Odometry()
         o.twist.twist.linear.x, o.twist.twist.angular.z = float(twist[0]), float(twist[1])
         sec_to_stamp(t, o.header.stamp)
         o.header.frame_id, o.child_frame_id = frame, "base_link"
         o.pose.pose.position.x, o.pose.pose.position.y = float(pose[0]), float(pose[1])
         q = yaw_to_quaternion(float(pose[2])) if math.isfinite(pose[2]) else (0.0, 0.0, math.nan, math.nan)
+        q = q if quat is None else quat
         (o.pose.pose.orientation.x, o.pose.pose.orientation.y, o.pose.pose.orientation.z,
          o.pose.pose.orientation.w) = q
         s = LaserScan()
@@ -105,7 +107,7 @@ class Observer:
         s.header.frame_id = "base_scan"
         s.angle_min, s.angle_max = -math.pi / 2, math.pi / 2
         s.angle_increment = math.pi / max(len(ranges) - 1, 1)
-        s.range_min, s.range_max = 0.1, 7.0
+        s.range_min, s.range_max = 0.1, range_max
         s.ranges = [float(r) for r in ranges]
         if scan_first:  # odom_twist pairs odometry k with the scan of step k - 1: send it first
             self.scan.publish(s)
@@ -160,11 +162,11 @@ def stream(n: int, seed: int = 0, t0: float = 0.0):
 
 
 def lockstep(obs: Observer, t, pose, ranges, cmd, expect_estimate: bool = True, timeout: float = 15.0,
-             node=None, warning: str = ""):
+             node=None, warning: str = "", **state):
     """Send one step; wait for its estimate, or (a rejected step) for the node's warning."""
     before = len(obs.est)
     seen = node.output().count(warning) if node is not None else 0
-    obs.send_state(t, pose, ranges)
+    obs.send_state(t, pose, ranges, **state)
     # the command must be paired with this step's odom and scan: let them arrive first
     obs.spin_until(lambda: False, 0.2)
     obs.send_cmd(*cmd)
@@ -226,18 +228,22 @@ def test_estimates_match_the_core_and_bad_inputs_do_not_kill_it(ros, model_path)
     assert max(spheres, key=lambda m: m.scale.x).id == b
 
     k = 5
-    bad_inputs = [  # (label, pose, ranges, text in the warning)
-        ("NaN pose", (math.nan, 0.0, 0.0), None, "pose=(nan, 0.0, 0.0) is not finite"),
-        ("Inf pose", (0.0, math.inf, 0.0), None, "pose=(0.0, inf, 0.0) is not finite"),
-        ("NaN yaw", (0.0, 0.0, math.nan), None, "nan) is not finite"),
-        ("90-beam scan", None, np.full(90, 3.0), "scan has 90 beams"),
-        ("empty scan", None, np.zeros(0), "scan has 0 beams"),
+    bad_inputs = [  # (label, pose, ranges, text in the warning, message fields)
+        # fields are checked on the message, before conversion: odometry (and its command) skipped
+        ("NaN pose", (math.nan, 0.0, 0.0), None, "pose.pose.position.x = nan is not finite", {}),
+        ("Inf pose", (0.0, math.inf, 0.0), None, "pose.pose.position.y = inf is not finite", {}),
+        ("NaN yaw", (0.0, 0.0, math.nan), None, "pose.pose.orientation.z = nan is not finite", {}),
+        # converted, this quaternion gives a finite yaw (3 pi / 4): it used to be scored
+        ("Inf quaternion", None, None, "pose.pose.orientation.z = inf is not finite",
+         {"quat": (0.0, 0.0, math.inf, 1.0)}),
+        ("90-beam scan", None, np.full(90, 3.0), "scan has 90 beams", {}),
+        ("empty scan", None, np.zeros(0), "scan has 0 beams", {}),
     ]
-    for label, bpose, branges, text in bad_inputs:
+    for label, bpose, branges, text, fields in bad_inputs:
         t, pose, ranges, cmd = steps[k]
         bpose = pose if bpose is None else bpose
         branges = ranges if branges is None else branges
-        lockstep(obs, t, bpose, branges, cmd, expect_estimate=False, node=node, warning=text)
+        lockstep(obs, t, bpose, branges, cmd, expect_estimate=False, node=node, warning=text, **fields)
         model.step(t, bpose, branges, cmd, ok=False)  # skipped, but the command was seen
         good(k)  # the same stamp again, now with good data
         k += 1

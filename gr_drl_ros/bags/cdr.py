@@ -97,10 +97,20 @@ def decode_twist_stampeds(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarra
     return t, out
 
 
-def decode_odoms(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
-    """nav_msgs/Odometry -> (stamps (N,) integer ns, poses (N, 3) x, y, yaw)."""
+#: the fields of nav_msgs/Odometry and sensor_msgs/LaserScan that must be finite (checked on the
+#: message, before conversion: an infinite quaternion component can still give a finite yaw)
+ODOM_FINITE_FIELDS = ("pose.pose.position.x", "pose.pose.position.y", "pose.pose.position.z",
+                      "pose.pose.orientation.x", "pose.pose.orientation.y", "pose.pose.orientation.z",
+                      "pose.pose.orientation.w")
+SCAN_FINITE_FIELDS = ("range_min", "range_max")
+
+
+def decode_odoms(datas: Sequence[bytes], with_ok: bool = False):
+    """nav_msgs/Odometry -> (stamps (N,) integer ns, poses (N, 3) x, y, yaw), and with
+    ``with_ok`` (N,) whether every field of :data:`ODOM_FINITE_FIELDS` is finite."""
     n = len(datas)
     t, poses = np.empty(n, dtype=np.int64), np.empty((n, 3))
+    ok_fields = np.ones(n, bool)
     j = _Joined(datas, 20)
     fast = np.zeros(n, bool)
     if len(j.rows):
@@ -115,6 +125,7 @@ def decode_odoms(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
         t[rows] = j.stamps()[ok]
         poses[rows, 0], poses[rows, 1] = p[:, 0], p[:, 1]
         poses[rows, 2] = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        ok_fields[rows] = np.all(np.isfinite(p), axis=1)
         fast[rows] = True
     for i in np.flatnonzero(~fast):
         m = bag_io.deserialize(datas[i], "nav_msgs/msg/Odometry")
@@ -122,7 +133,9 @@ def decode_odoms(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
         t[i] = _stamp_of(m)
         poses[i] = (m.pose.pose.position.x, m.pose.pose.position.y,
                     math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z)))
-    return t, poses
+        pp = m.pose.pose.position
+        ok_fields[i] = all(math.isfinite(v) for v in (pp.x, pp.y, pp.z, q.x, q.y, q.z, q.w))
+    return (t, poses, ok_fields) if with_ok else (t, poses)
 
 
 def _no_return(r: np.ndarray, rmin, rmax) -> np.ndarray:
@@ -131,11 +144,13 @@ def _no_return(r: np.ndarray, rmin, rmax) -> np.ndarray:
     return np.where(~np.isfinite(r) | (r < rmin) | (r > rmax), np.inf, r)
 
 
-def decode_scans(datas: Sequence[bytes]) -> tuple[np.ndarray, list[np.ndarray]]:
+def decode_scans(datas: Sequence[bytes], with_ok: bool = False):
     """sensor_msgs/LaserScan -> (stamps (N,) integer ns, ranges per scan as float64, readings
-    outside [range_min, range_max] or non-finite as inf)."""
+    outside [range_min, range_max] or non-finite as inf), and with ``with_ok`` (N,) whether
+    ``range_min`` and ``range_max`` are finite."""
     n = len(datas)
     t = np.empty(n, dtype=np.int64)
+    ok_fields = np.ones(n, bool)
     ranges: list = [None] * n
     j = _Joined(datas, 20)
     if len(j.rows):
@@ -153,6 +168,7 @@ def decode_scans(datas: Sequence[bytes]) -> tuple[np.ndarray, list[np.ndarray]]:
             r = _no_return(r, hdr[:, 5:6], hdr[:, 6:7])
             rows = j.rows[sel]
             t[rows] = stamps[sel]
+            ok_fields[rows] = np.isfinite(hdr[:, 5]) & np.isfinite(hdr[:, 6])
             for k, i in enumerate(rows.tolist()):
                 ranges[i] = r[k]
     for i in range(n):
@@ -160,7 +176,8 @@ def decode_scans(datas: Sequence[bytes]) -> tuple[np.ndarray, list[np.ndarray]]:
             m = bag_io.deserialize(datas[i], "sensor_msgs/msg/LaserScan")
             ranges[i] = _no_return(np.asarray(m.ranges, dtype=np.float64), m.range_min, m.range_max)
             t[i] = _stamp_of(m)
-    return t, ranges
+            ok_fields[i] = math.isfinite(m.range_min) and math.isfinite(m.range_max)
+    return (t, ranges, ok_fields) if with_ok else (t, ranges)
 
 
 def decode_joint_state(data: bytes) -> tuple[int, list[str], np.ndarray]:

@@ -77,6 +77,10 @@ class BagData:
     true_goal_name: str
     estimates: list = field(default_factory=list)  #: recorded goal_estimate messages, decoded
     problems: list = field(default_factory=list)
+    #: (No,) / (Ns,) whether the fields that must be finite are (bags.cdr.ODOM_FINITE_FIELDS, ...);
+    #: None: all are. The node skips such a message before conversion, and so does the evaluation.
+    odom_ok: Optional[np.ndarray] = None
+    scan_ok: Optional[np.ndarray] = None
 
 
 def _topic(bag: bag_io.Bag, name: str, ns: str) -> str:
@@ -132,8 +136,8 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
             true_name = bag_io.deserialize(m.data, m.msgtype).data
         elif m.topic == names[GOAL_ESTIMATE]:
             est_msgs.append(m)
-    odom_ns, odom_poses = decode_odoms(streams[KIND_ODOM])
-    scan_ns, scans = decode_scans(streams[KIND_SCAN])
+    odom_ns, odom_poses, odom_ok = decode_odoms(streams[KIND_ODOM], with_ok=True)
+    scan_ns, scans, scan_ok = decode_scans(streams[KIND_SCAN], with_ok=True)
     if scans and len({len(r) for r in scans}) == 1:
         scans = np.stack(scans)  # one beam count (the usual bag): one array, indexed without a loop
     cmd_ns = None
@@ -144,7 +148,7 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
     return BagData(str(path), np.asarray(kinds, dtype=np.int8), np.asarray(index, dtype=np.int64),
                    odom_ns, odom_poses, scan_ns, scans, cmds.reshape(-1, 2), cmd_ns,
                    np.asarray(cmd_recv, dtype=np.int64), goal_sets, true_goal, true_name,
-                   decode_estimates(est_msgs), list(bag.problems))
+                   decode_estimates(est_msgs), list(bag.problems), odom_ok, scan_ok)
 
 
 def decode_estimates(msgs: list) -> list[dict]:
@@ -273,12 +277,21 @@ def run_bookkeeping(data: BagData, spec, rcfg, fcfg=None, world_goals: Optional[
     cmds = data.cmds.tolist()
     cmd_ns = None if data.cmd_ns is None else data.cmd_ns.tolist()
     scans = data.scans
+    odom_ok = [True] * len(odom_ns) if data.odom_ok is None else data.odom_ok.tolist()
+    scan_ok = [True] * len(scan_ns) if data.scan_ok is None else data.scan_ok.tolist()
     odometry, scan, command = book.odometry, book.scan, book.command
     for kind, i in zip(data.kinds.tolist(), data.index.tolist()):
         if kind == KIND_ODOM:
-            odometry(odom_ns[i], poses[i])
+            if odom_ok[i]:
+                odometry(odom_ns[i], poses[i])
+            else:
+                out.skip("field", f"{ODOM} at t={odom_ns[i] / NS_PER_S:.3f} s has a non-finite pose field; skipped")
         elif kind == KIND_SCAN:
-            scan(scan_ns[i], scans[i])
+            if scan_ok[i]:
+                scan(scan_ns[i], scans[i])
+            else:
+                out.skip("field", f"{SCAN} at t={scan_ns[i] / NS_PER_S:.3f} s has a non-finite range_min or "
+                                  "range_max; skipped")
         elif kind == KIND_CMD:
             v, w = cmds[i]
             command(v, w, None if cmd_ns is None else cmd_ns[i])
@@ -294,7 +307,8 @@ _SKIP_WHAT = {"order": "out-of-order observations skipped", "invalid": "observat
               "nogoals": "observations before any goal set skipped", "cmd": "non-finite commands skipped",
               "duplicate": "second observations for one stamp skipped", "goals": "goal sets refused",
               "noscan": "commands without a scan at or before their time skipped",
-              "waiting": "commands before any odometry skipped"}
+              "waiting": "commands before any odometry skipped",
+              "field": "messages with a non-finite field skipped"}
 
 
 def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[np.ndarray] = None,

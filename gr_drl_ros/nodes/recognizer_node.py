@@ -57,6 +57,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from gr_drl_ros.nodes.process import exit_now, spin_until_shutdown
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
+from gr_drl_ros.bags.cdr import ODOM_FINITE_FIELDS, SCAN_FINITE_FIELDS
 from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges
 from gr_drl_ros.core.bookkeeping import ACTION_SOURCES, NS_PER_S, Bookkeeper, split_ns, stamp_ns
 from gr_drl_ros.core.filters import CHANNELS, MODES, NOISES, FilterConfig, ObservationFilter
@@ -87,6 +88,18 @@ def default_goals() -> tuple[list[float], list[str]]:
 
 def _tolerance_ns(cfg: RecognizerConfig) -> int:
     return int(round(cfg.reorder_tolerance_s * NS_PER_S))
+
+
+def _first_non_finite(names, values) -> str:
+    """``'name = value'`` of the first non-finite value, else ''."""
+    for n, x in zip(names, values):
+        if not math.isfinite(x):
+            return f"{n} = {x}"
+    return ""
+
+
+def _stamp_s(msg) -> str:
+    return f"{stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec) / NS_PER_S:.3f}"
 
 
 def _scaled_prior(prior) -> tuple:
@@ -406,6 +419,11 @@ class RecognizerNode(Node):
     # ---- inputs -------------------------------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        bad = _first_non_finite(ODOM_FINITE_FIELDS, (p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+        if bad:  # before conversion: an infinite quaternion component can still give a finite yaw
+            self._warn("odom " + bad, f"odom at t={_stamp_s(msg)} s: {bad} is not finite; skipped")
+            return
         tw = msg.twist.twist
         if msg.header.frame_id:
             self._frame = msg.header.frame_id
@@ -413,6 +431,10 @@ class RecognizerNode(Node):
         self.book.odometry(stamp_ns(st.sec, st.nanosec), odom_pose(msg), (tw.linear.x, tw.angular.z))
 
     def _on_scan(self, msg: LaserScan) -> None:
+        bad = _first_non_finite(SCAN_FINITE_FIELDS, (msg.range_min, msg.range_max))
+        if bad:
+            self._warn("scan " + bad, f"scan at t={_stamp_s(msg)} s: {bad} is not finite; skipped")
+            return
         st = msg.header.stamp
         self.book.scan(stamp_ns(st.sec, st.nanosec), scan_ranges(msg))
 

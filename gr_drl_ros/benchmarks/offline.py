@@ -59,7 +59,9 @@ def tile(data: bag_eval.BagData, n_obs: int) -> bag_eval.BagData:
         cmd_ns=None if data.cmd_ns is None else np.concatenate([data.cmd_ns + r * span_ns for r in range(reps)]),
         cmd_recv=np.concatenate([data.cmd_recv + r * recv_span for r in range(reps)]),
         goal_sets=[],
-        estimates=[])
+        estimates=[],
+        odom_ok=None if data.odom_ok is None else np.tile(data.odom_ok, reps),
+        scan_ok=None if data.scan_ok is None else np.tile(data.scan_ok, reps))
 
 
 def main(argv=None) -> int:

@@ -216,6 +216,7 @@ class _Run:
         self.stamps, self.poses, self.ranges, self.prevs, self.cmds = [], [], [], [], []
         self.runs, self.sets, self.delivered = [], [], []
         self.skipped: dict[str, list] = {}
+        self.scan_row_of: Optional[dict] = None  # id of a scan row view -> its row (see run_bookkeeping)
 
     def observe(self, stamp: int, obs) -> None:
         if self.cur_set < 0:
@@ -280,6 +281,9 @@ def run_bookkeeping(data: BagData, spec, rcfg, fcfg=None, world_goals: Optional[
     odom_ok = [True] * len(odom_ns) if data.odom_ok is None else data.odom_ok.tolist()
     scan_ok = [True] * len(scan_ns) if data.scan_ok is None else data.scan_ok.tolist()
     odometry, scan, command = book.odometry, book.scan, book.command
+    # one scan array and no filter: remember which row each scan the bookkeeper holds is, so
+    # that the observations' scans are gathered with one index instead of stacking 1e5 arrays
+    row_of = out.scan_row_of = {} if isinstance(scans, np.ndarray) and filt is None else None
     for kind, i in zip(data.kinds.tolist(), data.index.tolist()):
         if kind == KIND_ODOM:
             if odom_ok[i]:
@@ -288,7 +292,10 @@ def run_bookkeeping(data: BagData, spec, rcfg, fcfg=None, world_goals: Optional[
                 out.skip("field", f"{ODOM} at t={odom_ns[i] / NS_PER_S:.3f} s has a non-finite pose field; skipped")
         elif kind == KIND_SCAN:
             if scan_ok[i]:
-                scan(scan_ns[i], scans[i])
+                r = scans[i]
+                if row_of is not None:
+                    row_of[id(r)] = i
+                scan(scan_ns[i], r)
             else:
                 out.skip("field", f"{SCAN} at t={scan_ns[i] / NS_PER_S:.3f} s has a non-finite range_min or "
                                   "range_max; skipped")
@@ -344,7 +351,11 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
     run_arr, set_arr = np.asarray(out.runs), np.asarray(out.sets)
     del_arr = np.asarray(out.delivered, dtype=bool)
     poses, prevs, cmds = (np.asarray(x, dtype=np.float64) for x in (out.poses, out.prevs, out.cmds))
-    ranges = np.stack(out.ranges).astype(np.float64, copy=False)
+    rows_of_scans = None if out.scan_row_of is None else [out.scan_row_of.get(id(r), -1) for r in out.ranges]
+    if rows_of_scans is not None and min(rows_of_scans) >= 0:
+        ranges = data.scans[np.asarray(rows_of_scans)]
+    else:
+        ranges = np.stack(out.ranges).astype(np.float64, copy=False)
     posts: list = [None] * T
     running_rows: list = [None] * T
     ids_rows: list = [None] * T
@@ -357,6 +368,10 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
             sel = run_arr[rows] == run_id
             run_rows = rows[sel]
             running, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[run_rows])
+            a, b = int(run_rows[0]), int(run_rows[-1]) + 1
+            if b - a == len(run_rows):  # contiguous rows (the usual case): slice assignment
+                posts[a:b], running_rows[a:b], ids_rows[a:b] = list(post), list(running), [ids] * (b - a)
+                continue
             for j, row in enumerate(run_rows.tolist()):
                 posts[row], running_rows[row], ids_rows[row] = post[j], running[j], ids
     final_ids = ids_rows[-1]

@@ -28,6 +28,8 @@ the recorded ones. Writes ``posteriors.csv`` (and ``posteriors.png`` with ``--pl
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import json
 import logging
 import sys
@@ -244,6 +246,20 @@ class _Run:
             self.filt.reset()
 
 
+@contextlib.contextmanager
+def _no_gc_pauses():
+    """The cyclic garbage collector off for a while: the bookkeeping loop makes millions of
+    small objects that are not cycles, and the collector re-scanning them halved its speed
+    (``benchmark offline``, docs/bags.md)."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def run_bookkeeping(data: BagData, spec, rcfg, fcfg=None, world_goals: Optional[np.ndarray] = None,
                     world_ids: Optional[Sequence[str]] = None) -> tuple[_Run, list]:
     """Feed the bag's messages in receive order through the node's
@@ -337,6 +353,11 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
     Raises:
         ValueError: no goal set at all, or no observation.
     """
+    with _no_gc_pauses():
+        return _evaluate(data, policy, rcfg, fcfg, world_goals, world_ids)
+
+
+def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids) -> BagEvaluation:
     from gr_drl_ros.core import recognizer
 
     out, sets = run_bookkeeping(data, policy.spec, rcfg, fcfg, world_goals, world_ids)

@@ -91,13 +91,15 @@ class Observer:
                 return True
         return False
 
-    def send_state(self, t: float, pose, ranges, frame: str = "odom", twist=(0.0, 0.0), scan_first=False) -> None:
+    def send_state(self, t: float, pose, ranges, frame: str = "odom", twist=(0.0, 0.0), scan_first=False,
+                   quat=None, range_max: float = 7.0) -> None:
         o = Odometry()
         o.twist.twist.linear.x, o.twist.twist.angular.z = float(twist[0]), float(twist[1])
         sec_to_stamp(t, o.header.stamp)
         o.header.frame_id, o.child_frame_id = frame, "base_link"
         o.pose.pose.position.x, o.pose.pose.position.y = float(pose[0]), float(pose[1])
         q = yaw_to_quaternion(float(pose[2])) if math.isfinite(pose[2]) else (0.0, 0.0, math.nan, math.nan)
+        q = q if quat is None else quat
         (o.pose.pose.orientation.x, o.pose.pose.orientation.y, o.pose.pose.orientation.z,
          o.pose.pose.orientation.w) = q
         s = LaserScan()
@@ -105,7 +107,7 @@ class Observer:
         s.header.frame_id = "base_scan"
         s.angle_min, s.angle_max = -math.pi / 2, math.pi / 2
         s.angle_increment = math.pi / max(len(ranges) - 1, 1)
-        s.range_min, s.range_max = 0.1, 7.0
+        s.range_min, s.range_max = 0.1, range_max
         s.ranges = [float(r) for r in ranges]
         if scan_first:  # odom_twist pairs odometry k with the scan of step k - 1: send it first
             self.scan.publish(s)
@@ -160,11 +162,11 @@ def stream(n: int, seed: int = 0, t0: float = 0.0):
 
 
 def lockstep(obs: Observer, t, pose, ranges, cmd, expect_estimate: bool = True, timeout: float = 15.0,
-             node=None, warning: str = ""):
+             node=None, warning: str = "", **state):
     """Send one step; wait for its estimate, or (a rejected step) for the node's warning."""
     before = len(obs.est)
     seen = node.output().count(warning) if node is not None else 0
-    obs.send_state(t, pose, ranges)
+    obs.send_state(t, pose, ranges, **state)
     # the command must be paired with this step's odom and scan: let them arrive first
     obs.spin_until(lambda: False, 0.2)
     obs.send_cmd(*cmd)
@@ -226,18 +228,22 @@ def test_estimates_match_the_core_and_bad_inputs_do_not_kill_it(ros, model_path)
     assert max(spheres, key=lambda m: m.scale.x).id == b
 
     k = 5
-    bad_inputs = [  # (label, pose, ranges, text in the warning)
-        ("NaN pose", (math.nan, 0.0, 0.0), None, "pose=(nan, 0.0, 0.0) is not finite"),
-        ("Inf pose", (0.0, math.inf, 0.0), None, "pose=(0.0, inf, 0.0) is not finite"),
-        ("NaN yaw", (0.0, 0.0, math.nan), None, "nan) is not finite"),
-        ("90-beam scan", None, np.full(90, 3.0), "scan has 90 beams"),
-        ("empty scan", None, np.zeros(0), "scan has 0 beams"),
+    bad_inputs = [  # (label, pose, ranges, text in the warning, message fields)
+        # fields are checked on the message, before conversion: odometry (and its command) skipped
+        ("NaN pose", (math.nan, 0.0, 0.0), None, "pose.pose.position.x = nan is not finite", {}),
+        ("Inf pose", (0.0, math.inf, 0.0), None, "pose.pose.position.y = inf is not finite", {}),
+        ("NaN yaw", (0.0, 0.0, math.nan), None, "pose.pose.orientation.z = nan is not finite", {}),
+        # converted, this quaternion gives a finite yaw (3 pi / 4): it used to be scored
+        ("Inf quaternion", None, None, "pose.pose.orientation.z = inf is not finite",
+         {"quat": (0.0, 0.0, math.inf, 1.0)}),
+        ("90-beam scan", None, np.full(90, 3.0), "scan has 90 beams", {}),
+        ("empty scan", None, np.zeros(0), "scan has 0 beams", {}),
     ]
-    for label, bpose, branges, text in bad_inputs:
+    for label, bpose, branges, text, fields in bad_inputs:
         t, pose, ranges, cmd = steps[k]
         bpose = pose if bpose is None else bpose
         branges = ranges if branges is None else branges
-        lockstep(obs, t, bpose, branges, cmd, expect_estimate=False, node=node, warning=text)
+        lockstep(obs, t, bpose, branges, cmd, expect_estimate=False, node=node, warning=text, **fields)
         model.step(t, bpose, branges, cmd, ok=False)  # skipped, but the command was seen
         good(k)  # the same stamp again, now with good data
         k += 1
@@ -342,6 +348,73 @@ def test_live_parameters_are_validated_and_take_effect(ros, model_path):
     obs.spin_until(lambda: len(obs.est) - n0 >= 5, 10)
     assert len(obs.est) - n0 == 5
     assert node.alive()
+
+
+def test_parameter_requests_that_broke_the_node_are_refused_or_harmless(ros, model_path):
+    """Unsetting ``prior`` through the parameter services (rclpy undeclares a dynamically typed
+    parameter set to NOT_SET, after which every later request failed) is refused, by set and by
+    set-atomically; prior weights that are huge but finite (their sum overflowed: NaN
+    posteriors) give the posterior of the same prior normalised."""
+    node = start_node(ros, model_path)
+    obs = Observer(ros)
+    assert obs.connected(), node.output()
+    client = AsyncParameterClient(obs.node, "recognizer_node")
+    assert client.wait_for_services(timeout_sec=30.0)
+
+    def done(fut):
+        assert obs.spin_until(fut.done, 15)
+        return fut.result()
+
+    unset = [Parameter("prior", Parameter.Type.NOT_SET)]
+    r = done(client.set_parameters(unset)).results[0]
+    assert not r.successful and "cannot be unset" in r.reason, r.reason
+    r = done(client.set_parameters_atomically(unset)).result
+    assert not r.successful and "cannot be unset" in r.reason, r.reason
+    r = done(client.set_parameters([Parameter("temperature", value=2.0)])).results[0]
+    assert r.successful, r.reason  # later requests still work
+    names = done(client.list_parameters(["prior"], 1)).result.names
+    assert "prior" in names
+    huge = [1e308, 1e308, 1.0, 1.0, 1.0]
+    r = done(client.set_parameters([Parameter("prior", value=huge)])).results[0]
+    assert r.successful, r.reason
+    model = NodeModel(load_policy(model_path), TEST_GOALS, TEST_IDS,
+                      RecognizerConfig(temperature=2.0, prior=(1.0, 1.0, 1e-308, 1e-308, 1e-308)))
+    for t, pose, ranges, cmd in stream(3, seed=8):
+        post = model.step(t, pose, ranges, cmd)
+        est = lockstep(obs, t, pose, ranges, cmd)
+        assert np.all(np.isfinite(est.position)), list(est.position)
+        check(est, post, TEST_IDS, t)
+    assert node.alive() and "Traceback" not in node.output()
+
+
+def test_goal_set_size_is_bounded(ros, model_path):
+    """A goal set above ``max_goals`` is refused before anything of its size is built (100,000
+    poses made the node allocate a G x G matrix and die, and die again on every restart: the
+    topic is latched); the old set stays. A large accepted set costs linear work per update
+    and markers for only the most likely goals."""
+    node = start_node(ros, model_path, "max_goals:=500")
+    obs = Observer(ros)
+    assert obs.connected(), node.output()
+    rng = np.random.default_rng(4)
+    obs.send_goals(rng.uniform(-50, 50, (100_000, 2)))
+    assert obs.spin_until(lambda: "100000 goals, more than max_goals=500" in node.output(), 60), \
+        node.output()[-2000:]
+    steps = list(stream(4, seed=12))
+    est = lockstep(obs, *steps[0])
+    assert node.alive() and list(est.name) == TEST_IDS
+    big = rng.uniform(-50, 50, (400, 2))
+    obs.send_goals(big)
+    assert obs.spin_until(lambda: "400 candidate goals from topic" in node.output(), 60), node.output()[-2000:]
+    obs.markers.clear()
+    est = lockstep(obs, *steps[1])
+    assert len(est.name) == 400 and abs(sum(est.position) - 1.0) < 1e-9
+    assert obs.spin_until(lambda: bool(obs.markers), 10)
+    m = obs.markers[-1].markers
+    assert m[0].action == m[0].DELETEALL and len(m) == 1 + 2 * 50
+    shown = sorted({k.id for k in m[1:]})
+    top = sorted(np.argsort(-np.asarray(est.position), kind="stable")[:50].tolist())
+    assert shown == top  # the 50 most likely goals
+    assert node.alive() and "Traceback" not in node.output()
 
 
 def test_odom_twist_action_source(ros, model_path):

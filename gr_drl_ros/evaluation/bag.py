@@ -28,6 +28,8 @@ the recorded ones. Writes ``posteriors.csv`` (and ``posteriors.png`` with ``--pl
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import json
 import logging
 import sys
@@ -77,6 +79,10 @@ class BagData:
     true_goal_name: str
     estimates: list = field(default_factory=list)  #: recorded goal_estimate messages, decoded
     problems: list = field(default_factory=list)
+    #: (No,) / (Ns,) whether the fields that must be finite are (bags.cdr.ODOM_FINITE_FIELDS, ...);
+    #: None: all are. The node skips such a message before conversion, and so does the evaluation.
+    odom_ok: Optional[np.ndarray] = None
+    scan_ok: Optional[np.ndarray] = None
 
 
 def _topic(bag: bag_io.Bag, name: str, ns: str) -> str:
@@ -132,8 +138,8 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
             true_name = bag_io.deserialize(m.data, m.msgtype).data
         elif m.topic == names[GOAL_ESTIMATE]:
             est_msgs.append(m)
-    odom_ns, odom_poses = decode_odoms(streams[KIND_ODOM])
-    scan_ns, scans = decode_scans(streams[KIND_SCAN])
+    odom_ns, odom_poses, odom_ok = decode_odoms(streams[KIND_ODOM], with_ok=True)
+    scan_ns, scans, scan_ok = decode_scans(streams[KIND_SCAN], with_ok=True)
     if scans and len({len(r) for r in scans}) == 1:
         scans = np.stack(scans)  # one beam count (the usual bag): one array, indexed without a loop
     cmd_ns = None
@@ -144,7 +150,7 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
     return BagData(str(path), np.asarray(kinds, dtype=np.int8), np.asarray(index, dtype=np.int64),
                    odom_ns, odom_poses, scan_ns, scans, cmds.reshape(-1, 2), cmd_ns,
                    np.asarray(cmd_recv, dtype=np.int64), goal_sets, true_goal, true_name,
-                   decode_estimates(est_msgs), list(bag.problems))
+                   decode_estimates(est_msgs), list(bag.problems), odom_ok, scan_ok)
 
 
 def decode_estimates(msgs: list) -> list[dict]:
@@ -212,6 +218,7 @@ class _Run:
         self.stamps, self.poses, self.ranges, self.prevs, self.cmds = [], [], [], [], []
         self.runs, self.sets, self.delivered = [], [], []
         self.skipped: dict[str, list] = {}
+        self.scan_row_of: Optional[dict] = None  # id of a scan row view -> its row (see run_bookkeeping)
 
     def observe(self, stamp: int, obs) -> None:
         if self.cur_set < 0:
@@ -237,6 +244,20 @@ class _Run:
         self.run += 1
         if self.filt is not None:
             self.filt.reset()
+
+
+@contextlib.contextmanager
+def _no_gc_pauses():
+    """The cyclic garbage collector off for a while: the bookkeeping loop makes millions of
+    small objects that are not cycles, and the collector re-scanning them halved its speed
+    (``benchmark offline``, docs/bags.md)."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def run_bookkeeping(data: BagData, spec, rcfg, fcfg=None, world_goals: Optional[np.ndarray] = None,
@@ -273,12 +294,27 @@ def run_bookkeeping(data: BagData, spec, rcfg, fcfg=None, world_goals: Optional[
     cmds = data.cmds.tolist()
     cmd_ns = None if data.cmd_ns is None else data.cmd_ns.tolist()
     scans = data.scans
+    odom_ok = [True] * len(odom_ns) if data.odom_ok is None else data.odom_ok.tolist()
+    scan_ok = [True] * len(scan_ns) if data.scan_ok is None else data.scan_ok.tolist()
     odometry, scan, command = book.odometry, book.scan, book.command
+    # one scan array and no filter: remember which row each scan the bookkeeper holds is, so
+    # that the observations' scans are gathered with one index instead of stacking 1e5 arrays
+    row_of = out.scan_row_of = {} if isinstance(scans, np.ndarray) and filt is None else None
     for kind, i in zip(data.kinds.tolist(), data.index.tolist()):
         if kind == KIND_ODOM:
-            odometry(odom_ns[i], poses[i])
+            if odom_ok[i]:
+                odometry(odom_ns[i], poses[i])
+            else:
+                out.skip("field", f"{ODOM} at t={odom_ns[i] / NS_PER_S:.3f} s has a non-finite pose field; skipped")
         elif kind == KIND_SCAN:
-            scan(scan_ns[i], scans[i])
+            if scan_ok[i]:
+                r = scans[i]
+                if row_of is not None:
+                    row_of[id(r)] = i
+                scan(scan_ns[i], r)
+            else:
+                out.skip("field", f"{SCAN} at t={scan_ns[i] / NS_PER_S:.3f} s has a non-finite range_min or "
+                                  "range_max; skipped")
         elif kind == KIND_CMD:
             v, w = cmds[i]
             command(v, w, None if cmd_ns is None else cmd_ns[i])
@@ -294,7 +330,8 @@ _SKIP_WHAT = {"order": "out-of-order observations skipped", "invalid": "observat
               "nogoals": "observations before any goal set skipped", "cmd": "non-finite commands skipped",
               "duplicate": "second observations for one stamp skipped", "goals": "goal sets refused",
               "noscan": "commands without a scan at or before their time skipped",
-              "waiting": "commands before any odometry skipped"}
+              "waiting": "commands before any odometry skipped",
+              "field": "messages with a non-finite field skipped"}
 
 
 def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[np.ndarray] = None,
@@ -316,6 +353,11 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
     Raises:
         ValueError: no goal set at all, or no observation.
     """
+    with _no_gc_pauses():
+        return _evaluate(data, policy, rcfg, fcfg, world_goals, world_ids)
+
+
+def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids) -> BagEvaluation:
     from gr_drl_ros.core import recognizer
 
     out, sets = run_bookkeeping(data, policy.spec, rcfg, fcfg, world_goals, world_ids)
@@ -330,7 +372,11 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
     run_arr, set_arr = np.asarray(out.runs), np.asarray(out.sets)
     del_arr = np.asarray(out.delivered, dtype=bool)
     poses, prevs, cmds = (np.asarray(x, dtype=np.float64) for x in (out.poses, out.prevs, out.cmds))
-    ranges = np.stack(out.ranges).astype(np.float64, copy=False)
+    rows_of_scans = None if out.scan_row_of is None else [out.scan_row_of.get(id(r), -1) for r in out.ranges]
+    if rows_of_scans is not None and min(rows_of_scans) >= 0:
+        ranges = data.scans[np.asarray(rows_of_scans)]
+    else:
+        ranges = np.stack(out.ranges).astype(np.float64, copy=False)
     posts: list = [None] * T
     running_rows: list = [None] * T
     ids_rows: list = [None] * T
@@ -343,6 +389,10 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
             sel = run_arr[rows] == run_id
             run_rows = rows[sel]
             running, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[run_rows])
+            a, b = int(run_rows[0]), int(run_rows[-1]) + 1
+            if b - a == len(run_rows):  # contiguous rows (the usual case): slice assignment
+                posts[a:b], running_rows[a:b], ids_rows[a:b] = list(post), list(running), [ids] * (b - a)
+                continue
             for j, row in enumerate(run_rows.tolist()):
                 posts[row], running_rows[row], ids_rows[row] = post[j], running[j], ids
     final_ids = ids_rows[-1]

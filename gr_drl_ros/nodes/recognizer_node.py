@@ -48,14 +48,16 @@ from geometry_msgs.msg import PoseArray, PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import ParameterNotDeclaredException, ParameterUninitializedException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState, LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
 
 from gr_drl_ros.nodes.process import exit_now, spin_until_shutdown
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
+from gr_drl_ros.bags.cdr import ODOM_FINITE_FIELDS, SCAN_FINITE_FIELDS
 from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges
 from gr_drl_ros.core.bookkeeping import ACTION_SOURCES, NS_PER_S, Bookkeeper, split_ns, stamp_ns
 from gr_drl_ros.core.filters import CHANNELS, MODES, NOISES, FilterConfig, ObservationFilter
@@ -67,6 +69,10 @@ from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 WARN_S = 2.0
 #: seconds between two notes that noisy scans are being median-filtered
 DENOISE_NOTE_S = 30.0
+#: default of the ``max_goals`` parameter
+DEFAULT_MAX_GOALS = 1000
+#: markers are drawn for at most this many goals (the most likely), so their cost is bounded
+MAX_MARKER_GOALS = 50
 
 
 def default_goals() -> tuple[list[float], list[str]]:
@@ -82,6 +88,29 @@ def default_goals() -> tuple[list[float], list[str]]:
 
 def _tolerance_ns(cfg: RecognizerConfig) -> int:
     return int(round(cfg.reorder_tolerance_s * NS_PER_S))
+
+
+def _first_non_finite(names, values) -> str:
+    """``'name = value'`` of the first non-finite value, else ''."""
+    for n, x in zip(names, values):
+        if not math.isfinite(x):
+            return f"{n} = {x}"
+    return ""
+
+
+def _stamp_s(msg) -> str:
+    return f"{stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec) / NS_PER_S:.3f}"
+
+
+def _scaled_prior(prior) -> tuple:
+    """Prior weights divided by the largest, so that their sum cannot overflow (huge but finite
+    weights would otherwise normalise to 0 and give NaN posteriors); the normalised prior is
+    unchanged. Non-positive or non-finite weights are left for RecognizerConfig to refuse."""
+    p = [float(x) for x in prior]
+    top = max(p)
+    if not (math.isfinite(top) and top > 0.0 and all(math.isfinite(x) and x > 0.0 for x in p)):
+        return tuple(p)
+    return tuple(x / top for x in p)
 
 
 def _kind(problem) -> str:
@@ -102,6 +131,7 @@ class RecognizerParams:
     recognizer: RecognizerConfig
     filter: FilterConfig
     publish_markers: bool
+    max_goals: int
 
 
 _REC_FIELDS = ("measure", "temperature", "prior", "forgetting", "sigma", "critic_head", "reorder_tolerance_s",
@@ -218,7 +248,11 @@ class RecognizerNode(Node):
         self.declare_parameter("noise_channels", list(fc.channels), d(f"channels that get noise: {', '.join(CHANNELS)}"))
         self.declare_parameter("outage_steps", fc.outage_steps,
                                d("mean outage length in observations (failure mode)", lo=1.0, hi=1e6))
-        self.declare_parameter("publish_markers", True, d("publish goal_estimate/markers"))
+        self.declare_parameter("publish_markers", True, d(f"publish goal_estimate/markers (for the "
+                                                          f"{MAX_MARKER_GOALS} most likely goals)"))
+        self.declare_parameter("max_goals", DEFAULT_MAX_GOALS,
+                               d("largest candidate goal set accepted (parameter or topic); larger sets are "
+                                 "refused with a warning", lo=1, hi=1_000_000, integer=True))
 
     def _warn(self, key: str, text, every_s: float = WARN_S, info: bool = False) -> None:
         """A warning (or ``info``) throttled per kind of problem (``key``) to one per
@@ -244,7 +278,7 @@ class RecognizerNode(Node):
             return overrides[name]
         try:
             return self.get_parameter(name).value
-        except ParameterUninitializedException:
+        except (ParameterUninitializedException, ParameterNotDeclaredException):
             return None
 
     def _read(self, overrides: Optional[dict] = None) -> RecognizerParams:
@@ -258,6 +292,11 @@ class RecognizerNode(Node):
         src = str(v("action_source"))
         if src not in ACTION_SOURCES:
             raise ValueError(f"action_source '{src}' is not one of {', '.join(ACTION_SOURCES)}")
+        max_goals = v("max_goals")
+        if isinstance(max_goals, bool) or not isinstance(max_goals, int) or max_goals < 1:
+            raise ValueError(f"max_goals {max_goals!r} must be a positive integer")
+        if len(v("goals") or ()) > 2 * max_goals:
+            raise ValueError(f"goals has {len(v('goals')) // 2} goals, more than max_goals={max_goals}")
         goals = tuple(float(x) for x in (v("goals") or ()))
         ids = tuple(str(x) for x in (v("goal_ids") or ()))
         if len(goals) % 2:
@@ -276,7 +315,7 @@ class RecognizerNode(Node):
                 isinstance(x, (int, float)) and not isinstance(x, bool) for x in prior):
             raise ValueError(f"prior must be a list of positive numbers (one per goal), got {prior!r}")
         rec_kw = {n: v(n) for n in _REC_FIELDS}
-        rec_kw["prior"] = tuple(float(x) for x in prior) if prior else None
+        rec_kw["prior"] = _scaled_prior(prior) if prior else None
         rec_kw = {k: (float(x) if isinstance(x, (int, float)) and k not in ("prior", "scan_median_window") else x) for k, x in rec_kw.items()}
         try:
             rcfg = RecognizerConfig(**rec_kw)
@@ -293,9 +332,15 @@ class RecognizerNode(Node):
             raise ValueError(str(e)) from None
         return RecognizerParams(model=str(v("model")), action_source=src, frame_id=str(v("frame_id")),
                                 goals=goals, goal_ids=ids, recognizer=rcfg, filter=fcfg,
-                                publish_markers=bool(v("publish_markers")))
+                                publish_markers=bool(v("publish_markers")), max_goals=max_goals)
 
     def _validate(self, params) -> SetParametersResult:
+        # rclpy undeclares a dynamically typed parameter (``prior``) set to NOT_SET; the node
+        # reads every parameter, so it must stay declared
+        unset = [q.name for q in params if q.type_ == Parameter.Type.NOT_SET]
+        if unset:
+            return SetParametersResult(successful=False, reason=f"parameter '{unset[0]}' cannot be unset "
+                                       "(undeclared); give it a value (prior: [] for uniform)")
         try:
             p = self._read({q.name: q.value for q in params})
             n_goals = len(p.goals) // 2 if any(q.name == "goals" for q in params) or self.rec is None \
@@ -353,6 +398,10 @@ class RecognizerNode(Node):
         self.book.set_known_goals(known, list(self.params.goal_ids) or None)
 
     def _on_goals(self, msg: PoseArray) -> None:
+        if len(msg.poses) > self.params.max_goals:  # refused before anything of its size is built
+            self._warn("goals max", f"candidate goals from topic '{qos.CANDIDATE_GOALS}' refused: "
+                                    f"{len(msg.poses)} goals, more than max_goals={self.params.max_goals}")
+            return
         g = np.array([[p.position.x, p.position.y] for p in msg.poses], dtype=np.float64).reshape(-1, 2)
         if msg.header.frame_id and msg.header.frame_id != self._frame:
             self._warn("frame", f"candidate goals in frame '{msg.header.frame_id}', odometry in "
@@ -370,6 +419,11 @@ class RecognizerNode(Node):
     # ---- inputs -------------------------------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        bad = _first_non_finite(ODOM_FINITE_FIELDS, (p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+        if bad:  # before conversion: an infinite quaternion component can still give a finite yaw
+            self._warn("odom " + bad, f"odom at t={_stamp_s(msg)} s: {bad} is not finite; skipped")
+            return
         tw = msg.twist.twist
         if msg.header.frame_id:
             self._frame = msg.header.frame_id
@@ -377,6 +431,10 @@ class RecognizerNode(Node):
         self.book.odometry(stamp_ns(st.sec, st.nanosec), odom_pose(msg), (tw.linear.x, tw.angular.z))
 
     def _on_scan(self, msg: LaserScan) -> None:
+        bad = _first_non_finite(SCAN_FINITE_FIELDS, (msg.range_min, msg.range_max))
+        if bad:
+            self._warn("scan " + bad, f"scan at t={_stamp_s(msg)} s: {bad} is not finite; skipped")
+            return
         st = msg.header.stamp
         self.book.scan(stamp_ns(st.sec, st.nanosec), scan_ranges(msg))
 
@@ -438,15 +496,21 @@ class RecognizerNode(Node):
             self.marker_pub.publish(self._markers(msg.header, goals, rec.goal_ids, post))
 
     def _markers(self, header, goals: np.ndarray, ids: list, post: np.ndarray) -> MarkerArray:
+        """A sphere and a label for each of the :data:`MAX_MARKER_GOALS` most likely goals
+        (marker id = goal index; with more goals than that, every array starts by deleting
+        the previous markers, so goals that dropped out of the top disappear)."""
         arr = MarkerArray()
-        if self._markers_reset:
+        many = len(goals) > MAX_MARKER_GOALS
+        if self._markers_reset or many:
             clear = Marker()
             clear.header = header
             clear.action = Marker.DELETEALL
             arr.markers.append(clear)
             self._markers_reset = False
-        for i, ((x, y), name, p) in enumerate(zip(goals, ids, post)):
-            p = float(p)
+        shown = np.argsort(-post, kind="stable")[:MAX_MARKER_GOALS] if many else range(len(goals))
+        for i in shown:
+            i = int(i)
+            (x, y), name, p = goals[i], ids[i], float(post[i])
             s = Marker()
             s.header, s.ns, s.id, s.type, s.action = header, "goal_estimate", i, Marker.SPHERE, Marker.ADD
             s.pose.position.x, s.pose.position.y, s.pose.position.z = float(x), float(y), 0.2

@@ -17,6 +17,14 @@ import numpy as np
 import yaml
 
 WORLDS_DIR = Path(__file__).resolve().parent / "worlds"
+
+
+def evaluation_maps() -> list[str]:
+    """The shipped evaluation maps, static variants (each has a ``<name>_dynamic`` twin): the
+    test map and every ``eval_*``. Training, tuning and checkpoint selection use none of them."""
+    return ["test_map"] + sorted(p.stem for p in WORLDS_DIR.glob("eval_*.yaml") if not p.stem.endswith("_dynamic"))
+
+
 #: The largest |coordinate| in metres a world file may use: far beyond any arena here, small
 #: enough that distances, grids and PyBullet stay well inside float precision.
 COORD_LIMIT = 1e4

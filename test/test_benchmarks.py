@@ -33,11 +33,13 @@ def test_benchmark_recognizer_times_every_measure_clean_and_noisy():
     rows = _run("recognizer", "--updates", "30")
     updates = [r for r in rows if r["benchmark"] == "recognizer_update"]
     offline = [r for r in rows if r["benchmark"] == "recognizer_offline"]
+    from gr_drl_ros.core.recognizer import MEASURES
+
     assert {(r["goals"], r["measure"]) for r in updates if not r["scan_noise_m"]} == {
-        (g, m) for g in (5, 100) for m in ("maxutil", "advantage", "likelihood")}
+        (g, m) for g in (5, 100) for m in MEASURES}
     assert [r["measure"] for r in updates if r["scan_noise_m"]] == ["likelihood"]
     assert all(0 < r["p50_ms"] <= r["p99_ms"] <= r["max_ms"] for r in updates)
-    assert len(offline) == 4 and all(r["obs_per_s"] > 0 for r in offline)
+    assert len(offline) == len(MEASURES) + 1 and all(r["obs_per_s"] > 0 for r in offline)
 
 
 LOAD_FIELDS = {"rate_hz", "duration_s", "sent", "sent_hz", "delivered", "delivered_fraction", "p50_ms", "p99_ms",

@@ -184,7 +184,7 @@ class _StraightAgent:
         self.prev_cmd = (0.0, 0.0)
         self.steps = 0
 
-    def drive(self, world, goal):
+    def drive(self, world, goal, seed):
         return _StraightAgent()
 
     def step(self, pose, ranges):
@@ -215,6 +215,38 @@ def test_any_agent_drives_the_trials(tmp_path):
     assert np.allclose(tr["prev_cmd"][0], 0.0) and np.allclose(tr["prev_cmd"][1:], tr["cmd"][:-1])
     _, path, _ = load_or_generate(cfg, cfg.goals, _StraightAgent(), 2, tmp_path, seed0=3, max_steps=30, workers=1)
     assert path.is_file()
+
+
+def test_agents_of_the_zoo_drive_one_sweep_each_and_make_the_matrix(tiny_model, tmp_path):
+    out, cache = tmp_path / "results", tmp_path / "cache"
+    r = _run("sweep", "--trials", "2", "--tune-trials", "0", "--conditions", "sampling-100", "--world", "test_map",
+             "--recognizers", "likelihood,cost", "--temperature", "likelihood=10", "--temperature", "cost=1",
+             "--agent", "self", "--agent", "planner:speed=0.4", "--model", str(tiny_model), "--out", str(out),
+             "--cache", str(cache), "--max-steps", "80", "--workers", "1", "--no-plots", "--quiet")
+    assert r.returncode == 0, r.stderr[-3000:]
+    planner = json.loads((out / "planner-speed-0.4" / "sweep.json").read_text())
+    assert planner["agent_model"] == {"spec": "planner:speed=0.4", "upper_bound": False}
+    own = json.loads((out / "self" / "sweep.json").read_text())
+    assert own["agent_model"]["upper_bound"] is True
+    matrix = json.loads((out / "matrix.json").read_text())
+    assert matrix["agents"] == ["self", "planner:speed=0.4"] and matrix["worlds"] == ["test_map"]
+    cell = matrix["cells"]["likelihood"]["planner:speed=0.4"]["test_map"]
+    summary = planner["results"]["test_map"]["sampling-100"]["likelihood"]
+    assert cell["online acc"] == summary["online_accuracy"] and cell["log loss"] == summary["log_loss_online"]
+    assert 0.0 <= matrix["success"]["planner:speed=0.4"]["test_map"] <= 1.0
+    text = (out / "matrix.md").read_text()
+    assert "self (upper bound" in text and "## `cost`" in text
+    bad = _run("sweep", "--agent", "astar", "--trials", "1", "--out", str(tmp_path / "x"), "--cache", str(cache))
+    assert bad.returncode == 2 and "astar" in bad.stderr
+
+
+def test_the_evaluation_worlds_are_every_shipped_evaluation_map():
+    from gr_drl_ros.evaluation.sweep import expand_worlds
+
+    worlds = expand_worlds(["evaluation"])
+    assert worlds[0] == "test_map" and "test_map_dynamic" in worlds and len(worlds) >= 8
+    assert all(w.startswith(("test_map", "eval_")) for w in worlds)
+    assert len(worlds) % 2 == 0 and all(f"{w}_dynamic" in worlds for w in worlds if not w.endswith("_dynamic"))
 
 
 def test_trajectories_are_seeded_balanced_and_cached(tiny_model, tmp_path):

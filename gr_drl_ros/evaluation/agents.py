@@ -56,7 +56,7 @@ import numpy as np
 from gr_drl_ros.evaluation.costmap import (CostMap, ahead_distance, geodesic_field, grid_path, laser_points,
                                           sample_field, world_map, wrap_angles)
 from gr_drl_ros.evaluation.drivers import EVENTS, file_digest, rollout
-from sim_bridge.world_config import Goal
+from sim_bridge.world_config import Goal, evaluation_maps
 
 log = logging.getLogger(__name__)
 
@@ -701,14 +701,6 @@ class ZooAgent:
 # ---- the success report ---------------------------------------------------------------------------
 
 REPORT_AGENTS = ("self", "planner", "dwa", "teleop")
-
-
-def evaluation_maps() -> list[str]:
-    """The shipped evaluation maps, static variants: ``test_map`` and every ``eval_*``."""
-    from sim_bridge.world_config import WORLDS_DIR
-
-    return ["test_map"] + sorted(p.stem for p in WORLDS_DIR.glob("eval_*.yaml")
-                                 if not p.stem.endswith("_dynamic"))
 
 
 _W: dict = {}

@@ -32,13 +32,16 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("sweep", help="the paper's Tables 1-4 on our world, beside the baselines")
     s.add_argument("--trials", type=int, default=100, help="seeded trials per world (default 100)")
     s.add_argument("--world", action="append", help="world name or YAML file (repeatable; default: "
-                   "test_map and test_map_dynamic)")
+                   "test_map and test_map_dynamic; 'evaluation': every shipped evaluation map, static and dynamic)")
     s.add_argument("--goals", help="candidate goals 'x,y;x,y;...' or 'name:x,y;...' (default: the world's)")
     s.add_argument("--conditions", default="all", help="all | observability | noise | comma list of names")
     s.add_argument("--recognizers", default=",".join(RECOGNIZERS), help=f"comma list of {', '.join(RECOGNIZERS)}")
     s.add_argument("--model", help="the recogniser's checkpoint (default: the shipped model)")
     s.add_argument("--agent-model", help="checkpoint of the observed agent that drives the trials (default: "
                    "--model, the paper's setting: the observer knows the agent's policy)")
+    s.add_argument("--agent", action="append", metavar="NAME[:key=value,...]",
+                   help="observed robot of the agent zoo driving the trials: self, td3:PATH, planner, dwa, teleop "
+                   "(repeatable: one sweep per agent into OUT/<agent>/ and the agents x maps matrix OUT/matrix.md)")
     s.add_argument("--temperature", action="append", metavar="NAME=T",
                    help="fix a recogniser's temperature instead of tuning it (repeatable)")
     s.add_argument("--critic-head", help="critic head of the GR_DRL measures (default: the recogniser's)")
@@ -73,12 +76,13 @@ def sweep_options(args: argparse.Namespace, argv: Sequence[str]):
         ValueError: a bad condition, recogniser, temperature or count (naming it).
     """
     from gr_drl_ros.evaluation.conditions import parse_conditions
-    from gr_drl_ros.evaluation.sweep import DEFAULT_WORLDS, SweepOptions, parse_recognizers, parse_temperatures
+    from gr_drl_ros.evaluation.sweep import (DEFAULT_WORLDS, SweepOptions, expand_worlds, parse_recognizers,
+                                             parse_temperatures)
 
     return SweepOptions(
         command="evaluate " + " ".join(shlex.quote(a) for a in argv),
         conditions=tuple(parse_conditions(args.conditions)), recognizers=parse_recognizers(args.recognizers),
-        trials=args.trials, worlds=tuple(args.world or DEFAULT_WORLDS), goals=args.goals, model=args.model,
+        trials=args.trials, worlds=expand_worlds(args.world or DEFAULT_WORLDS), goals=args.goals, model=args.model,
         agent_model=args.agent_model, fixed_temperatures=parse_temperatures(args.temperature or []),
         critic_head=args.critic_head, scan_denoise=args.scan_denoise, score_floor=args.score_floor,
         tune_on=args.tune_on, tune_trials=args.tune_trials, seed=args.seed, max_steps=args.max_steps,
@@ -116,9 +120,13 @@ def main(argv: Optional[list[str]] = None) -> int:
     try:
         if args.cmd == "report":
             return run_report(args)
-        from gr_drl_ros.evaluation.sweep import run_sweep
+        from gr_drl_ros.evaluation.sweep import run_agents, run_sweep
 
-        run_sweep(sweep_options(args, argv))
+        options = sweep_options(args, argv)
+        if args.agent:
+            run_agents(options, args.agent)
+        else:
+            run_sweep(options)
         return 0
     except (ValueError, FileNotFoundError, ModelLoadError, WorldConfigError) as e:
         print(f"evaluate {args.cmd}: {e}", file=sys.stderr)

@@ -56,7 +56,14 @@ def _tables_header(doc: dict) -> list[str]:
     cols = world_columns(doc)
     worlds = " / ".join(f"{doc['worlds'][k]['label']} = `{k}`" for k, _ in cols)
     agent = doc.get("agent_model")
-    agent_note = f" The observed agent is another model: `{agent['path']}` (sha256 {agent['sha256'][:12]})." if agent else ""
+    if agent and "spec" in agent:
+        agent_note = (f" The observed robot is the zoo's `{agent['spec']}`"
+                      + (" (the recogniser's own policy: an upper bound, not a test)." if agent.get("upper_bound")
+                         else ", not the recogniser's policy."))
+    elif agent:
+        agent_note = f" The observed agent is another model: `{agent['path']}` (sha256 {agent['sha256'][:12]})."
+    else:
+        agent_note = " The observed agent is the recogniser's own policy: an upper bound, not a test."
     model = doc["model"]
     return ["# Sweep tables\n", f"Command: `{doc['command']}`  ",
             f"Model: `{model['path']}` (mtime {model['mtime']}, sha256 {model['sha256'][:12]}), {doc['trials']} trials "

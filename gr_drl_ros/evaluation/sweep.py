@@ -37,6 +37,23 @@ from gr_drl_ros.evaluation.tuning import T_GRID, TUNE_CONDITIONS, TUNE_SEED0, Gr
 DEFAULT_WORLDS = ("test_map", "test_map_dynamic")
 
 
+def evaluation_worlds() -> tuple:
+    """Every shipped evaluation map, static then dynamic: the test map and each ``eval_*``
+    (none of them is used in training, tuning or checkpoint selection)."""
+    from sim_bridge.world_config import evaluation_maps
+
+    static = evaluation_maps()
+    return tuple(static + [f"{name}_dynamic" for name in static])
+
+
+def expand_worlds(names: Sequence[str]) -> tuple:
+    """World names with ``evaluation`` replaced by :func:`evaluation_worlds`."""
+    out: list = []
+    for name in names:
+        out += list(evaluation_worlds()) if name == "evaluation" else [name]
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class SweepOptions:
     """What ``evaluate sweep`` was asked to do (its flags, parsed)."""
@@ -49,6 +66,9 @@ class SweepOptions:
     goals: Optional[str] = None  #: candidate goals replacing the worlds' ('x,y;...')
     model: Optional[str] = None  #: the recogniser's checkpoint (None: the shipped model)
     agent_model: Optional[str] = None  #: the observed agent's checkpoint (None: ``model``)
+    #: the observed agent as a spec of the agent zoo (``planner:speed=0.4``; see
+    #: :mod:`gr_drl_ros.evaluation.agents`), instead of ``agent_model``
+    agent: Optional[str] = None
     fixed_temperatures: tuple = ()  #: ((recogniser, T), ...) instead of tuning
     critic_head: Optional[str] = None
     scan_denoise: Optional[str] = None
@@ -70,6 +90,8 @@ class SweepOptions:
             raise ValueError(f"--tune-trials must be >= 0, got {self.tune_trials}")
         if not self.conditions:
             raise ValueError("no conditions")
+        if self.agent and self.agent_model:
+            raise ValueError("--agent and --agent-model both name the observed agent; give one")
 
     def recognizer_settings(self) -> dict:
         """The GR_DRL settings given on the command line (the recogniser's defaults otherwise)."""
@@ -152,13 +174,20 @@ def load_worlds(options: SweepOptions) -> dict:
     return worlds
 
 
-def _resolve_models(options: SweepOptions) -> tuple[str, str]:
-    """(recogniser's model, observed agent's model), both loaded once to fail early and clearly."""
+def _resolve_models(options: SweepOptions):
+    """(recogniser's model, observed agent: its checkpoint or a zoo agent), loaded once to fail
+    early and clearly."""
     from gr_drl_ros import paths
     from gr_drl_ros.core.td3 import load_policy
 
     model = str(paths.resolve(options.model)) if options.model else paths.default_model()
     load_policy(model)
+    if options.agent:
+        from gr_drl_ros.evaluation.agents import ZooAgent
+
+        agent = ZooAgent(options.agent, model)
+        agent.identity()  # a bad spec or model is refused here, not in a worker
+        return model, agent
     agent = str(paths.resolve(options.agent_model)) if options.agent_model else model
     if agent != model:
         load_policy(agent)
@@ -202,7 +231,7 @@ class WorldTrajectories:
     navigation: dict  #: how the sweep's trials ended, for the JSON
 
 
-def make_trajectories(pool, worlds: dict, model: str, agent: str, options: SweepOptions, workers: int) -> dict:
+def make_trajectories(pool, worlds: dict, model: str, agent, options: SweepOptions, workers: int) -> dict:
     """World name -> :class:`WorldTrajectories`, generated where the cache has none.
 
     The observed agent drives the sweep's trials; the temperatures are tuned on drives of the
@@ -211,7 +240,7 @@ def make_trajectories(pool, worlds: dict, model: str, agent: str, options: Sweep
     """
     from gr_drl_ros.evaluation.trajectories import load_or_generate
 
-    tuner = agent if options.tune_on == "agent" else model
+    tuner = agent if options.tune_on == "agent" else model  # an agent of the zoo or a checkpoint
     out = {}
     for key, world in worlds.items():
         files, navigation = {}, {}
@@ -285,7 +314,16 @@ def run_conditions(pool, setups: Sequence[WorldSetup], conditions: Sequence[Cond
     return {k: {c: v[c] for c in order if c in v} for k, v in results.items()}, curves
 
 
-def sweep_document(options: SweepOptions, worlds: dict, trajectories: dict, model: str, agent: str,
+def _agent_record(agent, model: str) -> Optional[dict]:
+    """What the JSON says of the observed agent (None: the recogniser's own policy, by path)."""
+    from gr_drl_ros.evaluation.drivers import file_digest
+
+    if not isinstance(agent, str):
+        return {"spec": agent.describe()["agent"], "upper_bound": agent.describe()["agent"] == "self"}
+    return None if agent == model else {"path": display_path(agent), "sha256": file_digest(agent)}
+
+
+def sweep_document(options: SweepOptions, worlds: dict, trajectories: dict, model: str, agent,
                    recognizers: dict, tuned: dict, results: dict, curves: dict, started: float) -> dict:
     """The sweep's JSON document (``recognizers``: name -> its configuration as recorded)."""
     from gr_drl_ros.evaluation.drivers import file_digest
@@ -296,7 +334,7 @@ def sweep_document(options: SweepOptions, worlds: dict, trajectories: dict, mode
         "created": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
         "wall_time_s": round(time.time() - started, 1),
         "model": {"path": display_path(model), "mtime": mtime, "sha256": file_digest(model)},
-        "agent_model": None if agent == model else {"path": display_path(agent), "sha256": file_digest(agent)},
+        "agent_model": _agent_record(agent, model),
         "trials": options.trials, "seed": options.seed, "max_steps": options.max_steps,
         "worlds": {k: {"label": w.label, "source": display_path(w.config.source),
                        "goals": [[g.name, g.x, g.y] for g in w.goals], "navigation": trajectories[k].navigation}
@@ -351,3 +389,21 @@ def run_sweep(options: SweepOptions) -> dict:
     write_reports(doc, out, options.plots, wrote=[out / "sweep.json"])
     print(f"wall time {doc['wall_time_s']} s")
     return doc
+
+
+def run_agents(options: SweepOptions, agents: Sequence[str]) -> list[dict]:
+    """One sweep per observed robot of the zoo, each into ``<out>/<agent>/``, then the agents x
+    maps matrix (:mod:`gr_drl_ros.evaluation.matrix`) into ``<out>``; returns the documents."""
+    from dataclasses import replace
+
+    from gr_drl_ros.evaluation.matrix import agent_slug, write_matrix
+
+    if options.agent_model:
+        raise ValueError("--agent and --agent-model both name the observed agent; give one")
+    docs = []
+    for spec in agents:
+        sub = replace(options, agent=spec, out=str(Path(options.out) / agent_slug(spec)))
+        docs.append((spec, run_sweep(sub)))
+    written = write_matrix(docs, Path(options.out))
+    print("wrote " + ", ".join(display_path(p) for p in written))
+    return [d for _, d in docs]

@@ -1,0 +1,92 @@
+"""The honest protocol's headline: observed robots x held-out maps.
+
+``evaluate sweep --agent self --agent planner --agent dwa ...`` runs one sweep per observed
+robot of the agent zoo (:mod:`gr_drl_ros.evaluation.agents`), each into ``<out>/<agent>/``
+with its own tables, and then this module writes ``<out>/matrix.md`` and ``<out>/matrix.json``:
+for every recogniser, the headline metrics of :mod:`gr_drl_ros.core.metrics` at full
+observability per agent and map — online accuracy (mean over 10 %, ..., 100 % of each
+drive), accuracy at 50 %, the censored recognition time, online log loss and final top-1 —
+plus every agent's own success rate. ``self`` (the recogniser's own policy) is marked as the
+upper bound it is. No rclpy.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Sequence
+
+#: the conditions that count as full observability, in the order a sweep may name them
+_CLEAN = ("sampling-100", "failure-100")
+
+HEADLINE = (("online acc", lambda s: s["online_accuracy"], "{:.2f}"),
+            ("acc @50 %", lambda s: s["accuracy_at"].get("0.5", float("nan")), "{:.2f}"),
+            ("recognition s", lambda s: s["recognition_time_s"]["mean"], "{:.1f}"),
+            ("log loss", lambda s: s["log_loss_online"], "{:.2f}"),
+            ("final top-1", lambda s: s["top1"], "{:.2f}"))
+
+
+def agent_slug(spec: str) -> str:
+    """A folder name for an agent spec (``td3:models/x.pt`` -> ``td3-models-x.pt``)."""
+    return "".join(c if c.isalnum() or c in "._" else "-" for c in spec).strip("-") or "agent"
+
+
+def _clean(results: dict) -> dict:
+    return next((results[c] for c in _CLEAN if c in results), {})
+
+
+def matrix_document(docs: Sequence[tuple[str, dict]]) -> dict:
+    """``{"agents": [...], "worlds": [...], "success": {agent: {world: rate}},
+    "cells": {recogniser: {agent: {world: {metric: value}}}}}`` from (agent spec, sweep document) pairs."""
+    agents = [a for a, _ in docs]
+    worlds = list(docs[0][1]["worlds"]) if docs else []
+    cells: dict = {}
+    success: dict = {}
+    for agent, doc in docs:
+        success[agent] = {}
+        for world, info in doc["worlds"].items():
+            events = info["navigation"].get("events", {})
+            success[agent][world] = events.get("goal", 0) / max(1, doc["trials"])
+            for recognizer, summary in _clean(doc["results"][world]).items():
+                row = cells.setdefault(recognizer, {}).setdefault(agent, {})
+                row[world] = {name: float(get(summary)) for name, get, _ in HEADLINE}
+    return {"agents": agents, "worlds": worlds, "success": success, "cells": cells,
+            "commands": {a: d["command"] for a, d in docs}}
+
+
+def _label(agent: str) -> str:
+    return f"{agent} (upper bound: the recogniser's own policy)" if agent == "self" else agent
+
+
+def matrix_markdown(matrix: dict) -> str:
+    """The matrix as markdown: one table of success rates, one table per recogniser."""
+    worlds = matrix["worlds"]
+    lines = ["# Observed robots x held-out maps\n",
+             "Full observability, no noise. Each cell: " + ", ".join(n for n, _, _ in HEADLINE)
+             + ". Recognition time is censored (unrecognised trials count at their end; a tie is not "
+               "right; recognised = right at three consecutive updates and to the end). `self` is the "
+               "recogniser's own policy: an upper bound, not a test.\n",
+             "## Success of each observed robot (fraction of trials that reached the goal)\n",
+             "| agent | " + " | ".join(worlds) + " |", "|---|" + "---|" * len(worlds)]
+    for agent in matrix["agents"]:
+        lines.append(f"| {_label(agent)} | " + " | ".join(f"{matrix['success'][agent].get(w, 0):.2f}"
+                                                     for w in worlds) + " |")
+    for recognizer, by_agent in matrix["cells"].items():
+        lines += [f"\n## `{recognizer}`\n", "| agent | " + " | ".join(worlds) + " |", "|---|" + "---|" * len(worlds)]
+        for agent in matrix["agents"]:
+            row = by_agent.get(agent, {})
+            cells = [" / ".join(fmt.format(row[w][name]) for name, _, fmt in HEADLINE) if w in row else "-"
+                     for w in worlds]
+            lines.append(f"| {_label(agent)} | " + " | ".join(cells) + " |")
+    lines.append("\nCommands:\n")
+    lines += [f"- `{cmd}`" for cmd in matrix["commands"].values()]
+    return "\n".join(lines) + "\n"
+
+
+def write_matrix(docs: Sequence[tuple[str, dict]], out: Path) -> list[Path]:
+    """Write ``matrix.json`` and ``matrix.md`` into ``out``; returns their paths."""
+    matrix = matrix_document(docs)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "matrix.json").write_text(json.dumps(matrix, indent=1))
+    (out / "matrix.md").write_text(matrix_markdown(matrix))
+    return [out / "matrix.json", out / "matrix.md"]

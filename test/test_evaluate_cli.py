@@ -19,11 +19,11 @@ EVALUATE = str(ROOT / ".venv" / "bin" / "evaluate")
 @pytest.fixture(scope="module")
 def tiny_model(tmp_path_factory) -> Path:
     """A tiny checkpoint trained here (the brief's recipe, ~10 s)."""
-    from gr_drl_ros.training.train import TrainConfig, train
+    from gr_drl_ros.training.train import config_from_dict, train
 
     out = tmp_path_factory.mktemp("tiny_td3")
-    train(TrainConfig(total_steps=600, start_steps=200, eval_every=600, eval_episodes=2, batch_size=32,
-                      hidden1=32, hidden2=32), out, progress=False)
+    train(config_from_dict({"total_steps": 600, "start_steps": 200, "eval_every": 600, "eval_episodes": 2,
+                            "batch_size": 32, "hidden1": 32, "hidden2": 32}), out, progress=False)
     assert (out / "best.pt").is_file()
     return out / "best.pt"
 

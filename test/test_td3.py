@@ -145,3 +145,49 @@ def test_train_cli_rejects_a_bad_config(tmp_path):
     exe = Path(sys.executable).parent / "train_td3"
     r = subprocess.run([str(exe), "--config", str(cfg)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "total_stepz" in r.stderr
+
+
+class _CriticWantingFullSpeed(torch.nn.Module):
+    """Q = 100 a_1 for both heads: the actor's gradient always asks for more speed."""
+
+    def __init__(self):
+        super().__init__()
+        self.bias = torch.nn.Parameter(torch.zeros(1))
+
+    def forward(self, s, a):
+        q = 100.0 * a[..., :1] + self.bias
+        return q, q
+
+
+@pytest.mark.parametrize("penalty", [0.0, 0.05])
+def test_preactivation_penalty_keeps_the_actor_out_of_tanh_saturation(penalty):
+    # the stand-still-and-spin collapse: pre-activations far into saturation, zero gradient
+    from gr_drl_ros.training.agent import TrainingTD3
+
+    agent = TrainingTD3(SPEC, TD3Config(hidden1=32, hidden2=32, batch_size=32, lr_actor=1e-2, policy_delay=1),
+                        seed=0, preact_penalty=penalty)
+    agent.critic = agent.critic_target = _CriticWantingFullSpeed()
+    batch = _filled_buffer().sample(32)
+    for _ in range(400):
+        out = agent.update(batch)
+    u = agent.preactivation(batch[0])[:, 0]
+    if penalty == 0.0:
+        assert u.mean() > 8  # plain TD3 drives deep into saturation
+    else:
+        assert 2.0 < u.mean() < 5.0 and out["preact_abs"] < 5.0  # near full speed, slope kept
+
+
+def test_train_runs_from_a_test_with_tiny_numbers_on_the_world_family(tmp_path):
+    from gr_drl_ros.training.train import config_from_dict, train
+
+    cfg = config_from_dict({"total_steps": 300, "start_steps": 100, "eval_every": 150, "eval_episodes": 2,
+                            "max_episode_steps": 40, "hidden1": 16, "hidden2": 16, "batch_size": 16,
+                            "reward_turn": 0.3, "seed": 4})
+    summary = train(cfg, tmp_path, progress=False)
+    pol = load_policy(tmp_path / "best.pt")
+    tc = pol.extra["train_config"]
+    assert tc["worlds"] == [["family", 1.0]] and tc["td3"]["hidden1"] == 16 and tc["reward"]["turn"] == 0.3
+    assert {e["world"] for e in pol.extra["eval"]} == {"family_validation_static", "family_validation_dynamic"}
+    assert summary["env_steps"] == 300 and summary["updates"] == 200
+    header = (tmp_path / "log.csv").read_text().splitlines()[0]
+    assert "preact_abs" in header and "eval_success_family_validation_dynamic" in header

@@ -1,6 +1,7 @@
-"""``benchmark train``: TD3 training throughput: environment steps/s (the randomised training
-world, full 180-beam laser, random actions) and gradient updates/s with the default
-TrainConfig networks and batch, both single-threaded as training runs them."""
+"""``benchmark train``: TD3 training throughput: environment steps/s (the default training
+worlds, a new family layout every episode, full 180-beam laser, random actions) and gradient
+updates/s with the default TrainConfig networks and batch, both single-threaded as training
+runs them."""
 
 from __future__ import annotations
 
@@ -15,14 +16,14 @@ import numpy as np
 def measure(seconds: float = 5.0) -> list[dict]:
     import torch
 
-    from gr_drl_ros.training.nav_env import NavEnv
-    from gr_drl_ros.core.td3 import TD3, ReplayBuffer
-    from gr_drl_ros.training.train import TrainConfig
-    from sim_bridge.world_config import load_world
+    from gr_drl_ros.core.td3 import ReplayBuffer
+    from gr_drl_ros.training.agent import TrainingTD3
+    from gr_drl_ros.training.train import TrainConfig, make_env
 
     torch.set_num_threads(1)
     cfg = TrainConfig()
-    env = NavEnv(load_world("train"), seed=0, random_moving=True)
+    world = cfg.worlds[0][0]
+    env = make_env(world, 0, cfg)
     rng = np.random.default_rng(0)
     obs, _ = env.reset(seed=0)
     n, t0 = 0, time.perf_counter()
@@ -34,19 +35,20 @@ def measure(seconds: float = 5.0) -> list[dict]:
     env_rate = n / (time.perf_counter() - t0)
     env.close()
 
-    agent = TD3(env.spec, cfg.td3(), seed=0)
-    buf = ReplayBuffer(env.spec.dim, 2, 10_000)
+    spec = env.state_spec
+    agent = TrainingTD3(spec, cfg.td3, seed=0, preact_penalty=cfg.preact_penalty)
+    buf = ReplayBuffer(spec.dim, 2, 10_000)
     for _ in range(10_000):
-        buf.add(rng.random(env.spec.dim), rng.uniform(-1, 1, 2), rng.normal(), rng.random(env.spec.dim), False)
+        buf.add(rng.random(spec.dim), rng.uniform(-1, 1, 2), rng.normal(), rng.random(spec.dim), False)
     for _ in range(10):  # warm-up
-        agent.update(buf.sample(cfg.batch_size))
+        agent.update(buf.sample(cfg.td3.batch_size))
     n, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
-        agent.update(buf.sample(cfg.batch_size))
+        agent.update(buf.sample(cfg.td3.batch_size))
         n += 1
     upd_rate = n / (time.perf_counter() - t0)
-    net = f"{cfg.hidden1}-{cfg.hidden2}, batch {cfg.batch_size}"
-    return [{"benchmark": "train_env_steps_per_s", "value": round(env_rate, 1), "world": "train"},
+    net = f"{cfg.td3.hidden1}-{cfg.td3.hidden2}, batch {cfg.td3.batch_size}"
+    return [{"benchmark": "train_env_steps_per_s", "value": round(env_rate, 1), "world": world},
             {"benchmark": "train_updates_per_s", "value": round(upd_rate, 1), "network": net}]
 
 
@@ -61,7 +63,7 @@ def main(argv: Optional[list[str]] = None) -> int:
             print(json.dumps(r))
     if not a.json:
         env_r, upd_r = res
-        print(f"train: {env_r['value']:.0f} env steps/s (train world, 180 beams, random actions); "
+        print(f"train: {env_r['value']:.0f} env steps/s (training world family, 180 beams, random actions); "
               f"{upd_r['value']:.0f} TD3 updates/s ({upd_r['network']}); one update per env step "
               f"gives about {1 / (1 / env_r['value'] + 1 / upd_r['value']):.0f} training steps/s per core")
     return 0

@@ -29,66 +29,195 @@ import yaml
 log = logging.getLogger(__name__)
 
 
+#: the evaluation maps: shipped worlds whose file name starts with one of these are held out
+#: from training and checkpoint selection (train() refuses them)
+EVALUATION_MAP_PREFIXES = ("test_map", "eval_")
+FAMILY = "family"  #: world spec: a fresh procedurally generated layout every episode
+FAMILY_VALIDATION = "family_validation"  #: eval spec: the family's validation layouts
+
+
+def _default_td3():
+    from gr_drl_ros.core.td3 import TD3Config
+
+    # batch 128 instead of TD3Config's 256: 1.4x more updates per second on the 2-core machine
+    return TD3Config(batch_size=128)
+
+
+def _default_reward():
+    from gr_drl_ros.training.nav_env import RewardConfig
+
+    return RewardConfig()
+
+
 @dataclass(frozen=True)
 class TrainConfig:
-    """One training run. Every field can be set from YAML or a ``--field value`` flag."""
+    """One training run. Every field can be set from YAML or a ``--field value`` flag
+    (``td3`` fields by their own names, ``reward`` fields as ``--reward-NAME``)."""
 
     seed: int = 0  #: seeds torch, the replay buffer, exploration and the worlds
     total_steps: int = 120_000  #: environment steps
     start_steps: int = 10_000  #: warm-up steps before the policy acts (see ``guided_fraction``)
-    #: fraction of warm-up episodes driven by a noisy go-to-goal heading controller instead
-    #: of uniform random actions: off-policy transitions that reach goals, so the critic sees
-    #: the goal reward early (uniform random driving almost never reaches a goal 1-8 m away,
-    #: and runs then settle on standing still and spinning, the known failure of this task)
+    #: fraction of warm-up episodes driven by :func:`~gr_drl_ros.training.nav_env.guide_controller`
+    #: (go to the goal around what the laser sees) instead of uniform random actions: transitions
+    #: that reach goals, so the critic sees the goal reward early
     guided_fraction: float = 0.5
+    guide_noise: float = 0.15  #: std of the Gaussian noise on the guide's actions (actor units)
     updates_per_step: float = 1.0  #: gradient updates per environment step
     expl_noise: float = 0.2  #: std of the Gaussian exploration noise (actor units)
+    #: weight of the penalty on the actor's pre-tanh activations (keeps tanh out of saturation,
+    #: the cause of the stand-still-and-spin collapse; see gr_drl_ros/training/agent.py)
+    preact_penalty: float = 0.05
     max_episode_steps: int = 300  #: truncation cap (not terminal)
     buffer_size: int = 1_000_000
     eval_every: int = 10_000  #: steps between evaluations
     eval_episodes: int = 40  #: fixed seeded episodes per evaluation, split over eval worlds
-    #: training worlds and the fraction of episodes drawn in each
-    worlds: tuple = (("train", 0.75), ("test_map_dynamic", 0.25))
-    eval_worlds: tuple = ("train", "test_map_dynamic")
-    hidden1: int = 256
-    hidden2: int = 256
-    batch_size: int = 128
-    gamma: float = 0.99
-    tau: float = 0.005
-    lr_actor: float = 3e-4
-    lr_critic: float = 3e-4
-    policy_noise: float = 0.2
-    noise_clip: float = 0.5
-    policy_delay: int = 2
+    #: training worlds and the fraction of episodes drawn in each: ``family`` (a new layout of
+    #: sim_bridge.world_family every episode), ``family:KIND``, or a shipped/filed training world
+    worlds: tuple = ((FAMILY, 1.0),)
+    #: worlds of checkpoint selection: ``family_validation`` (layouts from the family's
+    #: validation seeds, half static, half with moving obstacles) or training worlds
+    eval_worlds: tuple = (FAMILY_VALIDATION,)
+    near_wall_goals: float = 0.25  #: fraction of family episodes with the goal 0.05-0.45 m from a wall
+    td3: object = field(default_factory=_default_td3)  #: TD3 hyper-parameters (a TD3Config)
+    reward: object = field(default_factory=_default_reward)  #: reward weights (a RewardConfig)
     threads: int = 1  #: torch intra-op threads per run
 
-    def td3(self):
-        from gr_drl_ros.core.td3 import TD3Config
+    def __post_init__(self):
+        for name in ("total_steps", "eval_every", "eval_episodes", "max_episode_steps", "buffer_size", "threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"TrainConfig.{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("guided_fraction", "near_wall_goals"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"TrainConfig.{name} must be in [0, 1], got {getattr(self, name)}")
+        if not self.worlds or not self.eval_worlds:
+            raise ValueError("TrainConfig.worlds and eval_worlds must not be empty")
 
-        return TD3Config(hidden1=self.hidden1, hidden2=self.hidden2, gamma=self.gamma, tau=self.tau,
-                         lr_actor=self.lr_actor, lr_critic=self.lr_critic, policy_noise=self.policy_noise,
-                         noise_clip=self.noise_clip, policy_delay=self.policy_delay,
-                         batch_size=self.batch_size)
+    def to_dict(self) -> dict:
+        """Plain data (tuples as lists) for YAML and checkpoint metadata."""
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d["td3"], d["reward"] = asdict(self.td3), asdict(self.reward)
+        d["worlds"] = [[w, p] for w, p in self.worlds]
+        d["eval_worlds"] = list(self.eval_worlds)
+        return d
+
+
+def _td3_fields() -> set[str]:
+    from gr_drl_ros.core.td3 import TD3Config
+
+    return {f.name for f in fields(TD3Config)}
+
+
+def _reward_fields() -> set[str]:
+    from gr_drl_ros.training.nav_env import RewardConfig
+
+    return {f.name for f in fields(RewardConfig)}
 
 
 def config_from_dict(d: dict, base: TrainConfig = TrainConfig()) -> TrainConfig:
-    """Overlay a mapping on a config, rejecting unknown keys by name."""
+    """Overlay a mapping on a config, rejecting unknown keys by name.
+
+    ``td3`` and ``reward`` are mappings of their own; TD3 fields may also be given at the
+    top level (the flat form of older config files), reward fields as ``reward_NAME``.
+    """
+    if not isinstance(d, dict):
+        raise ValueError(f"training config must be a mapping, got {type(d).__name__}")
     names = {f.name for f in fields(TrainConfig)}
+    td3_names, reward_names = _td3_fields(), _reward_fields()
+    d = dict(d)
+    td3_over = dict(d.pop("td3", None) or {})
+    reward_over = dict(d.pop("reward", None) or {})
+    for k in list(d):
+        if k in td3_names:
+            td3_over[k] = d.pop(k)
+        elif k.startswith("reward_") and k[len("reward_"):] in reward_names:
+            reward_over[k[len("reward_"):]] = d.pop(k)
     bad = sorted(set(d) - names)
     if bad:
-        raise ValueError(f"unknown training config field '{bad[0]}' (known: {sorted(names)})")
-    d = dict(d)
+        raise ValueError(f"unknown training config field '{bad[0]}' (known: {sorted(names - {'td3', 'reward'})}, "
+                         f"td3: {sorted(td3_names)}, reward_*: {sorted(reward_names)})")
+    for label, over, known in (("td3", td3_over, td3_names), ("reward", reward_over, reward_names)):
+        unknown = sorted(set(over) - known)
+        if unknown:
+            raise ValueError(f"unknown {label} field '{unknown[0]}' (known: {sorted(known)})")
     if "worlds" in d:
         d["worlds"] = tuple((str(w), float(p)) for w, p in
                             (d["worlds"].items() if isinstance(d["worlds"], dict) else d["worlds"]))
     if "eval_worlds" in d:
-        d["eval_worlds"] = tuple(d["eval_worlds"])
+        d["eval_worlds"] = tuple(str(w) for w in d["eval_worlds"])
+    d["td3"] = replace(base.td3, **td3_over)
+    d["reward"] = replace(base.reward, **reward_over)
     return replace(base, **d)
+
+
+def is_evaluation_map(name_or_path: str) -> bool:
+    """Whether a world name or file is one of the held-out evaluation maps."""
+    stem = Path(str(name_or_path)).stem
+    return stem.startswith(EVALUATION_MAP_PREFIXES)
+
+
+def check_protocol(cfg: TrainConfig) -> None:
+    """Refuse evaluation maps among the training or checkpoint-selection worlds.
+
+    Raises:
+        ValueError: naming the offending world.
+    """
+    for label, names in (("worlds", [w for w, _ in cfg.worlds]), ("eval_worlds", list(cfg.eval_worlds))):
+        for w in names:
+            if is_evaluation_map(w):
+                raise ValueError(f"TrainConfig.{label}: '{w}' is an evaluation map (held out from training "
+                                 f"and checkpoint selection; names starting with {list(EVALUATION_MAP_PREFIXES)})")
+            if w.startswith(FAMILY) and w not in (FAMILY, FAMILY_VALIDATION):
+                kind = w.partition(":")[2]
+                from sim_bridge.world_family import KINDS
+
+                if not w.startswith(FAMILY + ":") or kind not in KINDS:
+                    raise ValueError(f"TrainConfig.{label}: unknown family world '{w}' (family, "
+                                     f"{', '.join(FAMILY + ':' + k for k in KINDS)})")
+            if label == "worlds" and w == FAMILY_VALIDATION:
+                raise ValueError("TrainConfig.worlds: the validation layouts are for checkpoint selection only")
+
+
+def make_env(world: str, seed: int, cfg: TrainConfig):
+    """The training environment of one ``worlds`` entry."""
+    from gr_drl_ros.training.nav_env import NavEnv
+    from sim_bridge.world_config import load_world
+    from sim_bridge.world_family import generate_world
+
+    if world == FAMILY or world.startswith(FAMILY + ":"):
+        kind = world.partition(":")[2] or None
+        layouts = lambda s: generate_world(s, kind)  # noqa: E731
+        return NavEnv(layouts(seed), seed=seed, max_steps=cfg.max_episode_steps, reward=cfg.reward,
+                      random_moving=True, layouts=layouts, near_wall_goals=cfg.near_wall_goals)
+    return NavEnv(load_world(world), seed=seed, max_steps=cfg.max_episode_steps, reward=cfg.reward,
+                  random_moving=True)
+
+
+def _run_episodes(act, env, episodes, seed0, moving=None, worlds=None) -> dict:
+    """Counts of how seeded episodes ended (``worlds[i]`` replaces the world of episode i)."""
+    counts = {"goal": 0, "collision": 0, "timeout": 0}
+    steps_to_goal = []
+    for ep in range(episodes):
+        if worlds is not None:
+            env.set_world(worlds[ep])
+        m = moving if worlds is None else worlds[ep].moving.count
+        obs, _ = env.reset(seed=seed0 + ep, moving_count=m)
+        while True:
+            obs, _, term, trunc, info = env.step(act(obs))
+            if term or trunc:
+                break
+        counts[info["event"]] += 1
+        if info["event"] == "goal":
+            steps_to_goal.append(env.stats.steps)
+    n = max(episodes, 1)
+    return {"episodes": episodes, **counts,
+            "success": counts["goal"] / n, "collision_rate": counts["collision"] / n,
+            "timeout_rate": counts["timeout"] / n,
+            "mean_steps_to_goal": float(np.mean(steps_to_goal)) if steps_to_goal else None}
 
 
 def evaluate_policy(act: Callable[[np.ndarray], np.ndarray], world: str, episodes: int, seed0: int,
                     max_steps: int = 300, moving: Optional[int] = None) -> dict:
-    """Run the deterministic policy on seeded episodes of one world.
+    """Run the deterministic policy on seeded episodes of one world file.
 
     Returns:
         counts and rates of ``goal``, ``collision``, ``timeout`` and mean steps to the goal.
@@ -97,23 +226,36 @@ def evaluate_policy(act: Callable[[np.ndarray], np.ndarray], world: str, episode
     from sim_bridge.world_config import load_world
 
     env = NavEnv(load_world(world), seed=seed0, max_steps=max_steps)
-    counts = {"goal": 0, "collision": 0, "timeout": 0}
-    steps_to_goal = []
-    for ep in range(episodes):
-        obs, _ = env.reset(seed=seed0 + ep, moving_count=moving)
-        while True:
-            obs, _, term, trunc, info = env.step(act(obs))
-            if term or trunc:
-                break
-        counts[info["event"]] += 1
-        if info["event"] == "goal":
-            steps_to_goal.append(env.stats.steps)
-    env.close()
-    n = max(episodes, 1)
-    return {"world": world, "episodes": episodes, **counts,
-            "success": counts["goal"] / n, "collision_rate": counts["collision"] / n,
-            "timeout_rate": counts["timeout"] / n,
-            "mean_steps_to_goal": float(np.mean(steps_to_goal)) if steps_to_goal else None}
+    try:
+        return {"world": world, **_run_episodes(act, env, episodes, seed0, moving=moving)}
+    finally:
+        env.close()
+
+
+def validate_policy(act: Callable[[np.ndarray], np.ndarray], episodes: int, seed0: int,
+                    max_steps: int = 300, near_wall_goals: float = 0.25) -> list[dict]:
+    """Checkpoint selection: the policy on the family's validation layouts (one per episode,
+    layout kinds in turn), half of them static and half with the family's moving obstacles.
+
+    Returns:
+        Two result dicts, ``family_validation_static`` and ``family_validation_dynamic``.
+    """
+    from gr_drl_ros.training.nav_env import NavEnv
+    from sim_bridge.world_family import validation_worlds
+
+    layouts = validation_worlds(episodes)
+    static = [replace(w, moving=replace(w.moving, count=0)) for w in layouts[0::2]]
+    dynamic = layouts[1::2]
+    out = []
+    for label, ws, s0 in (("static", static, seed0), ("dynamic", dynamic, seed0 + 50_000)):
+        if not ws:
+            continue
+        env = NavEnv(ws[0], seed=s0, max_steps=max_steps, near_wall_goals=near_wall_goals)
+        try:
+            out.append({"world": f"{FAMILY_VALIDATION}_{label}", **_run_episodes(act, env, len(ws), s0, worlds=ws)})
+        finally:
+            env.close()
+    return out
 
 
 EVAL_SEED0 = 1_000  #: evaluation during training uses seeds 1000.. (held-out tests use 100000..)
@@ -127,26 +269,29 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
     """
     import torch
 
-    from gr_drl_ros.training.nav_env import NavEnv, heading_controller
-    from gr_drl_ros.core.td3 import TD3, ReplayBuffer
-    from sim_bridge.world_config import load_world
+    from gr_drl_ros.core.td3 import ReplayBuffer
+    from gr_drl_ros.training.agent import TrainingTD3
+    from gr_drl_ros.training.nav_env import guide_controller
 
+    check_protocol(cfg)
     torch.set_num_threads(cfg.threads)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(cfg.seed)
     names = [w for w, _ in cfg.worlds]
     probs = np.array([p for _, p in cfg.worlds], dtype=float)
+    if (probs < 0).any() or probs.sum() <= 0:
+        raise ValueError(f"TrainConfig.worlds: fractions must be >= 0 and not all 0, got {list(cfg.worlds)}")
     probs /= probs.sum()
-    envs = [NavEnv(load_world(w), seed=cfg.seed * 7919 + i, max_steps=cfg.max_episode_steps,
-                   random_moving=True) for i, w in enumerate(names)]
-    spec = envs[0].spec
-    if any(e.spec != spec for e in envs):
+    envs = [make_env(w, cfg.seed * 7919 + i, cfg) for i, w in enumerate(names)]
+    spec = envs[0].state_spec
+    if any(e.state_spec != spec for e in envs):
         raise ValueError("training worlds must share the robot and laser (state spec differs)")
-    agent = TD3(spec, cfg.td3(), seed=cfg.seed)
+    agent = TrainingTD3(spec, cfg.td3, seed=cfg.seed, preact_penalty=cfg.preact_penalty)
     buf = ReplayBuffer(spec.dim, 2, min(cfg.buffer_size, cfg.total_steps), seed=cfg.seed)
-    extra_base = {"train_config": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cfg).items()},
-                  "reward": asdict(envs[0].reward_cfg)}
+    extra_base = {"train_config": cfg.to_dict(), "reward": asdict(cfg.reward),
+                  "selection": {"eval_worlds": list(cfg.eval_worlds), "eval_episodes": cfg.eval_episodes,
+                                "eval_seed0": EVAL_SEED0, "rule": "best eval success, then fewer collisions"}}
 
     rows, recent = [], []
     best_key, best = None, None
@@ -163,14 +308,14 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
     for step in range(1, cfg.total_steps + 1):
         if step <= cfg.start_steps:
             if guided:
-                a = np.clip(heading_controller(env) + rng.normal(0, 0.3, 2), -1, 1).astype(np.float32)
+                a = np.clip(guide_controller(env) + rng.normal(0, cfg.guide_noise, 2), -1, 1).astype(np.float32)
             else:
                 a = rng.uniform(-1, 1, 2).astype(np.float32)
         else:
             a = agent.act(obs) + rng.normal(0, cfg.expl_noise, 2)
             a = np.clip(a, -1, 1).astype(np.float32)
         obs2, r, term, trunc, info = env.step(a)
-        buf.add(obs, a, r, obs2, term)
+        buf.add(obs, a, r, obs2, term)  # truncation is not terminal: the target bootstraps
         obs = obs2
         if term or trunc:
             ep_count += 1
@@ -181,23 +326,22 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
         if step > cfg.start_steps:
             update_debt += cfg.updates_per_step
             while update_debt >= 1.0:
-                last_losses = agent.update(buf.sample(cfg.batch_size))
+                last_losses = {**last_losses, **agent.update(buf.sample(cfg.td3.batch_size))}
                 update_debt -= 1.0
         if bar is not None:
             bar.update(1)
             if step % 1000 == 0:
                 bar.set_postfix(ep=ep_count, succ=f"{np.mean(recent) if recent else 0:.2f}")
         if step % cfg.eval_every == 0 or step == cfg.total_steps:
-            per = max(1, cfg.eval_episodes // len(cfg.eval_worlds))
-            evals = [evaluate_policy(agent.act, w, per, EVAL_SEED0 + 100 * i, cfg.max_episode_steps)
-                     for i, w in enumerate(cfg.eval_worlds)]
+            evals = _evaluate_for_selection(agent.act, cfg)
             succ = float(np.mean([e["success"] for e in evals]))
             coll = float(np.mean([e["collision_rate"] for e in evals]))
             row = {"step": step, "episodes": ep_count, "wall_s": round(time.time() - t0, 1),
                    "train_success_100": float(np.mean(recent)) if recent else 0.0,
                    "eval_success": succ, "eval_collision": coll,
                    **{f"eval_success_{e['world']}": e["success"] for e in evals},
-                   "critic_loss": last_losses.get("critic_loss"), "updates": agent.updates}
+                   "critic_loss": last_losses.get("critic_loss"), "preact_abs": last_losses.get("preact_abs"),
+                   "updates": agent.updates}
             rows.append(row)
             log.info("step %d: eval success %.3f collision %.3f", step, succ, coll)
             if bar is not None:
@@ -220,6 +364,18 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     (out / "config.yaml").write_text(yaml.safe_dump(extra_base["train_config"], sort_keys=False))
     return summary
+
+
+def _evaluate_for_selection(act, cfg: TrainConfig) -> list[dict]:
+    """The selection evaluation: ``eval_episodes`` split over ``eval_worlds``."""
+    per = max(1, cfg.eval_episodes // len(cfg.eval_worlds))
+    evals = []
+    for i, w in enumerate(cfg.eval_worlds):
+        if w == FAMILY_VALIDATION:
+            evals += validate_policy(act, per, EVAL_SEED0 + 100 * i, cfg.max_episode_steps, cfg.near_wall_goals)
+        else:
+            evals.append(evaluate_policy(act, w, per, EVAL_SEED0 + 100 * i, cfg.max_episode_steps))
+    return evals
 
 
 def _write_log(out: Path, rows: list[dict]) -> None:
@@ -287,10 +443,59 @@ def _evaluate_model(model: str, worlds: list[str], episodes: int) -> int:
     return 0
 
 
+def evaluation_maps() -> list[str]:
+    """The shipped evaluation maps (``test_map*``, ``eval_*``) by name, sorted."""
+    from sim_bridge.world_config import WORLDS_DIR
+
+    return sorted(p.stem for p in WORLDS_DIR.glob("*.yaml") if is_evaluation_map(p.stem))
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _add_config_flags(p: argparse.ArgumentParser) -> None:
+    """One flag per scalar field of TrainConfig, TD3Config (own names) and RewardConfig
+    (``--reward-NAME``), defaults from the dataclasses."""
+    base = TrainConfig()
+    for f in fields(TrainConfig):
+        if f.name in ("worlds", "eval_worlds", "td3", "reward"):
+            continue
+        p.add_argument(_flag(f.name), type=type(getattr(base, f.name)), default=None,
+                       help=f"(default {getattr(base, f.name)})")
+    for f in fields(base.td3):
+        p.add_argument(_flag(f.name), type=type(getattr(base.td3, f.name)), default=None,
+                       help=f"TD3 (default {getattr(base.td3, f.name)})")
+    for f in fields(base.reward):
+        p.add_argument(_flag("reward_" + f.name), dest="reward_" + f.name, type=float, default=None,
+                       help=f"reward weight (default {getattr(base.reward, f.name)})")
+    p.add_argument("--world", action="append", default=None, metavar="SPEC[=FRACTION]",
+                   help=f"training world (repeatable; default {FAMILY}): {FAMILY}, {FAMILY}:KIND or a "
+                        f"training world file; evaluation maps are refused")
+    p.add_argument("--select-world", action="append", default=None, metavar="SPEC",
+                   help=f"checkpoint-selection world (repeatable; default {FAMILY_VALIDATION})")
+
+
+def _config_from_args(a: argparse.Namespace) -> TrainConfig:
+    cfg = TrainConfig()
+    if a.config:
+        cfg = config_from_dict(yaml.safe_load(Path(a.config).read_text()) or {}, cfg)
+    over = {k: v for k, v in vars(a).items()
+            if v is not None and (k in {f.name for f in fields(TrainConfig)} or k in _td3_fields()
+                                  or k.startswith("reward_"))}
+    if a.world:
+        over["worlds"] = [(w.partition("=")[0], float(w.partition("=")[2] or 1.0)) for w in a.world]
+    if a.select_world:
+        over["eval_worlds"] = list(a.select_world)
+    cfg = config_from_dict(over, cfg)
+    check_protocol(cfg)
+    return cfg
+
+
 def main(argv: Optional[list[str]] = None) -> int:
     """``train_td3``: train one or several seeds and keep the best checkpoint."""
     p = argparse.ArgumentParser(prog="train_td3", description=__doc__.split("\n\n")[0])
-    p.add_argument("--config", help="YAML file with TrainConfig fields")
+    p.add_argument("--config", help="YAML file with TrainConfig fields (td3: and reward: as mappings)")
     p.add_argument("--seeds", default=None, help="comma-separated seeds, trained in parallel processes")
     p.add_argument("--runs", default="runs/td3", help="folder for per-seed runs")
     p.add_argument("--out", default=None, help="copy the best checkpoint over all seeds here")
@@ -299,26 +504,18 @@ def main(argv: Optional[list[str]] = None) -> int:
                    help="only evaluate MODEL on held-out seeded episodes (seeds 100000..) and print rates")
     p.add_argument("--episodes", type=int, default=200, help="episodes per world for --evaluate")
     p.add_argument("--eval-world", action="append", default=None,
-                   help="world for --evaluate (repeatable; default test_map and test_map_dynamic)")
-    for f in fields(TrainConfig):
-        if f.name in ("worlds", "eval_worlds"):
-            continue
-        p.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default), default=None,
-                       help=f"(default {f.default})")
+                   help="world for --evaluate (repeatable; default every evaluation map shipped: "
+                        "test_map*, eval_*)")
+    _add_config_flags(p)
     a = p.parse_args(argv)
     if a.evaluate:
-        return _evaluate_model(a.evaluate, a.eval_world or ["test_map", "test_map_dynamic"], a.episodes)
+        return _evaluate_model(a.evaluate, a.eval_world or evaluation_maps(), a.episodes)
     try:
-        cfg = TrainConfig()
-        if a.config:
-            cfg = config_from_dict(yaml.safe_load(Path(a.config).read_text()) or {}, cfg)
-        over = {f.name: getattr(a, f.name) for f in fields(TrainConfig)
-                if f.name not in ("worlds", "eval_worlds") and getattr(a, f.name) is not None}
-        cfg = replace(cfg, **over)
+        cfg = _config_from_args(a)
+        seeds = [int(s) for s in a.seeds.split(",")] if a.seeds else [cfg.seed]
     except (OSError, ValueError, TypeError, yaml.YAMLError) as e:
         print(f"train_td3: error: {e}", file=sys.stderr)
         return 2
-    seeds = [int(s) for s in a.seeds.split(",")] if a.seeds else [cfg.seed]
     jobs = [(replace(cfg, seed=s), Path(a.runs) / f"seed{s}", not a.no_progress) for s in seeds]
     if len(jobs) == 1:
         results = [_run_seed(jobs[0])]

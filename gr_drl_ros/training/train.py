@@ -1,11 +1,14 @@
 """Training of the goal-conditioned TD3 navigation policy: a config, a run you can call from a
 test with tiny numbers, and the ``train_td3`` command line.
 
-A run trains on a mix of worlds through :class:`gr_drl_ros.training.nav_env.NavEnv`, evaluates the
-deterministic policy every ``eval_every`` steps on a fixed set of seeded episodes, keeps the
-checkpoint with the best evaluation success (ties broken by fewer collisions), and writes a
-CSV log and a learning-curve PNG next to it. Several seeds can run in parallel processes;
-the best of them is copied to ``--out``. No rclpy.
+A run trains through :class:`gr_drl_ros.training.nav_env.NavEnv` on training worlds only (by
+default a new layout of :mod:`sim_bridge.world_family` every episode), evaluates the
+deterministic policy every ``eval_every`` steps on seeded episodes of the family's validation
+layouts, keeps the checkpoint with the best evaluation success (ties broken by fewer
+collisions), and writes a CSV log and a learning-curve PNG next to it. The evaluation maps
+(``test_map*``, ``eval_*``) are refused as training or selection worlds; they are for
+``train_td3 --evaluate`` only. Several seeds can run in parallel processes; the best of them
+is copied to ``--out``. No rclpy.
 """
 
 from __future__ import annotations
@@ -21,19 +24,15 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Optional
 
 import numpy as np
 import yaml
 
+from gr_drl_ros.training.worlds import (EVALUATION_MAP_PREFIXES, FAMILY, FAMILY_VALIDATION, evaluate_policy,  # noqa: F401
+                                        evaluation_maps, is_evaluation_map, make_env, validate_policy)
+
 log = logging.getLogger(__name__)
-
-
-#: the evaluation maps: shipped worlds whose file name starts with one of these are held out
-#: from training and checkpoint selection (train() refuses them)
-EVALUATION_MAP_PREFIXES = ("test_map", "eval_")
-FAMILY = "family"  #: world spec: a fresh procedurally generated layout every episode
-FAMILY_VALIDATION = "family_validation"  #: eval spec: the family's validation layouts
 
 
 def _default_td3():
@@ -149,12 +148,6 @@ def config_from_dict(d: dict, base: TrainConfig = TrainConfig()) -> TrainConfig:
     return replace(base, **d)
 
 
-def is_evaluation_map(name_or_path: str) -> bool:
-    """Whether a world name or file is one of the held-out evaluation maps."""
-    stem = Path(str(name_or_path)).stem
-    return stem.startswith(EVALUATION_MAP_PREFIXES)
-
-
 def check_protocol(cfg: TrainConfig) -> None:
     """Refuse evaluation maps among the training or checkpoint-selection worlds.
 
@@ -177,87 +170,6 @@ def check_protocol(cfg: TrainConfig) -> None:
                 raise ValueError("TrainConfig.worlds: the validation layouts are for checkpoint selection only")
 
 
-def make_env(world: str, seed: int, cfg: TrainConfig):
-    """The training environment of one ``worlds`` entry."""
-    from gr_drl_ros.training.nav_env import NavEnv
-    from sim_bridge.world_config import load_world
-    from sim_bridge.world_family import generate_world
-
-    if world == FAMILY or world.startswith(FAMILY + ":"):
-        kind = world.partition(":")[2] or None
-        layouts = lambda s: generate_world(s, kind)  # noqa: E731
-        return NavEnv(layouts(seed), seed=seed, max_steps=cfg.max_episode_steps, reward=cfg.reward,
-                      random_moving=True, layouts=layouts, near_wall_goals=cfg.near_wall_goals)
-    return NavEnv(load_world(world), seed=seed, max_steps=cfg.max_episode_steps, reward=cfg.reward,
-                  random_moving=True)
-
-
-def _run_episodes(act, env, episodes, seed0, moving=None, worlds=None) -> dict:
-    """Counts of how seeded episodes ended (``worlds[i]`` replaces the world of episode i)."""
-    counts = {"goal": 0, "collision": 0, "timeout": 0}
-    steps_to_goal = []
-    for ep in range(episodes):
-        if worlds is not None:
-            env.set_world(worlds[ep])
-        m = moving if worlds is None else worlds[ep].moving.count
-        obs, _ = env.reset(seed=seed0 + ep, moving_count=m)
-        while True:
-            obs, _, term, trunc, info = env.step(act(obs))
-            if term or trunc:
-                break
-        counts[info["event"]] += 1
-        if info["event"] == "goal":
-            steps_to_goal.append(env.stats.steps)
-    n = max(episodes, 1)
-    return {"episodes": episodes, **counts,
-            "success": counts["goal"] / n, "collision_rate": counts["collision"] / n,
-            "timeout_rate": counts["timeout"] / n,
-            "mean_steps_to_goal": float(np.mean(steps_to_goal)) if steps_to_goal else None}
-
-
-def evaluate_policy(act: Callable[[np.ndarray], np.ndarray], world: str, episodes: int, seed0: int,
-                    max_steps: int = 300, moving: Optional[int] = None) -> dict:
-    """Run the deterministic policy on seeded episodes of one world file.
-
-    Returns:
-        counts and rates of ``goal``, ``collision``, ``timeout`` and mean steps to the goal.
-    """
-    from gr_drl_ros.training.nav_env import NavEnv
-    from sim_bridge.world_config import load_world
-
-    env = NavEnv(load_world(world), seed=seed0, max_steps=max_steps)
-    try:
-        return {"world": world, **_run_episodes(act, env, episodes, seed0, moving=moving)}
-    finally:
-        env.close()
-
-
-def validate_policy(act: Callable[[np.ndarray], np.ndarray], episodes: int, seed0: int,
-                    max_steps: int = 300, near_wall_goals: float = 0.25) -> list[dict]:
-    """Checkpoint selection: the policy on the family's validation layouts (one per episode,
-    layout kinds in turn), half of them static and half with the family's moving obstacles.
-
-    Returns:
-        Two result dicts, ``family_validation_static`` and ``family_validation_dynamic``.
-    """
-    from gr_drl_ros.training.nav_env import NavEnv
-    from sim_bridge.world_family import validation_worlds
-
-    layouts = validation_worlds(episodes)
-    static = [replace(w, moving=replace(w.moving, count=0)) for w in layouts[0::2]]
-    dynamic = layouts[1::2]
-    out = []
-    for label, ws, s0 in (("static", static, seed0), ("dynamic", dynamic, seed0 + 50_000)):
-        if not ws:
-            continue
-        env = NavEnv(ws[0], seed=s0, max_steps=max_steps, near_wall_goals=near_wall_goals)
-        try:
-            out.append({"world": f"{FAMILY_VALIDATION}_{label}", **_run_episodes(act, env, len(ws), s0, worlds=ws)})
-        finally:
-            env.close()
-    return out
-
-
 EVAL_SEED0 = 1_000  #: evaluation during training uses seeds 1000.. (held-out tests use 100000..)
 
 
@@ -271,22 +183,14 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
 
     from gr_drl_ros.core.td3 import ReplayBuffer
     from gr_drl_ros.training.agent import TrainingTD3
-    from gr_drl_ros.training.nav_env import guide_controller
 
     check_protocol(cfg)
     torch.set_num_threads(cfg.threads)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(cfg.seed)
-    names = [w for w, _ in cfg.worlds]
-    probs = np.array([p for _, p in cfg.worlds], dtype=float)
-    if (probs < 0).any() or probs.sum() <= 0:
-        raise ValueError(f"TrainConfig.worlds: fractions must be >= 0 and not all 0, got {list(cfg.worlds)}")
-    probs /= probs.sum()
-    envs = [make_env(w, cfg.seed * 7919 + i, cfg) for i, w in enumerate(names)]
+    envs, probs = _training_envs(cfg)
     spec = envs[0].state_spec
-    if any(e.state_spec != spec for e in envs):
-        raise ValueError("training worlds must share the robot and laser (state spec differs)")
     agent = TrainingTD3(spec, cfg.td3, seed=cfg.seed, preact_penalty=cfg.preact_penalty)
     buf = ReplayBuffer(spec.dim, 2, min(cfg.buffer_size, cfg.total_steps), seed=cfg.seed)
     extra_base = {"train_config": cfg.to_dict(), "reward": asdict(cfg.reward),
@@ -306,14 +210,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
         bar = tqdm(total=cfg.total_steps, desc=f"seed {cfg.seed}", unit="step", mininterval=2.0)
     ep_count, update_debt, last_losses = 0, 0.0, {}
     for step in range(1, cfg.total_steps + 1):
-        if step <= cfg.start_steps:
-            if guided:
-                a = np.clip(guide_controller(env) + rng.normal(0, cfg.guide_noise, 2), -1, 1).astype(np.float32)
-            else:
-                a = rng.uniform(-1, 1, 2).astype(np.float32)
-        else:
-            a = agent.act(obs) + rng.normal(0, cfg.expl_noise, 2)
-            a = np.clip(a, -1, 1).astype(np.float32)
+        a = _behaviour_action(cfg, step, guided, env, agent, obs, rng)
         obs2, r, term, trunc, info = env.step(a)
         buf.add(obs, a, r, obs2, term)  # truncation is not terminal: the target bootstraps
         obs = obs2
@@ -334,20 +231,13 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
                 bar.set_postfix(ep=ep_count, succ=f"{np.mean(recent) if recent else 0:.2f}")
         if step % cfg.eval_every == 0 or step == cfg.total_steps:
             evals = _evaluate_for_selection(agent.act, cfg)
-            succ = float(np.mean([e["success"] for e in evals]))
-            coll = float(np.mean([e["collision_rate"] for e in evals]))
-            row = {"step": step, "episodes": ep_count, "wall_s": round(time.time() - t0, 1),
-                   "train_success_100": float(np.mean(recent)) if recent else 0.0,
-                   "eval_success": succ, "eval_collision": coll,
-                   **{f"eval_success_{e['world']}": e["success"] for e in evals},
-                   "critic_loss": last_losses.get("critic_loss"), "preact_abs": last_losses.get("preact_abs"),
-                   "updates": agent.updates}
+            row = _evaluation_row(step, ep_count, time.time() - t0, recent, evals, last_losses, agent.updates)
             rows.append(row)
-            log.info("step %d: eval success %.3f collision %.3f", step, succ, coll)
+            log.info("step %d: eval success %.3f collision %.3f", step, row["eval_success"], row["eval_collision"])
             if bar is not None:
-                bar.write(f"seed {cfg.seed} step {step}: eval success {succ:.3f} collisions {coll:.3f} "
-                          f"(train {row['train_success_100']:.2f})")
-            key = (succ, -coll)
+                bar.write(f"seed {cfg.seed} step {step}: eval success {row['eval_success']:.3f} collisions "
+                          f"{row['eval_collision']:.3f} (train {row['train_success_100']:.2f})")
+            key = (row["eval_success"], -row["eval_collision"])
             extra = {**extra_base, "step": step, "eval": evals}
             if best_key is None or key > best_key:
                 best_key, best = key, row
@@ -364,6 +254,41 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     (out / "config.yaml").write_text(yaml.safe_dump(extra_base["train_config"], sort_keys=False))
     return summary
+
+
+def _behaviour_action(cfg: TrainConfig, step: int, guided: bool, env, agent, obs: np.ndarray,
+                      rng: np.random.Generator) -> np.ndarray:
+    """The action that drives the episode: the guide or uniform random during the warm-up, then
+    the actor with Gaussian exploration noise (actor units, clipped to [-1, 1])."""
+    from gr_drl_ros.training.nav_env import guide_controller
+
+    if step <= cfg.start_steps:
+        if guided:
+            return np.clip(guide_controller(env) + rng.normal(0, cfg.guide_noise, 2), -1, 1).astype(np.float32)
+        return rng.uniform(-1, 1, 2).astype(np.float32)
+    return np.clip(agent.act(obs) + rng.normal(0, cfg.expl_noise, 2), -1, 1).astype(np.float32)
+
+
+def _training_envs(cfg: TrainConfig) -> tuple[list, np.ndarray]:
+    """One environment per ``worlds`` entry and the probabilities of drawing each."""
+    probs = np.array([p for _, p in cfg.worlds], dtype=float)
+    if (probs < 0).any() or probs.sum() <= 0:
+        raise ValueError(f"TrainConfig.worlds: fractions must be >= 0 and not all 0, got {list(cfg.worlds)}")
+    envs = [make_env(w, cfg.seed * 7919 + i, cfg) for i, (w, _) in enumerate(cfg.worlds)]
+    if any(e.state_spec != envs[0].state_spec for e in envs):
+        raise ValueError("training worlds must share the robot and laser (state spec differs)")
+    return envs, probs / probs.sum()
+
+
+def _evaluation_row(step: int, episodes: int, wall: float, recent: list, evals: list[dict], losses: dict,
+                    updates: int) -> dict:
+    """One line of ``log.csv``."""
+    return {"step": step, "episodes": episodes, "wall_s": round(wall, 1),
+            "train_success_100": float(np.mean(recent)) if recent else 0.0,
+            "eval_success": float(np.mean([e["success"] for e in evals])),
+            "eval_collision": float(np.mean([e["collision_rate"] for e in evals])),
+            **{f"eval_success_{e['world']}": e["success"] for e in evals},
+            "critic_loss": losses.get("critic_loss"), "preact_abs": losses.get("preact_abs"), "updates": updates}
 
 
 def _evaluate_for_selection(act, cfg: TrainConfig) -> list[dict]:
@@ -441,13 +366,6 @@ def _evaluate_model(model: str, worlds: list[str], episodes: int) -> int:
         print(json.dumps({"model": str(model), **r}))
     print(f"({time.time() - t0:.0f} s)")
     return 0
-
-
-def evaluation_maps() -> list[str]:
-    """The shipped evaluation maps (``test_map*``, ``eval_*``) by name, sorted."""
-    from sim_bridge.world_config import WORLDS_DIR
-
-    return sorted(p.stem for p in WORLDS_DIR.glob("*.yaml") if is_evaluation_map(p.stem))
 
 
 def _flag(name: str) -> str:

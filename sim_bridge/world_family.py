@@ -147,6 +147,12 @@ def _clutter(rng, arena):
     return _scatter(rng, arena, int(rng.integers(4, 13)), (0.3, 1.3))
 
 
+def _door_centre(rng: np.random.Generator, a: float, b: float) -> float:
+    """A doorway centre along a wall stretch [a, b], 0.9 m from its ends where it is long enough."""
+    margin = min(0.9, (b - a) / 2)
+    return float(rng.uniform(a + margin, b - margin))
+
+
 def _rooms(rng, arena):
     boxes: list[Box] = []
     w, h = arena.x_max - arena.x_min, arena.y_max - arena.y_min
@@ -157,10 +163,10 @@ def _rooms(rng, arena):
     bounds_y = [arena.y_min] + ys + [arena.y_max]
     bounds_x = [arena.x_min] + xs + [arena.x_max]
     for x in xs:  # one doorway per room the wall borders
-        doors = [(rng.uniform(a + 0.9, b - 0.9), rng.uniform(0.8, 1.6)) for a, b in zip(bounds_y, bounds_y[1:])]
+        doors = [(_door_centre(rng, a, b), rng.uniform(0.8, 1.6)) for a, b in zip(bounds_y, bounds_y[1:])]
         boxes += _wall_with_doors(x, arena.y_min, arena.y_max, True, doors)
     for y in ys:
-        doors = [(rng.uniform(a + 0.9, b - 0.9), rng.uniform(0.8, 1.6)) for a, b in zip(bounds_x, bounds_x[1:])]
+        doors = [(_door_centre(rng, a, b), rng.uniform(0.8, 1.6)) for a, b in zip(bounds_x, bounds_x[1:])]
         boxes += _wall_with_doors(y, arena.x_min, arena.x_max, False, doors)
     fb, fc = _scatter(rng, arena, int(rng.integers(1, 6)), (0.3, 0.9), keep_out=boxes)
     return boxes + fb, fc

@@ -80,6 +80,15 @@ def test_generated_training_worlds_are_not_evaluation_maps():
                 assert not (lay and lay <= obstacles), f"{w.name} contains the layout of {m}"
 
 
+def test_every_kind_builds_for_many_seeds_with_its_walls_inside_the_arena():
+    for seed in range(0, 3_000_000_000, 1_499_777):  # 2,001 seeds over the whole training range
+        for kind in KINDS:
+            w = generate_world(seed, kind)
+            a = w.arena
+            for b in w.boxes:
+                assert a.x_min - 1e-9 <= b.x <= a.x_max + 1e-9 and a.y_min - 1e-9 <= b.y <= a.y_max + 1e-9, w.name
+
+
 def test_validation_layouts_come_from_their_own_seeds():
     # training draws layout seeds below VALIDATION_SEED0 (NavEnv.reset); selection uses these
     for w in validation_worlds(8):

@@ -1,7 +1,6 @@
 """TD3 itself: one update moves the networks the expected way, seeding reproduces, the
 combined critic layer trains, checkpoints load safely, and the train_td3 CLI works."""
 
-import copy
 import pickle
 import subprocess
 import sys

@@ -27,7 +27,6 @@ import sys
 from dataclasses import dataclass
 from typing import Optional
 
-import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
@@ -37,7 +36,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
-from gr_drl_ros.nodes.process import exit_now, init, spin_until_shutdown
+from gr_drl_ros.nodes.process import run_node
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
 from gr_drl_ros.nodes.conversions import NS_PER_S, ns_to_stamp, odom_pose, scan_ranges, stamp_to_ns
@@ -293,22 +292,11 @@ class NavigatorNode(Node):
 
 def main(args=None) -> int:
     """Run the node; exit code 2 on a bad model, world or goal parameter."""
-    init(args)
-    try:
-        node = NavigatorNode()
-    except (ModelLoadError, ValueError, KeyError) as e:  # WorldConfigError is a ValueError
+    def report(e: Exception) -> None:
         print(f"navigator_node: error: {e}", file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return 2
-    except KeyboardInterrupt:  # Ctrl-C while the model was loading: a normal stop
-        rclpy.try_shutdown()
-        if args is None:
-            exit_now(0)
-        return 0
-    spin_until_shutdown(node)
-    if args is None:  # run as a program (not called from Python): skip torch's slow teardown
-        exit_now(0)
-    return 0
+
+    # WorldConfigError is a ValueError
+    return run_node(NavigatorNode, (ModelLoadError, ValueError, KeyError), report, args, leave_fast=True)
 
 
 if __name__ == "__main__":

@@ -177,3 +177,52 @@ def stop_flag_on_signals() -> dict:
     signal.signal(signal.SIGTERM, on_signal)
     atexit.register(ignore_stop_signals)
     return flag
+
+
+def run_node(make, refused: tuple, report=None, args=None, leave_fast: bool = False, cleanup=None) -> int:
+    """The ``main()`` of every spinning node: init, build, spin until a stop, tear down.
+
+    Args:
+        make: builds the node (after :func:`init`); a refused input raises one of ``refused``.
+        refused: the exceptions that mean a bad model, world or parameter: reported in one line
+            by ``report`` (default: ``PROG: error: MESSAGE`` on stderr), exit code 2.
+        report: how a refusal is told, ``report(exception)``.
+        args: command-line arguments (None: ``sys.argv``, the program itself).
+        leave_fast: when run as a program, skip the interpreter's teardown after a clean stop
+            (the nodes that load torch: see the module docstring).
+        cleanup: called with the node after the spin (releases what the node holds).
+
+    Returns:
+        0 after a stop (also a Ctrl-C while the node was being built), 2 on a refusal.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    init(args)
+    try:
+        node = make()
+    except refused as e:
+        if report is not None:
+            report(e)
+        else:
+            prog = os.path.basename(sys.argv[0]) or "node"
+            print(f"{prog}: error: {e}", file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):  # a stop while the node was being built
+        rclpy.try_shutdown()
+        if leave_fast and args is None:
+            exit_now(0)
+        return 0
+    except Exception:
+        if rclpy.ok():
+            raise
+        return 0  # a stop during start-up shut the context down under the constructor
+    try:
+        spin_until_shutdown(node)
+    finally:
+        if cleanup is not None:
+            cleanup(node)
+    if leave_fast and args is None:
+        exit_now(0)
+    return 0

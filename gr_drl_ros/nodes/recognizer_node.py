@@ -43,7 +43,6 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseArray, PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -54,7 +53,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState, LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
 
-from gr_drl_ros.nodes.process import exit_now, spin_until_shutdown
+from gr_drl_ros.nodes.process import run_node
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
 from gr_drl_ros.bags.cdr import ODOM_FINITE_FIELDS, SCAN_FINITE_FIELDS
@@ -531,17 +530,10 @@ class RecognizerNode(Node):
 
 def main(args=None) -> int:
     """Run the node; exit code 2 on a bad model or parameter."""
-    rclpy.init(args=args)
-    try:
-        node = RecognizerNode()
-    except (ModelLoadError, ValueError) as e:
+    def report(e: Exception) -> None:
         print(f"recognizer_node: error: {e}", file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return 2
-    spin_until_shutdown(node)
-    if args is None:  # run as a program (not called from Python): skip torch's slow teardown
-        exit_now(0)
-    return 0
+
+    return run_node(RecognizerNode, (ModelLoadError, ValueError), report, args, leave_fast=True)
 
 
 if __name__ == "__main__":

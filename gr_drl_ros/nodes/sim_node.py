@@ -50,7 +50,6 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
@@ -58,7 +57,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from gr_drl_ros.nodes import qos
-from gr_drl_ros.nodes.process import init, spin_until_shutdown
+from gr_drl_ros.nodes.process import run_node
 from gr_drl_ros.nodes.conversions import NS_PER_S, ns_to_stamp, yaw_to_quaternion
 from sim_bridge.world import World
 from sim_bridge.world_config import WorldConfig, WorldConfigError, load_world
@@ -408,26 +407,10 @@ class SimNode(Node):
 
 def main(args: Optional[list[str]] = None) -> int:
     """Run the simulator node until Ctrl-C; returns the exit code (2 on a bad world/parameter)."""
-    init(args)
-    node = None
-    try:
-        node = SimNode()
-    except (WorldConfigError, ValueError) as e:
+    def report(e: Exception) -> None:
         rclpy.logging.get_logger("sim_node").error(str(e))
-        rclpy.try_shutdown()
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        rclpy.try_shutdown()
-        return 0
-    except Exception:
-        if rclpy.ok():
-            raise
-        return 0  # Ctrl-C during start-up invalidated the context: a normal stop
-    try:
-        spin_until_shutdown(node)
-    finally:
-        node.world.close()
-    return 0
+
+    return run_node(SimNode, (WorldConfigError, ValueError), report, args, cleanup=lambda node: node.world.close())
 
 
 if __name__ == "__main__":

@@ -271,3 +271,20 @@ def test_trajectories_are_seeded_balanced_and_cached(tiny_model, tmp_path):
     c2, path2, hit2 = load_or_generate(cfg, cfg.goals, str(tiny_model), 2, tmp_path, seed0=7, max_steps=30, workers=1)
     assert (hit1, hit2) == (False, True) and path == path2
     assert np.array_equal(c1.ranges, c2.ranges) and np.array_equal(c1.pose, a.pose)
+
+
+def test_matrix_means_take_only_other_agents_on_held_out_maps():
+    from gr_drl_ros.evaluation.matrix import HEADLINE, held_out_means, matrix_markdown
+
+    def cell(v):
+        return {name: v for name, _, _ in HEADLINE}
+
+    matrix = {"agents": ["self", "planner", "dwa"], "worlds": ["test_map", "eval_a", "eval_a_dynamic"],
+              "success": {a: {} for a in ("self", "planner", "dwa")}, "commands": {"self": "c", "planner": "c"},
+              "cells": {"likelihood": {"self": {"eval_a": cell(1.0), "eval_a_dynamic": cell(1.0), "test_map": cell(1.0)},
+                                       "planner": {"eval_a": cell(0.4), "eval_a_dynamic": cell(0.2), "test_map": cell(0.9)},
+                                       "dwa": {"eval_a": cell(0.6), "eval_a_dynamic": cell(0.4), "test_map": cell(0.9)}}}}
+    means = held_out_means(matrix)["likelihood"]
+    assert means["static"]["online acc"] == pytest.approx(0.5) and means["dynamic"]["log loss"] == pytest.approx(0.3)
+    text = matrix_markdown(matrix)
+    assert "| `likelihood` | 0.50 / 0.30" in text and text.count("- `c`") == 1

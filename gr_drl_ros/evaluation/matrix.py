@@ -58,6 +58,36 @@ def _label(agent: str) -> str:
     return f"{agent} (upper bound: the recogniser's own policy)" if agent == "self" else agent
 
 
+def held_out_means(matrix: dict) -> dict:
+    """``{recogniser: {"static"|"dynamic": {metric: mean}}}`` over the agents other than ``self``
+    on the ``eval_*`` maps (the layouts no policy was trained or selected on)."""
+    others = [a for a in matrix["agents"] if a != "self"]
+    out: dict = {}
+    for recognizer, by_agent in matrix["cells"].items():
+        for kind in ("static", "dynamic"):
+            worlds = [w for w in matrix["worlds"] if w.startswith("eval_") and w.endswith("_dynamic") == (kind == "dynamic")]
+            cells = [by_agent[a][w] for a in others for w in worlds if w in by_agent.get(a, {})]
+            if cells:
+                out.setdefault(recognizer, {})[kind] = {name: sum(c[name] for c in cells) / len(cells)
+                                                        for name, _, _ in HEADLINE}
+    return out
+
+
+def _means_table(matrix: dict) -> list[str]:
+    means = held_out_means(matrix)
+    if not means:
+        return []
+    lines = ["\n## Robots the recogniser was not trained as, on held-out maps\n",
+             "Mean over the agents other than `self` and the `eval_*` maps, static / dynamic.\n",
+             "| recogniser | " + " | ".join(name for name, _, _ in HEADLINE) + " |",
+             "|---|" + "---|" * len(HEADLINE)]
+    for recognizer, kinds in means.items():
+        cells = [" / ".join(fmt.format(kinds[k][name]) for k in ("static", "dynamic") if k in kinds)
+                 for name, _, fmt in HEADLINE]
+        lines.append(f"| `{recognizer}` | " + " | ".join(cells) + " |")
+    return lines
+
+
 def matrix_markdown(matrix: dict) -> str:
     """The matrix as markdown: one table of success rates, one table per recogniser."""
     worlds = matrix["worlds"]
@@ -71,6 +101,7 @@ def matrix_markdown(matrix: dict) -> str:
     for agent in matrix["agents"]:
         lines.append(f"| {_label(agent)} | " + " | ".join(f"{matrix['success'][agent].get(w, 0):.2f}"
                                                      for w in worlds) + " |")
+    lines += _means_table(matrix)
     for recognizer, by_agent in matrix["cells"].items():
         lines += [f"\n## `{recognizer}`\n", "| agent | " + " | ".join(worlds) + " |", "|---|" + "---|" * len(worlds)]
         for agent in matrix["agents"]:
@@ -79,7 +110,7 @@ def matrix_markdown(matrix: dict) -> str:
                      for w in worlds]
             lines.append(f"| {_label(agent)} | " + " | ".join(cells) + " |")
     lines.append("\nCommands:\n")
-    lines += [f"- `{cmd}`" for cmd in matrix["commands"].values()]
+    lines += [f"- `{cmd}`" for cmd in dict.fromkeys(matrix["commands"].values())]
     return "\n".join(lines) + "\n"
 
 

@@ -144,6 +144,11 @@ class TD3:
         """Deterministic action mu(s) for one state or a batch."""
         return self.actor(torch.as_tensor(state, dtype=torch.float32)).numpy()
 
+    def actor_loss(self, s: torch.Tensor) -> tuple[torch.Tensor, dict]:
+        """The actor's objective on a batch of states, -Q1(s, mu(s)), and figures to report
+        with it (none here; a trainer may add a regulariser and its figures)."""
+        return -self.critic(s, self.actor(s))[0].mean(), {}
+
     def update(self, batch: tuple[torch.Tensor, ...]) -> dict:
         """One TD3 iteration: a critic step, and every ``policy_delay`` an actor step and
         a Polyak update of both targets.
@@ -166,13 +171,14 @@ class TD3:
         self.updates += 1
         out = {"critic_loss": critic_loss.item()}
         if self.updates % c.policy_delay == 0:
-            actor_loss = -self.critic(s, self.actor(s))[0].mean()
+            actor_loss, extra = self.actor_loss(s)
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_opt.step()
             polyak_update(self.actor, self.actor_target, c.tau)
             polyak_update(self.critic, self.critic_target, c.tau)
             out["actor_loss"] = actor_loss.item()
+            out.update(extra)
         return out
 
     # ---- checkpoints ----------------------------------------------------------------------

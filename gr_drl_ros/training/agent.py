@@ -18,7 +18,7 @@ import torch
 import torch.nn.functional as F
 
 from gr_drl_ros.core.state import StateSpec
-from gr_drl_ros.core.td3 import TD3, TD3Config, polyak_update
+from gr_drl_ros.core.td3 import TD3, TD3Config
 
 
 class TrainingTD3(TD3):
@@ -41,34 +41,9 @@ class TrainingTD3(TD3):
         a = self.actor
         return a.l3(F.relu(a.l2(F.relu(a.l1(s)))))
 
-    def update(self, batch: tuple[torch.Tensor, ...]) -> dict:
-        """One TD3 iteration (as the core's) with the penalised actor loss.
-
-        Returns:
-            ``critic_loss``; on actor steps also ``actor_loss`` and ``preact_abs`` (mean |u|).
-        """
-        c = self.cfg
-        s, a, r, s2, not_done = batch
-        with torch.no_grad():
-            noise = (torch.randn(a.shape, generator=self._gen) * c.policy_noise).clamp(-c.noise_clip, c.noise_clip)
-            a2 = (self.actor_target(s2) + noise).clamp(-1.0, 1.0)
-            tq1, tq2 = self.critic_target(s2, a2)
-            target = r + not_done * c.gamma * torch.minimum(tq1, tq2)
-        q1, q2 = self.critic(s, a)
-        critic_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        self.critic_opt.step()
-        self.updates += 1
-        out = {"critic_loss": critic_loss.item()}
-        if self.updates % c.policy_delay == 0:
-            u = self.preactivation(s)
-            actor_loss = -self.critic(s, torch.tanh(u))[0].mean() + self.preact_penalty * (u * u).mean()
-            self.actor_opt.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            self.actor_opt.step()
-            polyak_update(self.actor, self.actor_target, c.tau)
-            polyak_update(self.critic, self.critic_target, c.tau)
-            out["actor_loss"] = actor_loss.item()
-            out["preact_abs"] = u.detach().abs().mean().item()
-        return out
+    def actor_loss(self, s: torch.Tensor) -> tuple[torch.Tensor, dict]:
+        """-Q1(s, tanh(u)) plus the penalty on the pre-tanh outputs u; reports mean |u|
+        (``preact_abs``)."""
+        u = self.preactivation(s)
+        loss = -self.critic(s, torch.tanh(u))[0].mean() + self.preact_penalty * (u * u).mean()
+        return loss, {"preact_abs": u.detach().abs().mean().item()}

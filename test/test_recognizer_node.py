@@ -48,14 +48,15 @@ def model_path(tmp_path_factory):
 class Observer:
     """The test's side of the graph: publishes the inputs, collects the outputs."""
 
-    def __init__(self, ros):
+    def __init__(self, ros, stamped: bool = False):
         self.node = rclpy.create_node("recognizer_test", context=ros.context)
         self.ex = SingleThreadedExecutor(context=ros.context)
         self.ex.add_node(self.node)
         n = self.node
         self.odom = n.create_publisher(Odometry, qos.ODOM, qos.RELIABLE_QOS)
         self.scan = n.create_publisher(LaserScan, qos.SCAN, qos.SENSOR_QOS)
-        self.cmd = n.create_publisher(Twist, qos.CMD_VEL, qos.RELIABLE_QOS)
+        # one participant cannot have a Twist and a TwistStamped publisher on one topic
+        self.cmd = None if stamped else n.create_publisher(Twist, qos.CMD_VEL, qos.RELIABLE_QOS)
         self.goals = n.create_publisher(PoseArray, qos.CANDIDATE_GOALS, qos.LATCHED_QOS)
         self.est: list[JointState] = []
         self.best: list[PoseStamped] = []
@@ -513,3 +514,144 @@ def test_full_graph_final_argmax_is_the_true_goal(ros):
             n.destroy_node()
             for p in (rec, nav, sim):
                 p.stop()
+
+
+def test_latest_estimate_is_latched_and_diagnostics_say_what_happened(ros, model_path):
+    """A subscriber that starts after the last estimate still reads it (goal_estimate/latest),
+    and /diagnostics carries the update rate, latency, goal set size, denoising and skips."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    node = start_node(ros, model_path)
+    obs = Observer(ros)
+    diags: list = []
+    obs.node.create_subscription(DiagnosticArray, qos.DIAGNOSTICS, diags.append, qos.RELIABLE_QOS)
+    assert obs.connected(), node.output()
+    for t, pose, ranges, cmd in stream(4, seed=3, t0=20.0):
+        lockstep(obs, t, pose, ranges, cmd)
+    obs.send_cmd(math.nan, 0.0)  # one refused input, counted by reason
+    last = obs.est[-1]
+    late_node = rclpy.create_node("late_subscriber", context=ros.context)
+    obs.ex.add_node(late_node)
+    late: list = []
+    late_node.create_subscription(JointState, qos.GOAL_ESTIMATE_LATEST, late.append, qos.LATCHED_QOS)
+    assert obs.spin_until(lambda: bool(late), 10.0), "the latched estimate did not reach a late subscriber"
+    assert list(late[-1].name) == list(last.name) and list(late[-1].position) == list(last.position)
+    assert late[-1].header.stamp == last.header.stamp
+
+    def fields():
+        return {kv.key: kv.value for kv in diags[-1].status[0].values} if diags else {}
+
+    assert obs.spin_until(lambda: "skipped_cmd" in fields(), 10.0), (fields(), node.output()[-1500:])
+    f = fields()
+    assert f["goals"] == "5" and int(f["updates_total"]) >= len(obs.est) == 4 and f["measure"] == "likelihood"
+    assert f["scan_denoise_active"] in ("true", "false") and int(f["skipped_cmd"]) >= 1
+    assert "latency_ms_max" in f and diags[-1].status[0].name.endswith("goal recognition")
+    assert node.alive()
+
+
+def test_stamped_commands_pair_by_their_stamp(ros, model_path):
+    """enable_stamped_cmd_vel: a TwistStamped command gives the estimate of its own stamp."""
+    from geometry_msgs.msg import TwistStamped
+
+    node = start_node(ros, model_path, "enable_stamped_cmd_vel:=true")
+    obs = Observer(ros, stamped=True)
+    stamped = obs.node.create_publisher(TwistStamped, qos.CMD_VEL, qos.RELIABLE_QOS)
+    n = obs.node
+    assert obs.spin_until(lambda: n.count_subscribers(qos.ODOM) > 0 and n.count_subscribers(qos.CMD_VEL) > 0
+                          and n.count_publishers(qos.GOAL_ESTIMATE) > 0, 30), node.output()
+    steps = list(stream(3, seed=8, t0=30.0))
+
+    def send(t, cmd):
+        m = TwistStamped()
+        sec_to_stamp(t, m.header.stamp)
+        m.twist.linear.x, m.twist.angular.z = float(cmd[0]), float(cmd[1])
+        stamped.publish(m)
+
+    deadline = time.time() + 30
+    base = 1e4
+    while not obs.est and time.time() < deadline:  # until every publisher is matched
+        base += 10.0
+        obs.send_state(base, (0.0, 0.0, 0.0), np.full(180, 5.0))
+        obs.spin_until(lambda: False, 0.1)
+        send(base, (0.1, 0.0))
+        obs.spin_until(lambda: bool(obs.est), 1.0)
+    assert obs.est, node.output()[-1500:]
+    obs.est.clear()
+    # every state first, then the commands: each pairs with the odometry and scan of its own
+    # stamp (a plain Twist would pair all three with the latest odometry: one estimate)
+    for t, pose, ranges, _ in steps:
+        obs.send_state(t + 1e5, pose, ranges)
+        obs.spin_until(lambda: False, 0.05)
+    obs.spin_until(lambda: False, 0.3)
+    for t, _, _, cmd in steps:
+        send(t + 1e5, cmd)
+        obs.spin_until(lambda: False, 0.05)
+    assert obs.spin_until(lambda: len(obs.est) >= 3, 15), (len(obs.est), node.output()[-1500:])
+    assert [stamp_to_sec(e.header.stamp) for e in obs.est] == pytest.approx([t + 1e5 for t, _, _, _ in steps], abs=1e-6)
+    assert node.alive()
+
+
+def test_pose_from_tf_gives_the_estimates_of_odometry(ros, model_path):
+    """pose_source tf: the transform odom -> base_link on /tf stands in for the odometry topic
+    (same stamps, same poses: the same estimates as the core computes)."""
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    node = start_node(ros, model_path, "pose_source:=tf")
+    obs = Observer(ros)
+    tf_pub = obs.node.create_publisher(TFMessage, qos.TF, qos.TF_QOS)
+    n = obs.node
+    assert obs.spin_until(lambda: n.count_subscribers(qos.TF) > 0 and n.count_subscribers(qos.CMD_VEL) > 0
+                          and n.count_subscribers(qos.SCAN) > 0 and n.count_publishers(qos.GOAL_ESTIMATE) > 0,
+                          30), node.output()
+
+    def send(t, pose, ranges, cmd, child="base_link"):
+        tf = TransformStamped()
+        sec_to_stamp(t, tf.header.stamp)
+        tf.header.frame_id, tf.child_frame_id = "odom", child
+        tf.transform.translation.x, tf.transform.translation.y = float(pose[0]), float(pose[1])
+        (tf.transform.rotation.x, tf.transform.rotation.y, tf.transform.rotation.z,
+         tf.transform.rotation.w) = yaw_to_quaternion(float(pose[2]))
+        tf_pub.publish(TFMessage(transforms=[tf]))
+        s = LaserScan()
+        sec_to_stamp(t, s.header.stamp)
+        s.header.frame_id = "base_scan"
+        s.angle_min, s.angle_max = -math.pi / 2, math.pi / 2
+        s.angle_increment = math.pi / (len(ranges) - 1)
+        s.range_min, s.range_max = 0.1, 7.0
+        s.ranges = [float(r) for r in ranges]
+        obs.scan.publish(s)
+        obs.spin_until(lambda: False, 0.2)
+        obs.send_cmd(*cmd)
+
+    deadline, base = time.time() + 30, 1e4
+    while not obs.est and time.time() < deadline:  # until every publisher is matched
+        base += 1.0
+        send(base, (0.0, 0.0, 0.0), np.full(180, 5.0), (0.1, 0.0))
+        obs.spin_until(lambda: bool(obs.est), 1.0)
+    assert obs.est, node.output()[-1500:]
+    obs.est.clear()
+    model = NodeModel(load_policy(model_path), TEST_GOALS, TEST_IDS)
+    for k, (t, pose, ranges, cmd) in enumerate(stream(4, seed=11)):
+        send(t, pose, ranges, cmd)
+        assert obs.spin_until(lambda: len(obs.est) > k, 15), node.output()[-1500:]
+        check(obs.est[-1], model.step(t, pose, ranges, cmd), TEST_IDS, t)
+    # a transform of another frame is not the robot's pose: no estimate for it
+    send(5.0, (1.0, 1.0, 0.0), np.full(180, 5.0), (0.1, 0.0), child="base_scan")
+    obs.spin_until(lambda: False, 1.0)
+    assert len(obs.est) == 4 and node.alive()
+
+
+@pytest.mark.parametrize("executable, param", [
+    ("recognizer_node", "measure:=5"), ("recognizer_node", "temperature:=abc"), ("recognizer_node", "sigma:=-1.0"),
+    ("navigator_node", "goal_tolerance:=abc"), ("sim_node", "rate_hz:=fast")])
+def test_a_bad_start_up_parameter_is_one_line_and_exit_2(ros, model_path, executable, param):
+    """Every node refuses a bad -p NAME:=VALUE the same way: one line naming the parameter, exit 2."""
+    extra = ["-p", f"model:={model_path}"] if executable != "sim_node" else []
+    node = ros.start(executable, "--ros-args", *extra, "-p", param)
+    deadline = time.time() + 60
+    while node.alive() and time.time() < deadline:
+        time.sleep(0.1)
+    out = node.output()
+    assert not node.alive() and node.proc.returncode == 2, out[-1500:]
+    assert "Traceback" not in out and param.split(":=")[0] in out, out[-1500:]

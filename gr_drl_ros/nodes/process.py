@@ -185,7 +185,9 @@ def run_node(make, refused: tuple, report=None, args=None, leave_fast: bool = Fa
     Args:
         make: builds the node (after :func:`init`); a refused input raises one of ``refused``.
         refused: the exceptions that mean a bad model, world or parameter: reported in one line
-            by ``report`` (default: ``PROG: error: MESSAGE`` on stderr), exit code 2.
+            by ``report`` (default: ``PROG: error: MESSAGE`` on stderr), exit code 2. rclpy's
+            own refusals of a ``-p NAME:=VALUE`` (a wrong type, a value out of a declared range)
+            are refused the same way.
         report: how a refusal is told, ``report(exception)``.
         args: command-line arguments (None: ``sys.argv``, the program itself).
         leave_fast: when run as a program, skip the interpreter's teardown after a clean stop
@@ -196,12 +198,13 @@ def run_node(make, refused: tuple, report=None, args=None, leave_fast: bool = Fa
         0 after a stop (also a Ctrl-C while the node was being built), 2 on a refusal.
     """
     import rclpy
+    from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
 
     init(args)
     try:
         node = make()
-    except refused as e:
+    except (*refused, ParameterException) as e:
         if report is not None:
             report(e)
         else:

@@ -2,10 +2,14 @@
 
 Inputs:
 - ``odom`` (nav_msgs/Odometry, reliable): pose (and, for ``action_source: odom_twist``, the
-  twist as the applied action);
+  twist as the applied action); or, with ``pose_source: tf`` for a robot whose odometry topic
+  is not available, ``/tf`` (tf2_msgs/TFMessage): the transform ``frame_id -> base_frame``
+  gives the pose and its stamp;
 - ``scan`` (sensor_msgs/LaserScan, sensor-data QoS);
-- ``cmd_vel`` (geometry_msgs/Twist, reliable; ``linear.x``, ``angular.z``): the observed
-  action, for ``action_source: cmd_vel`` (default);
+- ``cmd_vel`` (geometry_msgs/Twist, or geometry_msgs/TwistStamped with
+  ``enable_stamped_cmd_vel``, reliable; ``linear.x``, ``angular.z``): the observed action, for
+  ``action_source: cmd_vel`` (default); a stamped command pairs with the odometry and scan of
+  its own stamp;
 - ``candidate_goals`` (geometry_msgs/PoseArray, transient-local): the goal set; the latest
   of this topic and the ``goals``/``goal_ids`` parameters wins.
 
@@ -24,7 +28,14 @@ Outputs, one per delivered observation (filters drop some):
   per goal (units of the measure);
 - ``goal_estimate/best`` (geometry_msgs/PoseStamped): the most likely goal;
 - ``goal_estimate/markers`` (visualization_msgs/MarkerArray): a sphere per goal sized and
-  coloured by its probability, and a text label ``id p``.
+  coloured by its probability, and a text label ``id p``;
+- ``goal_estimate/latest`` (sensor_msgs/JointState, transient-local, depth 1): the same
+  estimate, latched, so a subscriber that starts late (after the robot stopped) reads the
+  current one at once.
+
+About once a second (wall time) ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) says how
+the recogniser is doing: updates per second, processing latency, the goal set size, whether
+laser denoising is active, and how many inputs were skipped, by reason.
 
 All computing is in :mod:`gr_drl_ros.core.bookkeeping`, :mod:`gr_drl_ros.core.recognizer` and
 :mod:`gr_drl_ros.core.filters`; this file
@@ -43,11 +54,13 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
-from geometry_msgs.msg import PoseArray, PoseStamped, Twist
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import ParameterNotDeclaredException, ParameterUninitializedException
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState, LaserScan
@@ -57,7 +70,7 @@ from gr_drl_ros.nodes.process import run_node
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
 from gr_drl_ros.bags.cdr import ODOM_FINITE_FIELDS, SCAN_FINITE_FIELDS
-from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges
+from gr_drl_ros.nodes.conversions import odom_pose, quaternion_to_yaw, scan_ranges
 from gr_drl_ros.core.bookkeeping import ACTION_SOURCES, NS_PER_S, Bookkeeper, split_ns, stamp_ns
 from gr_drl_ros.core.filters import CHANNELS, MODES, NOISES, FilterConfig, ObservationFilter
 from gr_drl_ros.core.recognizer import (CRITIC_HEADS, MEASURES, Observation, Recognizer,
@@ -68,6 +81,13 @@ from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 WARN_S = 2.0
 #: seconds between two notes that noisy scans are being median-filtered
 DENOISE_NOTE_S = 30.0
+#: where the robot pose comes from: the odometry topic, or the transform frame_id -> base_frame
+POSE_SOURCES = ("odom", "tf")
+#: the fields of a transform that must be finite
+TF_FINITE_FIELDS = tuple(f"transform.{part}" for part in ("translation.x", "translation.y", "translation.z", "rotation.x",
+                                                          "rotation.y", "rotation.z", "rotation.w"))
+#: seconds (wall time) between two /diagnostics messages
+DIAGNOSTICS_S = 1.0
 #: default of the ``max_goals`` parameter
 DEFAULT_MAX_GOALS = 1000
 #: markers are drawn for at most this many goals (the most likely), so their cost is bounded
@@ -165,13 +185,38 @@ class RecognizerNode(Node):
         self._frame = self.params.frame_id
         self.updates = 0
 
+        self._skips: dict[str, int] = {}
+        self._latency_s: list[float] = []
+        self._updates_reported = 0
         self.est_pub = self.create_publisher(JointState, qos.GOAL_ESTIMATE, qos.RELIABLE_QOS)
+        self.latest_pub = self.create_publisher(JointState, qos.GOAL_ESTIMATE_LATEST, qos.LATCHED_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS, qos.RELIABLE_QOS)
         self.best_pub = self.create_publisher(PoseStamped, qos.GOAL_ESTIMATE_BEST, qos.RELIABLE_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, qos.GOAL_ESTIMATE_MARKERS, qos.RELIABLE_QOS)
-        self.create_subscription(Odometry, qos.ODOM, self._on_odom, qos.RELIABLE_QOS)
+        self.pose_source = str(self.get_parameter("pose_source").value)
+        self.base_frame = str(self.get_parameter("base_frame").value)
+        if self.pose_source not in POSE_SOURCES:
+            raise ValueError(f"pose_source '{self.pose_source}' is not one of {', '.join(POSE_SOURCES)}")
+        if self.pose_source == "tf":
+            if self.params.action_source != "cmd_vel":
+                raise ValueError("pose_source 'tf' needs action_source 'cmd_vel' (a transform carries no twist)")
+            try:
+                from tf2_msgs.msg import TFMessage
+            except ImportError:
+                raise ValueError("pose_source 'tf' needs the tf2_msgs package (tools/build_tf2_msgs.sh "
+                                 "builds it into a venv)") from None
+            self.create_subscription(TFMessage, qos.TF, self._on_tf, qos.TF_QOS)
+        else:
+            self.create_subscription(Odometry, qos.ODOM, self._on_odom, qos.RELIABLE_QOS)
         self.create_subscription(LaserScan, qos.SCAN, self._on_scan, qos.SENSOR_QOS)
+        self.stamped_cmd = bool(self.get_parameter("enable_stamped_cmd_vel").value)
         if self.params.action_source == "cmd_vel":
-            self.create_subscription(Twist, qos.CMD_VEL, self._on_cmd, qos.RELIABLE_QOS)
+            if self.stamped_cmd:
+                self.create_subscription(TwistStamped, qos.CMD_VEL, self._on_cmd_stamped, qos.RELIABLE_QOS)
+            else:
+                self.create_subscription(Twist, qos.CMD_VEL, self._on_cmd, qos.RELIABLE_QOS)
+        # diagnostics pace themselves by wall time: a paused or replayed clock must not hide them
+        self.create_timer(DIAGNOSTICS_S, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(PoseArray, qos.CANDIDATE_GOALS, self._on_goals, qos.LATCHED_QOS)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
@@ -249,6 +294,13 @@ class RecognizerNode(Node):
                                d("mean outage length in observations (failure mode)", lo=1.0, hi=1e6))
         self.declare_parameter("publish_markers", True, d(f"publish goal_estimate/markers (for the "
                                                           f"{MAX_MARKER_GOALS} most likely goals)"))
+        self.declare_parameter("pose_source", "odom", d(f"where the robot pose comes from: {', '.join(POSE_SOURCES)} "
+                                                        "(tf: the transform frame_id -> base_frame on /tf)",
+                                                        read_only=True))
+        self.declare_parameter("base_frame", "base_link", d("the robot's frame in /tf (pose_source tf)", read_only=True))
+        self.declare_parameter("enable_stamped_cmd_vel", False,
+                               d("cmd_vel is geometry_msgs/TwistStamped (as Nav2 publishes it with the parameter "
+                                 "of this name), paired with odometry and scan by its stamp", read_only=True))
         self.declare_parameter("max_goals", DEFAULT_MAX_GOALS,
                                d("largest candidate goal set accepted (parameter or topic); larger sets are "
                                  "refused with a warning", lo=1, hi=1_000_000, integer=True))
@@ -429,6 +481,24 @@ class RecognizerNode(Node):
         st = msg.header.stamp
         self.book.odometry(stamp_ns(st.sec, st.nanosec), odom_pose(msg), (tw.linear.x, tw.angular.z))
 
+    def _on_tf(self, msg) -> None:
+        """The robot pose from a transform ``frame_id -> base_frame`` (frames compared without
+        a leading slash); other transforms are ignored."""
+        for tf in msg.transforms:
+            if tf.child_frame_id.lstrip("/") != self.base_frame.lstrip("/"):
+                continue
+            if tf.header.frame_id.lstrip("/") != self.params.frame_id.lstrip("/"):
+                self._warn("tf frame", f"/tf: {tf.header.frame_id} -> {tf.child_frame_id} is not from frame_id "
+                                       f"'{self.params.frame_id}'; skipped")
+                continue
+            p, q = tf.transform.translation, tf.transform.rotation
+            bad = _first_non_finite(TF_FINITE_FIELDS, (p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+            if bad:
+                self._warn("tf " + bad, f"/tf at t={_stamp_s(tf)} s: {bad} is not finite; skipped")
+                continue
+            st = tf.header.stamp
+            self.book.odometry(stamp_ns(st.sec, st.nanosec), (p.x, p.y, quaternion_to_yaw(q.x, q.y, q.z, q.w)))
+
     def _on_scan(self, msg: LaserScan) -> None:
         bad = _first_non_finite(SCAN_FINITE_FIELDS, (msg.range_min, msg.range_max))
         if bad:
@@ -440,7 +510,12 @@ class RecognizerNode(Node):
     def _on_cmd(self, msg: Twist) -> None:
         self.book.command(float(msg.linear.x), float(msg.angular.z))
 
+    def _on_cmd_stamped(self, msg: TwistStamped) -> None:
+        st = msg.header.stamp
+        self.book.command(float(msg.twist.linear.x), float(msg.twist.angular.z), stamp_ns(st.sec, st.nanosec))
+
     def _skipped(self, kind: str, text: str) -> None:
+        self._skips[kind] = self._skips.get(kind, 0) + 1
         if kind == "waiting":
             self.get_logger().info(text, throttle_duration_sec=5.0)
         else:
@@ -450,7 +525,9 @@ class RecognizerNode(Node):
 
     def _observe(self, stamp: int, obs: Observation) -> None:
         """Filter, update and publish one observation from the bookkeeper."""
+        started = time.perf_counter()
         if self.rec is None:
+            self._skips["no goal set"] = self._skips.get("no goal set", 0) + 1
             self._warn("nogoals", f"observation at t={obs.t:.3f} s before any candidate goal set "
                                   f"(parameter 'goals' or topic '{qos.CANDIDATE_GOALS}'); skipped")
             return
@@ -466,6 +543,38 @@ class RecognizerNode(Node):
         if self.rec.last_scan_filtered:
             self._warn("denoise", lambda: self._denoise_note(seen), every_s=DENOISE_NOTE_S, info=True)
         self._publish(stamp, post)
+        self._latency_s.append(time.perf_counter() - started)
+
+    def _publish_diagnostics(self) -> None:
+        """One DiagnosticStatus: what a user needs to see why estimates stop or look wrong."""
+        latency = sorted(self._latency_s)
+        self._latency_s = []
+        updates = self.updates - self._updates_reported
+        self._updates_reported = self.updates
+        r = self.params.recognizer
+        goals = 0 if self.rec is None else len(self.rec.goal_ids)
+        values = {"updates_per_s": f"{updates / DIAGNOSTICS_S:.1f}", "updates_total": str(self.updates),
+                  "latency_ms_p50": f"{1e3 * latency[len(latency) // 2]:.3f}" if latency else "",
+                  "latency_ms_max": f"{1e3 * latency[-1]:.3f}" if latency else "",
+                  "goals": str(goals), "measure": r.measure, "temperature": f"{r.temperature:g}",
+                  "scan_denoise": r.scan_denoise,
+                  "scan_denoise_active": str(bool(self.rec is not None and self.rec.last_scan_filtered)).lower(),
+                  "observability": f"{self.params.filter.observability:g}", "noise": self.params.filter.noise}
+        values.update({f"skipped_{re.sub(r'[^a-z0-9]+', '_', k.lower()).strip('_')}": str(n)
+                       for k, n in sorted(self._skips.items())})
+        status = DiagnosticStatus(name=f"{self.get_fully_qualified_name()}: goal recognition",
+                                  hardware_id=self.get_fully_qualified_name())
+        if goals == 0:
+            status.level, status.message = DiagnosticStatus.WARN, "no candidate goal set"
+        elif updates == 0:
+            status.level, status.message = DiagnosticStatus.OK, "waiting for odometry, scans and commands"
+        else:
+            status.level, status.message = DiagnosticStatus.OK, f"{updates} estimates in the last second"
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [status]
+        self.diag_pub.publish(msg)
 
     def _denoise_note(self, seen: Observation) -> str:
         r = self.params.recognizer
@@ -484,6 +593,7 @@ class RecognizerNode(Node):
         msg.velocity = rec.scores.tolist()
         msg.effort = rec.last_step_scores.tolist()
         self.est_pub.publish(msg)
+        self.latest_pub.publish(msg)
         goals = rec.goals
         b = int(np.argmax(post))
         best = PoseStamped()

@@ -20,3 +20,7 @@ CANDIDATE_GOALS = "candidate_goals"  #: geometry_msgs/PoseArray, the goal set (t
 GOAL_ESTIMATE = "goal_estimate"
 GOAL_ESTIMATE_BEST = "goal_estimate/best"
 GOAL_ESTIMATE_MARKERS = "goal_estimate/markers"
+#: sensor_msgs/JointState, the latest goal_estimate, latched (transient-local, depth 1): a
+#: subscriber that starts at any time, also after the robot has stopped, gets the current estimate
+GOAL_ESTIMATE_LATEST = "goal_estimate/latest"
+DIAGNOSTICS = "/diagnostics"  #: diagnostic_msgs/DiagnosticArray, about once a second (absolute, as ROS tools expect)

@@ -567,7 +567,7 @@ class RecognizerNode(Node):
         if goals == 0:
             status.level, status.message = DiagnosticStatus.WARN, "no candidate goal set"
         elif updates == 0:
-            status.level, status.message = DiagnosticStatus.OK, "waiting for odometry, scans and commands"
+            status.level, status.message = DiagnosticStatus.OK, "no observation in the last second"
         else:
             status.level, status.message = DiagnosticStatus.OK, f"{updates} estimates in the last second"
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]

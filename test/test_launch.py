@@ -226,6 +226,13 @@ def test_demo_launch_estimate_params_and_bag(ros, colcon_ws, launcher):  # noqa:
                timeout=90.0)
     assert "Double value is: 0.5" in got.stdout, got.stdout + got.stderr
     assert demo.alive(), demo.output()[-4000:]  # (the robot may have reached G2 by now: no new estimates)
+    # the README's second terminal, started late: the current estimate is latched, and
+    # /diagnostics says how the recogniser is doing
+    latest = echo_once(env, "/goal_estimate/latest", "sensor_msgs/msg/JointState", timeout=60.0)
+    assert_posterior(latest, TEST_MAP_GOALS, "odom")
+    diag = echo_once(env, "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", timeout=60.0)
+    keys = {kv["key"] for kv in diag["status"][0]["values"]}
+    assert {"updates_per_s", "latency_ms_p50", "goals", "scan_denoise_active"} <= keys, diag
 
     rc, leftover = demo.stop(terminal=True)  # Ctrl-C in the terminal
     out = demo.output()

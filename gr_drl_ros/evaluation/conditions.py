@@ -56,6 +56,10 @@ def percent(fraction: float) -> str:
     return f"{int(round(fraction * 100))}"
 
 
+#: the conditions that count as full observability, in the order a sweep may name them
+CLEAN_CONDITIONS = ("sampling-100", "failure-100")
+
+
 def is_noise_condition(name: str) -> bool:
     """Whether a condition name is one of the noise conditions (Table 2 rather than Table 1)."""
     return any(noise in name for noise in NOISES)

@@ -16,8 +16,8 @@ import json
 from pathlib import Path
 from typing import Sequence
 
-#: the conditions that count as full observability, in the order a sweep may name them
-_CLEAN = ("sampling-100", "failure-100")
+from gr_drl_ros.evaluation.conditions import CLEAN_CONDITIONS
+
 
 HEADLINE = (("online acc", lambda s: s["online_accuracy"], "{:.2f}"),
             ("acc @50 %", lambda s: s["accuracy_at"].get("0.5", float("nan")), "{:.2f}"),
@@ -32,7 +32,7 @@ def agent_slug(spec: str) -> str:
 
 
 def _clean(results: dict) -> dict:
-    return next((results[c] for c in _CLEAN if c in results), {})
+    return next((results[c] for c in CLEAN_CONDITIONS if c in results), {})
 
 
 def matrix_document(docs: Sequence[tuple[str, dict]]) -> dict:

@@ -13,13 +13,12 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from gr_drl_ros.evaluation.conditions import is_noise_condition
+from gr_drl_ros.evaluation.conditions import CLEAN_CONDITIONS, is_noise_condition
 from gr_drl_ros.evaluation.paper import PAPER_T12, PAPER_TIME, label, world_columns
 
 #: the sweep's metrics of Tables 1-2, and the paper's metric each is printed beside (its "prec"
 #: is its top-1 accuracy, design section 5)
 _T12_METRICS = (("acc_ovr", "acc"), ("top1", "prec"), ("precision", "prec"), ("recall", "rec"), ("f1", "f1"))
-_CLEAN = ("sampling-100", "failure-100")
 
 
 def fmt(x, digits: int = 2) -> str:
@@ -46,7 +45,7 @@ def _field(summary: Optional[dict], *keys):
 def _clean_summary(doc: dict, world: str, recognizer: str) -> Optional[dict]:
     """A recogniser's summary at full observability (the first clean condition of the sweep)."""
     res = doc["results"][world]
-    return next((res[c][recognizer] for c in _CLEAN if c in res), None)
+    return next((res[c][recognizer] for c in CLEAN_CONDITIONS if c in res), None)
 
 
 # ---- tables.md -------------------------------------------------------------------------------
@@ -210,7 +209,7 @@ def headline(doc: dict) -> str:
         out.append(f"{k} ({doc['worlds'][k]['label']}): navigation {doc['worlds'][k]['navigation']['events']}")
         for rec in doc["recognizers"]:
             res = doc["results"][k]
-            clean = next((res[c][rec] for c in res if c in _CLEAN), None)
+            clean = next((res[c][rec] for c in res if c in CLEAN_CONDITIONS), None)
             worst = min(((res[c][rec]["top1"], c) for c in res), default=(None, None))
             line = f"  {rec:10s}"
             if clean:

@@ -44,6 +44,7 @@ from gr_drl_ros import paths
 from gr_drl_ros.core import metrics
 from gr_drl_ros.core.baselines import CostConfig, CostRecognizer, OccupancyGrid, distance_field
 from gr_drl_ros.core.recognizer import MEASURES, RecognizerConfig, posteriors_from_scores, score_batch
+from gr_drl_ros.evaluation.agents import ZooAgent
 from gr_drl_ros.evaluation.trajectories import TrajectorySet, load_or_generate
 from sim_bridge.world_config import WorldConfig, load_world, parse_world
 
@@ -228,7 +229,7 @@ def summary(sc: TrialScores, temperature: float, weight: float, sigmoid: bool) -
 
 def trajectory_sets(agent: Optional[str], traj_dir: Optional[Path], worlds: Sequence[WorldConfig],
                     n_trials: int, seed0: int, cache: Path) -> list[TrajectorySet]:
-    """One trajectory set per world: rolled out with ``agent`` (``td3:PATH``) or read from
+    """One trajectory set per world: rolled out with ``agent`` (an agent of the zoo) or read from
     ``traj_dir/<world name>.npz``."""
     out = []
     for w in worlds:
@@ -240,8 +241,7 @@ def trajectory_sets(agent: Optional[str], traj_dir: Optional[Path], worlds: Sequ
             if len(ts) > n_trials:
                 ts = _first(ts, n_trials)
         else:
-            model = str(paths.resolve(agent.split(":", 1)[1]))
-            ts, _, _ = load_or_generate(w, w.goals, model, n_trials, cache, seed0=seed0, workers=1)
+            ts, _, _ = load_or_generate(w, w.goals, agent, n_trials, cache, seed0=seed0, workers=1)
         out.append(ts)
     return out
 
@@ -329,7 +329,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap = argparse.ArgumentParser(prog="measures_study", description=__doc__.splitlines()[0])
     src = ap.add_mutually_exclusive_group()
     src.add_argument("--agent", default="td3:models/gr_drl_td3_seed1.pt",
-                     help="observed robot: td3:PATH (default: the second shipped policy)")
+                     help="observed robot, an agent of the zoo: td3:PATH, planner, dwa, teleop, self "
+                     "(default: the second shipped policy)")
     src.add_argument("--trajectories", type=Path, default=None,
                      help="directory of <world>.npz trajectory sets (an external driver's)")
     ap.add_argument("--model", default=None, help="the recogniser's checkpoint (default: the shipped model)")
@@ -363,11 +364,15 @@ def main(argv: Optional[list[str]] = None) -> int:
     if bad:
         print(f"measures_study: unknown candidates {bad} (known: {', '.join(CANDIDATES)})", file=sys.stderr)
         return 2
-    if args.agent and not args.agent.startswith("td3:") and args.trajectories is None:
-        print(f"measures_study: --agent must be td3:PATH, got {args.agent!r}", file=sys.stderr)
-        return 2
     policy = load_policy(paths.resolve(args.model or paths.default_model()))
-    agent = None if args.trajectories else args.agent
+    agent = None
+    if args.trajectories is None:
+        agent = ZooAgent(args.agent, str(policy.path))
+        try:
+            agent.identity()  # a bad spec is refused here, naming it
+        except (ValueError, FileNotFoundError) as e:
+            print(f"measures_study: --agent {args.agent}: {e}", file=sys.stderr)
+            return 2
     tune = {}
     for variant, dyn in (("static", False), ("dynamic", True)):
         ws = tuning_worlds(args.tune_layouts, dyn)

@@ -39,7 +39,8 @@ from gr_drl_ros.core.bookkeeping import NS_PER_S, Bookkeeper, split_ns, stamp_ns
 from gr_drl_ros.core.filters import FilterConfig, ObservationFilter  # noqa: E402
 from gr_drl_ros.core.recognizer import Recognizer, RecognizerConfig, check_goals  # noqa: E402
 from gr_drl_ros.core.td3 import load_policy  # noqa: E402
-from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges, yaw_to_quaternion  # noqa: E402
+from gr_drl_ros.nodes.conversions import (odom_pose, odom_problem, scan_problem, scan_ranges,  # noqa: E402
+                                          yaw_to_quaternion)
 
 POLICY = load_policy(paths.default_model())
 BEAMS = POLICY.spec.beams
@@ -69,8 +70,11 @@ STAMPS = st.one_of(
 class NodePath:
     """RecognizerNode's callbacks without the node: messages in, posteriors and refusals out."""
 
-    def __init__(self, action_source: str = "cmd_vel"):
+    def __init__(self, action_source: str = "cmd_vel", node_checks: bool = True):
+        """``node_checks`` False: without the node's checks on the message before conversion,
+        to test the bookkeeper's own rules behind them."""
         self.action_source = action_source
+        self.node_checks = node_checks
         self.posts: list[tuple[int, np.ndarray]] = []
         self.n_goals: list[int] = []  # goals in force at each posterior
         self.texts: list[str] = []  # skips and refusals, as the node would log them
@@ -120,6 +124,13 @@ class NodePath:
         self.n_goals.append(len(self.rec.goal_ids))
 
     def feed(self, msg) -> None:
+        if self.node_checks and isinstance(msg, (Odometry, LaserScan)):
+            # the node's own check on the message, before conversion (the same functions)
+            problem = odom_problem(msg) if isinstance(msg, Odometry) else scan_problem(msg)
+            if problem:
+                kind = "odometry" if isinstance(msg, Odometry) else "scan"
+                self.texts.append(f"{kind}: {problem} is not finite; skipped")
+                return
         if isinstance(msg, Odometry):
             tw, st_ = msg.twist.twist, msg.header.stamp
             self.book.odometry(stamp_ns(st_.sec, st_.nanosec), odom_pose(msg), (tw.linear.x, tw.angular.z))
@@ -201,8 +212,8 @@ def _good_steps() -> list[list]:
 GOOD = _good_steps()
 
 
-def _run(msgs) -> NodePath:
-    path = NodePath()
+def _run(msgs, node_checks: bool = True) -> NodePath:
+    path = NodePath(node_checks=node_checks)
     for m in msgs:
         path.feed(m)
     return path
@@ -365,7 +376,9 @@ def test_a_refused_observation_with_an_old_stamp_restarts_nothing():
     stale = split_ns(T0_NS - 10 * NS_PER_S)
     bad = [_odom(stale, math.nan, math.nan, (0.0, 0.0, 0.0, 1.0)), _scan(stale, np.full(BEAMS, 3.0)),
            _twist(GOOD[2][2].linear.x, GOOD[2][2].angular.z)]
-    path = _run([m for step in GOOD[:3] for m in step] + bad + [m for step in GOOD[3:] for m in step])
+    # the bookkeeper's own rule, behind the node's check (which refuses a NaN pose first)
+    path = _run([m for step in GOOD[:3] for m in step] + bad + [m for step in GOOD[3:] for m in step],
+                node_checks=False)
     assert path.restarts == ["a new goal set"], path.restarts
     assert any("pose=(nan, nan" in t for t in path.texts), path.texts
     for (_, got), (_, want) in zip(path.posts, BASELINE.posts, strict=True):
@@ -382,7 +395,8 @@ def test_odom_twist_a_non_finite_odometry_with_an_old_stamp_restarts_nothing():
             path.feed(_odom((st_.sec, st_.nanosec), *odom_pose(GOOD[k][0])[:2],
                             yaw_to_quaternion(odom_pose(GOOD[k][0])[2]), GOOD[k][2].linear.x, GOOD[k][2].angular.z))
 
-    want, got = NodePath("odom_twist"), NodePath("odom_twist")
+    # the bookkeeper's own rule, behind the node's check (which refuses a NaN pose first)
+    want, got = NodePath("odom_twist", node_checks=False), NodePath("odom_twist", node_checks=False)
     odoms(want, range(N_STEPS))
     odoms(got, range(4))
     got.feed(_odom(split_ns(T0_NS - 10 * NS_PER_S), math.nan, math.nan, (0.0, 0.0, 0.0, 1.0)))

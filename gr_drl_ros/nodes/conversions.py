@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from gr_drl_ros.bags.cdr import ODOM_FINITE_FIELDS, SCAN_FINITE_FIELDS  # the same fields offline
+
 
 def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
     """(x, y, z, w) of a rotation by ``yaw`` about z."""
@@ -83,3 +85,24 @@ def scan_ranges(msg) -> np.ndarray:
     r = np.asarray(msg.ranges, dtype=np.float64)
     bad = ~np.isfinite(r) | (r < msg.range_min) | (r > msg.range_max)
     return np.where(bad, np.inf, r)
+
+
+def first_non_finite(names, values) -> str:
+    """``'name = value'`` of the first non-finite value, else ''."""
+    for name, value in zip(names, values):
+        if not math.isfinite(value):
+            return f"{name} = {value}"
+    return ""
+
+
+def odom_problem(msg) -> str:
+    """Why a nav_msgs/Odometry cannot be scored ('' if it can): its first non-finite pose field,
+    checked on the message (an infinite quaternion component can still convert to a finite yaw)."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    return first_non_finite(ODOM_FINITE_FIELDS, (p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+
+
+def scan_problem(msg) -> str:
+    """Why a sensor_msgs/LaserScan cannot be scored ('' if it can): a non-finite range limit."""
+    return first_non_finite(SCAN_FINITE_FIELDS, (msg.range_min, msg.range_max))
+

@@ -69,8 +69,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from gr_drl_ros.nodes.process import run_node
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
-from gr_drl_ros.bags.cdr import ODOM_FINITE_FIELDS, SCAN_FINITE_FIELDS
-from gr_drl_ros.nodes.conversions import odom_pose, quaternion_to_yaw, scan_ranges
+from gr_drl_ros.nodes.conversions import (first_non_finite, odom_pose, odom_problem, quaternion_to_yaw,
+                                          scan_problem, scan_ranges)
 from gr_drl_ros.core.bookkeeping import ACTION_SOURCES, NS_PER_S, Bookkeeper, split_ns, stamp_ns
 from gr_drl_ros.core.filters import CHANNELS, MODES, NOISES, FilterConfig, ObservationFilter
 from gr_drl_ros.core.recognizer import (CRITIC_HEADS, MEASURES, Observation, Recognizer,
@@ -107,14 +107,6 @@ def default_goals() -> tuple[list[float], list[str]]:
 
 def _tolerance_ns(cfg: RecognizerConfig) -> int:
     return int(round(cfg.reorder_tolerance_s * NS_PER_S))
-
-
-def _first_non_finite(names, values) -> str:
-    """``'name = value'`` of the first non-finite value, else ''."""
-    for n, x in zip(names, values):
-        if not math.isfinite(x):
-            return f"{n} = {x}"
-    return ""
 
 
 def _stamp_s(msg) -> str:
@@ -470,8 +462,7 @@ class RecognizerNode(Node):
     # ---- inputs -------------------------------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        bad = _first_non_finite(ODOM_FINITE_FIELDS, (p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+        bad = odom_problem(msg)
         if bad:  # before conversion: an infinite quaternion component can still give a finite yaw
             self._warn("odom " + bad, f"odom at t={_stamp_s(msg)} s: {bad} is not finite; skipped")
             return
@@ -492,7 +483,7 @@ class RecognizerNode(Node):
                                        f"'{self.params.frame_id}'; skipped")
                 continue
             p, q = tf.transform.translation, tf.transform.rotation
-            bad = _first_non_finite(TF_FINITE_FIELDS, (p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+            bad = first_non_finite(TF_FINITE_FIELDS, (p.x, p.y, p.z, q.x, q.y, q.z, q.w))
             if bad:
                 self._warn("tf " + bad, f"/tf at t={_stamp_s(tf)} s: {bad} is not finite; skipped")
                 continue
@@ -500,7 +491,7 @@ class RecognizerNode(Node):
             self.book.odometry(stamp_ns(st.sec, st.nanosec), (p.x, p.y, quaternion_to_yaw(q.x, q.y, q.z, q.w)))
 
     def _on_scan(self, msg: LaserScan) -> None:
-        bad = _first_non_finite(SCAN_FINITE_FIELDS, (msg.range_min, msg.range_max))
+        bad = scan_problem(msg)
         if bad:
             self._warn("scan " + bad, f"scan at t={_stamp_s(msg)} s: {bad} is not finite; skipped")
             return

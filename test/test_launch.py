@@ -95,16 +95,25 @@ def launcher(ros, colcon_ws):  # noqa: F811 (the imported fixture)
             la.stop()
 
 
-def echo_once(env: dict, topic: str, msg_type: str, timeout: float) -> dict:
-    """The first message on ``topic`` as ``ros2 topic echo --once`` prints it (parsed YAML)."""
+def echo_once(env: dict, topic: str, msg_type: str, timeout: float, latched: bool = False,
+              attempt_s: float = 30.0) -> dict:
+    """The first message on ``topic`` as ``ros2 topic echo --once`` prints it (parsed YAML).
+
+    ``latched``: ask for reliable transient-local explicitly. Without QoS flags, echo copies the
+    QoS of the publishers it has discovered when it starts; under load, with no daemon, it may
+    have discovered none yet and then subscribes volatile, which never gets a latched message
+    published before it started (a CI run failed so). Each try lasts at most ``attempt_s``.
+    """
+    qos = ["--qos-reliability", "reliable", "--qos-durability", "transient_local"] if latched else []
     deadline = time.time() + timeout
     last = ""
     while time.time() < deadline:
         try:
-            res = ros2(env, "topic", "echo", "--once", "--no-daemon", topic, msg_type,
-                       timeout=max(5.0, deadline - time.time()))
+            res = ros2(env, "topic", "echo", "--once", "--no-daemon", *qos, topic, msg_type,
+                       timeout=max(5.0, min(attempt_s, deadline - time.time())))
         except subprocess.TimeoutExpired:
-            break
+            last = f"(a try of {attempt_s:.0f} s timed out)"
+            continue
         last = res.stdout + res.stderr
         if res.returncode == 0 and res.stdout.strip():
             return yaml.safe_load(res.stdout.split("\n---")[0])
@@ -228,7 +237,8 @@ def test_demo_launch_estimate_params_and_bag(ros, colcon_ws, launcher):  # noqa:
     assert demo.alive(), demo.output()[-4000:]  # (the robot may have reached G2 by now: no new estimates)
     # the README's second terminal, started late: the current estimate is latched, and
     # /diagnostics says how the recogniser is doing
-    latest = echo_once(env, "/goal_estimate/latest", "sensor_msgs/msg/JointState", timeout=60.0)
+    latest = echo_once(env, "/goal_estimate/latest", "sensor_msgs/msg/JointState", timeout=90.0,
+                       latched=True)
     assert_posterior(latest, TEST_MAP_GOALS, "odom")
     diag = echo_once(env, "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", timeout=60.0)
     keys = {kv["key"] for kv in diag["status"][0]["values"]}

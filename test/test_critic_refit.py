@@ -60,21 +60,30 @@ def test_reaching_a_goal_ends_it_and_a_collision_ends_every_goal():
     assert np.all(last == rc.r_coll) and np.all(crash.not_done.reshape(4, 2)[-1] == 0.0)
 
 
+def test_bad_settings_are_refused_by_name():
+    for kw, word in (({"target": "max"}, "target"), ({"expectile": 1.0}, "expectile"), ({"holdout": 1.0}, "holdout"),
+                     ({"noise": float("nan")}, "noise"), ({"agents": ()}, "agents")):
+        with pytest.raises(ValueError, match=word):
+            RefitConfig(**kw)
+
+
 def test_only_training_layouts_are_driven():
     with pytest.raises(ValueError, match="not a training seed"):
         drive_episode(str(paths.default_model()), "planner", VALIDATION_SEED0 + 3, 0, RefitConfig())
 
 
-def test_short_refit_of_the_shipped_model(tmp_path):
+@pytest.mark.parametrize("target", ["actor", "expectile"])
+def test_short_refit_of_the_shipped_model(tmp_path, target):
     torch.set_num_threads(1)
     out = tmp_path / "refit.pt"
-    cfg = RefitConfig(episodes=3, updates=300, batch=64, agents=("planner", "self"), holdout=0.34)
+    cfg = RefitConfig(episodes=3, updates=300, batch=64, agents=("planner", "self"), holdout=0.34, target=target)
     report = refit(str(paths.default_model()), str(out), cfg)
     src, new = load_policy(paths.default_model()), load_policy(out)
     for k, v in src.actor.state_dict().items():
         assert torch.equal(v, new.actor.state_dict()[k]), k
     assert any(not torch.equal(v, new.critic.state_dict()[k]) for k, v in src.critic.state_dict().items())
     meta = new.extra["critic_refit"]
+    assert meta["config"]["target"] == target
     assert meta["training_worlds"] == ["family"] and meta["source_model"] == "gr_drl_td3.pt"
     assert meta["drives"] == 3 and meta["rows_fit"] > 0 and report["rows_held_out"] > 0
     assert len(meta["td_loss_per_1000"]) == 0  # fewer than 1000 updates: no figure, none made up

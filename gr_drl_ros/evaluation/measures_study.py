@@ -46,7 +46,7 @@ from gr_drl_ros.core.baselines import CostConfig, CostRecognizer, OccupancyGrid,
 from gr_drl_ros.core.recognizer import MEASURES, RecognizerConfig, posteriors_from_scores, score_batch
 from gr_drl_ros.evaluation.agents import ZooAgent
 from gr_drl_ros.evaluation.trajectories import TrajectorySet, load_or_generate
-from sim_bridge.world_config import WorldConfig, load_world, parse_world
+from sim_bridge.world_config import WorldConfig, WorldConfigError, load_world, parse_world
 
 log = logging.getLogger(__name__)
 
@@ -103,7 +103,10 @@ def tuning_world(seed: int, dynamic: bool, n_goals: int = 5) -> WorldConfig:
             m = base.moving
             doc["moving_obstacles"] = {"count": 3, "radius": m.radius, "speed_min": m.speed_min,
                                        "speed_max": m.speed_max, "turn_noise": m.turn_noise}
-        grid = OccupancyGrid.from_world(parse_world(doc), 0.1, base.robot.radius + 0.1)
+        try:  # the world check refuses a start region the obstacles leave no room in: draw again
+            grid = OccupancyGrid.from_world(parse_world(doc), 0.1, base.robot.radius + 0.1)
+        except WorldConfigError:
+            continue
         corners = [(sx, sy), (sx + 0.8, sy), (sx, sy + 0.8), (sx + 0.8, sy + 0.8), (sx + 0.4, sy + 0.4)]
         if any(grid.occ[grid.cell(*c)] for c in corners):
             continue

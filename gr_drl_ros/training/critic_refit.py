@@ -56,6 +56,8 @@ TUNING_AGENTS = (
     "teleop:speed=0.5,steer_gain=3.5,pause_rate=0.06",
 )
 
+TARGETS = ("actor", "expectile")
+
 
 @dataclass(frozen=True)
 class RefitConfig:
@@ -77,6 +79,12 @@ class RefitConfig:
     tau: float = 0.005  #: Polyak rate of the target critic
     policy_noise: float = 0.2  #: target smoothing noise (TD3's), actor units
     noise_clip: float = 0.5
+    #: the TD target's next value: ``actor`` = min Q'(s', mu(s')), the value of the trained actor
+    #: from s' on (policy evaluation); ``expectile`` = V(s'), a value network fitted to the upper
+    #: ``expectile`` of Q'(s, a) over the data's actions (implicit Q-learning, Kostrikov et al.
+    #: 2021): the value of the best behaviour the drivers show, never of an action no driver took
+    target: str = "actor"
+    expectile: float = 0.8
     reward: RewardConfig = field(default_factory=RewardConfig)
 
     def __post_init__(self):
@@ -91,6 +99,10 @@ class RefitConfig:
             raise ValueError(f"RefitConfig.noise must be a finite number >= 0, got {self.noise}")
         if not self.agents:
             raise ValueError("RefitConfig.agents must not be empty")
+        if self.target not in TARGETS:
+            raise ValueError(f"RefitConfig.target must be one of {', '.join(TARGETS)}, got {self.target!r}")
+        if not 0.5 <= self.expectile < 1.0:
+            raise ValueError(f"RefitConfig.expectile must be in [0.5, 1), got {self.expectile}")
 
 
 # ---- driving ----------------------------------------------------------------------------
@@ -267,7 +279,7 @@ def label(d: Drive, spec: StateSpec, rc: RewardConfig, gamma: float) -> Transiti
 
 
 def fit_critic(policy, data: Transitions, cfg: RefitConfig, gamma: float, progress=None):
-    """Policy evaluation of the frozen actor on ``data``, starting from the policy's critic.
+    """Fit the critic on ``data`` (the target of ``cfg.target``), starting from the policy's critic.
 
     Returns:
         (critic, losses): the fitted critic (eval mode) and the TD loss every 1000 updates.
@@ -278,9 +290,16 @@ def fit_critic(policy, data: Transitions, cfg: RefitConfig, gamma: float, progre
     from gr_drl_ros.core.td3 import polyak_update
 
     gen = torch.Generator().manual_seed(cfg.seed)
+    torch.manual_seed(cfg.seed)
     critic = copy.deepcopy(policy.critic).train().requires_grad_(True)
     target = copy.deepcopy(critic).requires_grad_(False)
     opt = torch.optim.Adam(critic.parameters(), lr=cfg.lr)
+    value = value_opt = None
+    if cfg.target == "expectile":
+        h = policy.cfg.hidden1
+        value = torch.nn.Sequential(torch.nn.Linear(policy.spec.dim, h), torch.nn.ReLU(), torch.nn.Linear(h, h),
+                                    torch.nn.ReLU(), torch.nn.Linear(h, 1))
+        value_opt = torch.optim.Adam(value.parameters(), lr=cfg.lr)
     s, a, r, s2, nd = (torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
                        for x in (data.s, data.a, data.r, data.s2, data.not_done))
     r, nd = r[:, None], nd[:, None]
@@ -288,13 +307,24 @@ def fit_critic(policy, data: Transitions, cfg: RefitConfig, gamma: float, progre
     losses, running = [], 0.0
     for i in range(cfg.updates):
         idx = torch.randint(0, n, (cfg.batch,), generator=gen)
-        with torch.no_grad():
-            nb = s2[idx]
-            noise = (torch.randn((cfg.batch, 2), generator=gen) * cfg.policy_noise).clamp(-cfg.noise_clip,
-                                                                                          cfg.noise_clip)
-            a2 = (policy.actor(nb) + noise).clamp(-1.0, 1.0)
-            y = r[idx] + nd[idx] * gamma * torch.minimum(*target(nb, a2))
-        q1, q2 = critic(s[idx], a[idx])
+        sb, ab, nb = s[idx], a[idx], s2[idx]
+        if value is None:
+            with torch.no_grad():
+                noise = (torch.randn((cfg.batch, 2), generator=gen) * cfg.policy_noise).clamp(-cfg.noise_clip,
+                                                                                              cfg.noise_clip)
+                a2 = (policy.actor(nb) + noise).clamp(-1.0, 1.0)
+                y = r[idx] + nd[idx] * gamma * torch.minimum(*target(nb, a2))
+        else:
+            with torch.no_grad():
+                q_data = torch.minimum(*target(sb, ab))
+            u = q_data - value(sb)
+            value_loss = (torch.abs(cfg.expectile - (u < 0).float()) * u * u).mean()
+            value_opt.zero_grad(set_to_none=True)
+            value_loss.backward()
+            value_opt.step()
+            with torch.no_grad():
+                y = r[idx] + nd[idx] * gamma * value(nb)
+        q1, q2 = critic(sb, ab)
         loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)
         opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -394,6 +424,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         ap.add_argument("--" + name.replace("_", "-"), type=int, default=getattr(base, name))
     for name in ("noise", "noisy_fraction", "lr", "holdout"):
         ap.add_argument("--" + name.replace("_", "-"), type=float, default=getattr(base, name))
+    ap.add_argument("--target", choices=TARGETS, default=base.target, help="the TD target's next value")
+    ap.add_argument("--expectile", type=float, default=base.expectile)
     ap.add_argument("--agent", action="append", default=None,
                     help="a tuning driver (zoo spec), repeatable (default: TUNING_AGENTS)")
     args = ap.parse_args(argv)
@@ -407,6 +439,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         cfg = RefitConfig(episodes=args.episodes, updates=args.updates, batch=args.batch, seed=args.seed,
                           random_goals=args.random_goals, hindsight_goals=args.hindsight_goals,
                           noise=args.noise, noisy_fraction=args.noisy_fraction, lr=args.lr, holdout=args.holdout,
+                          target=args.target, expectile=args.expectile,
                           agents=tuple(args.agent) if args.agent else TUNING_AGENTS)
     except ValueError as e:
         print(f"critic_refit: {e}", file=sys.stderr)

@@ -30,12 +30,14 @@ from typing import Optional
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
+from gr_drl_ros.nodes.navigator_params import SPECS
+from gr_drl_ros.nodes.params import declare
 from gr_drl_ros.nodes.process import run_node
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
@@ -49,7 +51,7 @@ NAME_MATCH_M = 1e-3
 
 @dataclass(frozen=True)
 class NavigatorParams:
-    """The node's parameters (see the descriptors in :meth:`NavigatorNode._declare`)."""
+    """The node's parameters (declared from :data:`~gr_drl_ros.nodes.navigator_params.SPECS`)."""
 
     model: str
     world: str
@@ -120,27 +122,9 @@ class NavigatorNode(Node):
     # ---- parameters ---------------------------------------------------------------------------
 
     def _declare(self) -> None:
-        def d(description: str, read_only: bool = False, lo: Optional[float] = None,
-              hi: Optional[float] = None) -> ParameterDescriptor:
-            desc = ParameterDescriptor(description=description, read_only=read_only)
-            if lo is not None:
-                desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
-            return desc
-
-        self.declare_parameter("model", paths.default_model(),
-                               d("TD3 checkpoint (path, or a name under the package share dir)", True))
-        self.declare_parameter("world", "",
-                               d("world file or shipped world name; names goals for goal_name and "
-                                 "checks the model fits its robot and laser ('' = no world)", True))
-        self.declare_parameter("goal_name", "", d("goal id in the world file (e.g. G3); '' = use goal_x/goal_y"))
-        self.declare_parameter("goal_x", math.nan, d("goal x in the odometry frame (NaN = none)"))
-        self.declare_parameter("goal_y", math.nan, d("goal y in the odometry frame (NaN = none)"))
-        self.declare_parameter("goal_tolerance", 0.3, d("the goal is reached below this distance (m)",
-                                                        lo=0.01, hi=5.0))
-        self.declare_parameter("frame_id", "odom", d("frame of goal positions and of true_goal", True))
-        self.declare_parameter("enable_stamped_cmd_vel", False,
-                               d("publish cmd_vel as geometry_msgs/TwistStamped (true) or geometry_msgs/Twist "
-                                 "(false), as Nav2's parameter of that name", True))
+        """Every parameter of :data:`~gr_drl_ros.nodes.navigator_params.SPECS`, with its descriptor
+        (rclpy refuses a start-up value of the wrong type or out of range; :meth:`_check` the rest)."""
+        declare(self, SPECS, strict=True)
 
     def _read(self, overrides: Optional[dict] = None) -> NavigatorParams:
         vals = {n: self.get_parameter(n).value for n in NavigatorParams.__dataclass_fields__}

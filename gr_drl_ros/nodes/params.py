@@ -27,6 +27,7 @@ rclpy is imported only inside the functions that talk to a node, so the table an
 from __future__ import annotations
 
 import math
+import re
 import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Optional, Sequence
@@ -41,18 +42,33 @@ class ParameterError(ValueError):
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: what it is called, holds and accepts.
+    """One parameter: what it is called, holds and accepts, and how the docs show it.
 
     Attributes:
         name: the ROS parameter name (``max_bag_size``).
         default: the value when nothing overrides it.
-        description: one line for ``ros2 param describe``.
-        type: ``bool``, ``int``, ``float``, ``str`` or ``list`` (of strings); inferred from
-            ``default`` when omitted. An integer is accepted for a ``float`` parameter.
+        description: one line for ``ros2 param describe`` (and the params files' comments).
+        type: ``bool``, ``int``, ``float``, ``str`` or ``list``; inferred from ``default``
+            when omitted. An integer is accepted for a ``float`` parameter.
         lo, hi: inclusive range of a number (``None``: unbounded on that side; floats must
-            be finite in any case).
+            be finite in any case, or NaN where ``nan``).
         read_only: changing it on a running node makes no sense (it shaped what was built).
         nonempty: a string or list must not be empty.
+        item: the element type of a ``list``: ``str`` (a string array) or ``float`` (a double
+            array; integers are accepted and become floats).
+        choices: the values a string (or each element of a string list) may take.
+        nan: a float may also be NaN (a parameter's "not given").
+        lo_open: ``lo`` itself is excluded (``(0, 1]``); ROS ranges are inclusive, so the
+            descriptor says ``[lo, hi]`` and the node refuses ``lo`` itself.
+        dynamic: declared with dynamic typing (an empty double array has no ROS type of its
+            own: rclpy types ``[]`` as a byte array).
+        rclpy: declared by rclpy itself (``use_sim_time``): listed in the docs, never declared.
+        doc: the README's "meaning" column (markdown; default: ``description``).
+        doc_default, doc_range: the README's "default" and "range" columns where the value
+            alone says it badly (a machine path, a rule no range can state); default: made from
+            ``default`` and the rule.
+        range_note: words appended to the made range column (``0 = no split``).
+        live: the README's "live" column (default: ``no`` if read-only, else ``yes``).
     """
 
     name: str
@@ -63,6 +79,17 @@ class ParamSpec:
     hi: Optional[float] = None
     read_only: bool = False
     nonempty: bool = False
+    item: type = str
+    choices: tuple = ()
+    nan: bool = False
+    lo_open: bool = False
+    dynamic: bool = False
+    rclpy: bool = False
+    doc: str = ""
+    doc_default: str = ""
+    doc_range: str = ""
+    range_note: str = ""
+    live: str = ""
 
     @property
     def kind(self) -> type:
@@ -73,29 +100,68 @@ class ParamSpec:
                 return t
         raise TypeError(f"parameter {self.name}: cannot infer a type from default {self.default!r}")
 
+    def bounds(self) -> str:
+        """The numeric range in words (``[0.01, 60]``, ``(0, 1]``, ``>= 0``), or ''."""
+        lo, hi = (None if b is None else format_number(b, self.kind is int) for b in (self.lo, self.hi))
+        if lo is not None and hi is not None:
+            return f"{'(' if self.lo_open else '['}{lo}, {hi}]"
+        if lo is not None:
+            return f"{'>' if self.lo_open else '>='} {lo}"
+        if hi is not None:
+            return f"<= {hi}"
+        return ""
+
     def allowed(self) -> str:
         """What the parameter accepts, in words (``a number in [0.01, 60]``)."""
         k = self.kind
         if k is bool:
             return "true or false"
+        if self.choices:
+            names = ", ".join(self.choices)
+            return f"a list of: {names}" if k is list else f"one of {names}"
         if k is str:
             return "a non-empty string" if self.nonempty else "a string"
         if k is list:
-            return "a non-empty list of strings" if self.nonempty else "a list of strings"
+            what = "finite numbers" if self.item is float else "strings"
+            return f"a non-empty list of {what}" if self.nonempty else f"a list of {what}"
         what = "an integer" if k is int else "a finite number"
-        lo, hi = (None if b is None else (str(int(b)) if k is int else f"{b:g}") for b in (self.lo, self.hi))
-        if lo is not None and hi is not None:
-            return f"{what} in [{lo}, {hi}]"
-        if lo is not None:
-            return f"{what} >= {lo}"
-        if hi is not None:
-            return f"{what} <= {hi}"
-        return what
+        rule = self.bounds()
+        text = f"{what} in {rule}" if rule.startswith(("[", "(")) else f"{what} {rule}".rstrip()
+        return text + " or NaN" if self.nan else text
+
+
+def format_number(x: float, integer: bool = False) -> str:
+    """A bound as people write it: ``3600``, ``0.001``, ``1e-6``, ``1e6``, ``2^31-1``."""
+    if integer or float(x).is_integer():
+        n = int(x)
+        if n >= 65535 and (n + 1) & n == 0:  # 2^k - 1, the usual seed bound
+            return f"2^{(n + 1).bit_length() - 1}-1"
+        if abs(n) < 100_000:
+            return str(n)
+    return re.sub(r"e([-+])0*(\d)", lambda m: "e" + ("-" if m.group(1) == "-" else "") + m.group(2), f"{x:g}")
+
+
+def rclpy_specs(sim_time_doc: str = "follow `/clock`", sim_time_range: str = "") -> tuple:
+    """The rows of the two parameters every rclpy node declares itself (for the docs only)."""
+    return (ParamSpec("use_sim_time", False, "follow /clock", rclpy=True, doc=sim_time_doc, doc_range=sim_time_range),
+            ParamSpec("start_type_description_service", True, "rclpy's type description service", rclpy=True,
+                      read_only=True))
 
 
 def _short(value: Any, limit: int = 60) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _number(value: Any, nan: bool = False) -> Optional[float]:
+    """``value`` as a float if it is a finite number (or NaN where allowed), else None."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        out = float(value)
+    except OverflowError:  # an integer beyond float range
+        return None
+    return out if math.isfinite(out) or (nan and math.isnan(out)) else None
 
 
 def check(spec: ParamSpec, value: Any, label: Optional[str] = None) -> Any:
@@ -116,21 +182,20 @@ def check(spec: ParamSpec, value: Any, label: Optional[str] = None) -> Any:
     elif k is int:
         ok = isinstance(value, int) and not isinstance(value, bool)
     elif k is float:
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if ok:
-            try:
-                out = float(value)
-            except OverflowError:  # an integer beyond float range
-                ok = False
-            ok = ok and math.isfinite(out)
+        out = _number(value, spec.nan)
+        ok = out is not None
     elif k is str:
         ok = isinstance(value, str) and (bool(value) or not spec.nonempty)
-    elif k is list:
-        ok = (isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)
+    elif k is list and isinstance(value, (list, tuple)):
+        items = [_number(v) for v in value] if spec.item is float else list(value)
+        ok = (all(isinstance(v, float) if spec.item is float else isinstance(v, str) for v in items)
               and (bool(value) or not spec.nonempty))
-        out = tuple(value) if ok else value
-    if ok and k in (int, float):
-        ok = (spec.lo is None or out >= spec.lo) and (spec.hi is None or out <= spec.hi)
+        out = tuple(items) if ok else value
+    if ok and spec.choices:
+        ok = all(v in spec.choices for v in (out if k is list else (out,)))
+    if ok and k in (int, float) and not math.isnan(out):
+        ok = ((spec.lo is None or out > spec.lo or (out == spec.lo and not spec.lo_open))
+              and (spec.hi is None or out <= spec.hi))
     if not ok:
         raise ParameterError(f"{label or 'parameter ' + spec.name}: got {_short(value)}; "
                              f"allowed: {spec.allowed()}")
@@ -142,10 +207,10 @@ def descriptor(spec: ParamSpec):
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
     d = ParameterDescriptor(description=spec.description, read_only=spec.read_only,
-                            additional_constraints=spec.allowed())
+                            additional_constraints=spec.allowed(), dynamic_typing=spec.dynamic)
     k = spec.kind
-    if k is list:
-        d.type = ParameterType.PARAMETER_STRING_ARRAY
+    if k is list and not spec.dynamic:
+        d.type = ParameterType.PARAMETER_DOUBLE_ARRAY if spec.item is float else ParameterType.PARAMETER_STRING_ARRAY
     if k is int and spec.lo is not None and spec.hi is not None:
         d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=0)]
     if k is float and spec.lo is not None and spec.hi is not None:
@@ -155,32 +220,42 @@ def descriptor(spec: ParamSpec):
 
 
 def _declared_value(spec: ParamSpec, default: Any) -> Any:
-    """The default in the form rclpy declares (string arrays as lists, floats as floats)."""
+    """The default in the form rclpy declares (arrays as lists, floats as floats)."""
     if spec.kind is list:
-        return list(default)
+        return [float(v) for v in default] if spec.item is float else list(default)
     if spec.kind is float:
         return float(default)
     return default
 
 
-def declare(node, specs: Sequence[ParamSpec], defaults: Optional[dict] = None) -> dict:
-    """Declare ``specs`` on ``node`` and return ``{name: checked value}``.
+def declare(node, specs: Sequence[ParamSpec], defaults: Optional[dict] = None, strict: bool = False) -> dict:
+    """Declare ``specs`` on ``node`` (the ``rclpy`` rows excepted) and return ``{name: value}``.
 
     Args:
         node: an ``rclpy.node.Node``.
         specs: the table.
         defaults: values that replace a spec's default (e.g. from command-line flags; check
             them first with :func:`check` so a bad flag is named as the flag).
+        strict: rclpy judges a given value's type and range (a ``ParameterException`` in its
+            own words propagates, an integer for a float included) and the values come back
+            as declared, for the node to judge by its own rules; otherwise every value is
+            judged by :func:`check` (which takes an integer for a float) and comes back checked.
 
     Raises:
         ParameterError: a value given with ``-p`` or a params file is refused (one line).
+        rclpy.exceptions.ParameterException: the same, with ``strict``.
     """
     from rcl_interfaces.msg import ParameterDescriptor
     from rclpy.exceptions import ParameterException
 
     out = {}
     for spec in specs:
+        if spec.rclpy:
+            continue
         default = (defaults or {}).get(spec.name, spec.default)
+        if strict:
+            out[spec.name] = node.declare_parameter(spec.name, _declared_value(spec, default), descriptor(spec)).value
+            continue
         try:
             value = node.declare_parameter(spec.name, _declared_value(spec, default), descriptor(spec)).value
         except ParameterException:

@@ -57,8 +57,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterNotDeclaredException, ParameterUninitializedException
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -66,43 +65,27 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState, LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
 
+from gr_drl_ros.nodes.params import declare
 from gr_drl_ros.nodes.process import run_node
+from gr_drl_ros.nodes.recognizer_params import MAX_MARKER_GOALS, POSE_SOURCES, SPECS
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
 from gr_drl_ros.nodes.conversions import (first_non_finite, odom_pose, odom_problem, quaternion_to_yaw,
                                           scan_problem, scan_ranges)
 from gr_drl_ros.core.bookkeeping import ACTION_SOURCES, NS_PER_S, Bookkeeper, split_ns, stamp_ns
-from gr_drl_ros.core.filters import CHANNELS, MODES, NOISES, FilterConfig, ObservationFilter
-from gr_drl_ros.core.recognizer import (CRITIC_HEADS, MEASURES, Observation, Recognizer,
-                                   RecognizerConfig, check_goals)
-from gr_drl_ros.core.scan_denoise import MODES as SCAN_DENOISE_MODES, estimate_noise
+from gr_drl_ros.core.filters import FilterConfig, ObservationFilter
+from gr_drl_ros.core.recognizer import Observation, Recognizer, RecognizerConfig, check_goals
+from gr_drl_ros.core.scan_denoise import estimate_noise
 from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
 WARN_S = 2.0
 #: seconds between two notes that noisy scans are being median-filtered
 DENOISE_NOTE_S = 30.0
-#: where the robot pose comes from: the odometry topic, or the transform frame_id -> base_frame
-POSE_SOURCES = ("odom", "tf")
 #: the fields of a transform that must be finite
 TF_FINITE_FIELDS = tuple(f"transform.{part}" for part in ("translation.x", "translation.y", "translation.z", "rotation.x",
                                                           "rotation.y", "rotation.z", "rotation.w"))
 #: seconds (wall time) between two /diagnostics messages
 DIAGNOSTICS_S = 1.0
-#: default of the ``max_goals`` parameter
-DEFAULT_MAX_GOALS = 1000
-#: markers are drawn for at most this many goals (the most likely), so their cost is bounded
-MAX_MARKER_GOALS = 50
-
-
-def default_goals() -> tuple[list[float], list[str]]:
-    """The test map's goals G1..G5 as the flat ``goals`` parameter and ``goal_ids``."""
-    try:
-        from sim_bridge.world_config import load_world
-
-        cfg = load_world("test_map")
-        return [v for g in cfg.goals for v in (float(g.x), float(g.y))], [g.name for g in cfg.goals]
-    except Exception:  # the node must start without the sim package's data too
-        return [3.6, 3.8, 4.0, 1.4, 4.0, -1.4, 3.6, -3.8, 0.4, 4.2], ["G1", "G2", "G3", "G4", "G5"]
 
 
 def _tolerance_ns(cfg: RecognizerConfig) -> int:
@@ -132,7 +115,7 @@ def _kind(problem) -> str:
 
 @dataclass(frozen=True)
 class RecognizerParams:
-    """The node's parameters (descriptors in :meth:`RecognizerNode._declare`)."""
+    """The node's parameters (declared from :data:`~gr_drl_ros.nodes.recognizer_params.SPECS`)."""
 
     model: str
     action_source: str
@@ -229,73 +212,9 @@ class RecognizerNode(Node):
     # ---- parameters ---------------------------------------------------------------------------
 
     def _declare(self) -> None:
-        def d(description: str, read_only: bool = False, lo: Optional[float] = None, hi: Optional[float] = None,
-              integer: bool = False) -> ParameterDescriptor:
-            desc = ParameterDescriptor(description=description, read_only=read_only)
-            if lo is not None and integer:
-                desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-            elif lo is not None:
-                desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
-            return desc
-
-        goals, ids = default_goals()
-        rc, fc = RecognizerConfig(), FilterConfig()
-        self.declare_parameter("model", paths.default_model(),
-                               d("TD3 checkpoint (path, or a name under the package share dir)", True))
-        self.declare_parameter("action_source", "cmd_vel",
-                               d(f"observed action: {' or '.join(ACTION_SOURCES)} (odometry twist, for robots "
-                                 "whose commands are not visible)", True))
-        self.declare_parameter("frame_id", "odom",
-                               d("frame of the goals and outputs when odom carries no frame_id", True))
-        self.declare_parameter("goals", goals, d("candidate goals as a flat list [x1, y1, x2, y2, ...] in the "
-                                                 "odometry frame (empty = wait for the candidate_goals topic)"))
-        self.declare_parameter("goal_ids", ids, d("one id per goal (empty = G1..Gn)"))
-        self.declare_parameter("measure", rc.measure, d(f"scoring measure: {', '.join(MEASURES)}"))
-        self.declare_parameter("temperature", rc.temperature,
-                               d("Boltzmann temperature of the posterior (units of the measure)", lo=1e-6, hi=1e6))
-        # an empty default (not an unset parameter: an unset one makes rclpy's get_parameters
-        # service, and so `ros2 param dump`, answer nothing at all); rclpy types an empty list as
-        # a byte array, so the type is dynamic and the read below checks it
-        prior_desc = d("prior weight per goal, positive (empty = uniform)")
-        prior_desc.dynamic_typing = True
-        self.declare_parameter("prior", [], prior_desc)
-        self.declare_parameter("forgetting", rc.forgetting,
-                               d("fraction of the running score forgotten per update (0 = plain sum)", lo=0.0, hi=0.999))
-        self.declare_parameter("sigma", rc.sigma, d("action likelihood width, actor units (likelihood)", lo=1e-3, hi=10.0))
-        self.declare_parameter("critic_head", rc.critic_head, d(f"Q used: {', '.join(CRITIC_HEADS)}"))
-        self.declare_parameter("reorder_tolerance_s", rc.reorder_tolerance_s,
-                               d("older stamps by up to this are skipped; older by more reset (a loop)", lo=0.0, hi=3600.0))
-        self.declare_parameter("scan_denoise", rc.scan_denoise,
-                               d(f"laser median before pooling: {', '.join(SCAN_DENOISE_MODES)} (auto = only scans "
-                                 "whose estimated noise exceeds scan_noise_threshold)"))
-        self.declare_parameter("scan_median_window", rc.scan_median_window,
-                               d("beams in the laser median, odd", lo=3, hi=99, integer=True))
-        self.declare_parameter("scan_noise_threshold", rc.scan_noise_threshold,
-                               d("estimated per-beam laser noise (m) above which auto denoises", lo=0.0, hi=100.0))
-        self.declare_parameter("score_floor", rc.score_floor,
-                               d("soft floor -F on each observation's score, so one odd action costs a goal at most "
-                                 "about F (0 = off; likelihood/advantage, maxutil ignores it)", lo=0.0, hi=1e6))
-        self.declare_parameter("observability", fc.observability,
-                               d("fraction of observations delivered, (0, 1]", lo=0.0, hi=1.0))
-        self.declare_parameter("filter_mode", fc.mode, d(f"how observations go missing: {', '.join(MODES)}"))
-        self.declare_parameter("noise", fc.noise, d(f"observation noise: {', '.join(NOISES)}"))
-        self.declare_parameter("snr_db", fc.snr_db, d("noise SNR in dB, 10 log10(Ps/Pn)", lo=-50.0, hi=200.0))
-        self.declare_parameter("filter_seed", fc.seed, d("seed of the filters", lo=0, hi=2**31 - 1, integer=True))
-        self.declare_parameter("noise_channels", list(fc.channels), d(f"channels that get noise: {', '.join(CHANNELS)}"))
-        self.declare_parameter("outage_steps", fc.outage_steps,
-                               d("mean outage length in observations (failure mode)", lo=1.0, hi=1e6))
-        self.declare_parameter("publish_markers", True, d(f"publish goal_estimate/markers (for the "
-                                                          f"{MAX_MARKER_GOALS} most likely goals)"))
-        self.declare_parameter("pose_source", "odom", d(f"where the robot pose comes from: {', '.join(POSE_SOURCES)} "
-                                                        "(tf: the transform frame_id -> base_frame on /tf)",
-                                                        read_only=True))
-        self.declare_parameter("base_frame", "base_link", d("the robot's frame in /tf (pose_source tf)", read_only=True))
-        self.declare_parameter("enable_stamped_cmd_vel", False,
-                               d("cmd_vel is geometry_msgs/TwistStamped (as Nav2 publishes it with the parameter "
-                                 "of this name), paired with odometry and scan by its stamp", read_only=True))
-        self.declare_parameter("max_goals", DEFAULT_MAX_GOALS,
-                               d("largest candidate goal set accepted (parameter or topic); larger sets are "
-                                 "refused with a warning", lo=1, hi=1_000_000, integer=True))
+        """Every parameter of :data:`~gr_drl_ros.nodes.recognizer_params.SPECS`, with its descriptor;
+        rclpy refuses a start-up value of the wrong type or out of range, :meth:`_read` the rest."""
+        declare(self, SPECS, strict=True)
 
     def _warn(self, key: str, text, every_s: float = WARN_S, info: bool = False) -> None:
         """A warning (or ``info``) throttled per kind of problem (``key``) to one per

@@ -47,8 +47,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TransformStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -57,7 +56,9 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from gr_drl_ros.nodes import qos
+from gr_drl_ros.nodes.params import declare
 from gr_drl_ros.nodes.process import run_node
+from gr_drl_ros.nodes.sim_params import DEFAULTS, LIVE, SPECS
 from gr_drl_ros.nodes.conversions import NS_PER_S, ns_to_stamp, yaw_to_quaternion
 from sim_bridge.world import World
 from sim_bridge.world_config import WorldConfig, WorldConfigError, load_world
@@ -67,67 +68,25 @@ try:  # not on PyPI: the venv set-up builds it (tools/build_tf2_msgs.sh); a ROS 
 except ImportError:  # pragma: no cover - depends on the installation
     TFMessage = None
 
-#: parameters that may change while the node runs (the rest are read-only)
-LIVE = ("real_time_factor", "cmd_timeout", "seed", "start_x", "start_y", "start_yaw", "moving_obstacles")
-
 
 @dataclass(frozen=True)
 class SimParams:
-    """The node's parameters (descriptors in :func:`_descriptors`)."""
+    """The node's parameters; defaults, ranges and descriptions are :data:`~gr_drl_ros.nodes.sim_params.SPECS`'s."""
 
-    world: str = "test_map"  #: shipped world name or YAML path
-    rate_hz: float = 10.0  #: control rate; the world steps 1/rate_hz of sim time per step
-    real_time_factor: float = 1.0  #: sim seconds per wall second; 0 = as fast as possible
-    seed: int = 0  #: seeds the world; episode k (k resets so far) uses seed + k
-    start_x: float = math.nan  #: start position; NaN = drawn from the world's start region
-    start_y: float = math.nan
-    start_yaw: float = math.nan  #: start heading; NaN = drawn (middle of start_yaw if x, y given)
-    moving_obstacles: int = -1  #: number of moving obstacles; -1 = the world's count
-    odom_frame: str = "odom"
-    base_frame: str = "base_link"
-    laser_frame: str = "base_scan"
-    cmd_timeout: float = 0.5  #: seconds of sim time after which a command counts as zero
-    laser_threads: int = 0  #: threads for the laser's ray casting; 0 = all cores
-    enable_stamped_cmd_vel: bool = False  #: cmd_vel is TwistStamped (True) or Twist (False)
-
-
-def _descriptors() -> dict[str, ParameterDescriptor]:
-    """One descriptor per parameter (description, range, read-only)."""
-
-    def fr(lo: float, hi: float) -> list[FloatingPointRange]:
-        return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
-
-    def d(text: str, *, f=None, i=None) -> ParameterDescriptor:
-        return ParameterDescriptor(description=text, floating_point_range=f or [], integer_range=i or [])
-
-    out = {
-        "world": d("world: a shipped world name (test_map, test_map_dynamic, train) or a YAML file path"),
-        "rate_hz": d("control rate in Hz of sim time; the world steps 1/rate_hz per step "
-                     "(replaces the world file's dt)", f=fr(0.1, 1000.0)),
-        "real_time_factor": d("sim seconds per wall second; 0 = as fast as possible", f=fr(0.0, 1000.0)),
-        "seed": d("seed of the world's random draws; episode k uses seed + k",
-                  i=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]),
-        "start_x": d("start x in m (odom frame = world frame); NaN = drawn from the start region"),
-        "start_y": d("start y in m; NaN = drawn from the start region"),
-        "start_yaw": d("start heading in rad; NaN = drawn (or the middle of the world's start_yaw "
-                       "range when start_x/start_y are given)"),
-        "moving_obstacles": d("number of moving obstacles; -1 = the world's count",
-                              i=[IntegerRange(from_value=-1, to_value=100, step=1)]),
-        "odom_frame": d("frame of the odometry pose (header.frame_id of odom)"),
-        "base_frame": d("robot frame (child_frame_id of odom)"),
-        "laser_frame": d("frame of the scan (at the robot centre, facing forward)"),
-        "cmd_timeout": d("a cmd_vel older than this many seconds of sim time counts as zero",
-                         f=fr(0.001, 3600.0)),
-        "laser_threads": d("threads Bullet uses to cast the laser (0 = all cores; the ranges do not "
-                           "depend on it)", i=[IntegerRange(from_value=0, to_value=64, step=1)]),
-        "enable_stamped_cmd_vel": d("subscribe cmd_vel as geometry_msgs/TwistStamped (true) or "
-                                    "geometry_msgs/Twist (false), as Nav2's parameter of that name"),
-    }
-    for name, desc in out.items():
-        desc.read_only = name not in LIVE
-        if name in LIVE:
-            desc.description += " (live; seed/start/moving_obstacles apply at the next ~/reset)"
-    return out
+    world: str = DEFAULTS["world"]  #: shipped world name or YAML path
+    rate_hz: float = DEFAULTS["rate_hz"]  #: control rate; the world steps 1/rate_hz of sim time per step
+    real_time_factor: float = DEFAULTS["real_time_factor"]  #: sim seconds per wall second; 0 = as fast as possible
+    seed: int = DEFAULTS["seed"]  #: seeds the world; episode k (k resets so far) uses seed + k
+    start_x: float = DEFAULTS["start_x"]  #: start position; NaN = drawn from the world's start region
+    start_y: float = DEFAULTS["start_y"]
+    start_yaw: float = DEFAULTS["start_yaw"]  #: start heading; NaN = drawn (middle of start_yaw if x, y given)
+    moving_obstacles: int = DEFAULTS["moving_obstacles"]  #: number of moving obstacles; -1 = the world's count
+    odom_frame: str = DEFAULTS["odom_frame"]
+    base_frame: str = DEFAULTS["base_frame"]
+    laser_frame: str = DEFAULTS["laser_frame"]
+    cmd_timeout: float = DEFAULTS["cmd_timeout"]  #: seconds of sim time after which a command counts as zero
+    laser_threads: int = DEFAULTS["laser_threads"]  #: threads for the laser's ray casting; 0 = all cores
+    enable_stamped_cmd_vel: bool = DEFAULTS["enable_stamped_cmd_vel"]  #: cmd_vel is TwistStamped or Twist
 
 
 class SimNode(Node):
@@ -140,10 +99,8 @@ class SimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("sim_node", **kwargs)
-        defaults = SimParams()
         try:
-            for name, desc in _descriptors().items():
-                self.declare_parameter(name, getattr(defaults, name), desc)
+            declare(self, SPECS, strict=True)
         except ParameterException as e:  # wrong type or out of range, from -p or a params file
             raise ValueError(f"bad parameter: {e}") from None
         self.params = self._read()

@@ -42,7 +42,7 @@ from rclpy.signals import SignalHandlerOptions
 from gr_drl_ros.bags import io as bag_io
 
 from gr_drl_ros.nodes import qos
-from gr_drl_ros.nodes.params import ParameterError, ParamSpec, check, declare, exit_code_for
+from gr_drl_ros.nodes.params import ParameterError, ParamSpec, check, declare, exit_code_for, rclpy_specs
 from gr_drl_ros.nodes.process import stop_flag_on_signals
 
 #: What the demo graph publishes (design section 1): recorded when no topic is named.
@@ -59,18 +59,22 @@ _INFINITE_NS = 9223372036854775807
 
 #: The recorder's parameters: one table for declarations, flags and checks.
 PARAMS = (
-    ParamSpec("output", "", "bag directory to create (must not exist)", read_only=True, nonempty=True),
+    ParamSpec("output", "", "bag directory to create (must not exist)", read_only=True, nonempty=True,
+              doc_default="`rosbag2_<date>_<time>`", doc_range="a directory that does not exist"),
     ParamSpec("topics", tuple(DEFAULT_TOPICS), "topics to record; relative names resolve in the node "
-              "namespace", type=list, read_only=True),
-    ParamSpec("all_topics", False, "record every topic that appears in the graph", read_only=True),
+              "namespace", type=list, read_only=True, doc_range="topic names; relative ones resolve in the namespace",
+              doc_default=f"`{' '.join(DEFAULT_TOPICS)}`", doc="topics to record"),
+    ParamSpec("all_topics", False, "record every topic that appears in the graph", read_only=True,
+              doc="record every topic that appears"),
     ParamSpec("max_bag_size", 0, "split to a new .mcap file after this many bytes (0: never)",
-              lo=0, hi=10**15, read_only=True),
+              lo=0, hi=10**15, read_only=True, range_note="0 = no split"),
     ParamSpec("max_bag_duration", 0.0, "split to a new .mcap file after this many seconds (0: never)",
-              lo=0.0, hi=1e7, read_only=True),
+              lo=0.0, hi=1e7, read_only=True, range_note="0 = no split"),
     ParamSpec("flush_interval", 1.0, "seconds between flushes to disk (the most a SIGKILL can lose)",
               lo=0.01, hi=60.0, read_only=True),
     ParamSpec("discovery_interval", 0.2, "seconds between polls of the graph for new topics",
               lo=0.01, hi=60.0, read_only=True),
+    *rclpy_specs("(log times are DDS receive times either way)"),
 )
 SPECS = {s.name: s for s in PARAMS}
 

@@ -35,10 +35,6 @@ def default_goals() -> tuple[tuple[float, ...], tuple[str, ...]]:
         return _FALLBACK_GOALS
 
 
-def _codes(names) -> str:
-    return ", ".join(f"`{n}`" for n in names)
-
-
 _GOALS, _IDS = default_goals()
 _R, _F = RecognizerConfig(), FilterConfig()
 
@@ -54,7 +50,7 @@ SPECS = (
               doc="frame of goals and outputs when `odom` carries none"),
     ParamSpec("goals", _GOALS, "candidate goals as a flat list [x1, y1, x2, y2, ...] in the odometry frame "
               "(empty = wait for the candidate_goals topic)", type=list, item=float,
-              doc_default=f"the test map's {_IDS[0]}..{_IDS[-1]} `[{', '.join(f'{v:g}' for v in _GOALS)}]`",
+              doc_default=f"the test map's {_IDS[0]}..{_IDS[-1]} `[{', '.join(repr(v) for v in _GOALS)}]`",
               doc_range="x, y pairs, finite, distinct; `[]` = wait for the `candidate_goals` topic",
               doc="candidate goals in the odometry frame"),
     ParamSpec("goal_ids", _IDS, "one id per goal (empty = G1..Gn)", type=list,
@@ -103,7 +99,7 @@ SPECS = (
     ParamSpec("snr_db", _F.snr_db, "noise SNR in dB, 10 log10(Ps/Pn)", lo=-50.0, hi=200.0),
     ParamSpec("filter_seed", _F.seed, "seed of the filters", lo=0, hi=2**31 - 1),
     ParamSpec("noise_channels", _F.channels, f"channels that get noise: {', '.join(CHANNELS)}", type=list,
-              choices=CHANNELS, doc_range=f"any of {_codes(CHANNELS)}"),
+              choices=CHANNELS, doc="channels that get noise"),
     ParamSpec("outage_steps", _F.outage_steps, "mean outage length in observations (failure mode)", lo=1.0, hi=1e6,
               doc="mean outage length in observations (`failure`)"),
     ParamSpec("publish_markers", True, f"publish goal_estimate/markers (for the {MAX_MARKER_GOALS} most likely goals)",

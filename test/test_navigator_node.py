@@ -311,7 +311,7 @@ def test_goal_sent_on_the_topic_mid_run_is_followed(ros):
 @pytest.mark.parametrize("args, expect", [
     (["-p", "goal_tolerance:=9.0"], "bad parameter: Invalid parameter value (9.0)"),
     (["-p", "goal_x:=4", "-p", "goal_y:=1"], "bad parameter: Trying to set parameter 'goal_x' to '4'"),
-    (["-p", "goal_name:=G2"], "goal_name 'G2' needs the 'world' parameter"),
+    (["-p", "world:=''", "-p", "goal_name:=G2"], "goal_name 'G2' needs the 'world' parameter"),
     (["-p", "world:=test_map", "-p", "goal_x:=1.0"], "goal_x and goal_y must be set together"),
     (["-p", "world:=no_such_world"], "world file not found"),
 ])

@@ -6,7 +6,8 @@ with the odometry of the same step, builds the state as training did and publish
 actor's command on ``cmd_vel``: geometry_msgs/Twist, or with ``enable_stamped_cmd_vel`` (the
 name and meaning Nav2 uses on Jazzy) geometry_msgs/TwistStamped, stamped with the scan's
 stamp (the observation it acts on) in the odometry's ``child_frame_id``. The goal comes from the parameters
-(``goal_name`` looked up in the ``world`` file, or ``goal_x``/``goal_y``) or from the
+(``goal_name`` looked up in the ``world`` file, by default the simulator's default world
+and ``''`` for none, or ``goal_x``/``goal_y``) or from the
 ``goal`` topic (geometry_msgs/PoseStamped; a new goal mid-run is followed at once). Inside
 ``goal_tolerance`` it publishes one zero twist, logs once and waits for a new goal.
 

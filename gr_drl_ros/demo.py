@@ -328,7 +328,8 @@ class DemoArgs:
 
 
 def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
-    from gr_drl_ros.core.filters import MODES, NOISES, FilterConfig  # (imports torch: not at module level)
+    from gr_drl_ros.nodes.params import Flags, ParameterError
+    from gr_drl_ros.nodes.recognizer_params import SPEC  # (imports torch: not at module level)
 
     ap = argparse.ArgumentParser(prog="demo", description="Live goal recognition demo: simulator, navigator, "
                                  "recogniser and recorder as separate ROS 2 processes; writes <out>/demo.png.")
@@ -345,25 +346,20 @@ def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
     ap.add_argument("--model", default=None, help="TD3 checkpoint for navigator and recogniser (default: shipped)")
     ap.add_argument("--agent-model", default=None, help="TD3 checkpoint the navigator drives with instead "
                     "(the recogniser keeps --model): an observed robot that is not the recogniser's policy")
-    ap.add_argument("--temperature", type=float, default=None, help="the recogniser's temperature (default: its own)")
-    ap.add_argument("--score-floor", type=float, default=None, help="the recogniser's score_floor (default: its own)")
+    # the recogniser's settings: recognizer_node's parameters, so the same defaults and refusals
+    flags = Flags(ap)
+    flags.add(SPEC["temperature"], default=None, help="the recogniser's temperature (default: its own)")
+    flags.add(SPEC["score_floor"], default=None, help="the recogniser's score_floor (default: its own)")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
-    ap.add_argument("--noise", default="none", choices=NOISES, help="observation noise the recogniser sees "
-                    "(default: none)")
-    ap.add_argument("--snr-db", type=float, default=50.0, help="SNR of that noise in dB (default: %(default)s)")
-    ap.add_argument("--observability", type=float, default=1.0,
-                    help="fraction of observations the recogniser gets, (0, 1] (default: %(default)s)")
-    ap.add_argument("--filter-mode", default="sampling", choices=MODES,
-                    help="how observations go missing (default: %(default)s)")
+    flags.add(SPEC["noise"], help="observation noise the recogniser sees")
+    flags.add(SPEC["snr_db"], help="SNR of that noise in dB")
+    flags.add(SPEC["observability"], help="fraction of observations the recogniser gets")
+    flags.add(SPEC["filter_mode"], help="how observations go missing")
     a = ap.parse_args(argv)
     try:
-        FilterConfig(observability=a.observability, mode=a.filter_mode, noise=a.noise, snr_db=a.snr_db)
-    except ValueError as e:
+        flags.check(a)
+    except ParameterError as e:
         ap.error(str(e))
-    if a.temperature is not None and not (math.isfinite(a.temperature) and a.temperature > 0):
-        ap.error(f"--temperature must be > 0, got {a.temperature}")
-    if a.score_floor is not None and not (math.isfinite(a.score_floor) and a.score_floor >= 0):
-        ap.error(f"--score-floor must be >= 0, got {a.score_floor}")
     if not (math.isfinite(a.rate) and 0 < a.rate <= 100):
         ap.error(f"--rate must be in (0, 100], got {a.rate}")
     if not (math.isfinite(a.timeout) and a.timeout > 0):

@@ -136,6 +136,6 @@ def test_demo_with_another_agent_driving(tmp_path):
 
 def test_demo_rejects_bad_filter_settings(tmp_path):
     r = _run_demo(tmp_path, "--out", str(tmp_path / "d"), "--observability", "1.5", timeout=120)
-    assert r.returncode == 2 and "demo: error: observability=1.5 must be in (0, 1]" in r.stderr
+    assert r.returncode == 2 and "demo: error: --observability: got 1.5; allowed: a finite number in (0, 1]" in r.stderr
     r = _run_demo(tmp_path, "--out", str(tmp_path / "d"), "--score-floor", "-1", timeout=120)
-    assert r.returncode == 2 and "demo: error: --score-floor must be >= 0, got -1.0" in r.stderr
+    assert r.returncode == 2 and "demo: error: --score-floor: got -1.0; allowed: a finite number in [0, 1e6]" in r.stderr

@@ -140,8 +140,8 @@ def test_another_agent_drives_the_trials(tiny_model, tmp_path):
     (["sweep", "--goals", "1,2;3"], "goal 2"),
     (["sweep", "--world", "/nonexistent/world.yaml"], "world file not found"),
     (["sweep", "--temperature", "maxutil=-1"], "maxutil=-1"),
-    (["sweep", "--critic-head", "q3"], "critic_head 'q3'"),
-    (["sweep", "--score-floor", "-1"], "score_floor=-1.0"),
+    (["sweep", "--critic-head", "q3"], "--critic-head: got 'q3'; allowed: one of auto, q1, min"),
+    (["sweep", "--score-floor", "-1"], "--score-floor: got -1.0; allowed: a finite number in [0, 1e6]"),
 ])
 def test_bad_arguments_fail_with_a_clear_message(args, needle, tiny_model, tmp_path):
     if "--model" not in args:

@@ -165,3 +165,36 @@ def test_each_node_declares_its_table(ros, node):
         if node == "sim_node":
             n.world.close()
         n.destroy_node()
+
+
+def test_evaluator_and_demo_flags_take_the_nodes_defaults_and_refusals(capsys):
+    """The recogniser flags of ``evaluate bag``/``calibrate``/``sweep`` and ``demo`` come from
+    recognizer_node's table: its defaults, and a bad value is refused in check()'s words."""
+    from gr_drl_ros import demo
+    from gr_drl_ros.evaluation import bag as bag_eval
+    from gr_drl_ros.evaluation import calibrate, cli
+    from gr_drl_ros.nodes.recognizer_params import SPEC
+
+    ap, flags = bag_eval.build_parser()
+    args = ap.parse_args(["some_bag"])
+    flags.check(args)
+    for name in bag_eval.RECOGNIZER_FLAGS:
+        assert getattr(args, name) == SPEC[name].default, name
+    assert (args.observability, args.mode, args.seed) == (1.0, "sampling", 0)
+    assert "one of auto, q1, min" in ap.format_help()
+    assert bag_eval.main(["some_bag", "--sigma", "-1"]) == 2
+    assert "evaluate bag: --sigma: got -1.0; allowed: a finite number in [0.001, 10]" in capsys.readouterr().err
+    assert bag_eval.main(["some_bag", "--mode", "burst"]) == 2
+    assert "--mode: got 'burst'; allowed: one of sampling, failure" in capsys.readouterr().err
+    assert calibrate.main(["some_bag", "--measure", "kl"]) == 2
+    assert "evaluate calibrate: --measure: got 'kl'; allowed: one of maxutil" in capsys.readouterr().err
+    parser, flags = cli.build_parser()
+    args = parser.parse_args(["sweep"])
+    flags.check(args)
+    assert (args.critic_head, args.scan_denoise, args.score_floor) == (None, None, SPEC["score_floor"].default)
+    with pytest.raises(SystemExit):
+        demo.parse_args(["--observability", "0"])
+    assert "--observability: got 0.0; allowed: a finite number in (0, 1]" in capsys.readouterr().err
+    a = demo.parse_args([])
+    assert (a.noise, a.snr_db, a.observability, a.filter_mode, a.temperature) == \
+        (SPEC["noise"].default, SPEC["snr_db"].default, 1.0, SPEC["filter_mode"].default, None)

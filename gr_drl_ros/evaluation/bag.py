@@ -503,41 +503,36 @@ def node_goals(world: Optional[str], data: BagData) -> tuple[Optional[np.ndarray
     return np.array([by_id[i] for i in ids], dtype=np.float64), ids
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from gr_drl_ros.core import filters
-    from gr_drl_ros.core import recognizer
-    from gr_drl_ros.core import scan_denoise
+def build_parser() -> tuple:
+    """The parser and its recogniser flags (made from recognizer_node's parameter table, so they
+    have the node's defaults and accept what the node accepts; check them with ``flags.check``)."""
+    from gr_drl_ros.nodes.params import Flags
+    from gr_drl_ros.nodes.recognizer_params import SPEC
 
     ap = argparse.ArgumentParser(prog="evaluate bag", description="Offline goal recognition over a bag.")
     ap.add_argument("bag", help="bag directory (metadata.yaml + .mcap) or .mcap file")
     ap.add_argument("--model", default=None, help="TD3 checkpoint (default: the shipped model)")
-    d = recognizer.RecognizerConfig()  # the recogniser's (and recognizer_node's) defaults
-    ap.add_argument("--measure", default=d.measure, choices=recognizer.MEASURES)
-    ap.add_argument("--temperature", type=float, default=d.temperature)
-    ap.add_argument("--forgetting", type=float, default=d.forgetting)
-    ap.add_argument("--sigma", type=float, default=d.sigma)
-    ap.add_argument("--critic-head", default=d.critic_head, choices=recognizer.CRITIC_HEADS)
-    ap.add_argument("--scan-denoise", default=d.scan_denoise, choices=scan_denoise.MODES,
-                    help="laser median before pooling (auto: only scans estimated noisier than the threshold)")
-    ap.add_argument("--scan-median-window", type=int, default=d.scan_median_window)
-    ap.add_argument("--scan-noise-threshold", type=float, default=d.scan_noise_threshold,
-                    help="metres of estimated per-beam noise above which auto denoises")
-    ap.add_argument("--score-floor", type=float, default=d.score_floor,
-                    help="soft floor -F on each observation's score (0 = off)")
-    ap.add_argument("--reorder-tolerance", type=float, default=d.reorder_tolerance_s,
-                    help="seconds an older observation is skipped rather than restarting")
-    ap.add_argument("--observability", type=float, default=1.0, help="fraction of observations delivered")
-    ap.add_argument("--mode", default="sampling", choices=filters.MODES)
-    ap.add_argument("--noise", default="none", choices=filters.NOISES)
-    ap.add_argument("--snr-db", type=float, default=50.0)
-    ap.add_argument("--seed", type=int, default=0)
+    flags = Flags(ap)
+    for name in RECOGNIZER_FLAGS:
+        flags.add(SPEC[name])
+    flags.add(SPEC["reorder_tolerance_s"], "--reorder-tolerance")
+    for name, flag in FILTER_FLAGS.items():
+        flags.add(SPEC[name], flag)
     ap.add_argument("--namespace", default="", help="robot namespace of the topics (/robot1)")
     ap.add_argument("--world", default=None,
                     help="world whose goals the recogniser started with (default: test_map, as the node)")
     ap.add_argument("--out", default=None, help="directory for posteriors.csv (and .png with --plot)")
     ap.add_argument("--plot", action="store_true", help="also write posteriors.png")
     ap.add_argument("--json", action="store_true", help="print one JSON line with the result")
-    return ap
+    return ap, flags
+
+
+#: recognizer_node parameters that ``evaluate bag`` takes as flags of the same name
+RECOGNIZER_FLAGS = ("measure", "temperature", "forgetting", "sigma", "critic_head", "scan_denoise",
+                    "scan_median_window", "scan_noise_threshold", "score_floor")
+#: recognizer_node's filter parameters and their flags here
+FILTER_FLAGS = {"observability": "--observability", "filter_mode": "--mode", "noise": "--noise",
+                "snr_db": "--snr-db", "filter_seed": "--seed"}
 
 
 def main(argv: Optional[list[str]] = None) -> int:
@@ -547,8 +542,10 @@ def main(argv: Optional[list[str]] = None) -> int:
     from gr_drl_ros.core import recognizer
     from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    ap, flags = build_parser()
+    args = ap.parse_args(sys.argv[1:] if argv is None else argv)
     try:
+        flags.check(args)
         rcfg = recognizer.RecognizerConfig(measure=args.measure, temperature=args.temperature,
                                            forgetting=args.forgetting, sigma=args.sigma, critic_head=args.critic_head,
                                            reorder_tolerance_s=args.reorder_tolerance,

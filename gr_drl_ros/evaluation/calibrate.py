@@ -86,29 +86,27 @@ def fit_to_points(points: Sequence[tuple[np.ndarray, int]], grid: Sequence[float
             "lowest": list(fit.lowest), "n": total.n, "grid": rows}
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from gr_drl_ros.core import recognizer
-    from gr_drl_ros.core import scan_denoise
+def build_parser() -> tuple:
+    """The parser and its recogniser flags (made from recognizer_node's parameter table, so they
+    have the node's defaults and accept what the node accepts; check them with ``flags.check``)."""
+    from gr_drl_ros.nodes.params import Flags
+    from gr_drl_ros.nodes.recognizer_params import SPEC
 
-    defaults = recognizer.RecognizerConfig()
     ap = argparse.ArgumentParser(prog="evaluate calibrate",
                                  description="Fit the recogniser's temperature to recorded runs of the observed robot.")
     ap.add_argument("bags", nargs="+", help="bag directories (metadata.yaml + .mcap) or .mcap files, each with "
                     "its true goal")
     ap.add_argument("--model", default=None, help="TD3 checkpoint (default: the shipped model)")
-    ap.add_argument("--measure", default=defaults.measure, choices=recognizer.MEASURES)
-    ap.add_argument("--sigma", type=float, default=defaults.sigma)
-    ap.add_argument("--critic-head", default=defaults.critic_head, choices=recognizer.CRITIC_HEADS)
-    ap.add_argument("--score-floor", type=float, default=defaults.score_floor,
-                    help="soft floor -F on each observation's score (0 = off)")
-    ap.add_argument("--scan-denoise", default=defaults.scan_denoise, choices=scan_denoise.MODES)
+    flags = Flags(ap)
+    for name in ("measure", "sigma", "critic_head", "score_floor", "scan_denoise"):
+        flags.add(SPEC[name])
     ap.add_argument("--namespace", default="", help="robot namespace of the topics (/robot1)")
     ap.add_argument("--world", default=None,
                     help="world whose goals the recogniser started with (default: test_map, as the node)")
     ap.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
                     help="log loss (nats per point) above the lowest that a larger temperature may cost")
     ap.add_argument("--json", action="store_true", help="print one JSON line with the fit")
-    return ap
+    return ap, flags
 
 
 def _read_bags(args: argparse.Namespace, config, policy) -> tuple[list, list]:
@@ -172,11 +170,13 @@ def main(argv: Optional[list[str]] = None) -> int:
     from gr_drl_ros.core.recognizer import RecognizerConfig
     from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    ap, flags = build_parser()
+    args = ap.parse_args(sys.argv[1:] if argv is None else argv)
     if not (np.isfinite(args.tolerance) and args.tolerance >= 0):
         print(f"evaluate calibrate: --tolerance {args.tolerance} must be >= 0", file=sys.stderr)
         return 2
     try:
+        flags.check(args)
         config = RecognizerConfig(measure=args.measure, sigma=args.sigma, critic_head=args.critic_head,
                                   score_floor=args.score_floor, scan_denoise=args.scan_denoise)
         policy = load_policy(args.model or paths.default_model())

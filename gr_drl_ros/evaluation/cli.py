@@ -26,7 +26,11 @@ from typing import Optional, Sequence
 from gr_drl_ros.evaluation.jobs import RECOGNIZERS
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> tuple:
+    """The ``evaluate`` parser and the sweep's recogniser flags (check them with ``flags.check``)."""
+    from gr_drl_ros.nodes.params import Flags
+    from gr_drl_ros.nodes.recognizer_params import SPEC
+
     p = argparse.ArgumentParser(prog="evaluate", description="Offline evaluation of the goal recognisers.")
     sub = p.add_subparsers(dest="cmd", required=True)
     s = sub.add_parser("sweep", help="the paper's Tables 1-4 on our world, beside the baselines")
@@ -44,11 +48,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "(repeatable: one sweep per agent into OUT/<agent>/ and the agents x maps matrix OUT/matrix.md)")
     s.add_argument("--temperature", action="append", metavar="NAME=T",
                    help="fix a recogniser's temperature instead of tuning it (repeatable)")
-    s.add_argument("--critic-head", help="critic head of the GR_DRL measures (default: the recogniser's)")
-    s.add_argument("--scan-denoise", help="laser denoising of the GR_DRL measures: auto, median or none "
-                   "(default: the recogniser's, auto)")
-    s.add_argument("--score-floor", type=float, default=0.0, metavar="F",
-                   help="soft floor -F on each observation's likelihood and advantage score (default 0: off)")
+    # the recogniser's flags from recognizer_node's table: its defaults, its refusals
+    flags = Flags(s)
+    flags.add(SPEC["critic_head"], default=None,
+              help="critic head of the GR_DRL measures (default: the recogniser's)")
+    flags.add(SPEC["scan_denoise"], default=None,
+              help=f"laser denoising of the GR_DRL measures (default: the recogniser's, {SPEC['scan_denoise'].default})")
+    flags.add(SPEC["score_floor"], metavar="F",
+              help="soft floor -F on each observation's likelihood and advantage score (0: off)")
     s.add_argument("--tune-on", choices=("model", "agent"), default="model",
                    help="who drives the tuning trials: the recogniser's model (default) or the --agent-model")
     s.add_argument("--tune-trials", type=int, default=30, help="tuning trials per world for the temperatures (0: none)")
@@ -66,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("bag", help="offline recognition over a recorded bag (see 'evaluate bag -h')", add_help=False)
     sub.add_parser("calibrate", help="fit the temperature to recorded bags of the observed robot "
                    "(see 'evaluate calibrate -h')", add_help=False)
-    return p
+    return p, flags
 
 
 def sweep_options(args: argparse.Namespace, argv: Sequence[str]):
@@ -112,7 +119,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         from gr_drl_ros.evaluation import calibrate
 
         return calibrate.main(argv[1:])
-    args = build_parser().parse_args(argv)
+    parser, flags = build_parser()
+    args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     from gr_drl_ros.core.td3 import ModelLoadError
     from sim_bridge.world_config import WorldConfigError
@@ -122,6 +130,7 @@ def main(argv: Optional[list[str]] = None) -> int:
             return run_report(args)
         from gr_drl_ros.evaluation.sweep import run_agents, run_sweep
 
+        flags.check(args)
         options = sweep_options(args, argv)
         if args.agent:
             run_agents(options, args.agent)

@@ -1,7 +1,7 @@
 """Parameter specs: one table per executable from which declarations, checks and flags come.
 
 A node lists its parameters once, as :class:`ParamSpec` rows (name, default, type,
-description, inclusive range, read-only). From that table:
+description, range or choices, read-only, the README's columns). From that table:
 
 - :func:`declare` declares every parameter with a ``ParameterDescriptor`` (description,
   ``read_only``, integer/floating-point range, the allowed values as ``additional_constraints``)
@@ -10,10 +10,17 @@ description, inclusive range, read-only). From that table:
   allowed, whatever rclpy itself would have said (wrong type, out of range);
 - :func:`check` applies the same rule to a value from anywhere else (a command-line flag, a
   config dataclass), so a flag and its parameter are refused with the same words;
+  :class:`Flags` makes argparse options from rows (default, help, that refusal);
 - :func:`on_set_callback` refuses live changes that break the rule (including the requests
   that would undeclare a parameter or change its type), for nodes with live parameters;
 - :func:`exit_code_for` prints a start-up error as the one line ``PROG: MESSAGE`` and gives
-  exit code 2, the convention of every executable of the package.
+  exit code 2, the convention of every executable of the package;
+- :mod:`gr_drl_ros.nodes.param_docs` writes the README's tables and the params files'
+  comments from the tables.
+
+The nodes' tables are ``nodes/sim_params.py``, ``nodes/navigator_params.py``,
+``nodes/recognizer_params.py`` and ``bags/record.py``'s ``PARAMS``; ``bags/replay.py``'s
+``FLAGS`` are flags only.
 
 Example::
 
@@ -32,8 +39,10 @@ import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Optional, Sequence
 
-#: the parameter types a spec can have; ``list`` is a string array
+#: the parameter types a spec can have; ``list`` is an array (of strings, or floats)
 _TYPES = (bool, int, float, str, list)
+#: "the spec's default" for :meth:`Flags.add` (None means "not given" there)
+_FROM_SPEC = object()
 
 
 class ParameterError(ValueError):
@@ -267,6 +276,63 @@ def declare(node, specs: Sequence[ParamSpec], defaults: Optional[dict] = None, s
                 additional_constraints=spec.allowed())).value
         out[spec.name] = check(spec, value)
     return out
+
+
+class Flags:
+    """Command-line options made from spec rows: type, default and help from the table, and the
+    refusal in :func:`check`'s words (``--sigma: got -1.0; allowed: a finite number in [0.001, 10]``),
+    so a flag and the node parameter it stands for accept the same values.
+
+    Example::
+
+        flags = Flags(parser)
+        flags.add(SPEC["sigma"])                      # --sigma, default and help from the row
+        flags.add(SPEC["filter_mode"], "--mode")      # another flag name
+        args = parser.parse_args(argv)
+        flags.check(args)                             # raises ParameterError naming the flag
+    """
+
+    _PARSE = {int: int, float: float, str: str}
+
+    def __init__(self, parser) -> None:
+        self.parser = parser
+        self._added: list[tuple[str, ParamSpec, str]] = []
+
+    def add(self, spec: ParamSpec, flag: Optional[str] = None, *, default: Any = _FROM_SPEC,
+            help: Optional[str] = None, metavar: Optional[str] = None) -> None:
+        """Add ``flag`` (default ``--NAME`` with dashes) for ``spec``.
+
+        Args:
+            spec: the row; an ``int``, ``float`` or ``str`` parameter.
+            flag: the option's name.
+            default: the flag's default (``None``: "not given", e.g. to keep another default);
+                default: the spec's.
+            help: what the flag does (default: the spec's description); the allowed values and
+                the default are appended.
+            metavar: as argparse's (default: the choices, ``{a,b}``).
+        """
+        if spec.kind not in self._PARSE:
+            raise TypeError(f"parameter {spec.name}: a {spec.kind.__name__} parameter has no flag form")
+        flag = flag or "--" + spec.name.replace("_", "-")
+        value = spec.default if default is _FROM_SPEC else default
+        text = f"{help or spec.description}; {spec.allowed()}"
+        if value is not None:
+            text += " (default: %(default)s)"
+        action = self.parser.add_argument(flag, type=self._PARSE[spec.kind], default=value, help=text,
+                                          metavar=metavar or ("{" + ",".join(spec.choices) + "}" if spec.choices
+                                                              else None))
+        self._added.append((action.dest, spec, flag))
+
+    def check(self, args) -> None:
+        """Check every added flag's value in ``args`` (a ``None`` is "not given"), in place.
+
+        Raises:
+            ParameterError: one line naming the flag, the value and what is allowed.
+        """
+        for dest, spec, flag in self._added:
+            value = getattr(args, dest)
+            if value is not None:
+                setattr(args, dest, check(spec, value, flag))
 
 
 def on_set_callback(specs: Iterable[ParamSpec]) -> Callable:

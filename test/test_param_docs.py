@@ -135,7 +135,7 @@ def test_one_default_world_and_the_cores_defaults():
     assert (rec["observability"].default, rec["filter_mode"].default, rec["noise"].default, rec["snr_db"].default) \
         == (f.observability, f.mode, f.noise, f.snr_db)
     for spec in (*sim_params.SPECS, *navigator_params.SPECS, *recognizer_params.SPECS):
-        if not spec.rclpy and spec.name != "prior":
+        if not spec.rclpy:
             check(spec, spec.default)  # every default passes its own rule
 
 

@@ -42,7 +42,8 @@ from rclpy.signals import SignalHandlerOptions
 from gr_drl_ros.bags import io as bag_io
 
 from gr_drl_ros.nodes import qos
-from gr_drl_ros.nodes.params import ParameterError, ParamSpec, check, declare, exit_code_for, rclpy_specs
+from gr_drl_ros.nodes.params import (Flags, ParameterError, ParamSpec, check, declare, exit_code_for,
+                                     rclpy_specs)
 from gr_drl_ros.nodes.process import stop_flag_on_signals
 
 #: What the demo graph publishes (design section 1): recorded when no topic is named.
@@ -246,17 +247,15 @@ def parse_args(argv: list[str]) -> RecorderConfig:
     ap.add_argument("-o", "--output", default=None,
                     help="bag directory to create (default: rosbag2_<date>_<time>)")
     ap.add_argument("-a", "--all", action="store_true", help="record every topic that appears")
-    for name, typ in (("max_bag_size", int), ("max_bag_duration", float), ("flush_interval", float),
-                      ("discovery_interval", float)):
-        spec = SPECS[name]
-        ap.add_argument("--" + name.replace("_", "-"), type=typ, default=spec.default,
-                        help=f"{spec.description}; {spec.allowed()} (default {spec.default})")
+    flags = Flags(ap)
+    numeric = ("max_bag_size", "max_bag_duration", "flush_interval", "discovery_interval")
+    for name in numeric:
+        flags.add(SPECS[name])
     a = ap.parse_args(argv)
+    flags.check(a)
     out = a.output or datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
-    vals = {name: check(SPECS[name], getattr(a, name), "--" + name.replace("_", "-"))
-            for name in ("max_bag_size", "max_bag_duration", "flush_interval", "discovery_interval")}
     return RecorderConfig(check(SPECS["output"], out, "--output"), tuple(a.topics or DEFAULT_TOPICS), a.all,
-                          **vals)
+                          **{name: getattr(a, name) for name in numeric})
 
 
 def drain(executor, node: BagRecorder, budget_s: float = DRAIN_S, quiet_s: float = DRAIN_QUIET_S) -> None:

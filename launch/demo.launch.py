@@ -7,12 +7,14 @@
         [record_params_file:=...]
 
 ``ros2 launch gr_drl_ros demo.launch.py --show-args`` lists the arguments with their
-descriptions. Each node first loads its params file (default: the one installed in this
-package's ``config/``), then the values of the launch arguments on top. All topic names are
-relative, so ``namespace:=robot1`` moves the whole stack to ``/robot1/...``; ``clock_topic``
-moves the simulator's clock with it (``two_robots.launch.py`` uses ``clock_topic:=clock``:
-every simulator is its own world with its own time). The recogniser part is
-``recognizer.launch.py`` (included, so the two stay one definition).
+descriptions. The nodes, their parameters and remappings are those of
+:class:`gr_drl_ros.nodes.stack.DemoStack`, the description the ``demo`` command starts too: the
+launch arguments fill in its fields, and each of its nodes becomes a ``launch_ros`` ``Node``.
+Each node first loads its params file (default: the one installed in this package's
+``config/``), then the stack's values on top. All topic names are relative, so
+``namespace:=robot1`` moves the whole stack to ``/robot1/...``; ``clock_topic`` moves the
+simulator's clock with it (``two_robots.launch.py`` uses ``clock_topic:=clock``: every simulator
+is its own world with its own time).
 
 Works with a colcon install (``ros2 launch gr_drl_ros demo.launch.py``) and from a source
 checkout with the venv's editable install (``ros2 launch launch/demo.launch.py``): when the
@@ -21,13 +23,13 @@ package is not in the ament index the executables are taken from PATH.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from gr_drl_ros.nodes.launch_util import node_executable
+from gr_drl_ros.nodes.stack import DemoStack, NodeSpec, goals_of
 from launch import LaunchDescription
-from launch.actions import (DeclareLaunchArgument, GroupAction, IncludeLaunchDescription,
-                            OpaqueFunction)
-from launch.launch_description_sources import PythonLaunchDescriptionSource
+from launch.actions import DeclareLaunchArgument, GroupAction, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
@@ -93,65 +95,61 @@ ARGUMENTS = (
 )
 
 
+#: the launch argument that names each node's params file
+PARAMS_FILE_ARGUMENTS = {"sim_node": "sim_params_file", "navigator_node": "navigator_params_file",
+                         "recognizer_node": "recognizer_params_file", "record_bag": "record_params_file"}
+
+
+def _text(context, name: str) -> str:
+    return LaunchConfiguration(name).perform(context).strip()
+
+
+def demo_stack(context) -> DemoStack:
+    """The stack the launch arguments describe.
+
+    Raises:
+        ValueError: a launch argument that is not of its type, or candidate goals that are not
+            goals of the world.
+    """
+    from sim_bridge.world_config import load_world
+
+    world = LaunchConfiguration("world").perform(context)
+    ids = [g for g in re.split(r"[\s,]+", _text(context, "candidate_goals")) if g]
+    try:
+        # '' = every goal of the simulated world
+        candidates = goals_of(load_world(world).goals, ids or None)
+    except ValueError as e:
+        raise ValueError(f"launch argument 'candidate_goals': {e}") from None
+    sim_time = _flag(context, "use_sim_time")
+    return DemoStack(world=world, true_goal=LaunchConfiguration("true_goal").perform(context),
+                     candidate_goals=candidates, seed=_num(context, "seed", int),
+                     real_time_factor=_num(context, "real_time_factor"), model=_text(context, "model"),
+                     record=_flag(context, "record"), bag=_text(context, "bag"),
+                     record_use_sim_time=True, use_sim_time=sim_time,
+                     clock_topic=_text(context, "clock_topic"), frame_prefix=_text(context, "frame_prefix"),
+                     stamped_cmd_vel=_flag(context, "enable_stamped_cmd_vel"))
+
+
+def _launch_value(value):
+    """A parameter value for ``launch_ros``: strings stay strings whatever they look like."""
+    return ParameterValue(value, value_type=str) if isinstance(value, str) else value
+
+
+def launch_node(spec: NodeSpec, context) -> Node:
+    """One node of the stack as a ``launch_ros`` action: its params file (the launch argument's,
+    '' = none), then the stack's parameters, its remappings, in the launch's namespace."""
+    params_file = _text(context, PARAMS_FILE_ARGUMENTS[spec.name])
+    return Node(**node_executable(spec.executable), name=spec.name,
+                namespace=_text(context, "namespace").strip("/"), output="screen", emulate_tty=True,
+                sigterm_timeout=SIGTERM_TIMEOUT, remappings=list(spec.remappings),
+                ros_arguments=["--log-level", _text(context, "log_level")],
+                parameters=[*([params_file] if params_file else []),
+                            {k: _launch_value(v) for k, v in spec.parameters.items()}])
+
+
 def _stack(context):
     """The nodes, built once the launch arguments are known."""
-    ns = LaunchConfiguration("namespace").perform(context).strip().strip("/")
-    sim_time = _flag(context, "use_sim_time")
-    clock = LaunchConfiguration("clock_topic").perform(context).strip()
-    remap = [("/clock", clock)] if clock and clock != "/clock" else []
-    world = LaunchConfiguration("world").perform(context)
-    model = LaunchConfiguration("model").perform(context).strip()
-    log = ["--log-level", LaunchConfiguration("log_level").perform(context)]
-    # frame ids change only with a prefix: otherwise the params files (default odom) decide
-    prefix = LaunchConfiguration("frame_prefix").perform(context).strip()
-    sim_frames = ({"odom_frame": f"{prefix}odom", "base_frame": f"{prefix}base_link",
-                   "laser_frame": f"{prefix}base_scan"} if prefix else {})
-    frame = {"frame_id": f"{prefix}odom"} if prefix else {}
-    stamped = _flag(context, "enable_stamped_cmd_vel")
-
-    def files(arg: str) -> list:
-        f = LaunchConfiguration(arg).perform(context).strip()
-        return [f] if f else []
-
-    common = dict(namespace=ns, output="screen", emulate_tty=True, sigterm_timeout=SIGTERM_TIMEOUT,
-                  remappings=remap, ros_arguments=log)
-    sim = Node(**node_executable("sim_node"), name="sim_node", **common, parameters=[
-        *files("sim_params_file"),
-        {"world": ParameterValue(world, value_type=str), "seed": _num(context, "seed", int),
-         "real_time_factor": _num(context, "real_time_factor"),
-         **sim_frames, "enable_stamped_cmd_vel": stamped,
-         "use_sim_time": False}])  # the simulator owns the clock: it never follows one
-    goal = LaunchConfiguration("true_goal").perform(context)
-    nav_over = {"world": ParameterValue(world, value_type=str), "goal_name": ParameterValue(goal, value_type=str),
-                **frame, "enable_stamped_cmd_vel": stamped, "use_sim_time": sim_time}
-    if model:
-        nav_over["model"] = ParameterValue(model, value_type=str)
-    nav = Node(**node_executable("navigator_node"), name="navigator_node", **common,
-               parameters=[*files("navigator_params_file"), nav_over])
-    goals = LaunchConfiguration("candidate_goals").perform(context).strip()
-    if not goals:  # every goal of the simulated world
-        from sim_bridge.world_config import load_world
-
-        goals = " ".join(g.name for g in load_world(world).goals)
-    recognizer = IncludeLaunchDescription(
-        PythonLaunchDescriptionSource(str(Path(__file__).resolve().parent / "recognizer.launch.py")),
-        launch_arguments={
-            "namespace": ns, "use_sim_time": str(sim_time).lower(), "clock_topic": clock,
-            "world": world, "candidate_goals": goals,
-            "model": model, "frame_id": frame.get("frame_id", ""),
-            "enable_stamped_cmd_vel": str(stamped).lower(),
-            "params_file": LaunchConfiguration("recognizer_params_file").perform(context),
-            "log_level": LaunchConfiguration("log_level").perform(context),
-        }.items())
-    actions = [sim, nav, recognizer]
-    if _flag(context, "record"):
-        rec_over = {"use_sim_time": sim_time}
-        bag = LaunchConfiguration("bag").perform(context).strip()
-        if bag:
-            rec_over["output"] = ParameterValue(bag, value_type=str)
-        actions.append(Node(**node_executable("record_bag"), name="record_bag", **common,
-                            parameters=[*files("record_params_file"), rec_over]))
-    return [GroupAction(actions)]
+    return [GroupAction([launch_node(spec, context) for spec in demo_stack(context).nodes()])]
 
 
 def generate_launch_description() -> LaunchDescription:

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
-from gr_drl_ros.nodes import topics as qos
+from gr_drl_ros.nodes import topics
 
 #: the world the demo, the launch files and the nodes use when none is given: the test map with
 #: moving obstacles, the fullest live case
@@ -97,9 +97,15 @@ class DemoStack:
         recognizer: further recogniser parameters (filters, temperature, ...).
         record: whether ``record_bag`` runs; ``bag`` is its output directory ('' = its default).
         record_topics: the recorder's topics (empty = its params file's).
+        record_use_sim_time: the recorder follows ``use_sim_time`` too. Off for the demo, which
+            starts the simulator paused: the recorder's timers (graph polls, flushes) pace
+            themselves by the node's clock, and a paused simulator's clock would keep it from
+            subscribing at all. The launch file, whose simulator runs from the start, sets it.
         use_sim_time: navigator and recogniser follow the simulator's clock.
         clock_topic: the simulator's clock topic ('/clock', or a relative name per namespace).
         frame_prefix: prefix of every frame id ('robot1/' gives robot1/odom ...).
+        stamped_cmd_vel: ``enable_stamped_cmd_vel`` of simulator, navigator and recogniser
+            (None = their params files decide).
     """
 
     world: str = DEFAULT_WORLD
@@ -114,49 +120,68 @@ class DemoStack:
     record: bool = False
     bag: str = ""
     record_topics: tuple = ()
+    record_use_sim_time: bool = False
     use_sim_time: bool = True
     clock_topic: str = "/clock"
     frame_prefix: str = ""
+    stamped_cmd_vel: Optional[bool] = None
 
     def nodes(self) -> list[NodeSpec]:
         """The stack, recorder first (so it is subscribed before data flows), simulator next."""
-        remap = (("/clock", self.clock_topic),) if self.clock_topic not in ("", "/clock") else ()
+        return [*([self._recorder()] if self.record else []), self._simulator(), self._navigator(),
+                self._recognizer()]
+
+    @property
+    def _remappings(self) -> tuple:
+        return (("/clock", self.clock_topic),) if self.clock_topic not in ("", "/clock") else ()
+
+    @property
+    def _frame(self) -> dict:
+        """The frame of navigator and recogniser; without a prefix their params files decide."""
+        return {"frame_id": f"{self.frame_prefix}odom"} if self.frame_prefix else {}
+
+    @property
+    def _stamped(self) -> dict:
+        return {} if self.stamped_cmd_vel is None else {"enable_stamped_cmd_vel": bool(self.stamped_cmd_vel)}
+
+    def _recorder(self) -> NodeSpec:
+        params: dict = {"use_sim_time": self.use_sim_time and self.record_use_sim_time}
+        if self.bag:
+            params["output"] = self.bag
+        if self.record_topics:
+            params["topics"] = list(self.record_topics)
+        return NodeSpec("record_bag", "record_bag", params, self._remappings,
+                        subscribes=(topics.ODOM, topics.SCAN, topics.CMD_VEL), params_file="record.yaml")
+
+    def _simulator(self) -> NodeSpec:
+        params = {"world": self.world, "seed": int(self.seed), "real_time_factor": float(self.real_time_factor),
+                  **self._stamped, "use_sim_time": False}  # the simulator owns the clock: it never follows one
         prefix = self.frame_prefix
-        frame = {"frame_id": f"{prefix}odom"} if prefix else {}
-        out = []
-        if self.record:
-            # the recorder's timers (graph polls, flushes) pace themselves by wall time: under
-            # sim time a paused or slow simulator would keep it from subscribing at all
-            rec = {"use_sim_time": False}
-            if self.bag:
-                rec["output"] = self.bag
-            topics = tuple(self.record_topics)
-            if topics:
-                rec["topics"] = list(topics)
-            out.append(NodeSpec("record_bag", "record_bag", rec, remap,
-                                subscribes=(qos.ODOM, qos.SCAN, qos.CMD_VEL), params_file="record.yaml"))
-        sim = {"world": self.world, "seed": int(self.seed), "real_time_factor": float(self.real_time_factor),
-               "use_sim_time": False}  # the simulator owns the clock: it never follows one
         if prefix:
-            sim.update(odom_frame=f"{prefix}odom", base_frame=f"{prefix}base_link", laser_frame=f"{prefix}base_scan")
-        out.append(NodeSpec("sim_node", "sim_node", sim, remap, subscribes=(qos.CMD_VEL,),
-                            params_file="sim_node.yaml"))
-        nav = {"world": self.world, "goal_name": self.true_goal, **frame, "use_sim_time": self.use_sim_time}
+            params.update(odom_frame=f"{prefix}odom", base_frame=f"{prefix}base_link",
+                          laser_frame=f"{prefix}base_scan")
+        return NodeSpec("sim_node", "sim_node", params, self._remappings, subscribes=(topics.CMD_VEL,),
+                        params_file="sim_node.yaml")
+
+    def _navigator(self) -> NodeSpec:
+        params = {"world": self.world, "goal_name": self.true_goal, **self._frame, **self._stamped,
+                  "use_sim_time": self.use_sim_time}
         if self.goal_tolerance is not None:
-            nav["goal_tolerance"] = float(self.goal_tolerance)
+            params["goal_tolerance"] = float(self.goal_tolerance)
         if self.agent_model or self.model:
-            nav["model"] = self.agent_model or self.model
-        out.append(NodeSpec("navigator_node", "navigator_node", nav, remap, subscribes=(qos.ODOM, qos.SCAN),
-                            params_file="navigator.yaml"))
-        rec_params = {**self.recognizer, **frame, "use_sim_time": self.use_sim_time}
+            params["model"] = self.agent_model or self.model
+        return NodeSpec("navigator_node", "navigator_node", params, self._remappings,
+                        subscribes=(topics.ODOM, topics.SCAN), params_file="navigator.yaml")
+
+    def _recognizer(self) -> NodeSpec:
+        params = {**self.recognizer, **self._frame, **self._stamped, "use_sim_time": self.use_sim_time}
         if self.candidate_goals:
-            rec_params["goals"] = [float(v) for _, x, y in self.candidate_goals for v in (x, y)]
-            rec_params["goal_ids"] = [str(name) for name, _, _ in self.candidate_goals]
+            params["goals"] = [float(v) for _, x, y in self.candidate_goals for v in (x, y)]
+            params["goal_ids"] = [str(name) for name, _, _ in self.candidate_goals]
         if self.model:
-            rec_params["model"] = self.model
-        out.append(NodeSpec("recognizer_node", "recognizer_node", rec_params, remap,
-                            subscribes=(qos.ODOM, qos.SCAN, qos.CMD_VEL), params_file="recognizer.yaml"))
-        return out
+            params["model"] = self.model
+        return NodeSpec("recognizer_node", "recognizer_node", params, self._remappings,
+                        subscribes=(topics.ODOM, topics.SCAN, topics.CMD_VEL), params_file="recognizer.yaml")
 
 
 def goals_of(world_goals: Sequence, names: Optional[Sequence[str]] = None) -> tuple:
@@ -166,4 +191,6 @@ def goals_of(world_goals: Sequence, names: Optional[Sequence[str]] = None) -> tu
     missing = [n for n in chosen if n not in by_name]
     if missing:
         raise ValueError(f"candidate goals {missing} are not goals of the world (it has {list(by_name)})")
+    if len(set(chosen)) != len(chosen):
+        raise ValueError(f"candidate goals {chosen} name a goal twice")
     return tuple((n, float(by_name[n].x), float(by_name[n].y)) for n in chosen)

@@ -132,25 +132,25 @@ def test_posteriors_finite_and_normalised_even_for_extreme_scores(policy):
     assert np.all(np.isfinite(post)) and np.allclose(post.sum(1), 1.0)
 
 
-def test_goal_set_change_and_time_going_back_reset(policy):
+def test_goal_set_change_resets_and_times_are_taken_as_given(policy):
     stream = random_stream(20, seed=5)
     rec = Recognizer(policy, GOALS, RecognizerConfig(reorder_tolerance_s=0.5))
     for obs in stream[:10]:
         rec.update(obs)
+    # an older observation is scored like any other: the time rules are the bookkeeper's
+    # (test_bookkeeping.py), applied before the recogniser by the node and `evaluate bag`
+    step = rec.step_scores(stream[7])
     before = rec.scores
-    # a slightly older message is skipped, nothing changes
     rec.update(stream[7])
-    assert rec.n_updates == 10 and np.array_equal(rec.scores, before)
+    assert rec.n_updates == 11 and rec.last_time == pytest.approx(stream[7].t)
+    np.testing.assert_allclose(rec.scores, before + step, rtol=1e-12)
     # the same goal set is not a change
     assert not rec.set_goals(GOALS.copy(), [f"G{i}" for i in range(1, 6)])
-    assert rec.n_updates == 10
+    assert rec.n_updates == 11
     # a new goal set resets
     assert rec.set_goals(GOALS[:3], ["a", "b", "c"])
     assert rec.n_updates == 0 and rec.goal_ids == ["a", "b", "c"] and rec.posterior.shape == (3,)
     np.testing.assert_allclose(rec.posterior, 1 / 3)
-    for obs in stream[10:]:
-        rec.update(obs)
-    # time far back (a looping bag): reset, then the observation is taken
     rec.update(stream[0])
     assert rec.n_updates == 1 and rec.last_time == 0.0
     fresh = Recognizer(policy, GOALS[:3], RecognizerConfig())

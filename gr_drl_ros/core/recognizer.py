@@ -10,47 +10,9 @@ observation of control step i is
 - ``cmd`` = (v, omega) chosen now; the action a_i is ``state.cmd_to_action(cmd)`` (actor
   units, clipped to [-1, 1]^2).
 
-For each candidate goal g the goal-relative state s_i^g is rebuilt with
-:func:`gr_drl_ros.core.state.build_states` (all goals at once) and one *measure* scores the pair:
-
-- ``maxutil`` (the paper): Q(s_i^g, a_i); the paper's answer is argmax_g sum_i Q(s_i^g, a_i).
-- ``advantage``: Q(s_i^g, a_i) - Q(s_i^g, mu(s_i^g)) (<= 0 for a critic the actor maximises):
-  removes the "how good is this state for g" part that biases raw Q towards near goals.
-- ``likelihood``: -||a_i - mu(s_i^g)||^2 / (2 sigma^2), the log-density of the observed
-  action under a Gaussian around the actor's action for g (the continuous analogue of
-  GRAQL's KL / DRACO's distance); with ``temperature`` 1 the posterior is Bayes' rule.
-- ``boltzmann``: log P(a_i | s_i^g) of a Boltzmann-rational actor on the critic,
-  beta Q(s_i^g, a_i) - log sum_{a' in A} exp(beta Q(s_i^g, a')), with A the
-  ``action_grid`` x ``action_grid`` grid over the actor's [-1, 1]^2 (the log-probability of
-  a_i when it is a grid point; for other actions the grid's log-probability at that Q). Q is
-  used at the action the robot took *and* against every action it could have taken, so a
-  state that is good for g whatever the robot does adds nothing.
-- ``progress``: value progress, V(s_i^g) - V(s_j^g) with the learned cost-to-go
-  V(s, g) = Q(s, mu(s), g) and j the previous *delivered* observation (0 at the first):
-  how much the robot advanced towards g since it was last seen, the learned analogue of
-  Masters and Sardina's cost difference. The running sum telescopes to
-  V(s_now^g) - V(s_first^g), so it does not depend on how often the robot is seen.
-- ``progress_facing``: the same with V evaluated as if the robot faced g (the state's goal
-  bearing set to 0, everything else as observed): a critic that values facing a goal
-  credits a robot turning in place towards it with progress it has not made; this
-  variant removes the bearing from V and keeps the distance and the laser.
-- mixtures ``A+B`` of one action measure A (``likelihood`` or ``boltzmann``) and one
-  progress measure B: score_A + ``progress_weight`` * score_B.
-
-Which Q (``critic_head``): ``auto`` (default) uses the clipped double-Q value min(Q1, Q2)
-(:meth:`gr_drl_ros.core.td3.Critic.q_min`, the value TD3 trusts for its targets) for ``maxutil``
-and the first head Q1 for every other measure: TD3's actor is trained to maximise Q1, so only
-with Q1 is Q(s, mu(s)) the maximum the advantage is measured against (and V the actor's value). ``q1`` or ``min`` force one head
-for both (docs/recognizer.md compares them). Every observation costs one batched critic pass
-over all goals (``maxutil``), one actor pass (``likelihood``), one actor and one critic pass
-over 2G rows (``advantage``), one actor and one critic pass over G rows (progress), or the
-critic's state layer over G rows and its combined layer over ``action_grid``^2 x G rows
-(``boltzmann``).
-
-Progress measures keep state between observations (the previous delivered observation's
-V); the offline path therefore returns, for them, the action part and V itself per step
-((T, 2, G), see :func:`score_batch`), and :func:`posteriors_from_scores` takes the
-differences over the delivered steps.
+The measures themselves (``maxutil``, ``advantage``, ``likelihood``, ``boltzmann``, the
+progress measures and their mixtures), which Q they use and the soft score floor are in
+:mod:`gr_drl_ros.core.measures`; this module runs them on observations and keeps the sums.
 
 Laser noise: before pooling, each scan goes through :class:`gr_drl_ros.core.scan_denoise.ScanDenoise`
 (``scan_denoise``: by default ``auto``, a median over ``scan_median_window`` neighbouring beams
@@ -58,23 +20,17 @@ for scans whose estimated per-beam noise exceeds ``scan_noise_threshold`` metres
 pass unchanged). Without it, heavy laser noise turns into phantom obstacles in the min-pooled
 sectors (docs/results.md).
 
-Robust scores (``score_floor`` F > 0, off by default): each observation's score is softly
-floored, ``score_g <- log(exp(score_g) + exp(-F))``, so one action the actor would not take
-costs a goal at most about F. For ``likelihood`` this is the log-density of a mixture of the
-Gaussian with a small uniform outlier part, so a robot that is not the recogniser's own policy
-cannot make it overconfident through a few odd steps. It applies to the scores <= 0 of
-``likelihood``, ``advantage`` and ``boltzmann`` (in a mixture, to its action part); ``maxutil``
-(raw Q) and progress ignore it.
-
 Running score and posterior: ``S_g <- (1 - forgetting) * S_g + score_g`` at every delivered
 observation (``forgetting`` = 0 keeps the paper's plain sum), and
 ``P(g | O) = softmax(S_g / temperature + log prior_g)``. Before any observation the posterior
 is the prior (uniform by default).
 
-Time: an observation older than the last one by at most ``reorder_tolerance_s`` is an
-out-of-order message and is skipped (the posterior is unchanged); older by more means time
-restarted (a looping bag, a reset simulator) and the recogniser resets, then takes it.
-Equal times are accepted. Changing the goal set resets the scores.
+Time: the recogniser takes observations in the order it is given them. The rules on stamps
+(an out-of-order message is skipped, time going back by more than ``reorder_tolerance_s``
+restarts, equal stamps give one observation) are applied once, before it, by
+:class:`gr_drl_ros.core.bookkeeping.Bookkeeper`, for the node and ``evaluate bag`` alike;
+``reorder_tolerance_s`` is read here with the recogniser's other settings and handed to it.
+Changing the goal set resets the scores.
 
 API:
 
@@ -87,53 +43,20 @@ API:
 
 from __future__ import annotations
 
-import logging
 import math
 from dataclasses import dataclass, replace
 from typing import Iterable, Optional, Sequence
 
 import numpy as np
-import torch
 
+# the measures' names and functions are imported from here by the evaluator and the tests
+from gr_drl_ros.core.measures import (ACTION_MEASURES, CRITIC_HEADS, FLOORED_MEASURES, MEASURES,  # noqa: F401
+                                      MIXABLE, PROGRESS_MEASURES, _q_many, action_grid, floor_scores,
+                                      measure_parts, resolve_head, score_batch, score_states)
 from gr_drl_ros.core.observation import Observation
 from gr_drl_ros.core.scan_denoise import ScanDenoise
 from gr_drl_ros.core.state import StateSpec, build_states, cmd_to_action, laser_sectors
 from gr_drl_ros.core.td3 import Policy
-
-log = logging.getLogger(__name__)
-
-#: measures of one observation alone
-ACTION_MEASURES = ("maxutil", "advantage", "likelihood", "boltzmann")
-#: value-progress measures (differences of V between delivered observations)
-PROGRESS_MEASURES = ("progress", "progress_facing")
-#: action measures a progress measure can be mixed with (``A+B``)
-MIXABLE = ("likelihood", "boltzmann")
-MEASURES = ACTION_MEASURES + PROGRESS_MEASURES + tuple(f"{a}+{b}" for a in MIXABLE for b in PROGRESS_MEASURES)
-#: the measures whose scores are <= 0 and take ``score_floor`` (raw Q does not)
-FLOORED_MEASURES = ("advantage", "likelihood", "boltzmann")
-CRITIC_HEADS = ("auto", "q1", "min")
-#: rows per forward pass in the offline path: small enough that a layer's activations stay in
-#: the CPU cache (4096 x 256 float32 = 4 MiB; on the 2-core development machine the actor runs
-#: 2x faster than with 65536-row passes); the result does not depend on it
-_CHUNK_ROWS = 4096
-#: (row, grid action) pairs per chunk of the ``boltzmann`` measure's combined layer: a chunk's
-#: activations (2048 x 256 float32 = 2 MiB) stay in the cache; on the 2-core development machine
-#: 2x faster than 65536 pairs; the result does not depend on it
-_CHUNK_PAIRS = 2048
-
-
-def measure_parts(measure: str) -> tuple[Optional[str], Optional[str]]:
-    """(action measure or None, progress measure or None) of a measure name.
-
-    Raises:
-        ValueError: not one of :data:`MEASURES`.
-    """
-    if measure not in MEASURES:
-        raise ValueError(f"measure '{measure}' is not one of {', '.join(MEASURES)}")
-    if "+" in measure:
-        a, b = measure.split("+")
-        return a, b
-    return (None, measure) if measure in PROGRESS_MEASURES else (measure, None)
 
 
 @dataclass(frozen=True)
@@ -152,7 +75,8 @@ class RecognizerConfig:
             (0 = the paper's plain sum; > 0 lets the estimate follow a goal change).
         sigma: > 0, width of the action likelihood in actor units (``likelihood`` only).
         critic_head: ``auto`` (default: min(Q1, Q2) for maxutil, Q1 for advantage), ``q1`` or ``min``.
-        reorder_tolerance_s: >= 0; see "Time" in the module docstring.
+        reorder_tolerance_s: >= 0, the bookkeeper's reorder tolerance; see "Time" in the module
+            docstring.
         scan_denoise: ``auto`` (default), ``median`` or ``none``; see "Laser noise" in the
             module docstring and :mod:`gr_drl_ros.core.scan_denoise`.
         scan_median_window: odd number of beams in the median, >= 3.
@@ -259,184 +183,6 @@ def check_goals(goals, goal_ids: Optional[Sequence[str]] = None) -> tuple[np.nda
             i, j = sorted((i, other))
             raise ValueError(f"candidate goals {ids[i]} and {ids[j]} are at the same position {tuple(g[i].tolist())}")
     return g, ids
-
-
-def resolve_head(measure: str, head: str) -> str:
-    """The critic head ``auto`` stands for: ``min`` for maxutil, ``q1`` otherwise."""
-    if head != "auto":
-        return head
-    return "min" if measure == "maxutil" else "q1"
-
-
-def _q(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str) -> torch.Tensor:
-    if head == "min":
-        return policy.critic.q_min(s, a)
-    return policy.critic(s, a)[0].squeeze(-1)
-
-
-def action_grid(n: int) -> np.ndarray:
-    """The (n * n, 2) grid of actions over [-1, 1]^2 that ``boltzmann`` normalises over."""
-    if n < 2:
-        raise ValueError(f"action_grid={n!r} must be an integer >= 2")
-    u = np.linspace(-1.0, 1.0, int(n), dtype=np.float32)
-    return np.stack(np.meshgrid(u, u, indexing="ij"), -1).reshape(-1, 2)
-
-
-def _q_many(policy: Policy, s: torch.Tensor, acts: torch.Tensor, head: str) -> torch.Tensor:
-    """Q(s_n, acts_k) for every row n and action k: (N, K). The critic's state layer runs once
-    per row and the action enters the combined layer linearly (L_c = ReLU(L_s W_s + a W_a + b),
-    :class:`gr_drl_ros.core.td3.Critic`), so only the combined and output layers run N x K times."""
-    c = policy.critic
-    heads = [(c.s1, c.c1, c.q1)] + ([(c.s2, c.c2, c.q2)] if head == "min" else [])
-    out = []
-    for s_l, c_l, q_l in heads:
-        h = torch.relu(s_l(s))
-        w_s, w_a = c_l.weight[:, :h.shape[-1]], c_l.weight[:, h.shape[-1]:]
-        pre_s = h @ w_s.T + c_l.bias  # (N, H2)
-        pre_a = acts @ w_a.T  # (K, H2)
-        out.append((pre_s[:, None, :] + pre_a[None, :, :]).relu_() @ q_l.weight[0] + q_l.bias[0])
-    return out[0] if len(out) == 1 else torch.minimum(out[0], out[1])
-
-
-def _boltzmann(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str, beta: float,
-               grid: torch.Tensor) -> torch.Tensor:
-    """beta Q(s, a) - logsumexp_k beta Q(s, grid_k) per row, in chunks of rows."""
-    rows = max(1, _CHUNK_PAIRS // (grid.shape[0] + 1))
-    out = []
-    for lo in range(0, s.shape[0], rows):
-        ss, aa = s[lo:lo + rows], a[lo:lo + rows]
-        q_grid = beta * _q_many(policy, ss, grid, head)
-        q_obs = beta * _q(policy, ss, aa, head)
-        out.append(q_obs - torch.logsumexp(q_grid.double(), -1).to(q_obs.dtype))
-    return torch.cat(out)
-
-
-def _face_goal(s: torch.Tensor, spec: StateSpec) -> torch.Tensor:
-    """States with the goal bearing set to 0 (cos 1, sin 0), the layout of
-    :func:`gr_drl_ros.core.state.build_states`: sectors, distance, cos, sin, prev v, prev omega."""
-    s = s.clone()
-    s[:, spec.sectors + 1] = 1.0
-    s[:, spec.sectors + 2] = 0.0
-    return s
-
-
-def _value(policy: Policy, s: torch.Tensor, kind: str, head: str) -> torch.Tensor:
-    """V(s) = Q(s, mu(s)) (``progress``) or the same facing the goal (``progress_facing``)."""
-    if kind == "progress_facing":
-        s = _face_goal(s, policy.spec)
-    return _q(policy, s, policy.actor(s), head)
-
-
-def _action_scores(policy: Policy, s: torch.Tensor, a: torch.Tensor, measure: str, sigma: float,
-                   head: str, beta: float, grid: Optional[torch.Tensor]) -> torch.Tensor:
-    if measure == "maxutil":
-        return _q(policy, s, a, head)
-    if measure == "likelihood":
-        mu = policy.actor(s)
-        return -((a - mu) ** 2).sum(-1) / (2.0 * sigma * sigma)
-    if measure == "boltzmann":
-        return _boltzmann(policy, s, a, head, beta, grid)
-    # advantage: one critic pass over [s, a] and [s, mu(s)] stacked
-    mu = policy.actor(s)
-    q = _q(policy, torch.cat([s, s]), torch.cat([a, mu]), head)
-    n = s.shape[0]
-    return q[:n] - q[n:]
-
-
-def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measure: str,
-                 sigma: float = 0.3, critic_head: str = "auto", beta: float = 1.0,
-                 grid_size: int = 11) -> np.ndarray:
-    """Per-row scores of goal-relative states against the observed actions.
-
-    Args:
-        policy: the loaded model.
-        states: (..., G, dim) float32 states (from :func:`build_states`).
-        actions: (..., 2) observed actions in actor units, broadcast over goals.
-        measure: one of :data:`MEASURES`.
-        sigma: likelihood width (actor units).
-        critic_head: ``auto``, ``q1`` or ``min`` (see :func:`resolve_head`).
-        beta, grid_size: the ``boltzmann`` action model (``RecognizerConfig.beta`` and
-            ``action_grid``).
-    Returns:
-        (..., G) float64 scores of an action measure; for a measure with a progress part
-        (..., 2, G): the action part (zeros for a pure progress measure) and V(s) (the
-        progress is taken between observations, by the caller).
-    """
-    act_m, prog_m = measure_parts(measure)
-    if critic_head not in CRITIC_HEADS:
-        raise ValueError(f"critic_head '{critic_head}' is not one of {', '.join(CRITIC_HEADS)}")
-    states = np.asarray(states, dtype=np.float32)
-    lead = states.shape[:-1]
-    flat_s = states.reshape(-1, states.shape[-1])
-    acts = np.broadcast_to(np.asarray(actions, dtype=np.float32)[..., None, :], (*lead, 2)).reshape(-1, 2)
-    grid = torch.from_numpy(action_grid(grid_size)) if act_m == "boltzmann" else None
-    out = np.zeros((2, flat_s.shape[0]), dtype=np.float64)
-    with torch.inference_mode():
-        for lo in range(0, flat_s.shape[0], _CHUNK_ROWS):
-            s = torch.from_numpy(np.ascontiguousarray(flat_s[lo:lo + _CHUNK_ROWS]))
-            hi = lo + s.shape[0]
-            if act_m is not None:
-                a = torch.from_numpy(np.ascontiguousarray(acts[lo:hi]))
-                out[0, lo:hi] = _action_scores(policy, s, a, act_m, sigma, resolve_head(act_m, critic_head),
-                                               beta, grid).double().numpy()
-            if prog_m is not None:
-                out[1, lo:hi] = _value(policy, s, prog_m, resolve_head(prog_m, critic_head)).double().numpy()
-    if prog_m is None:
-        return out[0].reshape(lead)
-    return np.moveaxis(out.reshape(2, *lead), 0, -2)
-
-
-def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray,
-                cmds: np.ndarray, goals: np.ndarray, measure: str = "likelihood", sigma: float = 0.3,
-                critic_head: str = "auto", denoise: ScanDenoise = ScanDenoise(), beta: float = 1.0,
-                grid_size: int = 11) -> np.ndarray:
-    """Offline path: per-step scores of a whole trajectory for every goal, batched over time.
-
-    Args:
-        policy: the loaded model.
-        scans: (T, beams) ranges, or (T, sectors) laser sectors already pooled (from
-            :func:`laser_sectors`; these are not denoised).
-        poses: (T, 3) x, y, yaw.
-        prev_cmds: (T, 2) command in force before each step (SI).
-        cmds: (T, 2) observed command at each step (SI).
-        goals: (G, 2).
-        measure, sigma, critic_head, beta: as in :class:`RecognizerConfig`; ``grid_size`` is
-            its ``action_grid``.
-        denoise: the scan denoiser (:attr:`RecognizerConfig.denoise`; default ``auto``).
-    Returns:
-        (T, G) per-step scores for an action measure, equal to what :class:`Recognizer`
-        computes per observation; (T, 2, G) for a measure with a progress part (the action
-        part, and V per step), which :func:`posteriors_from_scores` (or
-        :func:`delivered_step_scores`) turns into the per-observation scores.
-    """
-    spec = policy.spec
-    scans = np.asarray(scans)
-    if scans.ndim != 2:
-        raise ValueError(f"scans have shape {scans.shape}, expected (T, {spec.sectors}) or (T, {spec.beams})")
-    pooled = scans.shape[1] == spec.sectors and spec.sectors != spec.beams
-    goals = np.asarray(goals, dtype=np.float64).reshape(-1, 2)
-    poses, prev_cmds = np.asarray(poses, dtype=np.float64), np.asarray(prev_cmds, dtype=np.float64)
-    actions = cmd_to_action(np.asarray(cmds, dtype=np.float64), spec)
-    T = scans.shape[0]
-    progress = measure_parts(measure)[1] is not None
-    out = np.empty((T, 2, goals.shape[0]) if progress else (T, goals.shape[0]))
-    # in blocks of time steps, so that scans, states and activations of a block stay in the cache
-    step = max(1, _CHUNK_ROWS // max(1, goals.shape[0]))
-    for lo in range(0, T, step):
-        hi = min(T, lo + step)
-        block = np.asarray(scans[lo:hi], dtype=np.float64)
-        sectors = block if pooled else laser_sectors(denoise.apply(block), spec)
-        states = build_states(sectors, poses[lo:hi], prev_cmds[lo:hi], goals, spec)
-        out[lo:hi] = score_states(policy, states, actions[lo:hi], measure, sigma, critic_head, beta, grid_size)
-    return out
-
-
-def floor_scores(scores: np.ndarray, floor: float) -> np.ndarray:
-    """Per-observation scores softly floored at ``-floor``: log(exp(s) + exp(-floor));
-    ``floor`` 0 returns them unchanged (see "Robust scores" in the module docstring)."""
-    if floor == 0.0:
-        return scores
-    return np.logaddexp(np.asarray(scores, dtype=np.float64), -float(floor))
 
 
 def combine(action_part: np.ndarray, progress: np.ndarray, cfg: RecognizerConfig) -> np.ndarray:
@@ -677,25 +423,21 @@ class Recognizer:
     def update(self, obs: Observation) -> np.ndarray:
         """Take one observation and return the posterior (G,).
 
+        Observations are taken in the order given, whatever their times: the rules on stamps
+        (out of order, time going back, equal stamps) belong to whoever orders the stream,
+        :class:`gr_drl_ros.core.bookkeeping.Bookkeeper` for the node and ``evaluate bag``.
+
         Raises:
             ValueError: the observation cannot be scored (non-finite pose/commands, wrong beam
                 count); the recogniser is unchanged.
         """
-        t = float(obs.t)
-        if self._last_t is not None and t < self._last_t:
-            if self._last_t - t <= self._cfg.reorder_tolerance_s:
-                log.debug("observation at t=%.3f older than the last (%.3f): skipped", t, self._last_t)
-                obs.validate(self.spec)
-                return self.posterior
-            log.info("time went back from %.3f to %.3f s: recogniser reset", self._last_t, t)
-            self.reset()
         act, v = self._parts(obs)
         x = floor_scores(act, self._cfg.floor) if v is None else combine(act, self._progress(v), self._cfg)
         self._last_v = v
         self._scores = (1.0 - self._cfg.forgetting) * self._scores + x
         self._last_step = x
         self._n += 1
-        self._last_t = t
+        self._last_t = float(obs.t)
         return self.posterior
 
 

@@ -8,8 +8,8 @@
 Runs the same recogniser core (:mod:`gr_drl_ros.core.recognizer`) and filters
 (:mod:`gr_drl_ros.core.filters`) that ``recognizer_node`` runs, batched over the whole bag:
 
-1. Decode ``odom``, ``scan`` and ``cmd_vel`` straight from their CDR bytes, vectorised with
-   numpy (rosbags' deserialiser is the fallback for anything unusual, e.g. big-endian data).
+1. Decode ``odom``, ``scan`` and ``cmd_vel`` straight from their CDR bytes
+   (:func:`gr_drl_ros.evaluation.bag_data.read_bag_data`).
 2. Feed them, with the ``candidate_goals`` messages, in the recorder's receive order through
    the node's own bookkeeping (:class:`gr_drl_ros.core.bookkeeping.Bookkeeper`, see
    :func:`run_bookkeeping`): pairing by stamp, the time rules, goal ids, restarts, validation,
@@ -31,7 +31,6 @@ import argparse
 import contextlib
 import gc
 import json
-import logging
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,131 +39,11 @@ from typing import Optional, Sequence
 import numpy as np
 
 from gr_drl_ros.bags import io as bag_io
-from gr_drl_ros.bags.cdr import (decode_joint_state, decode_odoms, decode_pose_array_xy,
-                                 decode_scans, decode_twist_stampeds, decode_twists)
 from gr_drl_ros.core.bookkeeping import NS_PER_S, Bookkeeper
-
-log = logging.getLogger(__name__)
-
-from gr_drl_ros.nodes.topics import (CANDIDATE_GOALS, CMD_VEL, GOAL_ESTIMATE, ODOM,  # noqa: E402
-                               SCAN, TRUE_GOAL, TRUE_GOAL_NAME)
-
-REQUIRED = (ODOM, SCAN, CMD_VEL)
-
-#: event kinds of :attr:`BagData.kinds`
-KIND_ODOM, KIND_SCAN, KIND_CMD, KIND_GOALS = 0, 1, 2, 3
-
-
-# --------------------------------------------------------------------------------------------
-# Reading a bag into arrays
-
-
-@dataclass
-class BagData:
-    """What a bag holds for recognition, decoded; ``kinds``/``index`` give the receive order."""
-
-    path: str
-    kinds: np.ndarray  #: (E,) int8 event kinds in receive order: KIND_ODOM, KIND_SCAN, KIND_CMD, KIND_GOALS
-    index: np.ndarray  #: (E,) index of each event into its kind's arrays
-    odom_ns: np.ndarray  #: (No,) odometry stamps, integer ns
-    odom_poses: np.ndarray  #: (No, 3)
-    scan_ns: np.ndarray  #: (Ns,) scan stamps, integer ns
-    #: (Ns, beams) array of ranges when every scan has the same beam count, else a list of arrays
-    scans: object
-    cmds: np.ndarray  #: (K, 2) every cmd_vel (v, omega), in receive order
-    cmd_ns: Optional[np.ndarray]  #: (K,) stamps of stamped commands (TwistStamped), None for Twist
-    cmd_recv: np.ndarray  #: (K,) their receive times, ns
-    goal_sets: list  #: (receive ns, (G, 2)) of every candidate_goals message
-    true_goal: Optional[tuple]
-    true_goal_name: str
-    estimates: list = field(default_factory=list)  #: recorded goal_estimate messages, decoded
-    problems: list = field(default_factory=list)
-    #: (No,) / (Ns,) whether the fields that must be finite are (bags.cdr.ODOM_FINITE_FIELDS, ...);
-    #: None: all are. The node skips such a message before conversion, and so does the evaluation.
-    odom_ok: Optional[np.ndarray] = None
-    scan_ok: Optional[np.ndarray] = None
-
-
-def _topic(bag: bag_io.Bag, name: str, ns: str) -> str:
-    """The bag's full name for a relative topic (``odom`` -> ``/odom``, or ``/robot1/odom``
-    when that is the only match)."""
-    if ns:
-        return f"{ns}/{name}"
-    full = bag_io.normalize_topic(name)
-    if full in bag.topics:
-        return full
-    cands = [t for t in bag.topics if t.endswith("/" + name)]
-    return cands[0] if len(cands) == 1 else full
-
-
-def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
-    """Decode a bag's odometry, scans, commands, goal sets, true goal and recorded estimates.
-
-    Args:
-        path: the bag.
-        namespace: the robot namespace whose topics to use (``/robot1``); by default the
-            plain names, or the only namespaced match.
-    Raises:
-        bag_io.BagError: unreadable bag, or no messages on odom/scan/cmd_vel
-            (:class:`bag_io.MissingTopicsError` names them).
-    """
-    bag = bag_io.open_bag(path)
-    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
-    names = {rel: _topic(bag, rel, ns) for rel in
-             (ODOM, SCAN, CMD_VEL, CANDIDATE_GOALS, TRUE_GOAL, TRUE_GOAL_NAME, GOAL_ESTIMATE)}
-    bag.require([names[r] for r in REQUIRED])
-    kind_of = {names[ODOM]: KIND_ODOM, names[SCAN]: KIND_SCAN, names[CMD_VEL]: KIND_CMD}
-    streams: dict[int, list] = {KIND_ODOM: [], KIND_SCAN: [], KIND_CMD: []}
-    kinds, index, cmd_recv, goal_sets, est_msgs = [], [], [], [], []
-    cmd_type = ""
-    true_goal, true_name = None, ""
-    for m in bag.messages():
-        k = kind_of.get(m.topic)
-        if k is not None:
-            kinds.append(k)
-            index.append(len(streams[k]))
-            streams[k].append(m.data)
-            if k == KIND_CMD:
-                cmd_recv.append(m.timestamp)
-                cmd_type = m.msgtype
-        elif m.topic == names[CANDIDATE_GOALS]:
-            kinds.append(KIND_GOALS)
-            index.append(len(goal_sets))
-            goal_sets.append((m.timestamp, decode_pose_array_xy(m.data, m.msgtype)))
-        elif m.topic == names[TRUE_GOAL]:
-            ps = bag_io.deserialize(m.data, m.msgtype)
-            true_goal = (ps.pose.position.x, ps.pose.position.y)
-        elif m.topic == names[TRUE_GOAL_NAME]:
-            true_name = bag_io.deserialize(m.data, m.msgtype).data
-        elif m.topic == names[GOAL_ESTIMATE]:
-            est_msgs.append(m)
-    odom_ns, odom_poses, odom_ok = decode_odoms(streams[KIND_ODOM], with_ok=True)
-    scan_ns, scans, scan_ok = decode_scans(streams[KIND_SCAN], with_ok=True)
-    if scans and len({len(r) for r in scans}) == 1:
-        scans = np.stack(scans)  # one beam count (the usual bag): one array, indexed without a loop
-    cmd_ns = None
-    if cmd_type == "geometry_msgs/msg/TwistStamped":
-        cmd_ns, cmds = decode_twist_stampeds(streams[KIND_CMD])
-    else:
-        cmds = decode_twists(streams[KIND_CMD])
-    return BagData(str(path), np.asarray(kinds, dtype=np.int8), np.asarray(index, dtype=np.int64),
-                   odom_ns, odom_poses, scan_ns, scans, cmds.reshape(-1, 2), cmd_ns,
-                   np.asarray(cmd_recv, dtype=np.int64), goal_sets, true_goal, true_name,
-                   decode_estimates(est_msgs), list(bag.problems), odom_ok, scan_ok)
-
-
-def decode_estimates(msgs: list) -> list[dict]:
-    """Recorded ``goal_estimate`` messages (sensor_msgs/JointState: ``name`` = goal ids,
-    ``position`` = posterior, ``header.stamp`` = observation time) -> dicts with ``t``,
-    ``stamp_ns``, ``recv_ns``, ``ids``, ``p``. Messages of another type are skipped with a warning."""
-    out = []
-    for m in msgs:
-        if m.msgtype != "sensor_msgs/msg/JointState":
-            log.warning("goal_estimate of type %s is not understood; skipped", m.msgtype)
-            continue
-        stamp, names, pos = decode_joint_state(m.data)
-        out.append({"t": stamp / NS_PER_S, "stamp_ns": stamp, "recv_ns": m.timestamp, "ids": names, "p": pos})
-    return out
+# reading the bag is bag_data's; its names are imported from here by the tests and the sweep
+from gr_drl_ros.evaluation.bag_data import (KIND_CMD, KIND_GOALS, KIND_ODOM, KIND_SCAN, REQUIRED,  # noqa: F401
+                                            BagData, decode_estimates, read_bag_data)
+from gr_drl_ros.nodes.topics import CANDIDATE_GOALS, CMD_VEL, ODOM, SCAN  # noqa: F401
 
 
 # --------------------------------------------------------------------------------------------

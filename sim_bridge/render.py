@@ -83,7 +83,8 @@ def render_world(cfg_or_world, path: Union[str, Path], *,
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle, Polygon, Rectangle
 
-    from sim_bridge.world import World, beam_angles
+    from sim_bridge.kinematics import beam_angles
+    from sim_bridge.world import World
 
     world = cfg_or_world if isinstance(cfg_or_world, World) else None
     cfg: WorldConfig = world.cfg if world is not None else cfg_or_world

@@ -6,6 +6,10 @@ environment (:mod:`gr_drl_ros.training.nav_env`), the offline evaluator and ``si
 :class:`World`. PyBullet runs in DIRECT mode and is only used for geometry (ray casts and
 closest-point queries); the robot is kinematic, integrated exactly along its arc at the
 control period. No rclpy here.
+
+Size: the module is one class and its tuning constants, a little over 500 lines: building,
+the geometry queries, the laser, reset and stepping share one client and one set of body ids,
+and the motion and beam geometry that need neither are in :mod:`sim_bridge.kinematics`.
 """
 
 from __future__ import annotations
@@ -19,7 +23,9 @@ from typing import Optional
 
 import numpy as np
 
-from sim_bridge.world_config import Box, Cylinder, Goal, LaserSpec, WorldConfig
+# the kinematics are imported from here by the tests and the renderer
+from sim_bridge.kinematics import beam_angles, unicycle_step, wrap_angle, yaw_quaternion  # noqa: F401
+from sim_bridge.world_config import Box, Cylinder, Goal, WorldConfig
 
 log = logging.getLogger(__name__)
 
@@ -66,12 +72,6 @@ def _bullet():
     return pybullet, bc
 
 
-def _yaw_quat(yaw: float) -> tuple[float, float, float, float]:
-    """Quaternion (x, y, z, w) of a rotation about z (what getQuaternionFromEuler gives for
-    roll = pitch = 0, without the round trip through the client)."""
-    return (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw))
-
-
 #: Extra reach (metres) of the 2D prefilter in front of Bullet's closest-point queries. A body
 #: farther than this beyond the query radius plus margin cannot be within the margin, so it
 #: is not asked about (the answer is the same, the query is skipped). Bullet's shapes here
@@ -94,38 +94,6 @@ _GRID_AFTER = 200
 #: filter re-inserts it into the broad phase, so per-scan culling by filters costs more
 #: than it saves: measured.)
 _ROBOT_FILTER_MASK = 0
-
-
-def unicycle_step(x: float, y: float, yaw: float, v: float, omega: float, dt: float
-                  ) -> tuple[float, float, float]:
-    """Exact integration of unicycle kinematics over ``dt`` at constant (v, omega).
-
-    Returns:
-        The new (x, y, yaw), yaw wrapped to (-pi, pi].
-    """
-    if abs(omega) < 1e-9:
-        nx, ny = x + v * dt * math.cos(yaw), y + v * dt * math.sin(yaw)
-    else:
-        r = v / omega
-        nx = x + r * (math.sin(yaw + omega * dt) - math.sin(yaw))
-        ny = y - r * (math.cos(yaw + omega * dt) - math.cos(yaw))
-    return nx, ny, wrap_angle(yaw + omega * dt)
-
-
-def wrap_angle(a: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
-    a = math.fmod(a + math.pi, 2.0 * math.pi)
-    if a <= 0.0:
-        a += 2.0 * math.pi
-    return a - math.pi
-
-
-def beam_angles(laser: LaserSpec) -> np.ndarray:
-    """The beam directions relative to the heading: ``beams`` angles evenly spread over the
-    field of view, first and last on its edges (a full circle does not repeat -pi at +pi)."""
-    if laser.fov < 2 * math.pi - 1e-9:
-        return np.linspace(-laser.fov / 2, laser.fov / 2, laser.beams)
-    return np.linspace(-math.pi, math.pi, laser.beams, endpoint=False)
 
 
 @dataclass
@@ -373,7 +341,7 @@ class World:
             return False
         self._reset_body(self.robot_id, [x, y, _PLANE_Z], [0, 0, 0, 1])
         free = self._clearance_ok(self.robot_id, margin, near)
-        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], _yaw_quat(self.yaw))
+        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], yaw_quaternion(self.yaw))
         return not free
 
     # ---- episode --------------------------------------------------------------------------
@@ -436,7 +404,7 @@ class World:
             else:
                 goal = self._random_goal()
         self.goal = goal
-        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], _yaw_quat(self.yaw))
+        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], yaw_quaternion(self.yaw))
 
         n = cfg.moving.count if moving_count is None else moving_count
         self._spawn_moving(n)
@@ -504,12 +472,12 @@ class World:
         self._step_moving(dt)
         prev = (self.x, self.y, self.yaw)
         self.x, self.y, self.yaw = unicycle_step(self.x, self.y, self.yaw, v, omega, dt)
-        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], _yaw_quat(self.yaw))
+        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], yaw_quaternion(self.yaw))
         collided = self.robot_collides()
         blocked = False
         if collided and self.block_on_collision:
             self.x, self.y, self.yaw = prev
-            self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], _yaw_quat(self.yaw))
+            self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], yaw_quaternion(self.yaw))
             blocked = True
             v = omega = 0.0
         self.v, self.omega = v, omega

@@ -36,6 +36,9 @@ The simulator is started paused (a tiny real-time factor) and set to ``--rate`` 
 node is subscribed to every topic it needs, so neither the recogniser nor the bag misses the
 first steps.
 
+What the demo prints and writes is :mod:`gr_drl_ros.demo_output`, its child processes
+:mod:`gr_drl_ros.demo_processes`; this module reads the arguments and runs the steps.
+
 Exit codes: 0 when the run finished (goal reached or timeout), 1 when a child process died
 (the tail of its log is shown), 2 on bad arguments.
 """
@@ -43,25 +46,23 @@ Exit codes: 0 when the run finished (goal reached or timeout), 1 when a child pr
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import os
 import shutil
-import signal
-import subprocess
 import sys
-import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
 
+# what the demo shows and writes; the tests import these names from here
+from gr_drl_ros.demo_output import PosteriorLog, Summary, format_line, plot, summarise  # noqa: F401
+from gr_drl_ros.demo_processes import Child, ChildDied, check_children, child_env, start_children, stop_children
 # the domain-id lock files are shared with the test suite's allocator, so demo runs and test
 # runs on one machine never pick the same domain
 from gr_drl_ros.nodes.domain_ids import allocate_domain_id
-from gr_drl_ros.nodes.process import default_signal_handling
 from gr_drl_ros.nodes.stack import DEFAULT_WORLD, DemoStack, NodeSpec, goals_of
 
 PAUSED_RTF = 0.001  #: the simulator's real-time factor until every node is up
@@ -79,203 +80,6 @@ def pick_goal(goal_names: Sequence[str], goal: Optional[str], seed: int) -> str:
             raise ValueError(f"--goal {goal!r} is not a goal of this world (has {list(goal_names)})")
         return goal
     return goal_names[int(np.random.default_rng(seed).integers(len(goal_names)))]
-
-
-def format_line(t: float, names: Sequence[str], probs: Sequence[float], true_name: Optional[str]) -> str:
-    """The live terminal line: ``t=12.3s  G1 0.02 | G2 0.88* | ...   true=G2`` (* = argmax)."""
-    best = int(np.argmax(probs)) if len(probs) else -1
-    cells = [f"{n} {p:.2f}{'*' if i == best else ''}" for i, (n, p) in enumerate(zip(names, probs))]
-    return f"t={t:5.1f}s  " + " | ".join(cells) + f"   true={true_name or '?'}"
-
-
-@dataclass
-class PosteriorLog:
-    """The estimates received, in arrival order: observation time, goal ids, posterior."""
-
-    times: list = field(default_factory=list)
-    names: list = field(default_factory=list)  #: goal ids in the order of first appearance
-    rows: list = field(default_factory=list)  #: dict name -> probability, one per estimate
-
-    def add(self, t: float, names: Sequence[str], probs: Sequence[float]) -> None:
-        for n in names:
-            if n not in self.names:
-                self.names.append(n)
-        self.times.append(float(t))
-        self.rows.append({n: float(p) for n, p in zip(names, probs)})
-
-    def matrix(self) -> np.ndarray:
-        """(K, G) posteriors over :attr:`names`; NaN where a goal was not in that estimate."""
-        return np.array([[r.get(n, math.nan) for n in self.names] for r in self.rows], dtype=float
-                        ).reshape(len(self.rows), len(self.names))
-
-    def write_csv(self, path: Path, true_name: Optional[str]) -> None:
-        """``t,<goal ids...>,best,true`` one row per estimate (t = observation time in sim s)."""
-        m = self.matrix()
-        with open(path, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(["t", *self.names, "best", "true"])
-            for t, row in zip(self.times, m):
-                best = self.names[int(np.nanargmax(row))] if np.any(np.isfinite(row)) else ""
-                w.writerow([f"{t:.3f}", *("" if math.isnan(p) else f"{p:.6f}" for p in row), best,
-                            true_name or ""])
-
-
-@dataclass
-class Summary:
-    true_name: Optional[str]
-    final_name: Optional[str]
-    final_p: float
-    recognition_s: float  #: sim seconds since the start, NaN if never
-    recognition_frac: float
-    convergence_s: float  #: sim seconds after which the argmax stays right, NaN if it ends wrong
-    reached: bool
-    duration_s: float  #: sim seconds from the start to the goal (or to the last estimate)
-    estimates: int
-
-    def line(self) -> str:
-        rt = ("never" if math.isnan(self.recognition_s)
-              else f"{self.recognition_s:.1f} s ({100 * self.recognition_frac:.0f}% of the trajectory)")
-        fin = f"{self.final_name} (p={self.final_p:.2f})" if self.final_name else "none (no estimates)"
-        verdict = ("correct" if self.final_name == self.true_name else "wrong") if self.final_name else "n/a"
-        arrived = f"reached in {self.duration_s:.1f} s" if self.reached else "not reached"
-        conv = "" if math.isnan(self.convergence_s) else f", right from {self.convergence_s:.1f} s on"
-        return (f"summary: true goal {self.true_name} ({arrived}); final estimate {fin}, {verdict}; "
-                f"recognised (3 consecutive updates right) at {rt}{conv}; {self.estimates} estimates")
-
-
-def summarise(log: PosteriorLog, true_name: Optional[str], reached: bool, duration_s: float) -> Summary:
-    """Final estimate and recognition time (:func:`gr_drl_ros.core.metrics.recognition_time`)."""
-    from gr_drl_ros.core.metrics import Trace, convergence_point, recognition_time
-
-    if not log.rows:
-        return Summary(true_name, None, math.nan, math.nan, math.nan, math.nan, reached, duration_s, 0)
-    m = np.nan_to_num(log.matrix(), nan=0.0)
-    final = int(np.argmax(m[-1]))
-    rec_s = rec_f = conv_s = math.nan
-    dur = duration_s if duration_s > 0 else max(log.times[-1], 1e-9)
-    if true_name in log.names:
-        tr = Trace(np.asarray(log.times), m, log.names.index(true_name), dur)
-        rec_s, rec_f = recognition_time(tr)
-        conv_s, _ = convergence_point(tr)
-    return Summary(true_name, log.names[final], float(m[-1, final]), rec_s, rec_f, conv_s, reached, dur,
-                   len(log.rows))
-
-
-def plot(cfg, trajectory: np.ndarray, scan: Optional[np.ndarray], log: PosteriorLog, true_name: Optional[str],
-         summary: Summary, path: Path) -> None:
-    """``path``: the map (left, drawn by :func:`sim_bridge.render.render_world`: obstacles, goals
-    shaded by the final posterior, the trajectory, the robot and its last scan) and the
-    posterior of each goal over time (right).
-
-    Args:
-        trajectory: (N, 3) x, y, yaw from ``odom``.
-        scan: the last laser ranges, or None.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.image import imread
-
-    from sim_bridge.render import render_world
-
-    final = None
-    if log.rows:
-        final = {n: log.rows[-1].get(n, 0.0) for n in (g.name for g in cfg.goals)}
-    pose = tuple(trajectory[-1]) if len(trajectory) else None
-    if scan is not None and (pose is None or len(scan) != cfg.laser.beams):
-        scan = None
-    with tempfile.TemporaryDirectory() as d:
-        map_png = render_world(cfg, Path(d) / "map.png", pose=pose, scan=scan,
-                               trajectory=trajectory[:, :2] if len(trajectory) else None, goals=cfg.goals,
-                               posterior=final, title=f"{cfg.name}: true goal {true_name}, final posterior")
-        img = imread(map_png)
-
-    fig = Figure(figsize=(14, 6.4), dpi=110)
-    FigureCanvasAgg(fig)
-    ax, bx = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.15]})
-    ax.imshow(img)
-    ax.axis("off")
-    if log.rows:
-        m = log.matrix()
-        t = np.asarray(log.times)
-        for i, n in enumerate(log.names):
-            bx.plot(t, m[:, i], color=f"C{i % 10}", lw=3 if n == true_name else 1.4,
-                    label=n + (" (true)" if n == true_name else ""))
-        if not math.isnan(summary.recognition_s):
-            bx.axvline(summary.recognition_s, color="k", ls=":", label=f"recognised at {summary.recognition_s:.1f} s")
-        if not math.isnan(summary.convergence_s):
-            bx.axvspan(summary.convergence_s, t[-1], color="C2", alpha=0.08, label="argmax right from here on")
-        if summary.reached:
-            bx.axvline(summary.duration_s, color="0.5", ls="--", label=f"goal reached at {summary.duration_s:.1f} s")
-        bx.legend(fontsize=9)
-    else:
-        bx.text(0.5, 0.5, "no goal_estimate received", ha="center", va="center", transform=bx.transAxes)
-    bx.set_ylim(-0.02, 1.02)
-    bx.set_xlim(left=0.0)
-    bx.set_xlabel("sim time (s)")
-    bx.set_ylabel("P(goal | observations)")
-    bx.set_title("goal_estimate: posterior of each candidate goal")
-    bx.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-
-
-# ---- child processes -------------------------------------------------------------------------
-
-
-class Child:
-    """One node of the demo as its own process group, output to ``<logs>/<name>.log``."""
-
-    def __init__(self, name: str, argv: list[str], env: dict, log_path: Path):
-        self.name, self.argv, self.log_path = name, argv, log_path
-        self._log = open(log_path, "wb")
-        self.proc = subprocess.Popen(argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, start_new_session=True,
-                                     preexec_fn=default_signal_handling)
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def tail(self, n: int = 15) -> str:
-        self._log.flush()
-        lines = self.log_path.read_text(errors="replace").splitlines()
-        return "\n".join("    " + ln for ln in lines[-n:])
-
-    def stop(self, timeout: float = 15.0) -> Optional[int]:
-        """SIGINT (as Ctrl-C), then SIGTERM, then SIGKILL; returns the exit code."""
-        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
-            if self.proc.poll() is not None:
-                break
-            try:
-                os.killpg(self.proc.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                self.proc.wait(wait)
-            except subprocess.TimeoutExpired:
-                continue
-        self._log.close()
-        return self.proc.returncode
-
-
-def _executable(exe: str) -> list[str]:
-    """argv prefix running the package's executable ``exe``: the script beside this Python (a
-    venv), else its entry point's module (``python -m``), as installed by setup.py."""
-    script = Path(sys.executable).parent / exe
-    if script.exists():
-        return [str(script)]
-    from importlib.metadata import entry_points
-
-    for ep in entry_points(group="console_scripts", name=exe):
-        return [sys.executable, "-c", f"import sys; from {ep.module} import {ep.attr} as m; sys.exit(m())"]
-    raise RuntimeError(f"executable {exe!r} is not installed (pip install -e . or colcon build)")
-
-
-def _config_dir() -> Optional[str]:
-    """The package's ``config/`` directory (source checkout or install), or None."""
-    from gr_drl_ros import paths
-
-    found = paths.find_resource("config")
-    return str(found) if found else None
 
 
 # ---- the run ---------------------------------------------------------------------------------
@@ -376,65 +180,124 @@ def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
                     a.noise, a.snr_db, a.observability, a.filter_mode, a.agent_model, a.temperature, a.score_floor)
 
 
-class ChildDied(RuntimeError):
-    def __init__(self, child: Child):
-        super().__init__(f"{child.name} exited with code {child.proc.returncode}")
-        self.child = child
+def _world_and_goal(args: DemoArgs):
+    """(world config, true goal id), or raises ValueError / WorldConfigError naming the problem."""
+    from sim_bridge.world_config import load_world
+
+    cfg = load_world(args.world)
+    names = [g.name for g in cfg.goals]
+    if not names:
+        raise ValueError(f"world '{cfg.name}' has no goals to recognise")
+    return cfg, pick_goal(names, args.goal, args.seed)
 
 
-def _child_env(domain: int, log_dir: Path) -> dict:
-    env = dict(os.environ)
-    prefix = str(Path(sys.executable).parent.parent)
-    ament = env.get("AMENT_PREFIX_PATH", "")
-    env.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-                "ROS_LOG_DIR": str(log_dir), "PYTHONUNBUFFERED": "1", "RCUTILS_COLORIZED_OUTPUT": "0",
-                "AMENT_PREFIX_PATH": ament if prefix in ament.split(":") else ":".join(p for p in (prefix, ament) if p)})
-    return env
-
-
-def run(args: DemoArgs) -> int:
-    """The demo; returns the exit code."""
-    from sim_bridge.world_config import WorldConfigError, load_world
-
-    try:
-        cfg = load_world(args.world)
-        names = [g.name for g in cfg.goals]
-        if not names:
-            raise ValueError(f"world '{cfg.name}' has no goals to recognise")
-        true_name = pick_goal(names, args.goal, args.seed)
-    except (WorldConfigError, ValueError) as e:
-        print(f"demo: error: {e}", file=sys.stderr)
-        return 2
-    true_goal = cfg.goal_by_name(true_name)
-
-    out = args.out
+def _fresh_dirs(out: Path) -> tuple[Path, Path]:
+    """``<out>/logs`` (emptied) and ``<out>/bag`` (its path; the recorder creates it)."""
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
     shutil.rmtree(logs, ignore_errors=True)
     logs.mkdir()
-    bag_dir = out / "bag"
+    (logs / "ros").mkdir()
+    return logs, out / "bag"
 
+
+def _join_domain(args: DemoArgs, logs: Path) -> tuple[int, Optional[Path], dict]:
+    """(ROS domain id, its lock file or None, the children's environment); this process joins
+    the same domain, on the loopback only."""
     lock = None
     if args.domain_id is None:
         domain, lock = allocate_domain_id()
     else:
         domain = args.domain_id
-    env = _child_env(domain, logs / "ros")
-    (logs / "ros").mkdir()
-    # this process joins the same domain, on the loopback only
+    env = child_env(domain, logs / "ros")
     for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOG_DIR", "AMENT_PREFIX_PATH"):
         os.environ[k] = env[k]
+    return domain, lock, env
 
-    record = args.record
-    if record and bag_dir.exists():
-        shutil.rmtree(bag_dir)
-    stack = args.stack(cfg, true_name, record, bag_dir)
+
+def _announce(args: DemoArgs, cfg, true_name: str, domain: int) -> None:
+    true_goal = cfg.goal_by_name(true_name)
     print(f"demo: world {cfg.name}, true goal {true_name} ({true_goal.x:.1f}, {true_goal.y:.1f}), seed {args.seed}, "
-          f"x{args.rate:g} real time, ROS_DOMAIN_ID={domain}, output {out}/", flush=True)
+          f"x{args.rate:g} real time, ROS_DOMAIN_ID={domain}, output {args.out}/", flush=True)
     print(f"demo: {args.observer()}", flush=True)
     if args.agent_model:
         print(f"demo: the robot drives with {args.agent_model}, the recogniser scores with "
               f"{args.model or 'the shipped model'}", flush=True)
+
+
+def _follow(state: "_DemoGraph", children: list[Child], args: DemoArgs, cfg, true_name: str) -> None:
+    """Print the live line until the robot has been at the goal for :data:`GRACE_S` or the time
+    limit passes (a line every 2 s of sim time when the output is not a terminal)."""
+    deadline = time.time() + args.timeout
+    reached_at = None
+    tty = sys.stdout.isatty()
+    last_print = 0.0
+    last_printed_t = -math.inf
+    while time.time() < deadline:
+        state.spin(0.05)
+        check_children(children)
+        now = time.time()
+        if state.estimate is not None and now - last_print > (0.1 if tty else 0.0):
+            t, names, probs = state.estimate
+            shown = state.published_goal or true_name  # the navigator's true_goal/name once heard
+            if tty:
+                sys.stdout.write("\r\033[K" + format_line(t, names, probs, shown))
+                sys.stdout.flush()
+                last_print = now
+            elif t - last_printed_t >= 2.0:
+                print(format_line(t, names, probs, shown), flush=True)
+                last_printed_t, last_print = t, now
+        if reached_at is None and state.distance_to_goal() < cfg.goal_tolerance:
+            reached_at = now
+            state.reached_t = state.pose_t
+        if reached_at is not None and now - reached_at > GRACE_S:
+            break
+    if tty and state.estimate is not None:
+        sys.stdout.write("\n")
+    if reached_at is None:
+        print(f"demo: time limit of {args.timeout:g} s reached; the robot is "
+              f"{state.distance_to_goal():.2f} m from {true_name}", flush=True)
+    else:
+        print(f"demo: the robot reached {true_name} at t={state.reached_t:.1f} s", flush=True)
+
+
+def _write_outputs(state: "_DemoGraph", cfg, true_name: str, out: Path, bag_dir: Optional[Path], logs: Path) -> None:
+    """``posteriors.csv``, ``demo.png`` and the summary line."""
+    traj = np.array(state.trajectory, dtype=float).reshape(-1, 4)
+    duration = state.reached_t if state.reached_t is not None else (state.pose_t or 0.0)
+    summary = summarise(state.log, true_name, state.reached_t is not None, duration)
+    state.log.write_csv(out / "posteriors.csv", true_name)
+    plot(cfg, traj[:, 1:], state.scan, state.log, true_name, summary, out / "demo.png")
+    print(f"demo: wrote {out / 'demo.png'}, {out / 'posteriors.csv'}"
+          + (f", {bag_dir}/" if bag_dir is not None and bag_dir.exists() else "") + f", logs in {logs}/")
+    print(summary.line(), flush=True)
+
+
+def _start_and_follow(state: "_DemoGraph", stack: DemoStack, children: list[Child], args: DemoArgs, cfg,
+                      true_name: str) -> None:
+    """Wait until every node is up, unpause the simulator and follow the run."""
+    t0 = time.time()
+    state.wait_ready(stack.nodes(), children, STARTUP_TIMEOUT_S)
+    print(f"demo: all nodes up after {time.time() - t0:.1f} s; starting the simulation", flush=True)
+    state.set_sim_rate(args.rate, children)
+    _follow(state, children, args, cfg, true_name)
+
+
+def run(args: DemoArgs) -> int:
+    """The demo; returns the exit code (0 finished, 1 a node died or did not come up, 2 bad input)."""
+    from sim_bridge.world_config import WorldConfigError
+
+    try:
+        cfg, true_name = _world_and_goal(args)
+    except (WorldConfigError, ValueError) as e:
+        print(f"demo: error: {e}", file=sys.stderr)
+        return 2
+    logs, bag_dir = _fresh_dirs(args.out)
+    domain, lock, env = _join_domain(args, logs)
+    if args.record and bag_dir.exists():
+        shutil.rmtree(bag_dir)
+    stack = args.stack(cfg, true_name, args.record, bag_dir)
+    _announce(args, cfg, true_name, domain)
 
     import rclpy
     from rclpy.context import Context
@@ -446,49 +309,10 @@ def run(args: DemoArgs) -> int:
     code = 0
     state = None
     interrupted = False
-    config_dir = _config_dir()
     try:
-        for spec in stack.nodes():
-            children.append(Child(spec.name, _executable(spec.executable) + spec.argv(config_dir), env,
-                                  logs / f"{spec.name}.log"))
-
+        start_children(stack, children, env, logs)
         state = _DemoGraph(ctx, cfg, true_name)
-        t0 = time.time()
-        state.wait_ready(stack.nodes(), children, STARTUP_TIMEOUT_S)
-        print(f"demo: all nodes up after {time.time() - t0:.1f} s; starting the simulation", flush=True)
-        state.set_sim_rate(args.rate, children)
-
-        deadline = time.time() + args.timeout
-        reached_at = None
-        tty = sys.stdout.isatty()
-        last_print = 0.0
-        last_printed_t = -math.inf
-        while time.time() < deadline:
-            state.spin(0.05)
-            _check_children(children)
-            now = time.time()
-            if state.estimate is not None and now - last_print > (0.1 if tty else 0.0):
-                t, ns, ps = state.estimate
-                shown = state.published_goal or true_name  # the navigator's true_goal/name once heard
-                if tty:
-                    sys.stdout.write("\r\033[K" + format_line(t, ns, ps, shown))
-                    sys.stdout.flush()
-                    last_print = now
-                elif t - last_printed_t >= 2.0:  # a line every 2 s of sim time in a log
-                    print(format_line(t, ns, ps, shown), flush=True)
-                    last_printed_t, last_print = t, now
-            if reached_at is None and state.distance_to_goal() < cfg.goal_tolerance:
-                reached_at = now
-                state.reached_t = state.pose_t
-            if reached_at is not None and now - reached_at > GRACE_S:
-                break
-        if tty and state.estimate is not None:
-            sys.stdout.write("\n")
-        if reached_at is None:
-            print(f"demo: time limit of {args.timeout:g} s reached; the robot is "
-                  f"{state.distance_to_goal():.2f} m from {true_name}", flush=True)
-        else:
-            print(f"demo: the robot reached {true_name} at t={state.reached_t:.1f} s", flush=True)
+        _start_and_follow(state, stack, children, args, cfg, true_name)
     except ChildDied as e:
         print(f"\ndemo: error: {e}; the last lines of its log ({e.child.log_path}):\n{e.child.tail()}",
               file=sys.stderr, flush=True)
@@ -500,37 +324,16 @@ def run(args: DemoArgs) -> int:
         print(f"\ndemo: error: {e}", file=sys.stderr, flush=True)
         code = 1
     finally:
-        # stop the data first, the recorder last so the bag holds everything
-        order = sorted(children, key=lambda c: (c.name == "record_bag", c.name != "sim_node"))
-        for c in order:
-            was_alive = c.alive()
-            rc = c.stop()
-            if was_alive and rc not in (0, None) and code == 0 and not interrupted:
-                print(f"demo: warning: {c.name} did not shut down cleanly (exit code {rc}); "
-                      f"see {c.log_path}", file=sys.stderr)
+        stop_children(children, warn=code == 0 and not interrupted)
         if state is not None:
             state.destroy()
         rclpy.try_shutdown(context=ctx)
         if lock is not None:
             lock.unlink(missing_ok=True)
-
     if state is None:
         return code or 1
-    traj = np.array(state.trajectory, dtype=float).reshape(-1, 4)
-    duration = state.reached_t if state.reached_t is not None else (state.pose_t or 0.0)
-    summary = summarise(state.log, true_name, state.reached_t is not None, duration)
-    state.log.write_csv(out / "posteriors.csv", true_name)
-    plot(cfg, traj[:, 1:], state.scan, state.log, true_name, summary, out / "demo.png")
-    print(f"demo: wrote {out / 'demo.png'}, {out / 'posteriors.csv'}"
-          + (f", {bag_dir}/" if record and bag_dir.exists() else "") + f", logs in {logs}/")
-    print(summary.line(), flush=True)
+    _write_outputs(state, cfg, true_name, args.out, bag_dir if args.record else None, logs)
     return code
-
-
-def _check_children(children: list[Child]) -> None:
-    for c in children:
-        if not c.alive():
-            raise ChildDied(c)
 
 
 class _DemoGraph:
@@ -621,7 +424,7 @@ class _DemoGraph:
         missing: list[str] = []
         while time.time() < deadline:
             self.spin(0.1)
-            _check_children(children)
+            check_children(children)
             missing = self._missing_subscriptions(specs)
             if not self.node.get_publishers_info_by_topic(scan):
                 missing.append("sim_node: publishing scan")
@@ -640,11 +443,11 @@ class _DemoGraph:
         deadline = time.time() + 30.0
         while not client.services_are_ready() and time.time() < deadline:
             self.spin(0.1)
-            _check_children(children)
+            check_children(children)
         fut = client.set_parameters([Parameter("real_time_factor", value=float(rate))])
         while not fut.done() and time.time() < deadline:
             self.spin(0.1)
-            _check_children(children)
+            check_children(children)
         if not fut.done():
             raise RuntimeError("sim_node did not answer the set-parameters request")
         res = fut.result().results[0]

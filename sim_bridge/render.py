@@ -79,11 +79,8 @@ def render_world(cfg_or_world, path: Union[str, Path], *,
         ValueError: a goal, the posterior or the scan does not fit the world.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
-    from matplotlib.patches import Circle, Polygon, Rectangle
 
-    from sim_bridge.kinematics import beam_angles
     from sim_bridge.world import World
 
     world = cfg_or_world if isinstance(cfg_or_world, World) else None
@@ -93,19 +90,46 @@ def render_world(cfg_or_world, path: Union[str, Path], *,
     if world is not None:
         pose = world.pose if pose is None else pose
         moving = world.moving_xy if moving is None else moving
-    a, rob = cfg.arena, cfg.robot
 
     fig = Figure(figsize=(7.0, 7.0), dpi=110)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
+    _draw_arena(ax, cfg)
+    _draw_obstacles(ax, cfg, boxes, cylinders, moving)
+    _draw_goals(ax, cfg, _goals(goals, cfg), posterior)
+    if trajectory is not None and len(trajectory):
+        line = np.asarray(trajectory, dtype=float)
+        ax.plot(line[:, 0], line[:, 1], "-", color="tab:purple", lw=1.5, label="trajectory")
+        ax.plot(line[0, 0], line[0, 1], "o", color="tab:purple", ms=4)
+    if pose is not None:
+        _draw_robot(ax, cfg, pose, scan)
+
+    ax.set_title(title if title is not None else f"world '{cfg.name}'")
+    handles, _ = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=5, fontsize=8, frameon=False)
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    return out
+
+
+#: thickness of the walls around the arena, as :class:`sim_bridge.world.World` builds them
+WALL_THICKNESS = 0.1
+
+
+def _draw_arena(ax, cfg: WorldConfig) -> None:
+    """Axes, the walls around the arena and the start region."""
+    from matplotlib.patches import Rectangle
+
+    a, t = cfg.arena, WALL_THICKNESS
     ax.set_aspect("equal")
-    t = 0.1
     ax.set_xlim(a.x_min - 0.4, a.x_max + 0.4)
     ax.set_ylim(a.y_min - 0.4, a.y_max + 0.4)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(True, lw=0.3, alpha=0.5)
-    # walls: a frame of thickness t around the arena (as the world builds them)
     for x0, y0, w, h in ((a.x_min - t, a.y_max, a.x_max - a.x_min + 2 * t, t),
                          (a.x_min - t, a.y_min - t, a.x_max - a.x_min + 2 * t, t),
                          (a.x_max, a.y_min, t, a.y_max - a.y_min),
@@ -115,6 +139,12 @@ def render_world(cfg_or_world, path: Union[str, Path], *,
         s = cfg.start_region
         ax.add_patch(Rectangle((s.x_min, s.y_min), s.x_max - s.x_min, s.y_max - s.y_min,
                                fill=False, ls="--", ec="tab:green", lw=1.0, label="start region"))
+
+
+def _draw_obstacles(ax, cfg: WorldConfig, boxes, cylinders, moving) -> None:
+    """Boxes (rotated), cylinders and the moving obstacles' discs."""
+    from matplotlib.patches import Circle, Polygon
+
     for b in boxes:
         c, sn = math.cos(b.yaw), math.sin(b.yaw)
         corners = [(b.x + c * dx - sn * dy, b.y + sn * dx + c * dy)
@@ -128,10 +158,14 @@ def render_world(cfg_or_world, path: Union[str, Path], *,
             ax.add_patch(Circle((mx, my), cfg.moving.radius, color="tab:orange", alpha=0.85,
                                 label="moving obstacle" if i == 0 else None))
 
-    gl = _goals(goals, cfg)
-    post = _posterior_of(posterior, [g[0] for g in gl])
+
+def _draw_goals(ax, cfg: WorldConfig, goals: list[tuple[str, float, float]], posterior) -> None:
+    """Each goal's tolerance disc, shaded and labelled by its posterior; the argmax outlined."""
+    from matplotlib.patches import Circle
+
+    post = _posterior_of(posterior, [g[0] for g in goals])
     best = int(np.argmax(post)) if post else -1
-    for i, (name, gx, gy) in enumerate(gl):
+    for i, (name, gx, gy) in enumerate(goals):
         p = post[i] if post else None
         face = (0.12, 0.47, 0.71, 0.15 + 0.85 * p) if p is not None else "tab:blue"
         ax.add_patch(Circle((gx, gy), cfg.goal_tolerance, fc=face, ec="k" if i == best else "tab:blue",
@@ -140,34 +174,31 @@ def render_world(cfg_or_world, path: Union[str, Path], *,
         ax.annotate(label, (gx, gy), xytext=(6, 6), textcoords="offset points", fontsize=9,
                     fontweight="bold" if i == best else "normal")
 
-    if trajectory is not None and len(trajectory):
-        tr = np.asarray(trajectory, dtype=float)
-        ax.plot(tr[:, 0], tr[:, 1], "-", color="tab:purple", lw=1.5, label="trajectory")
-        ax.plot(tr[0, 0], tr[0, 1], "o", color="tab:purple", ms=4)
 
-    if pose is not None:
-        x, y, yaw = (float(v) for v in pose[:3])
-        if scan is not None:
-            r = np.asarray(scan, dtype=float)
-            ang = beam_angles(cfg.laser)
-            if r.shape != ang.shape:
-                raise ValueError(f"scan: {r.size} ranges for the world's {ang.size} beams")
-            hit = np.isfinite(r)
-            reach = np.where(hit, r, cfg.laser.range_max)
-            ex, ey = x + reach * np.cos(yaw + ang), y + reach * np.sin(yaw + ang)
-            segs = [[(x, y), (ex[k], ey[k])] for k in range(len(r))]
-            alpha = np.where(hit, 0.35, 0.08)
-            ax.add_collection(LineCollection(segs, colors=[(0.84, 0.15, 0.16, al) for al in alpha], lw=0.4))
-            ax.plot(ex[hit], ey[hit], ".", color="tab:red", ms=2.5, label="laser hits")
-        ax.add_patch(Circle((x, y), rob.radius, fc="tab:green", ec="k", lw=1.0, label="robot"))
-        ax.plot([x, x + 1.6 * rob.radius * math.cos(yaw)], [y, y + 1.6 * rob.radius * math.sin(yaw)], "k-", lw=1.5)
+def _draw_robot(ax, cfg: WorldConfig, pose: Sequence[float], scan: Optional[Sequence[float]]) -> None:
+    """The robot's disc and heading, and its laser rays (faint where nothing was hit) and hits.
 
-    ax.set_title(title if title is not None else f"world '{cfg.name}'")
-    handles, labels = ax.get_legend_handles_labels()
-    if handles:
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=5, fontsize=8, frameon=False)
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    return out
+    Raises:
+        ValueError: the scan has another number of ranges than the world's laser has beams.
+    """
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import Circle
+
+    from sim_bridge.kinematics import beam_angles
+
+    x, y, yaw = (float(v) for v in pose[:3])
+    if scan is not None:
+        r = np.asarray(scan, dtype=float)
+        ang = beam_angles(cfg.laser)
+        if r.shape != ang.shape:
+            raise ValueError(f"scan: {r.size} ranges for the world's {ang.size} beams")
+        hit = np.isfinite(r)
+        reach = np.where(hit, r, cfg.laser.range_max)
+        ex, ey = x + reach * np.cos(yaw + ang), y + reach * np.sin(yaw + ang)
+        segs = [[(x, y), (ex[k], ey[k])] for k in range(len(r))]
+        alpha = np.where(hit, 0.35, 0.08)
+        ax.add_collection(LineCollection(segs, colors=[(0.84, 0.15, 0.16, al) for al in alpha], lw=0.4))
+        ax.plot(ex[hit], ey[hit], ".", color="tab:red", ms=2.5, label="laser hits")
+    radius = cfg.robot.radius
+    ax.add_patch(Circle((x, y), radius, fc="tab:green", ec="k", lw=1.0, label="robot"))
+    ax.plot([x, x + 1.6 * radius * math.cos(yaw)], [y, y + 1.6 * radius * math.sin(yaw)], "k-", lw=1.5)

@@ -255,12 +255,43 @@ def parse_world(data: Any, source: str = "<memory>") -> WorldConfig:
     if "arena" not in d:
         raise r.fail("arena", "is required")
     arena = r.region(d["arena"], "arena")
+    robot = _parse_robot(r, d)
+    laser = _parse_laser(r, d)
+    boxes, cylinders = _parse_obstacles(r, d)
+    moving = _parse_moving(r, d, robot)
+    goals = _parse_goals(r, d, arena)
+    start_region = r.region(d["start_region"], "start_region") if "start_region" in d else None
+    if start_region is not None and not _inside(start_region, arena):
+        raise r.fail("start_region", f"must lie inside the arena {_fmt(arena)}, got {_fmt(start_region)}")
+    random_obstacles = _parse_random_obstacles(r, d)
 
+    cfg = WorldConfig(
+        name=name, arena=arena, robot=robot, laser=laser, boxes=tuple(boxes),
+        cylinders=tuple(cylinders), moving=moving, goals=tuple(goals), start_region=start_region,
+        start_yaw=r.pair(d, "start_yaw", "", (-math.pi, math.pi), lo=-100.0, hi=100.0),
+        random_obstacles=random_obstacles,
+        random_goal_distance=r.pair(d, "random_goal_distance", "", (1.0, 8.0), lo=0.0, hi=4 * COORD_LIMIT),
+        goal_tolerance=r.number(d, "goal_tolerance", "", 0.3, positive=True, hi=100.0),
+        dt=r.number(d, "dt", "", 0.1, positive=True, hi=1.0),
+        seed=r.number(d, "seed", "", 0, lo=0, hi=2**63 - 1, integer=True),
+        source=source)
+    where = cfg.start_region or cfg.arena
+    if free_start_fraction(cfg) == 0.0:
+        raise r.fail("start_region" if cfg.start_region else "arena",
+                     f"no robot of radius {cfg.robot.radius} fits in {_fmt(where)} {START_MARGIN} m clear "
+                     "of the walls and static obstacles")
+    return cfg
+
+
+def _parse_robot(r: "_Reader", d: dict) -> RobotSpec:
     rd = r.mapping(d.get("robot"), "robot")
-    robot = RobotSpec(
+    return RobotSpec(
         radius=r.number(rd, "radius", "robot", 0.2, positive=True, hi=2.0),
         v_max=r.number(rd, "v_max", "robot", 0.5, positive=True, hi=5.0),
         omega_max=r.number(rd, "omega_max", "robot", 1.0, positive=True, hi=10.0))
+
+
+def _parse_laser(r: "_Reader", d: dict) -> LaserSpec:
     ld = r.mapping(d.get("laser"), "laser")
     laser = LaserSpec(
         beams=r.number(ld, "beams", "laser", 180, lo=2, hi=4096, integer=True),
@@ -269,7 +300,10 @@ def parse_world(data: Any, source: str = "<memory>") -> WorldConfig:
         range_max=r.number(ld, "range_max", "laser", 7.0, positive=True, hi=100.0))
     if laser.range_min >= laser.range_max:
         raise r.fail("laser.range_min", f"must be below range_max ({laser.range_max}), got {laser.range_min}")
+    return laser
 
+
+def _parse_obstacles(r: "_Reader", d: dict) -> tuple[list[Box], list[Cylinder]]:
     boxes, cylinders = [], []
     obs = d.get("obstacles", []) or []
     if not isinstance(obs, list):
@@ -291,7 +325,10 @@ def parse_world(data: Any, source: str = "<memory>") -> WorldConfig:
                                       r.number(o, "radius", p, positive=True, hi=COORD_LIMIT)))
         else:
             raise r.fail(f"{p}.type", f"expected 'box' or 'cylinder', got {kind!r}")
+    return boxes, cylinders
 
+
+def _parse_moving(r: "_Reader", d: dict, robot: RobotSpec) -> MovingSpec:
     md = r.mapping(d.get("moving_obstacles"), "moving_obstacles")
     moving = MovingSpec(
         count=r.number(md, "count", "moving_obstacles", 0, lo=0, hi=100, integer=True),
@@ -305,12 +342,15 @@ def parse_world(data: Any, source: str = "<memory>") -> WorldConfig:
     if moving.speed_max >= robot.v_max:
         raise r.fail("moving_obstacles.speed_max",
                      f"must stay below the robot's v_max ({robot.v_max}), got {moving.speed_max}")
+    return moving
 
+
+def _parse_goals(r: "_Reader", d: dict, arena: Region) -> list[Goal]:
     goals = []
-    gl = d.get("goals", []) or []
-    if not isinstance(gl, list):
-        raise r.fail("goals", f"expected a list, got {gl!r}")
-    for i, g in enumerate(gl):
+    entries = d.get("goals", []) or []
+    if not isinstance(entries, list):
+        raise r.fail("goals", f"expected a list, got {entries!r}")
+    for i, g in enumerate(entries):
         p = f"goals[{i}]"
         g = r.mapping(g, p)
         gname = g.get("name", f"G{i + 1}")
@@ -322,39 +362,23 @@ def parse_world(data: Any, source: str = "<memory>") -> WorldConfig:
         goals.append(Goal(gname, gx, gy))
     if len({g.name for g in goals}) != len(goals):
         raise r.fail("goals", f"goal names must be unique, got {[g.name for g in goals]}")
+    return goals
 
-    start_region = r.region(d["start_region"], "start_region") if "start_region" in d else None
-    if start_region is not None and not _inside(start_region, arena):
-        raise r.fail("start_region", f"must lie inside the arena {_fmt(arena)}, got {_fmt(start_region)}")
+
+def _parse_random_obstacles(r: "_Reader", d: dict) -> RandomObstacles:
     ro = r.mapping(d.get("random_obstacles"), "random_obstacles")
-    random_obstacles = RandomObstacles(
+    spec = RandomObstacles(
         count_min=r.number(ro, "count_min", "random_obstacles", 0, lo=0, hi=100, integer=True),
         count_max=r.number(ro, "count_max", "random_obstacles", 0, lo=0, hi=100, integer=True),
         size_min=r.number(ro, "size_min", "random_obstacles", 0.3, positive=True, hi=100.0),
         size_max=r.number(ro, "size_max", "random_obstacles", 1.2, positive=True, hi=100.0))
-    if random_obstacles.count_min > random_obstacles.count_max:
+    if spec.count_min > spec.count_max:
         raise r.fail("random_obstacles.count_min", f"must not exceed count_max "
-                     f"({random_obstacles.count_max}), got {random_obstacles.count_min}")
-    if random_obstacles.size_min > random_obstacles.size_max:
+                     f"({spec.count_max}), got {spec.count_min}")
+    if spec.size_min > spec.size_max:
         raise r.fail("random_obstacles.size_min", f"must not exceed size_max "
-                     f"({random_obstacles.size_max}), got {random_obstacles.size_min}")
-
-    cfg = WorldConfig(
-        name=name, arena=arena, robot=robot, laser=laser, boxes=tuple(boxes),
-        cylinders=tuple(cylinders), moving=moving, goals=tuple(goals), start_region=start_region,
-        start_yaw=r.pair(d, "start_yaw", "", (-math.pi, math.pi), lo=-100.0, hi=100.0),
-        random_obstacles=random_obstacles,
-        random_goal_distance=r.pair(d, "random_goal_distance", "", (1.0, 8.0), lo=0.0, hi=4 * COORD_LIMIT),
-        goal_tolerance=r.number(d, "goal_tolerance", "", 0.3, positive=True, hi=100.0),
-        dt=r.number(d, "dt", "", 0.1, positive=True, hi=1.0),
-        seed=r.number(d, "seed", "", 0, lo=0, hi=2**63 - 1, integer=True),
-        source=source)
-    where = cfg.start_region or cfg.arena
-    if free_start_fraction(cfg) == 0.0:
-        raise r.fail("start_region" if cfg.start_region else "arena",
-                     f"no robot of radius {cfg.robot.radius} fits in {_fmt(where)} {START_MARGIN} m clear "
-                     "of the walls and static obstacles")
-    return cfg
+                     f"({spec.size_max}), got {spec.size_min}")
+    return spec
 
 
 _COORD = dict(lo=-COORD_LIMIT, hi=COORD_LIMIT)

@@ -184,7 +184,7 @@ def _draw_robot(ax, cfg: WorldConfig, pose: Sequence[float], scan: Optional[Sequ
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Circle
 
-    from sim_bridge.kinematics import beam_angles
+    from sim_bridge.geometry import beam_angles
 
     x, y, yaw = (float(v) for v in pose[:3])
     if scan is not None:

@@ -7,9 +7,9 @@ environment (:mod:`gr_drl_ros.training.nav_env`), the offline evaluator and ``si
 closest-point queries); the robot is kinematic, integrated exactly along its arc at the
 control period. No rclpy here.
 
-Size: the module is one class and its tuning constants, a little over 500 lines: building,
-the geometry queries, the laser, reset and stepping share one client and one set of body ids,
-and the motion and beam geometry that need neither are in :mod:`sim_bridge.kinematics`.
+Size: the module is one class and its tuning constants, about 500 lines: building, the
+geometry queries, the laser, reset and stepping share one client and one set of body ids; the
+planar geometry that needs neither is in :mod:`sim_bridge.geometry`.
 """
 
 from __future__ import annotations
@@ -23,8 +23,9 @@ from typing import Optional
 
 import numpy as np
 
-# the kinematics are imported from here by the tests and the renderer
-from sim_bridge.kinematics import beam_angles, unicycle_step, wrap_angle, yaw_quaternion  # noqa: F401
+# the kinematics are imported from here by the tests
+from sim_bridge.geometry import (LookupGrid, StaticShapes, beam_angles, unicycle_step,  # noqa: F401
+                                 wrap_angle, yaw_quaternion)
 from sim_bridge.world_config import Box, Cylinder, Goal, WorldConfig
 
 log = logging.getLogger(__name__)
@@ -225,14 +226,13 @@ class World:
         closest = self._closest
         return all(not closest(body, o, margin) for o in ids if o != body)
 
-    def _geometry(self):
+    def _geometry(self) -> "StaticShapes":
         """The static 2D shapes as arrays (built lazily; invalidated when bodies change)."""
         if self._static_geo is None:
-            bg = np.array(self._box_geo, dtype=float).reshape(-1, 6)
-            cg = np.array(self._circ_geo, dtype=float).reshape(-1, 3)
-            self._static_geo = (np.array(self._box_ids, dtype=int), bg[:, 0], bg[:, 1], bg[:, 2],
-                                bg[:, 3], bg[:, 4], bg[:, 5],
-                                np.array(self._circ_ids, dtype=int), cg[:, 0], cg[:, 1], cg[:, 2])
+            boxes = np.array(self._box_geo, dtype=float).reshape(-1, 6)
+            circles = np.array(self._circ_geo, dtype=float).reshape(-1, 3)
+            self._static_geo = StaticShapes(np.array(self._box_ids, dtype=int), *boxes.T,
+                                             np.array(self._circ_ids, dtype=int), *circles.T)
         return self._static_geo
 
     def _invalidate_geometry(self) -> None:
@@ -242,19 +242,18 @@ class World:
     def _static_near(self, x: float, y: float, reach: float) -> list[int]:
         """Static bodies that may come within ``reach`` of the point (x, y): every body that
         does, maybe a few more (the caller asks Bullet about them). Do not modify the list."""
-        g = self._grids.get(reach, 0)
-        if isinstance(g, tuple):
-            x0, y0, nx, ny, cells = g
-            i, j = int((x - x0) // _GRID_CELL), int((y - y0) // _GRID_CELL)
-            if 0 <= i < nx and 0 <= j < ny:
-                return cells[i * ny + j]
-        elif g >= _GRID_AFTER:
+        grid = self._grids.get(reach, 0)
+        if isinstance(grid, LookupGrid):
+            i, j = int((x - grid.x0) // _GRID_CELL), int((y - grid.y0) // _GRID_CELL)
+            if 0 <= i < grid.nx and 0 <= j < grid.ny:
+                return grid.cells[i * grid.ny + j]
+        elif grid >= _GRID_AFTER:
             self._grids[reach] = self._build_grid(reach)
         else:
-            self._grids[reach] = g + 1
+            self._grids[reach] = grid + 1
         return self._static_near_exact(x, y, reach)
 
-    def _build_grid(self, reach: float) -> tuple:
+    def _build_grid(self, reach: float) -> "LookupGrid":
         """The lookup grid of :meth:`_static_near` for one reach (1 m beyond the arena)."""
         a = self.cfg.arena
         x0, y0 = a.x_min - 1.0, a.y_min - 1.0
@@ -263,31 +262,24 @@ class World:
         gx, gy = np.meshgrid(x0 + (np.arange(nx) + 0.5) * _GRID_CELL,
                              y0 + (np.arange(ny) + 0.5) * _GRID_CELL, indexing="ij")
         px, py = gx.ravel()[:, None], gy.ravel()[:, None]
-        bid, bx, by, bc, bs, hx, hy, cid, cx, cy, cr = self._geometry()
+        shapes = self._geometry()
         # a point of the cell is at most half a diagonal from its centre
         lim = reach + _PREFILTER_SLACK + _GRID_CELL * math.sqrt(0.5) + 1e-9
-        dx, dy = px - bx, py - by
-        ex = np.maximum(np.abs(dx * bc + dy * bs) - hx, 0.0)
-        ey = np.maximum(np.abs(dy * bc - dx * bs) - hy, 0.0)
-        near_box = ex * ex + ey * ey < lim * lim
-        near_circ = np.hypot(px - cx, py - cy) < lim + cr
-        ids = np.concatenate([bid, cid]).tolist()
+        near_box = shapes.box_distance_sq(px, py) < lim * lim
+        near_circ = np.hypot(px - shapes.circle_x, py - shapes.circle_y) < lim + shapes.circle_radius
+        ids = np.concatenate([shapes.box_ids, shapes.circle_ids]).tolist()
         mask = np.concatenate([near_box, near_circ], axis=1)
         cells = [[ids[k] for k in np.flatnonzero(row)] for row in mask]
-        return x0, y0, nx, ny, cells
+        return LookupGrid(x0, y0, nx, ny, cells)
 
     def _static_near_exact(self, x: float, y: float, reach: float) -> list[int]:
         """Static bodies whose 2D shape comes within ``reach`` (+ slack) of the point (x, y)."""
-        bid, bx, by, bc, bs, hx, hy, cid, cx, cy, cr = self._geometry()
+        shapes = self._geometry()
         reach = reach + _PREFILTER_SLACK
-        dx, dy = x - bx, y - by
-        # distance from the point to each (rotated) rectangle, in the box's frame
-        ex = np.maximum(np.abs(dx * bc + dy * bs) - hx, 0.0)
-        ey = np.maximum(np.abs(dy * bc - dx * bs) - hy, 0.0)
-        near = bid[ex * ex + ey * ey < reach * reach].tolist()
-        lim = reach + cr
-        ddx, ddy = x - cx, y - cy
-        near += cid[ddx * ddx + ddy * ddy < lim * lim].tolist()
+        near = shapes.box_ids[shapes.box_distance_sq(x, y) < reach * reach].tolist()
+        lim = reach + shapes.circle_radius
+        dx, dy = x - shapes.circle_x, y - shapes.circle_y
+        near += shapes.circle_ids[dx * dx + dy * dy < lim * lim].tolist()
         return near
 
     def _moving_near(self, x: float, y: float, reach: float, skip: int = -1) -> list[int]:

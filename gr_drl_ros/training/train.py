@@ -197,8 +197,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
                   "selection": {"eval_worlds": list(cfg.eval_worlds), "eval_episodes": cfg.eval_episodes,
                                 "eval_seed0": EVAL_SEED0, "rule": "best eval success, then fewer collisions"}}
 
-    rows, recent = [], []
-    best_key, best = None, None
+    selection = _Selection(cfg, out, extra_base)
+    recent: list = []
     t0 = time.time()
     env = envs[int(rng.choice(len(envs), p=probs))]
     obs, _ = env.reset(seed=int(rng.integers(2**31)))
@@ -230,30 +230,45 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
             if step % 1000 == 0:
                 bar.set_postfix(ep=ep_count, succ=f"{np.mean(recent) if recent else 0:.2f}")
         if step % cfg.eval_every == 0 or step == cfg.total_steps:
-            evals = _evaluate_for_selection(agent.act, cfg)
-            row = _evaluation_row(step, ep_count, time.time() - t0, recent, evals, last_losses, agent.updates)
-            rows.append(row)
-            log.info("step %d: eval success %.3f collision %.3f", step, row["eval_success"], row["eval_collision"])
-            if bar is not None:
-                bar.write(f"seed {cfg.seed} step {step}: eval success {row['eval_success']:.3f} collisions "
-                          f"{row['eval_collision']:.3f} (train {row['train_success_100']:.2f})")
-            key = (row["eval_success"], -row["eval_collision"])
-            extra = {**extra_base, "step": step, "eval": evals}
-            if best_key is None or key > best_key:
-                best_key, best = key, row
-                agent.save(out / "best.pt", extra)
-            agent.save(out / "last.pt", extra)
-            _write_log(out, rows)
+            selection.evaluate(agent, step, ep_count, time.time() - t0, recent, last_losses, bar)
     if bar is not None:
         bar.close()
     for e in envs:
         e.close()
     wall = time.time() - t0
-    summary = {"seed": cfg.seed, "best": best, "wall_s": round(wall, 1), "env_steps": cfg.total_steps,
+    summary = {"seed": cfg.seed, "best": selection.best, "wall_s": round(wall, 1), "env_steps": cfg.total_steps,
                "updates": agent.updates, "steps_per_s": round(cfg.total_steps / wall, 1)}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     (out / "config.yaml").write_text(yaml.safe_dump(extra_base["train_config"], sort_keys=False))
     return summary
+
+
+class _Selection:
+    """Checkpoint selection while training: each evaluation is a row of ``log.csv``; the best
+    by evaluation success, then fewer collisions, is ``best.pt``, the latest ``last.pt``."""
+
+    def __init__(self, cfg: TrainConfig, out: Path, extra_base: dict):
+        self.cfg, self.out, self.extra_base = cfg, out, extra_base
+        self.rows: list[dict] = []
+        self.best_key: Optional[tuple] = None
+        self.best: Optional[dict] = None
+
+    def evaluate(self, agent, step: int, episodes: int, elapsed_s: float, recent: list, last_losses: dict,
+                 bar) -> None:
+        evals = _evaluate_for_selection(agent.act, self.cfg)
+        row = _evaluation_row(step, episodes, elapsed_s, recent, evals, last_losses, agent.updates)
+        self.rows.append(row)
+        log.info("step %d: eval success %.3f collision %.3f", step, row["eval_success"], row["eval_collision"])
+        if bar is not None:
+            bar.write(f"seed {self.cfg.seed} step {step}: eval success {row['eval_success']:.3f} collisions "
+                      f"{row['eval_collision']:.3f} (train {row['train_success_100']:.2f})")
+        key = (row["eval_success"], -row["eval_collision"])
+        extra = {**self.extra_base, "step": step, "eval": evals}
+        if self.best_key is None or key > self.best_key:
+            self.best_key, self.best = key, row
+            agent.save(self.out / "best.pt", extra)
+        agent.save(self.out / "last.pt", extra)
+        _write_log(self.out, self.rows)
 
 
 def _behaviour_action(cfg: TrainConfig, step: int, guided: bool, env, agent, obs: np.ndarray,

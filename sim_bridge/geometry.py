@@ -1,11 +1,13 @@
-"""The robot's motion and the laser's geometry, pure (no PyBullet): exact unicycle integration,
-angle wrapping, the beam directions, the quaternion of a heading. :class:`sim_bridge.world.World`
-steps and scans with these; the controllers and ``sim_node`` use the same beam angles.
+"""The planar geometry of the world, pure (no PyBullet): exact unicycle integration, angle
+wrapping, the beam directions, the quaternion of a heading, and the static shapes as arrays
+with the lookup grid that prefilter the world's closest-point queries.
+:class:`sim_bridge.world.World` steps, scans and queries with these.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -48,3 +50,39 @@ def beam_angles(laser: LaserSpec) -> np.ndarray:
     if laser.fov < 2 * math.pi - 1e-9:
         return np.linspace(-laser.fov / 2, laser.fov / 2, laser.beams)
     return np.linspace(-math.pi, math.pi, laser.beams, endpoint=False)
+
+
+class StaticShapes(NamedTuple):
+    """The static bodies' 2D shapes as arrays, for the prefilter of closest-point queries:
+    rotated rectangles (centre, cos and sin of the yaw, half sizes) and circles."""
+
+    box_ids: np.ndarray
+    box_x: np.ndarray
+    box_y: np.ndarray
+    box_cos: np.ndarray
+    box_sin: np.ndarray
+    box_half_x: np.ndarray
+    box_half_y: np.ndarray
+    circle_ids: np.ndarray
+    circle_x: np.ndarray
+    circle_y: np.ndarray
+    circle_radius: np.ndarray
+
+    def box_distance_sq(self, x, y) -> np.ndarray:
+        """Squared distance from the point(s) (x, y) to each rectangle, in the box's frame
+        (broadcasts: points as a column give a (points, boxes) array)."""
+        dx, dy = x - self.box_x, y - self.box_y
+        ex = np.maximum(np.abs(dx * self.box_cos + dy * self.box_sin) - self.box_half_x, 0.0)
+        ey = np.maximum(np.abs(dy * self.box_cos - dx * self.box_sin) - self.box_half_y, 0.0)
+        return ex * ex + ey * ey
+
+
+class LookupGrid(NamedTuple):
+    """The prefilter's lookup grid for one reach: origin, cell counts and, per cell (row-major
+    in x), the static bodies that may be within that reach of any point of the cell."""
+
+    x0: float
+    y0: float
+    nx: int
+    ny: int
+    cells: list

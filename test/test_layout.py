@@ -4,7 +4,9 @@
   part of the project, so the live node and the offline evaluator share it and it tests alone;
 - ``sim_bridge`` (the world) imports nothing of ``gr_drl_ros``: the world sits below the package
   that runs it, and the two never import each other in a circle;
-- the training, bag and evaluation rooms import no ROS node code.
+- the training, bag and evaluation rooms import no ROS node code;
+- no function of the package is over about 80 lines, and a module over about 500 lines says
+  why it stays whole (a ``Size:`` paragraph in its docstring).
 """
 
 from __future__ import annotations
@@ -108,3 +110,41 @@ def test_offline_rooms_import_no_node(room):
 def test_every_room_is_a_package():
     for room in ("core", "nodes", "bags", "evaluation", "training", "benchmarks"):
         assert (PACKAGE / room / "__init__.py").is_file(), room
+
+
+#: the lines a function may have, and a module without a ``Size:`` paragraph ("about" 80 and 500)
+MAX_FUNCTION_LINES = 85
+MAX_MODULE_LINES = 520
+#: modules still over the size without a reason, each with the work that splits it; an entry
+#: whose module has come under the size (or got its reason) fails, so the list only shrinks
+SIZE_PENDING = {
+    "gr_drl_ros/nodes/recognizer_node.py": "the node's split (issue 11, the nodes' part)",
+}
+
+
+def _package_modules() -> list[Path]:
+    return [p for root in (PACKAGE, REPO / "sim_bridge", REPO / "launch") for p in _modules(root)]
+
+
+def _module_needs_reason(path: Path) -> bool:
+    text = path.read_text()
+    doc = ast.get_docstring(ast.parse(text)) or ""
+    return len(text.splitlines()) > MAX_MODULE_LINES and "Size:" not in doc
+
+
+@pytest.mark.parametrize("path", _package_modules(), ids=lambda p: str(p.relative_to(REPO)))
+def test_functions_stay_short(path):
+    long = [f"{node.name} ({node.end_lineno - node.lineno + 1} lines, line {node.lineno})"
+            for node in ast.walk(ast.parse(path.read_text()))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES]
+    assert not long, f"{path.relative_to(REPO)}: functions over {MAX_FUNCTION_LINES} lines: {long}"
+
+
+def test_long_modules_say_why():
+    over = {str(p.relative_to(REPO)) for p in _package_modules() if _module_needs_reason(p)}
+    unexplained = sorted(over - set(SIZE_PENDING))
+    assert not unexplained, (f"modules over {MAX_MODULE_LINES} lines without a 'Size:' paragraph in their "
+                             f"docstring: {unexplained}")
+    done = sorted(set(SIZE_PENDING) - over)
+    assert not done, f"no longer over the size or explained now, remove from SIZE_PENDING: {done}"

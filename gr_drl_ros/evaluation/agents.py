@@ -19,7 +19,7 @@ import dataclasses
 import math
 import sys
 from dataclasses import dataclass, fields
-from typing import Any, Optional, Sequence
+from typing import Any, NamedTuple, Optional, Sequence
 
 import numpy as np
 
@@ -221,25 +221,39 @@ class ZooAgent:
 REPORT_AGENTS = ("self", "planner", "dwa", "teleop")
 
 
-_W: dict = {}
+#: a report worker's worlds (by name) and agents (by spec), built once per process
+_WORKER_WORLDS: dict = {}
+_WORKER_AGENTS: dict = {}
 
 
-def _report_job(job: tuple) -> tuple:
-    spec, self_model, world_name, i, trials, seed, max_steps = job
+class _ReportJob(NamedTuple):
+    """Trial ``trial`` of one agent on one world (its goal and seed as in :func:`success_report`)."""
+
+    spec: str
+    self_model: str
+    world: str
+    trial: int
+    trials: int
+    seed: int
+    max_steps: int
+
+
+def _report_job(job: _ReportJob) -> tuple[str, str, str, float]:
+    """(spec, world, outcome event, duration in sim seconds) of one trial."""
     from sim_bridge.world import World
     from sim_bridge.world_config import load_world
 
     from gr_drl_ros.evaluation.trajectories import balanced_goals
 
-    if ("world", world_name) not in _W:
-        _W[("world", world_name)] = World(load_world(world_name), seed=0)
-    if ("agent", spec) not in _W:
-        _W[("agent", spec)] = make_agent(spec, self_model)
-    world, agent = _W[("world", world_name)], _W[("agent", spec)]
+    if job.world not in _WORKER_WORLDS:
+        _WORKER_WORLDS[job.world] = World(load_world(job.world), seed=0)
+    if job.spec not in _WORKER_AGENTS:
+        _WORKER_AGENTS[job.spec] = make_agent(job.spec, job.self_model)
+    world, agent = _WORKER_WORLDS[job.world], _WORKER_AGENTS[job.spec]
     goals = world.cfg.goals
-    goal = goals[int(balanced_goals(trials, len(goals), seed)[i])] if goals else None
-    r = run_trial(agent, world, goal, seed + i, max_steps)
-    return spec, world_name, EVENTS[r["event"]], len(r["pose"]) * world.cfg.dt
+    goal = goals[int(balanced_goals(job.trials, len(goals), job.seed)[job.trial])] if goals else None
+    result = run_trial(agent, world, goal, job.seed + job.trial, job.max_steps)
+    return job.spec, job.world, EVENTS[result["event"]], len(result["pose"]) * world.cfg.dt
 
 
 def success_report(specs: Sequence[str], worlds: Sequence[str], trials: int, seed: int = 10_000,
@@ -254,7 +268,7 @@ def success_report(specs: Sequence[str], worlds: Sequence[str], trials: int, see
 
     for s in specs:  # fail on a bad spec before starting anything
         parse_agent_spec(s, self_model or "x")
-    jobs = [(s, self_model, w, i, trials, seed, max_steps) for s in specs for w in worlds for i in range(trials)]
+    jobs = [_ReportJob(s, self_model, w, i, trials, seed, max_steps) for s in specs for w in worlds for i in range(trials)]
     out: dict = {s: {w: {"goal": 0, "collision": 0, "timeout": 0, "durations": []} for w in worlds} for s in specs}
     if workers > 1:
         from gr_drl_ros.evaluation.trajectories import init_worker

@@ -345,13 +345,13 @@ def write_plot(ev: BagEvaluation, path: Path, title: str) -> None:
 
     fig, ax = plt.subplots(figsize=(8, 4))
     ids = max(ev.goal_ids, key=len)
-    P = np.full((len(ev.t), len(ids)), np.nan)
+    posteriors = np.full((len(ev.t), len(ids)), np.nan)
     for k, p in enumerate(ev.posteriors):
-        P[k, :len(p)] = p
+        posteriors[k, :len(p)] = p
     t = ev.t - ev.t[0]
     for g in range(len(ids)):
         lw = 2.5 if ids[g] == ev.true_goal_id else 1.2
-        ax.plot(t, P[:, g], lw=lw, label=ids[g] + (" (true)" if ids[g] == ev.true_goal_id else ""))
+        ax.plot(t, posteriors[:, g], lw=lw, label=ids[g] + (" (true)" if ids[g] == ev.true_goal_id else ""))
     ax.set_xlabel("time since first observation (s)")
     ax.set_ylabel("P(goal | observations)")
     ax.set_ylim(-0.02, 1.02)

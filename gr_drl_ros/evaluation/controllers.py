@@ -239,8 +239,8 @@ class PlannerAgent:
         wmax = self.robot.omega_max
         if abs(alpha) > p.rotate_angle:
             return 0.0, float(np.clip(p.heading_gain * alpha, -wmax, wmax))
-        L2 = max(xr * xr + yr * yr, 1e-6)
-        curvature = 2.0 * yr / L2
+        lookahead_sq = max(xr * xr + yr * yr, 1e-6)
+        curvature = 2.0 * yr / lookahead_sq
         v = min(p.speed, self.robot.v_max)
         if abs(curvature) > 1e-9 and 1.0 / abs(curvature) < p.min_turn_radius:
             v *= (1.0 / abs(curvature)) / p.min_turn_radius
@@ -317,14 +317,14 @@ class DWAAgent:
 
     def _rollout(self, pose, v: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(S, N, 2) positions and (S,) final yaws of constant-(v, w) arcs over ``times``."""
-        x, y, th = pose
+        x, y, yaw = pose
         t = self.times[None, :]
         v, w = v[:, None], w[:, None]
         straight = np.abs(w) < 1e-6
         ws = np.where(straight, 1.0, w)
-        px = np.where(straight, x + v * t * math.cos(th), x + v / ws * (np.sin(th + ws * t) - math.sin(th)))
-        py = np.where(straight, y + v * t * math.sin(th), y - v / ws * (np.cos(th + ws * t) - math.cos(th)))
-        return np.stack([px, py], -1), th + w[:, 0] * self.times[-1]
+        px = np.where(straight, x + v * t * math.cos(yaw), x + v / ws * (np.sin(yaw + ws * t) - math.sin(yaw)))
+        py = np.where(straight, y + v * t * math.sin(yaw), y - v / ws * (np.cos(yaw + ws * t) - math.cos(yaw)))
+        return np.stack([px, py], -1), yaw + w[:, 0] * self.times[-1]
 
     def _plan_terms(self, pose, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distance from each rollout end to the plan ahead, and the plan's direction there."""
@@ -346,15 +346,15 @@ class DWAAgent:
         vs = np.linspace(max(0.0, v0 - p.acc_v * dt), min(vmax, v0 + p.acc_v * dt), p.v_samples)
         ws = np.linspace(max(-robot.omega_max, w0 - p.acc_omega * dt),
                          min(robot.omega_max, w0 + p.acc_omega * dt), p.omega_samples)
-        V, W = (a.ravel() for a in np.meshgrid(vs, ws))
-        traj, yaw_end = self._rollout(pose, V, W)
+        v_cands, w_cands = (a.ravel() for a in np.meshgrid(vs, ws))
+        traj, yaw_end = self._rollout(pose, v_cands, w_cands)
         pts = laser_points(pose, ranges, self.beam_angles, self.cfg.laser.range_max)
         near = pts[np.hypot(pts[:, 0] - pose[0], pts[:, 1] - pose[1]) < vmax * p.sim_time + 1.0]
         if len(near):
             d = np.hypot(traj[..., None, 0] - near[:, 0], traj[..., None, 1] - near[:, 1])
             clearance = d.min(axis=(1, 2))
         else:
-            clearance = np.full(len(V), np.inf)
+            clearance = np.full(len(v_cands), np.inf)
         dist = sample_field(self.field, self.cmap, traj)
         ok = (clearance > robot.radius + p.safety) & np.all(np.isfinite(dist), axis=1)
         path_dist, want = self._plan_terms(pose, traj[:, -1])
@@ -367,7 +367,7 @@ class DWAAgent:
                  + p.clearance_weight * np.exp(-(np.minimum(clearance, 10.0) - robot.radius) / 0.15))
         score = np.where(ok, score, np.inf)
         k = int(np.argmin(score))
-        return float(V[k]), float(W[k])
+        return float(v_cands[k]), float(w_cands[k])
 
 
 @dataclass(frozen=True)

@@ -58,3 +58,57 @@ def test_frame_prefix_and_clock_reach_every_node():
 def test_unknown_candidate_goal_is_named():
     with pytest.raises(ValueError, match="G9"):
         goals_of(load_world(DEFAULT_WORLD).goals, ["G1", "G9"])
+
+
+def _demo_launch_context(**arguments):
+    """demo.launch.py loaded as a module, and a launch context holding its declared arguments'
+    defaults with ``arguments`` on top (no process is started)."""
+    import importlib.util
+    from pathlib import Path
+
+    pytest.importorskip("launch_ros")
+    from launch import LaunchContext
+    from launch.actions import DeclareLaunchArgument
+
+    path = Path(__file__).resolve().parents[1] / "launch" / "demo.launch.py"
+    spec = importlib.util.spec_from_file_location("demo_launch", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    context = LaunchContext()
+    for entity in module.generate_launch_description().entities:
+        if isinstance(entity, DeclareLaunchArgument):
+            default = "".join(s.perform(context) for s in entity.default_value or [])
+            context.launch_configurations[entity.name] = arguments.get(entity.name, default)
+    return module, context
+
+
+def test_the_launch_arguments_fill_in_the_demo_stack():
+    module, context = _demo_launch_context(true_goal="G2", candidate_goals="G1, G3", seed="4", record="true",
+                                           bag="out/b", frame_prefix="robot1/", clock_topic="clock",
+                                           enable_stamped_cmd_vel="true", model="m.pt")
+    stack = module.demo_stack(context)
+    assert stack == DemoStack(world="test_map", true_goal="G2",
+                              candidate_goals=goals_of(load_world("test_map").goals, ["G1", "G3"]), seed=4,
+                              real_time_factor=1.0, model="m.pt", record=True, bag="out/b",
+                              record_use_sim_time=True, use_sim_time=True, clock_topic="clock",
+                              frame_prefix="robot1/", stamped_cmd_vel=True)
+    nodes = {n.name: n for n in stack.nodes()}
+    # under launch the simulator runs from the start, so the recorder follows its clock
+    assert nodes["record_bag"].parameters["use_sim_time"] is True
+    assert nodes["recognizer_node"].parameters["goal_ids"] == ["G1", "G3"]
+    assert all(n.parameters.get("enable_stamped_cmd_vel") is True
+               for n in nodes.values() if n.name != "record_bag")
+    # no candidate goals: every goal of the world; no record: no recorder
+    module, context = _demo_launch_context()
+    stack = module.demo_stack(context)
+    assert [g[0] for g in stack.candidate_goals] == [g.name for g in load_world("test_map").goals]
+    assert "record_bag" not in {n.name for n in stack.nodes()}
+
+
+@pytest.mark.parametrize("arguments, match", [({"candidate_goals": "G1 G9"}, "candidate_goals.*G9"),
+                                              ({"candidate_goals": "G1 G1"}, "twice"),
+                                              ({"seed": "x"}, "seed"), ({"record": "maybe"}, "record")])
+def test_bad_launch_arguments_are_named(arguments, match):
+    module, context = _demo_launch_context(**arguments)
+    with pytest.raises(ValueError, match=match):
+        module.demo_stack(context)

@@ -6,6 +6,10 @@ environment (:mod:`gr_drl_ros.training.nav_env`), the offline evaluator and ``si
 :class:`World`. PyBullet runs in DIRECT mode and is only used for geometry (ray casts and
 closest-point queries); the robot is kinematic, integrated exactly along its arc at the
 control period. No rclpy here.
+
+Size: the module is one class and its tuning constants, about 500 lines: building, the
+geometry queries, the laser, reset and stepping share one client and one set of body ids; the
+planar geometry that needs neither is in :mod:`sim_bridge.geometry`.
 """
 
 from __future__ import annotations
@@ -19,7 +23,10 @@ from typing import Optional
 
 import numpy as np
 
-from sim_bridge.world_config import Box, Cylinder, Goal, LaserSpec, WorldConfig
+# the kinematics are imported from here by the tests
+from sim_bridge.geometry import (LookupGrid, StaticShapes, beam_angles, unicycle_step,  # noqa: F401
+                                 wrap_angle, yaw_quaternion)
+from sim_bridge.world_config import Box, Cylinder, Goal, WorldConfig
 
 log = logging.getLogger(__name__)
 
@@ -66,12 +73,6 @@ def _bullet():
     return pybullet, bc
 
 
-def _yaw_quat(yaw: float) -> tuple[float, float, float, float]:
-    """Quaternion (x, y, z, w) of a rotation about z (what getQuaternionFromEuler gives for
-    roll = pitch = 0, without the round trip through the client)."""
-    return (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw))
-
-
 #: Extra reach (metres) of the 2D prefilter in front of Bullet's closest-point queries. A body
 #: farther than this beyond the query radius plus margin cannot be within the margin, so it
 #: is not asked about (the answer is the same, the query is skipped). Bullet's shapes here
@@ -94,38 +95,6 @@ _GRID_AFTER = 200
 #: filter re-inserts it into the broad phase, so per-scan culling by filters costs more
 #: than it saves: measured.)
 _ROBOT_FILTER_MASK = 0
-
-
-def unicycle_step(x: float, y: float, yaw: float, v: float, omega: float, dt: float
-                  ) -> tuple[float, float, float]:
-    """Exact integration of unicycle kinematics over ``dt`` at constant (v, omega).
-
-    Returns:
-        The new (x, y, yaw), yaw wrapped to (-pi, pi].
-    """
-    if abs(omega) < 1e-9:
-        nx, ny = x + v * dt * math.cos(yaw), y + v * dt * math.sin(yaw)
-    else:
-        r = v / omega
-        nx = x + r * (math.sin(yaw + omega * dt) - math.sin(yaw))
-        ny = y - r * (math.cos(yaw + omega * dt) - math.cos(yaw))
-    return nx, ny, wrap_angle(yaw + omega * dt)
-
-
-def wrap_angle(a: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
-    a = math.fmod(a + math.pi, 2.0 * math.pi)
-    if a <= 0.0:
-        a += 2.0 * math.pi
-    return a - math.pi
-
-
-def beam_angles(laser: LaserSpec) -> np.ndarray:
-    """The beam directions relative to the heading: ``beams`` angles evenly spread over the
-    field of view, first and last on its edges (a full circle does not repeat -pi at +pi)."""
-    if laser.fov < 2 * math.pi - 1e-9:
-        return np.linspace(-laser.fov / 2, laser.fov / 2, laser.beams)
-    return np.linspace(-math.pi, math.pi, laser.beams, endpoint=False)
 
 
 @dataclass
@@ -257,14 +226,13 @@ class World:
         closest = self._closest
         return all(not closest(body, o, margin) for o in ids if o != body)
 
-    def _geometry(self):
+    def _geometry(self) -> "StaticShapes":
         """The static 2D shapes as arrays (built lazily; invalidated when bodies change)."""
         if self._static_geo is None:
-            bg = np.array(self._box_geo, dtype=float).reshape(-1, 6)
-            cg = np.array(self._circ_geo, dtype=float).reshape(-1, 3)
-            self._static_geo = (np.array(self._box_ids, dtype=int), bg[:, 0], bg[:, 1], bg[:, 2],
-                                bg[:, 3], bg[:, 4], bg[:, 5],
-                                np.array(self._circ_ids, dtype=int), cg[:, 0], cg[:, 1], cg[:, 2])
+            boxes = np.array(self._box_geo, dtype=float).reshape(-1, 6)
+            circles = np.array(self._circ_geo, dtype=float).reshape(-1, 3)
+            self._static_geo = StaticShapes(np.array(self._box_ids, dtype=int), *boxes.T,
+                                             np.array(self._circ_ids, dtype=int), *circles.T)
         return self._static_geo
 
     def _invalidate_geometry(self) -> None:
@@ -274,19 +242,18 @@ class World:
     def _static_near(self, x: float, y: float, reach: float) -> list[int]:
         """Static bodies that may come within ``reach`` of the point (x, y): every body that
         does, maybe a few more (the caller asks Bullet about them). Do not modify the list."""
-        g = self._grids.get(reach, 0)
-        if isinstance(g, tuple):
-            x0, y0, nx, ny, cells = g
-            i, j = int((x - x0) // _GRID_CELL), int((y - y0) // _GRID_CELL)
-            if 0 <= i < nx and 0 <= j < ny:
-                return cells[i * ny + j]
-        elif g >= _GRID_AFTER:
+        grid = self._grids.get(reach, 0)
+        if isinstance(grid, LookupGrid):
+            i, j = int((x - grid.x0) // _GRID_CELL), int((y - grid.y0) // _GRID_CELL)
+            if 0 <= i < grid.nx and 0 <= j < grid.ny:
+                return grid.cells[i * grid.ny + j]
+        elif grid >= _GRID_AFTER:
             self._grids[reach] = self._build_grid(reach)
         else:
-            self._grids[reach] = g + 1
+            self._grids[reach] = grid + 1
         return self._static_near_exact(x, y, reach)
 
-    def _build_grid(self, reach: float) -> tuple:
+    def _build_grid(self, reach: float) -> "LookupGrid":
         """The lookup grid of :meth:`_static_near` for one reach (1 m beyond the arena)."""
         a = self.cfg.arena
         x0, y0 = a.x_min - 1.0, a.y_min - 1.0
@@ -295,31 +262,24 @@ class World:
         gx, gy = np.meshgrid(x0 + (np.arange(nx) + 0.5) * _GRID_CELL,
                              y0 + (np.arange(ny) + 0.5) * _GRID_CELL, indexing="ij")
         px, py = gx.ravel()[:, None], gy.ravel()[:, None]
-        bid, bx, by, bc, bs, hx, hy, cid, cx, cy, cr = self._geometry()
+        shapes = self._geometry()
         # a point of the cell is at most half a diagonal from its centre
         lim = reach + _PREFILTER_SLACK + _GRID_CELL * math.sqrt(0.5) + 1e-9
-        dx, dy = px - bx, py - by
-        ex = np.maximum(np.abs(dx * bc + dy * bs) - hx, 0.0)
-        ey = np.maximum(np.abs(dy * bc - dx * bs) - hy, 0.0)
-        near_box = ex * ex + ey * ey < lim * lim
-        near_circ = np.hypot(px - cx, py - cy) < lim + cr
-        ids = np.concatenate([bid, cid]).tolist()
+        near_box = shapes.box_distance_sq(px, py) < lim * lim
+        near_circ = np.hypot(px - shapes.circle_x, py - shapes.circle_y) < lim + shapes.circle_radius
+        ids = np.concatenate([shapes.box_ids, shapes.circle_ids]).tolist()
         mask = np.concatenate([near_box, near_circ], axis=1)
         cells = [[ids[k] for k in np.flatnonzero(row)] for row in mask]
-        return x0, y0, nx, ny, cells
+        return LookupGrid(x0, y0, nx, ny, cells)
 
     def _static_near_exact(self, x: float, y: float, reach: float) -> list[int]:
         """Static bodies whose 2D shape comes within ``reach`` (+ slack) of the point (x, y)."""
-        bid, bx, by, bc, bs, hx, hy, cid, cx, cy, cr = self._geometry()
+        shapes = self._geometry()
         reach = reach + _PREFILTER_SLACK
-        dx, dy = x - bx, y - by
-        # distance from the point to each (rotated) rectangle, in the box's frame
-        ex = np.maximum(np.abs(dx * bc + dy * bs) - hx, 0.0)
-        ey = np.maximum(np.abs(dy * bc - dx * bs) - hy, 0.0)
-        near = bid[ex * ex + ey * ey < reach * reach].tolist()
-        lim = reach + cr
-        ddx, ddy = x - cx, y - cy
-        near += cid[ddx * ddx + ddy * ddy < lim * lim].tolist()
+        near = shapes.box_ids[shapes.box_distance_sq(x, y) < reach * reach].tolist()
+        lim = reach + shapes.circle_radius
+        dx, dy = x - shapes.circle_x, y - shapes.circle_y
+        near += shapes.circle_ids[dx * dx + dy * dy < lim * lim].tolist()
         return near
 
     def _moving_near(self, x: float, y: float, reach: float, skip: int = -1) -> list[int]:
@@ -373,7 +333,7 @@ class World:
             return False
         self._reset_body(self.robot_id, [x, y, _PLANE_Z], [0, 0, 0, 1])
         free = self._clearance_ok(self.robot_id, margin, near)
-        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], _yaw_quat(self.yaw))
+        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], yaw_quaternion(self.yaw))
         return not free
 
     # ---- episode --------------------------------------------------------------------------
@@ -436,7 +396,7 @@ class World:
             else:
                 goal = self._random_goal()
         self.goal = goal
-        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], _yaw_quat(self.yaw))
+        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], yaw_quaternion(self.yaw))
 
         n = cfg.moving.count if moving_count is None else moving_count
         self._spawn_moving(n)
@@ -504,12 +464,12 @@ class World:
         self._step_moving(dt)
         prev = (self.x, self.y, self.yaw)
         self.x, self.y, self.yaw = unicycle_step(self.x, self.y, self.yaw, v, omega, dt)
-        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], _yaw_quat(self.yaw))
+        self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], yaw_quaternion(self.yaw))
         collided = self.robot_collides()
         blocked = False
         if collided and self.block_on_collision:
             self.x, self.y, self.yaw = prev
-            self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], _yaw_quat(self.yaw))
+            self._reset_body(self.robot_id, [self.x, self.y, _PLANE_Z], yaw_quaternion(self.yaw))
             blocked = True
             v = omega = 0.0
         self.v, self.omega = v, omega

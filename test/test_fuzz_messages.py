@@ -284,11 +284,13 @@ NEUTRAL = st.one_of(odoms(), scans(), BAD_TWISTS, BAD_TWISTS_STAMPED, refused_go
 def _bad_by_docs(odom: Odometry, scan: LaserScan, cmd: Twist) -> bool:
     """Whether docs/recognizer.md says this step is skipped: a non-finite pose (position or
     orientation) or command, or a scan of another beam count than the model's that the command
-    is paired with (the scan of the odometry's stamp)."""
+    is paired with (the scan of the odometry's stamp). A scan with a non-finite range limit is
+    skipped as a message, so it is not paired at all: the command then pairs with the latest
+    good scan before it, whatever its beam count (a fuzzed case: NaN range_min and no ranges)."""
     p, o = odom.pose.pose.position, odom.pose.pose.orientation
     same_stamp = (scan.header.stamp.sec, scan.header.stamp.nanosec) == (odom.header.stamp.sec, odom.header.stamp.nanosec)
     return not all(math.isfinite(v) for v in (p.x, p.y, o.x, o.y, o.z, o.w, cmd.linear.x, cmd.angular.z)) \
-        or same_stamp and len(scan.ranges) != BEAMS
+        or same_stamp and len(scan.ranges) != BEAMS and not scan_problem(scan)
 
 
 @st.composite

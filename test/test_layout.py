@@ -118,7 +118,6 @@ MAX_MODULE_LINES = 520
 #: modules still over the size without a reason, each with the work that splits it; an entry
 #: whose module has come under the size (or got its reason) fails, so the list only shrinks
 SIZE_PENDING = {
-    "gr_drl_ros/nodes/recognizer_node.py": "the node's split (issue 11, the nodes' part)",
 }
 
 

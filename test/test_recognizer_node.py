@@ -409,8 +409,12 @@ def test_goal_set_size_is_bounded(ros, model_path):
     obs.markers.clear()
     est = lockstep(obs, *steps[1])
     assert len(est.name) == 400 and abs(sum(est.position) - 1.0) < 1e-9
-    assert obs.spin_until(lambda: bool(obs.markers), 10)
-    m = obs.markers[-1].markers
+    # the markers of this estimate (those of the previous one, on their own topic, may arrive late)
+    stamp = (est.header.stamp.sec, est.header.stamp.nanosec)
+    of_est = lambda: [a for a in obs.markers if a.markers and (a.markers[0].header.stamp.sec,  # noqa: E731
+                                                               a.markers[0].header.stamp.nanosec) == stamp]
+    assert obs.spin_until(lambda: bool(of_est()), 10)
+    m = of_est()[-1].markers
     assert m[0].action == m[0].DELETEALL and len(m) == 1 + 2 * 50
     shown = sorted({k.id for k in m[1:]})
     top = sorted(np.argsort(-np.asarray(est.position), kind="stable")[:50].tolist())

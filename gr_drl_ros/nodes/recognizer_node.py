@@ -54,7 +54,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
@@ -63,16 +63,17 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState, LaserScan
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 
 from gr_drl_ros.nodes.params import declare
 from gr_drl_ros.nodes.process import run_node
-from gr_drl_ros.nodes.recognizer_params import MAX_MARKER_GOALS, POSE_SOURCES, SPECS
+from gr_drl_ros.nodes.recognizer_outputs import best_goal, diagnostics, estimate, goal_markers
+from gr_drl_ros.nodes.recognizer_params import POSE_SOURCES, SPECS
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
 from gr_drl_ros.nodes.conversions import (first_non_finite, odom_pose, odom_problem, quaternion_to_yaw,
                                           scan_problem, scan_ranges)
-from gr_drl_ros.core.bookkeeping import ACTION_SOURCES, NS_PER_S, Bookkeeper, split_ns, stamp_ns
+from gr_drl_ros.core.bookkeeping import ACTION_SOURCES, NS_PER_S, Bookkeeper, stamp_ns
 from gr_drl_ros.core.filters import FilterConfig, ObservationFilter
 from gr_drl_ros.core.recognizer import Observation, Recognizer, RecognizerConfig, check_goals
 from gr_drl_ros.core.scan_denoise import estimate_noise
@@ -472,19 +473,8 @@ class RecognizerNode(Node):
                   "observability": f"{self.params.filter.observability:g}", "noise": self.params.filter.noise}
         values.update({f"skipped_{re.sub(r'[^a-z0-9]+', '_', k.lower()).strip('_')}": str(n)
                        for k, n in sorted(self._skips.items())})
-        status = DiagnosticStatus(name=f"{self.get_fully_qualified_name()}: goal recognition",
-                                  hardware_id=self.get_fully_qualified_name())
-        if goals == 0:
-            status.level, status.message = DiagnosticStatus.WARN, "no candidate goal set"
-        elif updates == 0:
-            status.level, status.message = DiagnosticStatus.OK, "no observation in the last second"
-        else:
-            status.level, status.message = DiagnosticStatus.OK, f"{updates} estimates in the last second"
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-        msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [status]
-        self.diag_pub.publish(msg)
+        self.diag_pub.publish(diagnostics(self.get_fully_qualified_name(), self.get_clock().now().to_msg(),
+                                          values, goals, updates))
 
     def _denoise_note(self, seen: Observation) -> str:
         r = self.params.recognizer
@@ -495,57 +485,13 @@ class RecognizerNode(Node):
 
     def _publish(self, stamp: int, post: np.ndarray) -> None:
         rec = self.rec
-        msg = JointState()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = split_ns(stamp)
-        msg.header.frame_id = self._frame
-        msg.name = rec.goal_ids
-        msg.position = post.tolist()
-        msg.velocity = rec.scores.tolist()
-        msg.effort = rec.last_step_scores.tolist()
+        msg = estimate(stamp, self._frame, rec.goal_ids, post, rec.scores, rec.last_step_scores)
         self.est_pub.publish(msg)
         self.latest_pub.publish(msg)
-        goals = rec.goals
-        b = int(np.argmax(post))
-        best = PoseStamped()
-        best.header = msg.header
-        best.pose.position.x, best.pose.position.y = float(goals[b, 0]), float(goals[b, 1])
-        best.pose.orientation.w = 1.0
-        self.best_pub.publish(best)
+        self.best_pub.publish(best_goal(msg.header, rec.goals, post))
         if self.params.publish_markers:
-            self.marker_pub.publish(self._markers(msg.header, goals, rec.goal_ids, post))
-
-    def _markers(self, header, goals: np.ndarray, ids: list, post: np.ndarray) -> MarkerArray:
-        """A sphere and a label for each of the :data:`MAX_MARKER_GOALS` most likely goals
-        (marker id = goal index; with more goals than that, every array starts by deleting
-        the previous markers, so goals that dropped out of the top disappear)."""
-        arr = MarkerArray()
-        many = len(goals) > MAX_MARKER_GOALS
-        if self._markers_reset or many:
-            clear = Marker()
-            clear.header = header
-            clear.action = Marker.DELETEALL
-            arr.markers.append(clear)
+            self.marker_pub.publish(goal_markers(msg.header, rec.goals, rec.goal_ids, post, self._markers_reset))
             self._markers_reset = False
-        shown = np.argsort(-post, kind="stable")[:MAX_MARKER_GOALS] if many else range(len(goals))
-        for i in shown:
-            i = int(i)
-            (x, y), name, p = goals[i], ids[i], float(post[i])
-            s = Marker()
-            s.header, s.ns, s.id, s.type, s.action = header, "goal_estimate", i, Marker.SPHERE, Marker.ADD
-            s.pose.position.x, s.pose.position.y, s.pose.position.z = float(x), float(y), 0.2
-            s.pose.orientation.w = 1.0
-            s.scale.x = s.scale.y = s.scale.z = 0.2 + 0.6 * p
-            s.color.r, s.color.g, s.color.b, s.color.a = p, 0.3, 1.0 - p, 0.4 + 0.6 * p
-            txt = Marker()
-            txt.header, txt.ns, txt.id, txt.type, txt.action = header, "goal_estimate_text", i, \
-                Marker.TEXT_VIEW_FACING, Marker.ADD
-            txt.pose.position.x, txt.pose.position.y, txt.pose.position.z = float(x), float(y), 0.8
-            txt.pose.orientation.w = 1.0
-            txt.scale.z = 0.3
-            txt.color.r = txt.color.g = txt.color.b = txt.color.a = 1.0
-            txt.text = f"{name} {p:.2f}"
-            arr.markers += [s, txt]
-        return arr
 
 
 def main(args=None) -> int:

@@ -27,7 +27,7 @@ import re
 from pathlib import Path
 
 from gr_drl_ros.nodes.launch_util import node_executable
-from gr_drl_ros.nodes.stack import DemoStack, NodeSpec, goals_of
+from gr_drl_ros.nodes.stack import DEFAULT_WORLD, DemoStack, NodeSpec, goals_of
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, GroupAction, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
@@ -68,9 +68,9 @@ def _num(context, name: str, kind=float):
 
 
 ARGUMENTS = (
-    ("world", "test_map", "world of the simulator and the navigator: a shipped world name "
-     "(test_map, test_map_dynamic, train) or a YAML file path"),
-    ("true_goal", "G1", "the navigator's goal: a goal id of the world (test_map: G1..G5)"),
+    ("world", DEFAULT_WORLD, "world of the simulator and the navigator: a shipped world name "
+     "(test_map, test_map_dynamic, eval_*, train) or a YAML file path"),
+    ("true_goal", "G1", "the navigator's goal: a goal id of the world (test_map*: G1..G5)"),
     ("candidate_goals", "", "the recogniser's candidate goals: goal ids of the world separated by "
      "spaces or commas ('' = every goal of the world)"),
     ("namespace", "", "namespace of the whole stack (e.g. robot1); '' = the root namespace"),

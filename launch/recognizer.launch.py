@@ -1,7 +1,7 @@
 """The recogniser alone: ``recognizer_node`` on a live robot, a replayed bag or the simulator.
 
     ros2 launch gr_drl_ros recognizer.launch.py [namespace:=robot1] [use_sim_time:=false]
-        [candidate_goals:="G1 G2 G3"] [world:=test_map] [model:=...] [params_file:=...]
+        [candidate_goals:="G1 G2 G3"] [world:=test_map_dynamic] [model:=...] [params_file:=...]
         [odom_topic:=odom] [scan_topic:=scan] [cmd_vel_topic:=cmd_vel]
 
 It subscribes ``odom``, ``scan`` and ``cmd_vel`` (relative: in ``namespace``; the ``*_topic``
@@ -18,6 +18,7 @@ import re
 from pathlib import Path
 
 from gr_drl_ros.nodes.launch_util import node_executable
+from gr_drl_ros.nodes.stack import DEFAULT_WORLD
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
@@ -39,7 +40,7 @@ ARGUMENTS = (
     ("candidate_goals", "", "candidate goals: ids of goals of `world`, separated by spaces or commas "
      "(sets the node's goals and goal_ids; '' = the params file's, else the node's default G1..G5 "
      "of the test map)"),
-    ("world", "test_map", "world file or shipped world name the candidate_goals ids are looked up in"),
+    ("world", DEFAULT_WORLD, "world file or shipped world name the candidate_goals ids are looked up in"),
     ("model", "", "TD3 checkpoint whose critic scores the goals "
      "('' = the params file's, else the shipped model)"),
     ("frame_id", "", "frame of goals and outputs when odom carries no frame_id "
@@ -83,7 +84,7 @@ def _recognizer(context):
     over: dict = {"use_sim_time": sim_time}
     ids = [g for g in re.split(r"[\s,]+", arg("candidate_goals")) if g]
     if ids:
-        over.update(goal_parameters(arg("world") or "test_map", ids))
+        over.update(goal_parameters(arg("world") or DEFAULT_WORLD, ids))
     for name in ("model", "action_source", "frame_id"):
         if arg(name):
             over[name] = ParameterValue(arg(name), value_type=str)

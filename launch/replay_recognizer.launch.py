@@ -1,7 +1,7 @@
 """Replay a recorded bag into the recogniser: ``replay_bag`` + ``recognizer_node``.
 
     ros2 launch gr_drl_ros replay_recognizer.launch.py bag:=bags/<name> [rate:=1.0] [loop:=false]
-        [candidate_goals:="G1 G2 G3 G4 G5"] [world:=test_map] [model:=...] [params_file:=...]
+        [candidate_goals:="G1 G2 G3 G4 G5"] [world:=test_map_dynamic] [model:=...] [params_file:=...]
 
 ``replay_bag`` publishes the bag's topics at their recorded timing (times ``rate``) and the
 bag's ``/clock`` (``clock:=true``, the default), so the recogniser runs on the bag's time
@@ -20,6 +20,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from gr_drl_ros.nodes.launch_util import node_executable
+from gr_drl_ros.nodes.stack import DEFAULT_WORLD
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription, OpaqueFunction
 from launch.launch_description_sources import PythonLaunchDescriptionSource
@@ -45,7 +46,7 @@ ARGUMENTS = (
     ("wait_timeout", "60.0", "seconds to wait for the recogniser to subscribe before playing anyway"),
     ("namespace", "", "namespace of the recogniser (the bag's topics must be in it)"),
     ("candidate_goals", "", "candidate goal ids of `world` ('' = the params file's, else G1..G5)"),
-    ("world", "test_map", "world the candidate_goals ids are looked up in"),
+    ("world", DEFAULT_WORLD, "world the candidate_goals ids are looked up in"),
     ("model", "", "TD3 checkpoint ('' = the shipped model)"),
     ("action_source", "", "cmd_vel or odom_twist ('' = the params file's)"),
     ("params_file", str(CONFIG / "recognizer.yaml"), "params file of recognizer_node"),

@@ -1,7 +1,7 @@
 """Two robots from one launch: ``robot1/...`` and ``robot2/...``, each a whole demo stack.
 
     ros2 launch gr_drl_ros two_robots.launch.py [robot1_goal:=G5] [robot2_goal:=G4]
-        [world:=test_map] [robot1_seed:=1] [robot2_seed:=2] [record:=false] [bag_prefix:=...]
+        [world:=test_map_dynamic] [robot1_seed:=1] [robot2_seed:=2] [record:=false] [bag_prefix:=...]
 
 What "two robots in one world" is here, honestly: ``sim_node`` simulates one robot, so each
 namespace runs its own simulator on the same world file (different seed, so different start
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from gr_drl_ros.nodes.stack import DEFAULT_WORLD
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, GroupAction, IncludeLaunchDescription, OpaqueFunction
 from launch.launch_description_sources import PythonLaunchDescriptionSource
@@ -29,7 +30,7 @@ ARGUMENTS = (
     *((f"{ns}_goal", goal, f"true goal of {ns} (a goal id of the world)") for ns, goal, _ in ROBOTS),
     *((f"{ns}_seed", seed, f"simulator seed of {ns} (start pose, moving obstacles)")
       for ns, _, seed in ROBOTS),
-    ("world", "test_map", "world file or shipped world name, the same for both simulators"),
+    ("world", DEFAULT_WORLD, "world file or shipped world name, the same for both simulators"),
     ("candidate_goals", "", "candidate goals of both recognisers ('' = every goal of the world)"),
     ("use_sim_time", "true", "nodes follow their own robot's simulator clock"),
     ("real_time_factor", "1.0", "pace of both simulators (0 = as fast as possible)"),

@@ -17,6 +17,9 @@ import numpy as np
 import yaml
 
 WORLDS_DIR = Path(__file__).resolve().parent / "worlds"
+#: the world every executable uses when none is given (simulator, navigator, recogniser's goals,
+#: demo, launch files, ``evaluate bag``): the test map with moving obstacles, the fullest live case
+DEFAULT_WORLD = "test_map_dynamic"
 
 
 def evaluation_maps() -> list[str]:

@@ -267,7 +267,7 @@ def test_two_robots_each_recognised_on_its_own(ros, colcon_ws, launcher):  # noq
     from gr_drl_ros.nodes import qos
 
     goals = {"robot1": "G5", "robot2": "G4"}
-    two = launcher("two_robots.launch.py", *(f"{ns}_goal:={g}" for ns, g in goals.items()))
+    two = launcher("two_robots.launch.py", "world:=test_map", *(f"{ns}_goal:={g}" for ns, g in goals.items()))
     node = rclpy.create_node("two_robots_probe", context=ros.context)
     ex = SingleThreadedExecutor(context=ros.context)
     ex.add_node(node)

@@ -87,8 +87,9 @@ def test_the_launch_arguments_fill_in_the_demo_stack():
                                            bag="out/b", frame_prefix="robot1/", clock_topic="clock",
                                            enable_stamped_cmd_vel="true", model="m.pt")
     stack = module.demo_stack(context)
-    assert stack == DemoStack(world="test_map", true_goal="G2",
-                              candidate_goals=goals_of(load_world("test_map").goals, ["G1", "G3"]), seed=4,
+    # no world given: the one default world of every executable
+    assert stack == DemoStack(world=DEFAULT_WORLD, true_goal="G2",
+                              candidate_goals=goals_of(load_world(DEFAULT_WORLD).goals, ["G1", "G3"]), seed=4,
                               real_time_factor=1.0, model="m.pt", record=True, bag="out/b",
                               record_use_sim_time=True, use_sim_time=True, clock_topic="clock",
                               frame_prefix="robot1/", stamped_cmd_vel=True)
@@ -101,7 +102,7 @@ def test_the_launch_arguments_fill_in_the_demo_stack():
     # no candidate goals: every goal of the world; no record: no recorder
     module, context = _demo_launch_context()
     stack = module.demo_stack(context)
-    assert [g[0] for g in stack.candidate_goals] == [g.name for g in load_world("test_map").goals]
+    assert [g[0] for g in stack.candidate_goals] == [g.name for g in load_world(DEFAULT_WORLD).goals]
     assert "record_bag" not in {n.name for n in stack.nodes()}
 
 

@@ -367,13 +367,13 @@ def node_goals(world: Optional[str], data: BagData) -> tuple[Optional[np.ndarray
 
     The node's default is every goal of the test map (``goals``/``goal_ids`` parameters); a
     demo run passes a subset by id. With a recorded ``goal_estimate`` the ids it names are
-    taken (in its order) from the world (``world``, default ``test_map``); otherwise all of
+    taken (in its order) from the world (``world``, default ``test_map_dynamic``, as the node); otherwise all of
     the world's goals. Goals from ``candidate_goals`` messages in the bag take over from them
     as they arrive, with ids matched to these.
     """
-    from sim_bridge.world_config import load_world
+    from sim_bridge.world_config import DEFAULT_WORLD, load_world
 
-    w = load_world(world or "test_map")
+    w = load_world(world or DEFAULT_WORLD)
     by_id = {g.name: (g.x, g.y) for g in w.goals}
     if data.estimates and all(i in by_id for i in data.estimates[0]["ids"]):
         ids = list(data.estimates[0]["ids"])
@@ -399,7 +399,7 @@ def build_parser() -> tuple:
         flags.add(SPEC[name], flag)
     ap.add_argument("--namespace", default="", help="robot namespace of the topics (/robot1)")
     ap.add_argument("--world", default=None,
-                    help="world whose goals the recogniser started with (default: test_map, as the node)")
+                    help="world whose goals the recogniser started with (default: test_map_dynamic, as the node)")
     ap.add_argument("--out", default=None, help="directory for posteriors.csv (and .png with --plot)")
     ap.add_argument("--plot", action="store_true", help="also write posteriors.png")
     ap.add_argument("--json", action="store_true", help="print one JSON line with the result")

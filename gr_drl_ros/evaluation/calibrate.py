@@ -102,7 +102,7 @@ def build_parser() -> tuple:
         flags.add(SPEC[name])
     ap.add_argument("--namespace", default="", help="robot namespace of the topics (/robot1)")
     ap.add_argument("--world", default=None,
-                    help="world whose goals the recogniser started with (default: test_map, as the node)")
+                    help="world whose goals the recogniser started with (default: test_map_dynamic, as the node)")
     ap.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
                     help="log loss (nats per point) above the lowest that a larger temperature may cost")
     ap.add_argument("--json", action="store_true", help="print one JSON line with the fit")

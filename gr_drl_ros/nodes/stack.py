@@ -15,9 +15,7 @@ from typing import Optional, Sequence
 
 from gr_drl_ros.nodes import topics
 
-#: the world the demo, the launch files and the nodes use when none is given: the test map with
-#: moving obstacles, the fullest live case
-DEFAULT_WORLD = "test_map_dynamic"
+from sim_bridge.world_config import DEFAULT_WORLD  # noqa: F401 (the stack's world when none is given)
 
 
 @dataclass(frozen=True)

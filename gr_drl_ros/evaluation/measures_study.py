@@ -337,6 +337,10 @@ def main(argv: Optional[list[str]] = None) -> int:
     src.add_argument("--trajectories", type=Path, default=None,
                      help="directory of <world>.npz trajectory sets (an external driver's)")
     ap.add_argument("--model", default=None, help="the recogniser's checkpoint (default: the shipped model)")
+    ap.add_argument("--tune-agent", action="append", default=None, metavar="SPEC",
+                    help="a driver of the tuning trials (repeatable; pooled): fit once over these, never "
+                    "the evaluation instances, e.g. the tuning set of critic_refit (default: the observed "
+                    "robot itself, on the tuning layouts)")
     ap.add_argument("--tune-layouts", type=int, default=3, help="tuning layouts per variant (static, dynamic)")
     ap.add_argument("--tune-trials", type=int, default=5, help="trials per tuning layout")
     ap.add_argument("--trials", type=int, default=60, help="scored trials per evaluation map")
@@ -377,11 +381,16 @@ def main(argv: Optional[list[str]] = None) -> int:
             print(f"measures_study: --agent {args.agent}: {e}", file=sys.stderr)
             return 2
     tune = {}
+    tune_agents = [ZooAgent(spec, str(policy.path)) for spec in args.tune_agent or ()]
     for variant, dyn in (("static", False), ("dynamic", True)):
         ws = tuning_worlds(args.tune_layouts, dyn)
         # tuning trials take seeds far from the scored ones
-        tune[variant] = list(zip(ws, trajectory_sets(agent, args.trajectories, ws, args.tune_trials, 50_000,
-                                                     args.cache)))
+        if tune_agents:
+            tune[variant] = [pair for ta in tune_agents for pair in
+                             zip(ws, trajectory_sets(ta, None, ws, args.tune_trials, 50_000, args.cache))]
+        else:
+            tune[variant] = list(zip(ws, trajectory_sets(agent, args.trajectories, ws, args.tune_trials, 50_000,
+                                                         args.cache)))
     ev = [load_world(n) for n in args.worlds.split(",") if n]
     scored = {w.name: (w, ts) for w, ts in zip(ev, trajectory_sets(agent, args.trajectories, ev, args.trials, 0,
                                                                     args.cache))}
@@ -391,7 +400,7 @@ def main(argv: Optional[list[str]] = None) -> int:
                     lambda c, r: log.info("%s fitted %s in %.0f s", c, r["fit"], r["seconds"]))
     print(f"observed robot: {args.trajectories or args.agent}; recogniser model: {policy.path}; "
           f"tuning: {args.tune_layouts} static + {args.tune_layouts} dynamic training-family layouts x "
-          f"{args.tune_trials} trials; scored: {args.trials} trials per map on {', '.join(scored)}")
+          f"{args.tune_trials} trials of {', '.join(args.tune_agent) if args.tune_agent else 'the same robot'}; scored: {args.trials} trials per map on {', '.join(scored)}")
     print(render(results, list(scored)))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -26,7 +26,7 @@ import numpy as np
 
 from gr_drl_ros import paths
 from gr_drl_ros.core.recognizer import (MEASURES, Observation, Recognizer, RecognizerConfig,
-                                   posteriors_from_scores, score_batch)
+                                   delivered_step_scores, posteriors_from_scores, score_batch)
 from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
 
@@ -119,7 +119,9 @@ def drive_accuracy(policy, model_path: str, n_trials: int) -> list[dict]:
                 tr = ts.trial(i)
                 s = score_batch(policy, tr["ranges"], tr["pose"], tr["prev_cmd"], tr["cmd"], ts.goals, measure,
                                 critic_head=head)
-                right.append(int(np.argmax(s.sum(0)) == tr["true_goal"]))
+                # (a progress measure's batch holds the action part and V: the step scores come from both)
+                final = delivered_step_scores(s, RecognizerConfig(measure=measure, critic_head=head)).sum(0)
+                right.append(int(np.argmax(final) == tr["true_goal"]))
             out.append({"benchmark": "recognizer_accuracy", "world": "test_map", "measure": measure,
                         "critic_head": head, "trials": len(ts), "final_top1": round(float(np.mean(right)), 3),
                         "reached": ts.event_counts().get("goal", 0)})

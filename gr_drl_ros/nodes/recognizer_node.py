@@ -130,7 +130,8 @@ class RecognizerParams:
 
 
 _REC_FIELDS = ("measure", "temperature", "prior", "forgetting", "sigma", "critic_head", "reorder_tolerance_s",
-               "scan_denoise", "scan_median_window", "scan_noise_threshold", "score_floor")
+               "scan_denoise", "scan_median_window", "scan_noise_threshold", "score_floor", "beta", "action_grid",
+               "progress_weight")
 _FILTER_FIELDS = {"observability": "observability", "filter_mode": "mode", "noise": "noise", "snr_db": "snr_db",
                   "filter_seed": "seed", "noise_channels": "channels", "outage_steps": "outage_steps"}
 
@@ -279,7 +280,7 @@ class RecognizerNode(Node):
             raise ValueError(f"prior must be a list of positive numbers (one per goal), got {prior!r}")
         rec_kw = {n: v(n) for n in _REC_FIELDS}
         rec_kw["prior"] = _scaled_prior(prior) if prior else None
-        rec_kw = {k: (float(x) if isinstance(x, (int, float)) and k not in ("prior", "scan_median_window") else x) for k, x in rec_kw.items()}
+        rec_kw = {k: (float(x) if isinstance(x, (int, float)) and k not in ("prior", "scan_median_window", "action_grid") else x) for k, x in rec_kw.items()}
         try:
             rcfg = RecognizerConfig(**rec_kw)
         except (TypeError, ValueError) as e:

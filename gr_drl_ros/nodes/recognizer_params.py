@@ -72,6 +72,14 @@ SPECS = (
               lo=0.0, hi=0.999, doc="fraction of the running score forgotten per update; 0 = the paper's plain sum"),
     ParamSpec("sigma", _R.sigma, "action likelihood width, actor units (likelihood)", lo=1e-3, hi=10.0,
               doc="width of the action likelihood, actor units (`likelihood` only)"),
+    ParamSpec("beta", _R.beta, "rationality of the boltzmann action model, per unit of Q", lo=1e-6, hi=1e6,
+              doc="rationality of the `boltzmann` action model, per unit of Q: P(a | s, g) proportional to "
+              "exp(beta Q(s, a, g)) over the action grid"),
+    ParamSpec("action_grid", _R.action_grid, "points per action dimension of the boltzmann normaliser", lo=2, hi=101,
+              doc="points per action dimension of the `boltzmann` normaliser (its square: actions over [-1, 1]^2); "
+              "the update costs grow with its square"),
+    ParamSpec("progress_weight", _R.progress_weight, "weight of the value progress in a mixture A+B", lo=0.0, hi=1e6,
+              doc="weight of the value-progress part of a mixture measure `A+B`"),
     ParamSpec("critic_head", _R.critic_head, f"Q used: {', '.join(CRITIC_HEADS)}", choices=CRITIC_HEADS,
               doc="which Q: `auto` = min(Q1, Q2) for maxutil, Q1 otherwise"),
     ParamSpec("reorder_tolerance_s", _R.reorder_tolerance_s, "older stamps by up to this are skipped; older by "

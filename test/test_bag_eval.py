@@ -372,6 +372,8 @@ SHIPPED_BAGS = {"static_G3": "G3", "static_G1": "G1", "dynamic_G5": "G5", "dynam
 #: (bags/README.md); the recorded goal_estimate holds the posteriors of these settings
 RECORDED_WITH = dict(measure="maxutil", critic_head="q1", temperature=1.0, sigma=0.3, forgetting=0.0,
                      reorder_tolerance_s=0.5)
+#: the model they were recorded with: the shipped policy before its critic refit (same actor)
+RECORDED_MODEL = REPO / "models" / "gr_drl_td3_prerefit.pt"
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED_BAGS))
@@ -386,7 +388,7 @@ def test_shipped_bag_reproduces_the_live_posteriors(name):
     assert data.true_goal_name == SHIPPED_BAGS[name] and data.true_goal is not None
     assert len(data.estimates) >= 100
     goals, ids = bag_eval.node_goals(None, data)
-    ev = bag_eval.evaluate_data(data, load_policy(paths.default_model()), RecognizerConfig(**RECORDED_WITH),
+    ev = bag_eval.evaluate_data(data, load_policy(RECORDED_MODEL), RecognizerConfig(**RECORDED_WITH),
                                 world_goals=goals, world_ids=ids)
     assert ev.n_matched == len(data.estimates)  # every recorded estimate has its offline twin
     assert ev.recorded_max_abs_diff < 1e-3

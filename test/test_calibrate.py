@@ -58,7 +58,7 @@ def test_calibrate_the_shipped_bags_equals_evaluate_bag_at_the_chosen_temperatur
     from gr_drl_ros.core.td3 import load_policy
 
     bags = [REPO / "bags" / "static_G3", REPO / "bags" / "dynamic_G5"]
-    r = _run(*map(str, bags), "--json")
+    r = _run(*map(str, bags), "--json", "--measure", "likelihood")
     assert r.returncode == 0, r.stderr
     fit = json.loads(r.stdout)
     assert [b["true_goal"] for b in fit["bags"]] == ["G3", "G5"]
@@ -70,7 +70,7 @@ def test_calibrate_the_shipped_bags_equals_evaluate_bag_at_the_chosen_temperatur
     for bag in bags:
         data = bag_eval.read_bag_data(bag)
         goals, ids = bag_eval.node_goals(None, data)
-        ev = bag_eval.evaluate_data(data, policy, RecognizerConfig(temperature=T), None, goals, ids)
+        ev = bag_eval.evaluate_data(data, policy, RecognizerConfig(measure="likelihood", temperature=T), None, goals, ids)
         rows = np.flatnonzero(ev.segment == ev.segment[-1])
         t = ev.t[rows] - ev.t[rows[0]]
         for f in FRACTIONS:
@@ -78,7 +78,7 @@ def test_calibrate_the_shipped_bags_equals_evaluate_bag_at_the_chosen_temperatur
             ys.append(ev.goal_ids[rows[-1]].index(ev.true_goal_id))
     assert log_loss(np.array(ps), ys) == pytest.approx(fit["log_loss"], rel=1e-6, abs=1e-9)
     # the human-readable form says what to set
-    r = _run(*map(str, bags), "--score-floor", "5")
+    r = _run(*map(str, bags), "--score-floor", "5", "--measure", "likelihood")
     assert r.returncode == 0, r.stderr
     assert "ros2 param set /recognizer_node score_floor 5" in r.stdout
     assert "ros2 param set /recognizer_node temperature" in r.stdout and "<- chosen" in r.stdout
@@ -106,13 +106,14 @@ def test_runs_of_another_robot_call_for_a_hotter_posterior_than_the_recognisers_
     """On the shipped agent's bags the recogniser is right everywhere: the loss is lowest at the
     bottom of the grid. On bags of a robot driven by another policy it is lowest well above the
     default temperature, and lower there than at the default."""
-    own = json.loads(_run(*(str(REPO / "bags" / b) for b in ("static_G1", "dynamic_G2")), "--json").stdout)
+    own = json.loads(_run(*(str(REPO / "bags" / b) for b in ("static_G1", "dynamic_G2")), "--json",
+                          "--measure", "likelihood").stdout)
     other_bags = sorted(str(p) for p in (REPO / "bags").glob("other_agent_G*"))
     assert len(other_bags) == 5
-    r = _run(*other_bags, "--json")
+    r = _run(*other_bags, "--json", "--measure", "likelihood")
     assert r.returncode == 0, r.stderr
     other = json.loads(r.stdout)
-    default_T = 10.0
+    default_T = 10.0  # likelihood's temperature, calibrated on the shipped policy's own drives
     assert own["lowest"][0] == own["grid"][0][0]
     assert other["lowest"][0] > 2 * default_T
     at_default = min(other["grid"], key=lambda row: abs(row[0] - default_T))

@@ -5,6 +5,7 @@ changes the critic and says what it was fitted on)."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -88,3 +89,21 @@ def test_short_refit_of_the_shipped_model(tmp_path, target):
     assert meta["drives"] == 3 and meta["rows_fit"] > 0 and report["rows_held_out"] > 0
     assert len(meta["td_loss_per_1000"]) == 0  # fewer than 1000 updates: no figure, none made up
     assert math.isfinite(meta["held_out_after"]["q_spread_over_grid_median"])
+
+
+def test_the_shipped_critic_was_refitted_on_training_layouts_and_tuning_drivers_only():
+    """models/gr_drl_td3.pt: the actor of gr_drl_td3_prerefit.pt (bit for bit), its critic refitted
+    on family layouts by drivers that are none of the evaluation instances of the zoo."""
+    import hashlib
+
+    models = Path(paths.default_model()).parent
+    shipped, before = load_policy(models / "gr_drl_td3.pt"), load_policy(models / "gr_drl_td3_prerefit.pt")
+    for k, v in before.actor.state_dict().items():
+        assert torch.equal(v, shipped.actor.state_dict()[k]), k
+    meta = shipped.extra["critic_refit"]
+    assert meta["source_sha256"] == hashlib.sha256((models / "gr_drl_td3_prerefit.pt").read_bytes()).hexdigest()
+    assert meta["training_worlds"] == ["family"]
+    evaluation_instances = {"planner", "dwa", "teleop", "td3:models/gr_drl_td3_seed1.pt"}
+    agents = set(meta["config"]["agents"])
+    assert agents and not agents & evaluation_instances
+    assert all(a == "self" or ":" in a for a in agents)  # every zoo driver with its own parameters

@@ -202,7 +202,7 @@ def test_a_mixture_is_the_action_measure_plus_the_weighted_progress(random_polic
 
 def test_floor_applies_to_the_action_part_only(random_policy):
     stream = [obs(0.1 * k, (0.2 * k, 0.0, 0.0), (0.05, -0.9)) for k in range(6)]
-    cfg = RecognizerConfig(measure="likelihood+progress", score_floor=0.5, sigma=0.05)
+    cfg = RecognizerConfig(measure="likelihood+progress", score_floor=0.5, sigma=0.05, progress_weight=1.0)
     mixed, lik, prog = (Recognizer(random_policy, GOALS, c) for c in
                         (cfg, RecognizerConfig(measure="likelihood", score_floor=0.5, sigma=0.05),
                          RecognizerConfig(measure="progress")))

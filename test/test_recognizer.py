@@ -128,7 +128,7 @@ def test_posteriors_finite_and_normalised_even_for_extreme_scores(policy):
             p = rec.update(obs)
             assert np.all(np.isfinite(p)) and abs(p.sum() - 1.0) < 1e-12 and np.all(p >= 0)
     x = np.array([[1e300, -1e300, 0.0], [np.float64(1e308), 1e308, -1e308]])
-    _, post = posteriors_from_scores(x, RecognizerConfig(temperature=1e-3))
+    _, post = posteriors_from_scores(x, RecognizerConfig(measure="likelihood", temperature=1e-3))
     assert np.all(np.isfinite(post)) and np.allclose(post.sum(1), 1.0)
 
 
@@ -218,7 +218,7 @@ def test_score_floor_bounds_what_one_observation_costs_a_goal(policy):
     assert np.all(f >= -5.0) and np.all(f > s)
     assert f[0] == pytest.approx(0.0, abs=0.01) and f[3] == pytest.approx(-5.0, abs=1e-9)
     # online: one wildly wrong action moves the running scores by at most ~F apart
-    cfg = RecognizerConfig(temperature=1.0, score_floor=5.0, sigma=0.01)
+    cfg = RecognizerConfig(measure="likelihood", temperature=1.0, score_floor=5.0, sigma=0.01)
     rec = Recognizer(policy, GOALS, cfg)
     obs = random_stream(1, seed=8)[0]
     raw = rec.step_scores(obs)
@@ -228,9 +228,9 @@ def test_score_floor_bounds_what_one_observation_costs_a_goal(policy):
     np.testing.assert_allclose(rec.last_step_scores, rec.scores)
     assert np.ptp(rec.scores) <= 5.0
     # a new floor restarts the scores (they are sums of floored scores), a new temperature does not
-    rec.configure(RecognizerConfig(temperature=2.0, score_floor=5.0, sigma=0.01))
+    rec.configure(RecognizerConfig(measure="likelihood", temperature=2.0, score_floor=5.0, sigma=0.01))
     assert rec.n_updates == 1
-    rec.configure(RecognizerConfig(temperature=2.0, score_floor=2.0, sigma=0.01))
+    rec.configure(RecognizerConfig(measure="likelihood", temperature=2.0, score_floor=2.0, sigma=0.01))
     assert rec.n_updates == 0
     # raw Q (maxutil) is not a log-density: the floor does not apply to it
     assert RecognizerConfig(measure="maxutil", score_floor=5.0).floor == 0.0

@@ -130,7 +130,7 @@ def test_recogniser_online_and_offline_use_the_same_denoiser(policy):
     prev = np.r_[[[0.0, 0.0]], cmds[:-1]]
     per_mode = {}
     for mode in ("auto", "none"):
-        cfg = RecognizerConfig(scan_denoise=mode)
+        cfg = RecognizerConfig(measure="likelihood", scan_denoise=mode)  # score_batch's default measure
         rec = Recognizer(policy, goals, cfg)
         online = np.array([rec.step_scores(Observation(0.1 * t, tuple(poses[t]), ranges[t], tuple(prev[t]),
                                                        tuple(cmds[t]))) for t in range(T)])

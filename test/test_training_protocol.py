@@ -19,8 +19,9 @@ from sim_bridge.world_family import KINDS, VALIDATION_SEED0, generate_world, val
 REPO = Path(__file__).resolve().parents[1]
 MODELS = REPO / "models"
 #: checkpoints shipped before the protocol, kept for the evaluations that use them as an
-#: observed agent; never the recogniser's model (see models/README.md)
-LEGACY = {"gr_drl_td3_seed1.pt"}
+#: observed agent, or (``_prerefit``) to reproduce what was recorded and measured with the
+#: recogniser's model before its critic refit; never the recogniser's model (see models/README.md)
+LEGACY = {"gr_drl_td3_seed1.pt", "gr_drl_td3_prerefit.pt"}
 
 
 def _eval_goal_sets() -> dict[str, set[tuple[float, float]]]:

@@ -64,12 +64,16 @@ class RecognizerConfig:
     """How observations are scored and turned into posteriors.
 
     Attributes:
-        measure: ``likelihood`` (default), ``advantage``, ``maxutil`` (the paper's),
-            ``boltzmann``, ``progress``, ``progress_facing`` or a mixture ``A+B``
+        measure: ``boltzmann+progress_facing`` (default: the critic's Boltzmann action model
+            plus its value progress), ``likelihood``, ``advantage``, ``maxutil`` (the paper's),
+            ``boltzmann``, ``progress``, ``progress_facing`` or another mixture ``A+B``
             (:data:`MEASURES`); see the module docstring.
         temperature: Boltzmann temperature of the posterior, > 0, in units of the measure;
-            it changes no argmax, only how sure the posterior is. The default is the value
-            the evaluator fitted for the default measure (docs/results.md says on what).
+            it changes no argmax, only how sure the posterior is. The defaults of temperature,
+            ``beta`` and ``progress_weight`` are the values fitted once for the default measure
+            and the shipped critic, on pooled tuning drivers in training-family layouts
+            (``measures_study --tune-agent ...``, docs/critic_study.md); never on an evaluation
+            map or agent.
         prior: None (uniform) or one positive weight per goal (normalised here).
         forgetting: in [0, 1): fraction of the running score forgotten at each update
             (0 = the paper's plain sum; > 0 lets the estimate follow a goal change).
@@ -89,8 +93,8 @@ class RecognizerConfig:
         progress_weight: >= 0, weight of the progress part of a mixture ``A+B``.
     """
 
-    measure: str = "likelihood"
-    temperature: float = 10.0
+    measure: str = "boltzmann+progress_facing"
+    temperature: float = 100.0
     prior: Optional[tuple] = None
     forgetting: float = 0.0
     sigma: float = 0.3
@@ -102,7 +106,7 @@ class RecognizerConfig:
     score_floor: float = 0.0
     beta: float = 1.0
     action_grid: int = 11
-    progress_weight: float = 1.0
+    progress_weight: float = 30.0
 
     def __post_init__(self):
         measure_parts(self.measure)  # validates the name

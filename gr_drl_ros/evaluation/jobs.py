@@ -29,7 +29,8 @@ from gr_drl_ros.evaluation.tuning import T_GRID, GridLoss, fraction_indices, gri
 if TYPE_CHECKING:
     from gr_drl_ros.core.baselines import CostConfig
 
-GRDRL_MEASURES = ("maxutil", "advantage", "likelihood")
+#: the GR_DRL measures the sweep runs: the paper's, two actor-based ones and the default
+GRDRL_MEASURES = ("maxutil", "advantage", "likelihood", "boltzmann+progress_facing")
 #: cost-based baselines and their planner: "cost" on Masters and Sardina's 8-connected grid,
 #: "cost_fmm" on the fast-marching (direction-free) distance
 COST_PLANNERS = {"cost": "dijkstra8", "cost_fmm": "fmm"}

@@ -75,7 +75,6 @@ def test_only_training_layouts_are_driven():
 
 @pytest.mark.parametrize("target", ["actor", "expectile"])
 def test_short_refit_of_the_shipped_model(tmp_path, target):
-    torch.set_num_threads(1)
     out = tmp_path / "refit.pt"
     cfg = RefitConfig(episodes=3, updates=300, batch=64, agents=("planner", "self"), holdout=0.34, target=target)
     report = refit(str(paths.default_model()), str(out), cfg)

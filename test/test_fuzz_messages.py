@@ -25,6 +25,7 @@ import math
 from typing import Optional
 
 import numpy as np
+import torch
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -73,6 +74,9 @@ class NodePath:
     def __init__(self, action_source: str = "cmd_vel", node_checks: bool = True):
         """``node_checks`` False: without the node's checks on the message before conversion,
         to test the bookkeeper's own rules behind them."""
+        # posteriors are compared exactly, and torch's float sums depend on its thread count
+        # (the critic's wide batches split differently): every path, the baseline's too, on one
+        torch.set_num_threads(1)
         self.action_source = action_source
         self.node_checks = node_checks
         self.posts: list[tuple[int, np.ndarray]] = []

@@ -108,8 +108,11 @@ def build_states(sectors: np.ndarray, pose: np.ndarray, prev_cmd: np.ndarray, go
         np.clip(dist / spec.dist_scale, 0.0, 1.0)[..., None],
         np.cos(bearing)[..., None],
         np.sin(bearing)[..., None],
-        np.broadcast_to((prev_cmd[..., 0:1] / spec.v_max)[..., None, :], (*lead, G, 1)),
-        np.broadcast_to((prev_cmd[..., 1:2] / spec.omega_max)[..., None, :], (*lead, G, 1)),
+        # clipped to the robot's limits, as every training state is: an odometry twist beyond
+        # them (noise, reverse, a corrupt 1e308) would otherwise put inf into the networks
+        np.broadcast_to((np.clip(prev_cmd[..., 0:1], 0.0, spec.v_max) / spec.v_max)[..., None, :], (*lead, G, 1)),
+        np.broadcast_to((np.clip(prev_cmd[..., 1:2], -spec.omega_max, spec.omega_max) / spec.omega_max)[..., None, :],
+                        (*lead, G, 1)),
     ]
     return np.concatenate(parts, -1).astype(np.float32)
 

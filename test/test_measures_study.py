@@ -17,3 +17,30 @@ def test_the_default_tuning_layouts_build(dynamic):
         assert len(w.goals) == 5 and w.start_region is not None
         assert (w.moving.count == 3) == dynamic
         assert not w.name.startswith(("test_map", "eval_")) and w.name not in evaluation_maps()
+
+
+def test_the_default_beats_the_cost_baseline_on_planner_drives(tmp_path):
+    """A regression guard, not the benchmark: the node's default measure and settings
+    (RecognizerConfig(), map-free) against the fast-marching cost baseline (with the map) on
+    eight seeded planner drives in each of two held-out layouts, by online accuracy (which no
+    temperature changes). The full comparison is docs/critic_study.md, "Round 2"."""
+    import torch
+
+    from gr_drl_ros import paths
+    from gr_drl_ros.core.recognizer import RecognizerConfig
+    from gr_drl_ros.core.td3 import load_policy
+    from gr_drl_ros.evaluation import measures_study as ms
+    from gr_drl_ros.evaluation.agents import ZooAgent
+    from sim_bridge.world_config import load_world
+
+    torch.set_num_threads(1)
+    policy, cfg = load_policy(paths.default_model()), RecognizerConfig()
+    ours, baseline = [], []
+    for name in ("eval_clutter", "eval_rooms"):
+        world = load_world(name)
+        ts = ms.trajectory_sets(ZooAgent("planner", str(policy.path)), None, [world], 8, 0, tmp_path)[0]
+        assert ts.event_counts().get("goal", 0) == 8  # the planner reaches every goal
+        ours.append(ms.summary(ms.running_parts(policy, ts, cfg.measure, cfg.beta), cfg.temperature,
+                               cfg.progress_weight, False)["online_accuracy"])
+        baseline.append(ms.summary(ms.cost_parts(world, ts), 1.0, 1.0, True)["online_accuracy"])
+    assert sum(ours) > sum(baseline), (ours, baseline)

@@ -291,8 +291,11 @@ def test_no_goal_set_yet_then_goals_from_topic(ros, model_path):
     node = start_node(ros, model_path, "goals:=[]", "goal_ids:=[]")
     obs = Observer(ros)
     assert obs.connected(prime=False), node.output()
-    steps = list(stream(6, seed=2))
-    for t, pose, ranges, cmd in steps[:2]:
+    steps = list(stream(8, seed=2))
+    # four steps: under load a best-effort scan can come late or not at all, and a command
+    # waiting for its scan is settled only by the next odometry (a CI run saw two steps give
+    # no observation to warn about)
+    for t, pose, ranges, cmd in steps[:4]:
         lockstep(obs, t, pose, ranges, cmd, expect_estimate=False)
     assert obs.spin_until(lambda: "before any candidate goal set" in node.output(), 10), node.output()
     assert obs.est == []
@@ -300,7 +303,7 @@ def test_no_goal_set_yet_then_goals_from_topic(ros, model_path):
     assert obs.spin_until(lambda: "2 candidate goals from topic" in node.output(), 15), node.output()
     assert obs.prime()
     model = NodeModel(load_policy(model_path), TEST_GOALS[:2], ["P1", "P2"])
-    for t, pose, ranges, cmd in steps[2:]:
+    for t, pose, ranges, cmd in steps[4:]:
         post = model.step(t, pose, ranges, cmd)
         check(lockstep(obs, t, pose, ranges, cmd), post, ["P1", "P2"], t)
 

@@ -34,17 +34,15 @@ from importlib import import_module
 from typing import Optional
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from gr_drl_ros.bags import io as bag_io
 
 from gr_drl_ros.nodes import qos
 from gr_drl_ros.nodes.params import (Flags, ParameterError, ParamSpec, check, declare, exit_code_for,
                                      rclpy_specs)
-from gr_drl_ros.nodes.process import stop_flag_on_signals
+from gr_drl_ros.nodes.process import run_flagged_node, stop_flag_on_signals
 
 #: What the demo graph publishes (design section 1): recorded when no topic is named.
 DEFAULT_TOPICS = (qos.ODOM, qos.SCAN, qos.CMD_VEL, qos.CLOCK, qos.TRUE_GOAL, qos.TRUE_GOAL_NAME, qos.CANDIDATE_GOALS,
@@ -286,30 +284,15 @@ def main(argv: Optional[list[str]] = None) -> int:
         defaults = parse_args(cli)
     except ParameterError as e:
         return exit_code_for("record_bag", e)
-    try:
-        rclpy.init(args=["record_bag", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as e:  # malformed --ros-args (rclpy raises its RCLError)
-        return exit_code_for("record_bag", f"bad --ros-args: {str(e).split(', at ')[0]}")
-    node = None
-    try:
-        if stop["sig"] is not None:
-            return 0
-        node = BagRecorder(defaults)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+
+    def record(node, executor) -> None:
         while stop["sig"] is None and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
         drain(executor, node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, OSError) as e:  # ParameterError is a ValueError; FileExistsError an OSError
-        return exit_code_for("record_bag", e)
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+
+    # ParameterError is a ValueError; FileExistsError an OSError
+    return run_flagged_node("record_bag", ros_args, stop, lambda: BagRecorder(defaults), record,
+                            refused=(ValueError, OSError), cleanup=lambda node: node.close())
 
 
 if __name__ == "__main__":

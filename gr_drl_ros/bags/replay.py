@@ -30,16 +30,14 @@ from dataclasses import dataclass
 from typing import Optional
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from gr_drl_ros.bags import io as bag_io
 
 from gr_drl_ros.nodes import qos
 from gr_drl_ros.nodes.params import ParameterError, ParamSpec, check, exit_code_for
-from gr_drl_ros.nodes.process import stop_flag_on_signals
+from gr_drl_ros.nodes.process import run_flagged_node, stop_flag_on_signals
 from gr_drl_ros.bags.record import message_class, split_ros_args
 
 CLOCK_TOPIC = qos.CLOCK
@@ -231,17 +229,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         return exit_code_for("replay_bag", e)
     for p in bag.problems:
         print(f"replay_bag: warning: {p}", file=sys.stderr)
-    if stop["sig"] is not None:
-        return 0
-    try:
-        rclpy.init(args=["replay_bag", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as e:  # malformed --ros-args (rclpy raises its RCLError)
-        return exit_code_for("replay_bag", f"bad --ros-args: {str(e).split(', at ')[0]}")
-    node = None
-    try:
-        node = BagPlayer(cfg, bag)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+
+    def replay(node, executor) -> None:
         deadline = time.monotonic() + cfg.wait_timeout
         for topic in cfg.wait_for:
             while node.count_subscribers(topic) == 0 and stop["sig"] is None:
@@ -258,13 +247,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         until = time.monotonic() + 0.5
         while time.monotonic() < until and stop["sig"] is None:
             executor.spin_once(timeout_sec=0.05)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+
+    return run_flagged_node("replay_bag", ros_args, stop, lambda: BagPlayer(cfg, bag), replay)
 
 
 if __name__ == "__main__":

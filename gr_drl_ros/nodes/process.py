@@ -229,3 +229,50 @@ def run_node(make, refused: tuple, report=None, args=None, leave_fast: bool = Fa
     if leave_fast and args is None:
         exit_now(0)
     return 0
+
+
+def run_flagged_node(prog: str, ros_args: list, stop: dict, make, body, refused: tuple = (), cleanup=None) -> int:
+    """The ``main()`` of the nodes that run a job of their own until a stop flag (``record_bag``,
+    ``replay_bag``): init with rclpy's signal handlers off (the flag of
+    :func:`stop_flag_on_signals` takes SIGINT and SIGTERM), build, run ``body``, tear down.
+
+    Args:
+        prog: the program's name, for refusals (``PROG: MESSAGE``, exit code 2).
+        ros_args: the ``--ros-args ...`` part of the command line.
+        stop: the flag of :func:`stop_flag_on_signals`; set before the node exists: exit 0.
+        make: builds the node; a refused input raises one of ``refused``.
+        body: ``body(node, executor)``, the job: it returns when the flag is set or the job is done.
+        cleanup: ``cleanup(node)`` before the node is destroyed (closes what it holds).
+
+    Returns:
+        0 after the job or a stop, 2 on a malformed ``--ros-args`` or a refusal.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from gr_drl_ros.nodes.params import exit_code_for
+
+    try:
+        rclpy.init(args=[prog, *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as e:  # malformed --ros-args (rclpy raises its RCLError)
+        return exit_code_for(prog, f"bad --ros-args: {str(e).split(', at ')[0]}")
+    node = None
+    try:
+        if stop["sig"] is not None:
+            return 0
+        node = make()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        body(node, executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except refused as e:
+        return exit_code_for(prog, e)
+    finally:
+        if node is not None:
+            if cleanup is not None:
+                cleanup(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -328,3 +328,17 @@ def test_advantage_and_likelihood_rank_the_true_goal_first_on_the_test_map(shipp
         for obs in stream:
             post = rec.update(obs)
         assert int(np.argmax(post)) == gi, (measure, cfg.goals[gi].name, post.round(3).tolist())
+
+
+def test_the_previous_command_enters_the_state_within_the_robot_limits():
+    """prev_cmd beyond the limits (reverse, an odometry twist over v_max, a corrupt 1e308) is
+    clipped as every training state is; a 1e308 twist used to put inf into the networks."""
+    from gr_drl_ros.core.state import StateSpec, build_states
+
+    spec = StateSpec()
+    prev = np.array([[-0.2, 0.5], [2 * spec.v_max, -3 * spec.omega_max], [1e308, 1e308], [0.25, 0.5]])
+    s = build_states(np.ones((4, spec.sectors)), np.zeros((4, 3)), prev, np.array([[1.0, 0.0]]), spec)
+    v, w = s[:, 0, -2], s[:, 0, -1]
+    np.testing.assert_allclose(v, [0.0, 1.0, 1.0, 0.25 / spec.v_max])
+    np.testing.assert_allclose(w, [0.5 / spec.omega_max, -1.0, 1.0, 0.5 / spec.omega_max])
+    assert np.all(np.isfinite(s))

@@ -59,9 +59,10 @@ SPECS = (
               doc="scoring measure (`maxutil` = the paper's; `likelihood` = the observed action's log-density under "
               "the actor; docs/recognizer.md has the others)"),
     ParamSpec("temperature", _R.temperature, "Boltzmann temperature of the posterior (units of the measure)",
-              lo=1e-6, hi=1e6, doc="Boltzmann temperature of the posterior (units of the measure; 10 is calibrated "
-              "for `likelihood` on the shipped policy's drives, about 630 for `maxutil`, 2.5 for `advantage`; fit it "
-              "to another robot with `evaluate calibrate`)"),
+              lo=1e-6, hi=1e6, doc="Boltzmann temperature of the posterior (units of the measure; 100 is fitted once "
+              "for the default measure on tuning drivers in training layouts, where the same fit gave 316 for "
+              "`likelihood` and `maxutil` and 100 for `advantage`, docs/critic_study.md; 10 suits `likelihood` on "
+              "the shipped policy's own drives; fit it to another robot with `evaluate calibrate`)"),
     # an empty default (not an unset parameter: an unset one makes rclpy's get_parameters
     # service, and so `ros2 param dump`, answer nothing at all); rclpy types an empty list as a
     # byte array, so the type is dynamic and the node checks what it reads

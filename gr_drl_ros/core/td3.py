@@ -115,6 +115,15 @@ class ReplayBuffer:
         return tuple(torch.from_numpy(x[idx]) for x in (self.s, self.a, self.r, self.s2, self.not_done))
 
 
+@torch.no_grad()
+def smoothed_target(actor: nn.Module, critic: nn.Module, r: torch.Tensor, s2: torch.Tensor, not_done: torch.Tensor,
+                    gamma: float, policy_noise: float, noise_clip: float, gen: torch.Generator) -> torch.Tensor:
+    """TD3's target: r + gamma min(Q1', Q2')(s', actor(s') + clipped noise), zero past a terminal."""
+    a2 = actor(s2)
+    noise = (torch.randn(a2.shape, generator=gen) * policy_noise).clamp(-noise_clip, noise_clip)
+    return r + not_done * gamma * torch.minimum(*critic(s2, (a2 + noise).clamp(-1.0, 1.0)))
+
+
 class TD3:
     """The agent: actor, twin critic, their targets and optimisers."""
 
@@ -159,10 +168,8 @@ class TD3:
         c = self.cfg
         s, a, r, s2, not_done = batch
         with torch.no_grad():
-            noise = (torch.randn(a.shape, generator=self._gen) * c.policy_noise).clamp(-c.noise_clip, c.noise_clip)
-            a2 = (self.actor_target(s2) + noise).clamp(-1.0, 1.0)
-            tq1, tq2 = self.critic_target(s2, a2)
-            target = r + not_done * c.gamma * torch.minimum(tq1, tq2)
+            target = smoothed_target(self.actor_target, self.critic_target, r, s2, not_done, c.gamma,
+                                     c.policy_noise, c.noise_clip, self._gen)
         q1, q2 = self.critic(s, a)
         critic_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)
         self.critic_opt.zero_grad(set_to_none=True)

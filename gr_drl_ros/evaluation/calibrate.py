@@ -30,7 +30,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from gr_drl_ros.evaluation import tuning
-from gr_drl_ros.evaluation.tuning import T_GRID, WIDE_T_GRID, GridLoss, fraction_indices, grid_losses
+from gr_drl_ros.evaluation.tuning import GridLoss, fraction_indices, grid_losses, temperature_grid
 
 #: log loss (nats per point) above the lowest that a larger temperature may cost
 DEFAULT_TOLERANCE = 0.01
@@ -184,7 +184,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     except (bag_io.BagError, ValueError, ModelLoadError, FileNotFoundError) as e:
         print(f"evaluate calibrate: {e}", file=sys.stderr)
         return 2
-    fit = fit_to_points(points, T_GRID.get(args.measure, WIDE_T_GRID), tolerance=args.tolerance)
+    fit = fit_to_points(points, temperature_grid(args.measure), tolerance=args.tolerance)
     if args.json:
         print(json.dumps({"measure": args.measure, "sigma": args.sigma, "score_floor": config.floor,
                           "bags": per_bag, **fit}))

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, NamedTuple, Optional
 import numpy as np
 
 from gr_drl_ros.evaluation.conditions import Condition, filter_seed
-from gr_drl_ros.evaluation.tuning import T_GRID, GridLoss, fraction_indices, grid_losses
+from gr_drl_ros.evaluation.tuning import GridLoss, fraction_indices, grid_losses, temperature_grid
 
 if TYPE_CHECKING:
     from gr_drl_ros.core.baselines import CostConfig
@@ -218,7 +218,7 @@ def run_tuning_job(job: TuningJob) -> dict:
     trajectories = _trajectories(job.setup)
     n_goals = trajectories.goals.shape[0]
     uniform = np.full(n_goals, -math.log(n_goals))
-    totals = {r: GridLoss.zeros(len(T_GRID[r])) for r in job.recognizers}
+    totals = {r: GridLoss.zeros(len(temperature_grid(r))) for r in job.recognizers}
     for i in range(len(trajectories)):
         res = trial_posteriors(job.setup, i, job.condition, job.condition_index, job.recognizers)
         t_all, duration = trajectories.trial(i)["t"], trajectories.duration(i)
@@ -233,7 +233,7 @@ def run_tuning_job(job: TuningJob) -> dict:
             else:
                 running = res.running[r][at_step]
                 posterior_at = lambda T, running=running: softmax_posterior(running, T, uniform)  # noqa: E731
-            totals[r] = totals[r] + grid_losses(T_GRID[r], posterior_at, int(trajectories.true_goal[i]))
+            totals[r] = totals[r] + grid_losses(temperature_grid(r), posterior_at, int(trajectories.true_goal[i]))
     return totals
 
 

@@ -32,7 +32,7 @@ import numpy as np
 from gr_drl_ros.evaluation.conditions import Condition, parse_goals, standard_conditions
 from gr_drl_ros.evaluation.jobs import (COST_PLANNERS, GRDRL_MEASURES, RECOGNIZERS, ConditionJob, TuningJob,
                                         WorldSetup, clear_worker_cache, run_condition_job, run_tuning_job)
-from gr_drl_ros.evaluation.tuning import T_GRID, TUNE_CONDITIONS, TUNE_SEED0, GridLoss, fit_temperature
+from gr_drl_ros.evaluation.tuning import TUNE_CONDITIONS, TUNE_SEED0, GridLoss, fit_temperature, temperature_grid
 
 DEFAULT_WORLDS = ("test_map", "test_map_dynamic")
 
@@ -276,7 +276,7 @@ def tune_temperatures(pool, setups: Sequence[WorldSetup], recognizers: Sequence[
     # tuning conditions take filter seeds of their own (offset 1000), unlike any of the sweep's
     jobs = [TuningJob(s, standard[name][1], 1000 + standard[name][0], tuple(recognizers))
             for s in setups for name in TUNE_CONDITIONS]
-    totals = {r: GridLoss.zeros(len(T_GRID[r])) for r in recognizers}
+    totals = {r: GridLoss.zeros(len(temperature_grid(r))) for r in recognizers}
     # summed in job order, not in the order the workers finish: a float sum depends on its order
     for result in (pool.imap(run_tuning_job, jobs) if pool is not None else map(run_tuning_job, jobs)):
         for r in recognizers:
@@ -285,7 +285,7 @@ def tune_temperatures(pool, setups: Sequence[WorldSetup], recognizers: Sequence[
             progress(1)
     out = {}
     for r in recognizers:
-        fit = fit_temperature(T_GRID[r], totals[r].mean_log_loss())
+        fit = fit_temperature(temperature_grid(r), totals[r].mean_log_loss())
         out[r] = {"temperature": fit.temperature, "log_loss_online": fit.log_loss,
                   "grid": [[T, loss] for T, loss in zip(fit.grid, fit.losses)]}
     return out

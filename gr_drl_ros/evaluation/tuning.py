@@ -35,6 +35,11 @@ T_GRID = {"maxutil": np.logspace(-2, 6, 41), "advantage": np.logspace(-3, 6, 46)
           "cost_fmm": np.logspace(-2, 2, 33), "boltzmann+progress_facing": np.logspace(-1, 4, 31)}
 #: the grid of a measure without its own (every measure the node takes can be calibrated)
 WIDE_T_GRID = np.logspace(-3, 6, 46)
+
+
+def temperature_grid(recognizer: str) -> np.ndarray:
+    """The temperatures a recogniser's fit tries: its own grid, else :data:`WIDE_T_GRID`."""
+    return T_GRID.get(recognizer, WIDE_T_GRID)
 #: the sweep's tuning trials use seeds from here on (its trials use --seed .. --seed + trials - 1)
 TUNE_SEED0 = 500_000
 #: conditions whose tuning trials fit the sweep's temperatures, mixed like the standard sweep (2 of

@@ -140,7 +140,7 @@ def drive_episode(model: str, agent_spec: str, layout_seed: int, episode_seed: i
         start = world.pose
         goals = [(goal.x, goal.y)]
         for _ in range(cfg.random_goals):
-            _, g = env._draw_start_goal(start)  # the training episodes' goal distribution
+            _, g = env.draw_start_goal(start)  # the training episodes' goal distribution
             goals.append((g.x, g.y))
         driver = ZooAgent(agent_spec, model).drive(world, goal, episode_seed)
         noisy = rng.random() < cfg.noisy_fraction
@@ -287,7 +287,7 @@ def fit_critic(policy, data: Transitions, cfg: RefitConfig, gamma: float, progre
     import torch
     import torch.nn.functional as F
 
-    from gr_drl_ros.core.td3 import polyak_update
+    from gr_drl_ros.core.td3 import polyak_update, smoothed_target
 
     gen = torch.Generator().manual_seed(cfg.seed)
     torch.manual_seed(cfg.seed)
@@ -310,10 +310,8 @@ def fit_critic(policy, data: Transitions, cfg: RefitConfig, gamma: float, progre
         sb, ab, nb = s[idx], a[idx], s2[idx]
         if value is None:
             with torch.no_grad():
-                noise = (torch.randn((cfg.batch, 2), generator=gen) * cfg.policy_noise).clamp(-cfg.noise_clip,
-                                                                                              cfg.noise_clip)
-                a2 = (policy.actor(nb) + noise).clamp(-1.0, 1.0)
-                y = r[idx] + nd[idx] * gamma * torch.minimum(*target(nb, a2))
+                y = smoothed_target(policy.actor, target, r[idx], nb, nd[idx], gamma, cfg.policy_noise,
+                                    cfg.noise_clip, gen)
         else:
             with torch.no_grad():
                 q_data = torch.minimum(*target(sb, ab))

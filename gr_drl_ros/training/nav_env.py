@@ -147,14 +147,14 @@ class NavEnv(gymnasium.Env):
         if moving_count is None and self.random_moving:
             moving_count = int(w.rng.integers(0, self.cfg.moving.count + 1))
         if goal is None and not self.cfg.goals and self.cfg.random_obstacles.count_max == 0:
-            start, goal = self._draw_start_goal(start)
+            start, goal = self.draw_start_goal(start)
         w.reset(start=start, goal=goal, moving_count=moving_count)
         self._scan = w.scan()
         self._dist = w.goal_distance()
         self.stats = EpisodeStats(path=[w.pose])
         return self.observe(), {"goal": w.goal, "pose": w.pose}
 
-    def _draw_start_goal(self, start) -> tuple[tuple[float, float, float], Goal]:
+    def draw_start_goal(self, start=None) -> tuple[tuple[float, float, float], Goal]:
         """A free start and a random goal at the world's goal distance, near a wall in a
         fraction ``near_wall_goals`` of episodes (drawn before the moving obstacles exist)."""
         w, cfg = self.world, self.cfg

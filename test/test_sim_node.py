@@ -249,6 +249,8 @@ def test_params_file_and_overrides_take_effect_in_a_namespace(ros):
         assert f"start ({want.pose[0]:.2f}, {want.pose[1]:.2f}, {want.pose[2]:.2f})" in proc.output()
         want.close()
         # real_time_factor 0: as fast as possible, sim time runs ahead of the wall clock
+        # (/clock is its own topic: under load its subscription can match after odometry's)
+        assert probe.spin_until(lambda: probe.clock, 20.0), "no /clock message"
         t0, s0 = time.monotonic(), max(probe.clock)
         probe.spin_until(lambda: False, 3.0)
         assert max(probe.clock) - s0 > 1.2 * (time.monotonic() - t0)
@@ -341,7 +343,9 @@ def test_tf_chain_exact_stamps_and_stamped_commands_in_a_namespace(ros):
         assert all(0 <= s.nanosec < 1_000_000_000 for s in stamps)
         off_grid = [(s.sec, s.nanosec) for s in stamps if s.nanosec % 100_000_000]
         assert not off_grid, f"stamps off the 0.1 s grid: {off_grid[:5]}"
-        scan_ns = {stamp_to_ns(s.header.stamp) for s in probe.scan}
+        # (scan and odom subscriptions match separately, so scans from before the first odometry
+        # received are not compared)
+        scan_ns = {stamp_to_ns(s.header.stamp) for s in probe.scan} - set(range(0, min(odom_by_ns), 100_000_000))
         assert scan_ns <= set(odom_by_ns) | {max(odom_by_ns) + 100_000_000}, "a scan stamp no odometry has"
         assert proc.stop() == 0
         assert "Traceback" not in proc.log_path.read_text(errors="replace")

@@ -18,6 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from gr_drl_ros.bags import io as bag_io
+from gr_drl_ros.bags.table import PAD, Spans, gather as _gather
 
 NS_PER_S = 1_000_000_000
 
@@ -26,26 +27,29 @@ def _align(r, n: int):
     return (r + n - 1) // n * n
 
 
-def _gather(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
-    """(N, width) bytes at ``starts`` of a flat uint8 buffer."""
-    return buf[starts[:, None] + np.arange(width)[None, :]]
-
-
 def _u32(buf: np.ndarray, starts: np.ndarray) -> np.ndarray:
     return _gather(buf, starts, 4).view("<u4")[:, 0].astype(np.int64)
 
 
 class _Joined:
-    """Little-endian messages concatenated into one buffer; ``rows`` are their indices in
-    the input, ``base`` their offsets, ``size`` their lengths."""
+    """The little-endian messages of at least ``min_len`` bytes in one buffer; ``rows`` are
+    their indices in the input, ``base`` their offsets, ``size`` their lengths. ``datas``: CDR
+    bytes, or :class:`gr_drl_ros.bags.table.Spans` (read in place; its buffer ends in
+    :data:`PAD` bytes)."""
 
-    def __init__(self, datas: Sequence[bytes], min_len: int):
+    def __init__(self, datas, min_len: int):
+        if isinstance(datas, Spans):
+            size, start, buf = datas.size, datas.start, datas.buf
+            ok = size >= min_len
+            ok[ok] = buf[start[ok] + 1] == 0x01
+            self.rows = np.flatnonzero(ok)
+            self.buf, self.base, self.size = buf, start[ok], size[ok]
+            return
         ok = [i for i, d in enumerate(datas) if len(d) >= min_len and d[1] == 0x01]
         self.rows = np.asarray(ok, dtype=np.int64)
         self.size = np.array([len(datas[i]) for i in ok], dtype=np.int64)
         joined = b"".join(datas[i] for i in ok)
-        # zero padding so that a gather past a short message's end stays inside the buffer
-        self.buf = np.frombuffer(joined + bytes(64), np.uint8)
+        self.buf = np.frombuffer(joined + bytes(PAD), np.uint8)
         self.base = np.concatenate([[0], np.cumsum(self.size)[:-1]]).astype(np.int64) if ok else np.zeros(0, np.int64)
 
     def stamps(self) -> np.ndarray:
@@ -64,20 +68,22 @@ def _stamp_of(m) -> int:
     return int(m.header.stamp.sec) * NS_PER_S + int(m.header.stamp.nanosec)
 
 
-def decode_twists(datas: Sequence[bytes]) -> np.ndarray:
+def decode_twists(datas: Sequence[bytes] | Spans) -> np.ndarray:
     """geometry_msgs/Twist -> (N, 2) (linear.x, angular.z)."""
     out = np.empty((len(datas), 2))
     j = _Joined(datas, 52)
     if len(j.rows):
         vals = _gather(j.buf, j.base + 4, 48).copy().view("<f8")
         out[j.rows, 0], out[j.rows, 1] = vals[:, 0], vals[:, 5]
-    for i in sorted(set(range(len(datas))) - set(j.rows.tolist())):
+    fast = np.zeros(len(datas), bool)
+    fast[j.rows] = True
+    for i in np.flatnonzero(~fast).tolist():
         m = bag_io.deserialize(datas[i], "geometry_msgs/msg/Twist")
         out[i] = (m.linear.x, m.angular.z)
     return out
 
 
-def decode_twist_stampeds(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray]:
+def decode_twist_stampeds(datas: Sequence[bytes] | Spans) -> tuple[np.ndarray, np.ndarray]:
     """geometry_msgs/TwistStamped -> (stamps (N,) integer ns, (N, 2) (linear.x, angular.z))."""
     n = len(datas)
     t, out = np.empty(n, dtype=np.int64), np.empty((n, 2))
@@ -105,7 +111,7 @@ ODOM_FINITE_FIELDS = ("pose.pose.position.x", "pose.pose.position.y", "pose.pose
 SCAN_FINITE_FIELDS = ("range_min", "range_max")
 
 
-def decode_odoms(datas: Sequence[bytes], with_ok: bool = False):
+def decode_odoms(datas: Sequence[bytes] | Spans, with_ok: bool = False):
     """nav_msgs/Odometry -> (stamps (N,) integer ns, poses (N, 3) x, y, yaw), and with
     ``with_ok`` (N,) whether every field of :data:`ODOM_FINITE_FIELDS` is finite."""
     n = len(datas)
@@ -144,39 +150,69 @@ def _no_return(r: np.ndarray, rmin, rmax) -> np.ndarray:
     return np.where(~np.isfinite(r) | (r < rmin) | (r > rmax), np.inf, r)
 
 
-def decode_scans(datas: Sequence[bytes], with_ok: bool = False):
-    """sensor_msgs/LaserScan -> (stamps (N,) integer ns, ranges per scan as float64, readings
-    outside [range_min, range_max] or non-finite as inf), and with ``with_ok`` (N,) whether
-    ``range_min`` and ``range_max`` are finite."""
+def _f32_rows(buf: np.ndarray, starts: np.ndarray, count: int) -> np.ndarray:
+    """(N, count) little-endian float32 at byte offsets ``starts`` of a uint8 buffer: gathered
+    as floats from the 4-byte view each offset's alignment allows (a quarter of the indices
+    of a byte gather), in blocks that stay in the cache."""
+    out = np.empty((len(starts), count), np.float32)
+    cols = np.arange(count)
+    for a in range(4):
+        rows = np.flatnonzero(starts % 4 == a)
+        if not len(rows):
+            continue
+        view = buf[a:a + (len(buf) - a) // 4 * 4].view("<f4")
+        first = (starts[rows] - a) // 4
+        for k in range(0, len(rows), 4096):
+            out[rows[k:k + 4096]] = view[first[k:k + 4096, None] + cols]
+    return out
+
+
+def decode_scans(datas, with_ok: bool = False):
+    """sensor_msgs/LaserScan -> (stamps (N,) integer ns, ranges as float64, readings outside
+    [range_min, range_max] or non-finite as inf), and with ``with_ok`` (N,) whether
+    ``range_min`` and ``range_max`` are finite. The ranges are one (N, beams) array when every
+    scan has the same beam count, else a list of (beams,) arrays. ``datas`` as for
+    :class:`_Joined`."""
     n = len(datas)
     t = np.empty(n, dtype=np.int64)
     ok_fields = np.ones(n, bool)
     ranges: list = [None] * n
     j = _Joined(datas, 20)
+    fast = np.zeros(n, bool)
+    counts = np.zeros(0, np.int64)
     if len(j.rows):
         off = j.after_string(np.full(len(j.rows), 8), 4)  # angle_min
         ok = 4 + off + 32 <= j.size
         off = np.where(ok, off, 0)
         count = _u32(j.buf, j.base + 4 + off + 28)
         ok &= 4 + off + 32 + 4 * count <= j.size
-        stamps = j.stamps()
-        for o, c in {(int(a), int(b)) for a, b in zip(off[ok], count[ok])}:
-            sel = np.flatnonzero(ok & (off == o) & (count == c))
-            base = j.base[sel] + 4 + o
-            hdr = _gather(j.buf, base, 28).copy().view("<f4").astype(np.float64)
-            r = _gather(j.buf, base + 32, 4 * c).copy().view("<f4").astype(np.float64)
-            r = _no_return(r, hdr[:, 5:6], hdr[:, 6:7])
-            rows = j.rows[sel]
-            t[rows] = stamps[sel]
-            ok_fields[rows] = np.isfinite(hdr[:, 5]) & np.isfinite(hdr[:, 6])
-            for k, i in enumerate(rows.tolist()):
+        base = (j.base + 4 + off)[ok]
+        rows = j.rows[ok]
+        hdr = _gather(j.buf, base, 28).view("<f4").astype(np.float64)
+        t[rows] = j.stamps()[ok]
+        ok_fields[rows] = np.isfinite(hdr[:, 5]) & np.isfinite(hdr[:, 6])
+        fast[rows] = True
+        counts = np.unique(count[ok])
+        for c in counts.tolist():
+            sel = np.flatnonzero(count[ok] == c)
+            r = _f32_rows(j.buf, base[sel] + 32, c)
+            # comparing float32 readings with float32 limits is exact, so the test is the
+            # same as in float64, on half the bytes
+            rmin, rmax = hdr[sel, 5:6].astype(np.float32), hdr[sel, 6:7].astype(np.float32)
+            bad = ~np.isfinite(r)
+            bad |= r < rmin
+            bad |= r > rmax
+            r[bad] = np.inf
+            r = r.astype(np.float64)
+            if len(counts) == 1 and len(sel) == n:
+                return (t, r, ok_fields) if with_ok else (t, r)
+            for k, i in enumerate(rows[sel].tolist()):
                 ranges[i] = r[k]
-    for i in range(n):
-        if ranges[i] is None:
-            m = bag_io.deserialize(datas[i], "sensor_msgs/msg/LaserScan")
-            ranges[i] = _no_return(np.asarray(m.ranges, dtype=np.float64), m.range_min, m.range_max)
-            t[i] = _stamp_of(m)
-            ok_fields[i] = math.isfinite(m.range_min) and math.isfinite(m.range_max)
+    for i in np.flatnonzero(~fast).tolist():
+        m = bag_io.deserialize(datas[i], "sensor_msgs/msg/LaserScan")
+        ranges[i] = _no_return(np.asarray(m.ranges, dtype=np.float64), m.range_min, m.range_max)
+        t[i] = _stamp_of(m)
+        ok_fields[i] = math.isfinite(m.range_min) and math.isfinite(m.range_max)
     return (t, ranges, ok_fields) if with_ok else (t, ranges)
 
 

@@ -32,6 +32,7 @@ LIBRARY = "gr_drl_ros"  # the writer named in each MCAP header
 
 #: MCAP record opcodes (the reader scans records itself to survive damaged files)
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_MESSAGE_INDEX = 0x07
 OP_DATA_END = 0x0F
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Optional
 
+import numpy as np
 import yaml
 from mcap.data_stream import ReadDataStream
 from mcap.records import Channel as McapChannel
@@ -22,9 +23,10 @@ from mcap.records import Chunk as McapChunk
 from mcap.records import Schema as McapSchema
 from rosbags.interfaces import Qos
 
-from gr_drl_ros.bags.format import (MCAP_MAGIC, OP_CHANNEL, OP_CHUNK, OP_FOOTER, OP_MESSAGE, OP_SCHEMA,
-                                    STORAGE_ID, YAML_LOADER, BagNotFoundError, CorruptBagError, EmptyBagError,
+from gr_drl_ros.bags.format import (MCAP_MAGIC, OP_CHANNEL, OP_CHUNK, OP_FOOTER, OP_MESSAGE,
+                                    OP_MESSAGE_INDEX, OP_SCHEMA, STORAGE_ID, YAML_LOADER, BagNotFoundError, CorruptBagError, EmptyBagError,
                                     MissingTopicsError, qos_from_metadata)
+from gr_drl_ros.bags.table import MessageSink, MessageTable, indexed_chunk, parse_message_index
 from gr_drl_ros.bags.writer import BagWriter
 
 log = logging.getLogger(__name__)
@@ -66,6 +68,9 @@ class Bag:
         problems: one line per problem found (file and what is wrong); empty for a sound bag.
         truncated: some file ended before its footer (a recorder killed before close).
         metadata: metadata.yaml's ``rosbag2_bagfile_information`` (empty when missing).
+        table: every message as arrays (:class:`gr_drl_ros.bags.table.MessageTable`), in
+            receive-time order; ``table.stream`` indexes :attr:`streams`.
+        streams: (topic, type) of each stream of the table.
     """
 
     path: Path
@@ -74,19 +79,37 @@ class Bag:
     problems: list[str]
     truncated: bool
     metadata: dict
-    _messages: list[BagMessage] = field(repr=False, default_factory=list)
+    table: Optional[MessageTable] = field(repr=False, default=None)
+    streams: list[tuple[str, str]] = field(repr=False, default_factory=list)
 
     @property
     def message_count(self) -> int:
-        return len(self._messages)
+        return len(self.table) if self.table is not None else 0
 
     @property
     def start_time(self) -> int:
-        return self._messages[0].timestamp if self._messages else 0
+        return int(self.table.log[0]) if self.message_count else 0
 
     @property
     def end_time(self) -> int:
-        return self._messages[-1].timestamp if self._messages else 0
+        return int(self.table.log[-1]) if self.message_count else 0
+
+    def rows(self, topics: Optional[Iterable[str]] = None, start: Optional[int] = None,
+             stop: Optional[int] = None) -> np.ndarray:
+        """Indices into :attr:`table` of the messages :meth:`messages` gives, in its order."""
+        tab = self.table
+        if tab is None:
+            return np.zeros(0, np.int64)
+        keep = np.ones(len(tab), bool)
+        if topics is not None:
+            names = {normalize_topic(t) for t in topics}
+            wanted = np.array([t in names for t, _ in self.streams], bool)
+            keep &= wanted[tab.stream]
+        if start is not None:
+            keep &= tab.log >= start
+        if stop is not None:
+            keep &= tab.log < stop
+        return np.flatnonzero(keep)
 
     def messages(self, topics: Optional[Iterable[str]] = None, start: Optional[int] = None,
                  stop: Optional[int] = None) -> Iterator[BagMessage]:
@@ -97,15 +120,10 @@ class Bag:
                 ``/<name>``.
             start, stop: keep ``start <= timestamp < stop`` (ns).
         """
-        keep = None if topics is None else {normalize_topic(t) for t in topics}
-        for m in self._messages:
-            if keep is not None and m.topic not in keep:
-                continue
-            if start is not None and m.timestamp < start:
-                continue
-            if stop is not None and m.timestamp >= stop:
-                continue
-            yield m
+        tab = self.table
+        for i in self.rows(topics, start, stop).tolist():
+            topic, msgtype = self.streams[tab.stream[i]]
+            yield BagMessage(topic, msgtype, int(tab.log[i]), int(tab.pub[i]), tab.data(i))
 
     def require(self, topics: Iterable[str]) -> None:
         """Raise :class:`MissingTopicsError` naming every topic of ``topics`` with no message."""
@@ -272,8 +290,11 @@ class _Scan:
         self.problems = problems
         self.schemas: dict[int, str] = {}
         self.channels: dict[int, tuple[str, str, str, dict]] = {}  # id -> topic, type, encoding, metadata
-        self.messages: list[tuple[int, int, int, bytes]] = []  # (log_time, publish_time, channel, data)
+        self.sink = MessageSink()  # the messages, in record order
         self.truncated = False
+        # a chunk read but not yet split into records: (records, byte position, message indexes
+        # or None when one was unreadable); the indexes follow the chunk in the file
+        self._pending: Optional[tuple[bytes, int, Optional[list]]] = None
         self.readable = False
 
     def run(self) -> None:
@@ -298,6 +319,11 @@ class _Scan:
             op = data[pos]
             (length,) = struct.unpack_from("<Q", data, pos + 1)
             body_start, body_end = pos + 9, pos + 9 + length
+            if op == OP_MESSAGE_INDEX and self._pending is not None and body_end <= n:
+                self._index(data[body_start:body_end])
+                pos = body_end
+                continue
+            self._flush_chunk()
             if body_end > n:
                 if op == OP_CHUNK:
                     self._salvage_chunk(data[body_start:])
@@ -313,23 +339,19 @@ class _Scan:
                 self.problems.append(f"{self.path}: damaged record 0x{op:02x} at byte {pos} "
                                      f"({type(e).__name__}: {e}); skipped")
             pos = body_end
+        self._flush_chunk()
         if not footer and not self.truncated:
             self._truncated(pos, n, "no footer")
 
     def _truncated(self, pos: int, n: int, what: str) -> None:
         self.truncated = True
         self.problems.append(f"{self.path}: truncated at byte {pos} of {n} ({what}; the recorder was "
-                             f"probably killed before closing the bag); read the {len(self.messages)} "
+                             f"probably killed before closing the bag); read the {self.sink.count} "
                              "messages before the cut")
 
     def _record(self, op: int, body: bytes, pos: int) -> None:
-        if op == OP_SCHEMA:
-            s = McapSchema.read(ReadDataStream(io.BytesIO(body)))
-            self.schemas[s.id] = s.name
-        elif op == OP_CHANNEL:
-            c = McapChannel.read(ReadDataStream(io.BytesIO(body)))
-            self.channels[c.id] = (c.topic, self.schemas.get(c.schema_id, ""), c.message_encoding,
-                                   dict(c.metadata))
+        if op in (OP_SCHEMA, OP_CHANNEL):
+            self._apply(_definition(op, body))
         elif op == OP_MESSAGE:
             self._message(body)
         elif op == OP_CHUNK:
@@ -348,7 +370,69 @@ class _Scan:
                 raise ValueError(f"chunk size {len(inner)} != recorded {chunk.uncompressed_size}")
             if chunk.uncompressed_crc and zlib.crc32(inner) != chunk.uncompressed_crc:
                 raise ValueError("chunk CRC mismatch (data damaged)")
-            self._records_in(inner)
+            self._pending = (inner, pos, [])
+
+    def _apply(self, rec) -> None:
+        if isinstance(rec, McapSchema):
+            self.schemas[rec.id] = rec.name
+        else:
+            self.channels[rec.id] = (rec.topic, self.schemas.get(rec.schema_id, ""), rec.message_encoding,
+                                     dict(rec.metadata))
+
+    def _index(self, body: bytes) -> None:
+        """A MessageIndex record after the pending chunk (one that does not parse: the chunk's
+        records are walked instead)."""
+        inner, pos, found = self._pending
+        ix = parse_message_index(body)
+        self._pending = (inner, pos, None if found is None or ix is None else found + [ix])
+
+    def _flush_chunk(self) -> None:
+        """Split the pending chunk into its records; an error there names the chunk."""
+        if self._pending is None:
+            return
+        inner, pos, indexes = self._pending
+        self._pending = None
+        try:
+            if not self._indexed(inner, indexes):
+                self._records_in(inner)
+        except Exception as e:  # as for any damaged record: note it, skip it, go on
+            self.problems.append(f"{self.path}: damaged record 0x{OP_CHUNK:02x} at byte {pos} "
+                                 f"({type(e).__name__}: {e}); skipped")
+
+    def _indexed(self, inner: bytes, indexes: Optional[list]) -> bool:
+        """Take a chunk's messages as one block located by its message indexes, when the
+        index and the records between the messages say exactly what walking the records one
+        by one would (else False, nothing changed: the caller walks them)."""
+        found = indexed_chunk(inner, indexes) if indexes else None
+        if found is None:
+            return False
+        block, gaps = found
+        defs = []  # (offset, schema or channel) between the messages, parsed before anything changes
+        for a, b in gaps:
+            p = a
+            while p < b:
+                if p + 9 > b:
+                    return False
+                op, (length,) = inner[p], struct.unpack_from("<Q", inner, p + 1)
+                if p + 9 + length > b or op == OP_MESSAGE:
+                    return False
+                if op in (OP_SCHEMA, OP_CHANNEL):
+                    try:
+                        defs.append((p, _definition(op, inner[p + 9:p + 9 + length])))
+                    except Exception:  # the walk reports it, with the messages before it
+                        return False
+                p += 9 + length
+        defined = {rec.id: p for p, rec in defs if isinstance(rec, McapChannel)}
+        starts = block.start
+        for cid in np.unique(block.channel).tolist():
+            if cid in self.channels:
+                continue
+            if cid not in defined or starts[block.channel == cid].min() < defined[cid]:
+                return False  # a message before its channel: the walk raises there
+        for _, rec in defs:
+            self._apply(rec)
+        self.sink.add_block(block)
+        return True
 
     def _salvage_chunk(self, partial: bytes) -> None:
         """Read the complete records of an uncompressed chunk that was cut off."""
@@ -386,7 +470,14 @@ class _Scan:
         cid, _seq, log_time, pub_time = struct.unpack_from("<HIQQ", body, 0)
         if cid not in self.channels:
             raise ValueError(f"message on unknown channel {cid}")
-        self.messages.append((log_time, pub_time, cid, body[22:]))
+        self.sink.add(log_time, pub_time, cid, body[22:])
+
+
+def _definition(op: int, body: bytes):
+    """A Schema or Channel record's body, parsed."""
+    if op == OP_SCHEMA:
+        return McapSchema.read(ReadDataStream(io.BytesIO(body)))
+    return McapChannel.read(ReadDataStream(io.BytesIO(body)))
 
 
 def open_bag(path: str | os.PathLike) -> Bag:
@@ -411,23 +502,25 @@ def open_bag(path: str | os.PathLike) -> Bag:
                                f"found: {', '.join(sorted(x.name for x in p.iterdir())) or 'nothing'})"
                                + "".join(f"; {pr}" for pr in problems))
     topics: dict[str, TopicInfo] = {}
-    messages: list[BagMessage] = []
+    streams: dict[tuple[str, str], int] = {}
+    per_file = []
     truncated = any_readable = False
     channel_qos: dict[str, Any] = {}
     for f in files:
         scan = _Scan(f, problems)
         scan.run()
         truncated |= scan.truncated
-        any_readable |= scan.readable and bool(scan.channels or scan.messages)
+        any_readable |= scan.readable and bool(scan.channels or scan.sink.count)
         for cid, (topic, msgtype, _enc, meta) in scan.channels.items():
             if topic not in topics:
                 topics[topic] = TopicInfo(topic, msgtype, 0, [])
                 channel_qos[topic] = meta.get("offered_qos_profiles")
-        chan = {cid: (c[0], c[1], topics[c[0]]) for cid, c in scan.channels.items()}
-        for log_time, pub_time, cid, data in scan.messages:
-            topic, msgtype, tinfo = chan[cid]
-            tinfo.count += 1
-            messages.append(BagMessage(topic, msgtype, log_time, pub_time, data))
+        per_file.append((scan.sink.finish(), {cid: streams.setdefault((c[0], c[1]), len(streams))
+                                              for cid, c in scan.channels.items()}))
+    table = MessageTable(per_file)
+    stream_names = list(streams)
+    for (topic, _), n in zip(stream_names, np.bincount(table.stream, minlength=len(stream_names)).tolist()):
+        topics[topic].count += n
     for t in info.get("topics_with_message_count", []) or []:  # entries checked by check_metadata
         md = t["topic_metadata"]
         ti = topics.setdefault(md["name"], TopicInfo(md["name"], md["type"]))
@@ -440,15 +533,14 @@ def open_bag(path: str | os.PathLike) -> Bag:
         raise EmptyBagError(f"bag '{p}' holds no messages: " + "; ".join(problems))
     if not any_readable:
         raise CorruptBagError(f"bag '{p}': no MCAP data could be read: " + "; ".join(problems))
-    messages.sort(key=lambda m: m.timestamp)  # stable: ties keep the recorded order
     for t in topics.values():
         if t.metadata_count is not None and t.metadata_count > t.count and not truncated:
             problems.append(f"topic {t.name}: metadata.yaml lists {t.metadata_count} messages, "
                             f"only {t.count} could be read")
-    bag = Bag(p, files, topics, problems, truncated, info, messages)
+    bag = Bag(p, files, topics, problems, truncated, info, table, stream_names)
     for pr in problems:
         log.warning("%s", pr)
-    if not messages:
+    if not len(table):
         raise EmptyBagError(f"bag '{p}' holds no messages (topics: "
                             f"{', '.join(topics) or 'none'})" + (f"; {'; '.join(problems)}" if problems else ""))
     return bag

@@ -16,6 +16,7 @@ import numpy as np
 from gr_drl_ros.bags import io as bag_io
 from gr_drl_ros.bags.cdr import (decode_joint_state, decode_odoms, decode_pose_array_xy,
                                  decode_scans, decode_twist_stampeds, decode_twists)
+from gr_drl_ros.bags.table import Spans
 from gr_drl_ros.core.bookkeeping import NS_PER_S
 from gr_drl_ros.nodes.topics import (CANDIDATE_GOALS, CMD_VEL, GOAL_ESTIMATE, ODOM, SCAN, TRUE_GOAL,
                                      TRUE_GOAL_NAME)
@@ -83,43 +84,44 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
     names = {rel: _topic(bag, rel, ns) for rel in
              (ODOM, SCAN, CMD_VEL, CANDIDATE_GOALS, TRUE_GOAL, TRUE_GOAL_NAME, GOAL_ESTIMATE)}
     bag.require([names[r] for r in REQUIRED])
-    kind_of = {names[ODOM]: KIND_ODOM, names[SCAN]: KIND_SCAN, names[CMD_VEL]: KIND_CMD}
-    streams: dict[int, list] = {KIND_ODOM: [], KIND_SCAN: [], KIND_CMD: []}
-    kinds, index, cmd_recv, goal_sets, est_msgs = [], [], [], [], []
-    cmd_type = ""
+    tab = bag.table
+    # each stream's event kind (-1: not one of the recogniser's inputs), then the events in
+    # receive order and each one's index among its kind, without a step per message
+    kind_of = {names[ODOM]: KIND_ODOM, names[SCAN]: KIND_SCAN, names[CMD_VEL]: KIND_CMD,
+               names[CANDIDATE_GOALS]: KIND_GOALS}
+    lut = np.array([kind_of.get(topic, -1) for topic, _ in bag.streams], np.int8)
+    rows = np.flatnonzero(lut[tab.stream] >= 0)
+    kinds = lut[tab.stream[rows]]
+    index = np.empty(len(rows), np.int64)
+    of_kind = {}
+    for k in (KIND_ODOM, KIND_SCAN, KIND_CMD, KIND_GOALS):
+        sel = kinds == k
+        index[sel] = np.arange(int(sel.sum()))
+        of_kind[k] = rows[sel]
+    streams = {k: Spans(tab.buf, tab.start[of_kind[k]], tab.end[of_kind[k]]) for k in (KIND_ODOM, KIND_SCAN, KIND_CMD)}
+    cmd_recv = tab.log[of_kind[KIND_CMD]]
+    cmd_type = bag.streams[tab.stream[of_kind[KIND_CMD][-1]]][1] if len(of_kind[KIND_CMD]) else ""
+    goal_sets = [(int(tab.log[i]), decode_pose_array_xy(tab.data(i), bag.streams[tab.stream[i]][1]))
+                 for i in of_kind[KIND_GOALS].tolist()]
     true_goal, true_name = None, ""
-    for m in bag.messages():
-        k = kind_of.get(m.topic)
-        if k is not None:
-            kinds.append(k)
-            index.append(len(streams[k]))
-            streams[k].append(m.data)
-            if k == KIND_CMD:
-                cmd_recv.append(m.timestamp)
-                cmd_type = m.msgtype
-        elif m.topic == names[CANDIDATE_GOALS]:
-            kinds.append(KIND_GOALS)
-            index.append(len(goal_sets))
-            goal_sets.append((m.timestamp, decode_pose_array_xy(m.data, m.msgtype)))
-        elif m.topic == names[TRUE_GOAL]:
-            ps = bag_io.deserialize(m.data, m.msgtype)
-            true_goal = (ps.pose.position.x, ps.pose.position.y)
-        elif m.topic == names[TRUE_GOAL_NAME]:
-            true_name = bag_io.deserialize(m.data, m.msgtype).data
-        elif m.topic == names[GOAL_ESTIMATE]:
-            est_msgs.append(m)
+    for m in bag.messages([names[TRUE_GOAL]]):  # the last one holds
+        ps = bag_io.deserialize(m.data, m.msgtype)
+        true_goal = (ps.pose.position.x, ps.pose.position.y)
+    for m in bag.messages([names[TRUE_GOAL_NAME]]):
+        true_name = bag_io.deserialize(m.data, m.msgtype).data
+    est_msgs = list(bag.messages([names[GOAL_ESTIMATE]]))
     odom_ns, odom_poses, odom_ok = decode_odoms(streams[KIND_ODOM], with_ok=True)
     scan_ns, scans, scan_ok = decode_scans(streams[KIND_SCAN], with_ok=True)
-    if scans and len({len(r) for r in scans}) == 1:
+    if isinstance(scans, list) and scans and len({len(r) for r in scans}) == 1:
         scans = np.stack(scans)  # one beam count (the usual bag): one array, indexed without a loop
     cmd_ns = None
     if cmd_type == "geometry_msgs/msg/TwistStamped":
         cmd_ns, cmds = decode_twist_stampeds(streams[KIND_CMD])
     else:
         cmds = decode_twists(streams[KIND_CMD])
-    return BagData(str(path), np.asarray(kinds, dtype=np.int8), np.asarray(index, dtype=np.int64),
+    return BagData(str(path), kinds, index,
                    odom_ns, odom_poses, scan_ns, scans, cmds.reshape(-1, 2), cmd_ns,
-                   np.asarray(cmd_recv, dtype=np.int64), goal_sets, true_goal, true_name,
+                   cmd_recv.astype(np.int64), goal_sets, true_goal, true_name,
                    decode_estimates(est_msgs), list(bag.problems), odom_ok, scan_ok)
 
 

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import dataclass
 from typing import Callable, Optional, Sequence
 
 import numpy as np
@@ -99,6 +100,27 @@ def topic_goal_ids(goals: np.ndarray, known: Optional[np.ndarray], known_ids: Op
 
 def _noop(*_args) -> None:
     return None
+
+
+# what a skip or restart says, one text for the message-by-message and the bulk paths
+TEXT_WAITING = "cmd_vel before any odometry: waiting for odom before recognising"
+
+
+def _text_cmd(v: float, omega: float) -> str:
+    return f"cmd_vel (linear.x, angular.z) = {(v, omega)} is not finite; skipped"
+
+
+def _text_duplicate(t: int) -> str:
+    return f"a second observation for stamp t={ns_to_s(t):.3f} s; skipped"
+
+
+def _text_order(t: int, last: int) -> str:
+    return (f"out-of-order observation: stamp {ns_to_s(t):.3f} s is older than the last update "
+            f"({ns_to_s(last):.3f} s); skipped")
+
+
+def _text_back(last: int, t: int) -> str:
+    return f"time went back from {ns_to_s(last):.3f} s to {ns_to_s(t):.3f} s (a loop or a restart)"
 
 
 class Bookkeeper:
@@ -178,13 +200,13 @@ class Bookkeeper:
         """One observed command (SI units); ``stamp`` for a stamped command, None for a
         plain ``Twist`` (paired with the latest odometry)."""
         if not (math.isfinite(v) and math.isfinite(omega)):
-            self.on_skip("cmd", f"cmd_vel (linear.x, angular.z) = {(v, omega)} is not finite; skipped")
+            self.on_skip("cmd", _text_cmd(v, omega))
             return
         prev, cmd = self._prev_cmd, (v, omega)
         self._prev_cmd = (min(max(v, 0.0), self._v_max), min(max(omega, -self._w_max), self._w_max))
         if stamp is None:
             if not self._odoms:
-                self.on_skip("waiting", "cmd_vel before any odometry: waiting for odom before recognising")
+                self.on_skip("waiting", TEXT_WAITING)
                 return
             odom = self._odoms[-1]
             scans = self._scans
@@ -313,14 +335,12 @@ class Bookkeeper:
         last = self._last_ns
         if last is not None and t <= last:
             if t == last:
-                self.on_skip("duplicate", f"a second observation for stamp t={ns_to_s(t):.3f} s; skipped")
+                self.on_skip("duplicate", _text_duplicate(t))
                 return
             if last - t <= self._tol:
-                self.on_skip("order", f"out-of-order observation: stamp {ns_to_s(t):.3f} s is older than the "
-                                      f"last update ({ns_to_s(last):.3f} s); skipped")
+                self.on_skip("order", _text_order(t, last))
                 return
-            self._restart_time(f"time went back from {ns_to_s(last):.3f} s to {ns_to_s(t):.3f} s "
-                               "(a loop or a restart)")
+            self._restart_time(_text_back(last, t))
             if self.action_source == "cmd_vel":
                 prev = (0.0, 0.0)
         self._last_ns = t
@@ -348,3 +368,126 @@ def _latest_at(history: deque, t: int) -> Optional[tuple]:
             if s == t:
                 break
     return best
+
+
+# --------------------------------------------------------------------------------------------
+# The same rules over a whole recording at once
+
+
+@dataclass
+class BulkObservations:
+    """What a :class:`Bookkeeper` gives out over a recording, from :func:`bulk_observations`:
+    per observation the position of its command among the events, its stamp, the rows of its
+    odometry and scan, previous command and command, and how many restarts came before it
+    (goal sets and time going back, its own included); ``skips`` (event position, kind, text)."""
+
+    event: np.ndarray
+    stamp: np.ndarray
+    odom: np.ndarray
+    scan: np.ndarray
+    prev: np.ndarray
+    cmd: np.ndarray
+    restarts: np.ndarray
+    skips: list
+
+
+def _latest_row(is_kind: np.ndarray) -> np.ndarray:
+    """Per event, the row (count - 1) of the latest event of a kind at or before it; -1: none."""
+    return np.cumsum(is_kind) - 1
+
+
+def bulk_observations(spec: StateSpec, reorder_tolerance_ns: int, is_odom: np.ndarray, is_scan: np.ndarray,
+                      is_cmd: np.ndarray, restart: np.ndarray, odom_ns: np.ndarray, poses: np.ndarray,
+                      scan_ns: np.ndarray, cmds: np.ndarray) -> Optional[BulkObservations]:
+    """The observations a :class:`Bookkeeper` (``cmd_vel``, unstamped commands) gives out over
+    a recording, without a Python step per message, where no command has to wait.
+
+    Every command then pairs with the latest odometry and the latest scan received before it
+    (their stamps equal: the usual step of a simulator), and only the time rules, the clamped
+    previous command and the restarts remain; those are computed on whole arrays.
+
+    Args:
+        spec, reorder_tolerance_ns: as for :class:`Bookkeeper`.
+        is_odom, is_scan, is_cmd, restart: (E,) per event in receive order, what it is (the
+            odometry and scans that reach the bookkeeper; ``restart``: a goal set that changed).
+        odom_ns, poses, scan_ns: stamps and poses of the odometry and scans given, in order.
+        cmds: (K, 2) the commands, in order.
+    Returns:
+        None when some command would wait for its scan, or an observation is one that the
+        bookkeeper's quick check sends to :meth:`Observation.validate` (bad input): then the
+        recording must go through a :class:`Bookkeeper` message by message.
+    """
+    tol = int(reorder_tolerance_ns)
+    pos = np.flatnonzero(is_cmd)
+    cmds = np.asarray(cmds, np.float64).reshape(-1, 2)
+    if not len(pos):
+        none = np.zeros(0, np.int64)
+        return BulkObservations(none, none, none, none, np.zeros((0, 2)), np.zeros((0, 2)), none, [])
+    odom_row, scan_row = _latest_row(is_odom)[pos], _latest_row(is_scan)[pos]
+    n_restarts = np.cumsum(restart)[pos]  # goal-set restarts before each command
+    finite = np.isfinite(cmds).all(axis=1)
+    skips = [(int(p), "cmd", _text_cmd(*cmds[k].tolist())) for k, p in zip(np.flatnonzero(~finite).tolist(),
+                                                                               pos[~finite].tolist())]
+    # the previous command: the clamp of the last finite command since the last goal-set restart
+    clamped = np.stack([np.clip(cmds[:, 0], 0.0, float(spec.v_max)),
+                        np.clip(cmds[:, 1], -float(spec.omega_max), float(spec.omega_max))], axis=1)
+    last_finite = np.maximum.accumulate(np.where(finite, np.arange(len(cmds)), -1))
+    before = np.concatenate([[-1], last_finite[:-1]])
+    have = (before >= 0) & (n_restarts[np.maximum(before, 0)] == n_restarts)
+    prev = np.where(have[:, None], clamped[np.maximum(before, 0)], 0.0)
+    waiting = finite & (odom_row < 0)
+    skips += [(int(p), "waiting", TEXT_WAITING) for p in pos[waiting].tolist()]
+    give = finite & ~waiting
+    k = np.flatnonzero(give)
+    o, s = odom_row[k], scan_row[k]
+    if np.any(s < 0) or np.any(scan_ns[np.maximum(s, 0)] != odom_ns[o]):
+        return None  # a command that waits for its scan
+    pose, pr, cm = poses[o], prev[k], cmds[k]
+    total = pose[:, 0] + pose[:, 1] + pose[:, 2] + pr[:, 0] + pr[:, 1] + cm[:, 0] + cm[:, 1]
+    if not np.all(np.isfinite(total)):
+        return None
+    keep, back = _time_rules(odom_ns[o], n_restarts[k], tol, pos[k], skips)
+    k, o, s = k[keep], o[keep], s[keep]
+    pr = prev[k].copy()
+    pr[back[keep]] = 0.0  # time restarted: the previous command of that observation is (0, 0)
+    skips.sort(key=lambda x: x[0])
+    return BulkObservations(pos[k], odom_ns[o], o, s, pr, cmds[k], n_restarts[k] + np.cumsum(back)[keep], skips)
+
+
+def _time_rules(t: np.ndarray, segment: np.ndarray, tol: int, pos: np.ndarray, skips: list):
+    """The time rules of :meth:`Bookkeeper._give` over candidate stamps ``t`` in order (a new
+    ``segment`` value: a goal-set restart, nothing given yet). Returns (kept, time restarted
+    here); appends the skips. The stamp each is compared with is the running maximum of those
+    given since the last restart (a skipped one is never newer), so only a restart needs a step."""
+    n = len(t)
+    keep, back = np.zeros(n, bool), np.zeros(n, bool)
+    starts = np.flatnonzero(np.concatenate([[True], segment[1:] != segment[:-1]])) if n else np.zeros(0, int)
+    bounds = list(zip(starts.tolist(), starts[1:].tolist() + [n]))
+    while bounds:
+        a, b = bounds.pop(0)
+        last = None
+        width = 1024
+        while a < b:
+            w = t[a:min(b, a + width)]
+            run = np.maximum.accumulate(w)
+            ref = run if last is None else np.maximum(run, last)
+            ref_before = np.concatenate([[last if last is not None else w[0] - 1], ref[:-1]])
+            jump = np.flatnonzero(w < ref_before - tol)
+            end = int(jump[0]) if len(jump) else len(w)
+            if not len(jump) and a + len(w) < b:
+                width *= 2
+            seg, rb = w[:end], ref_before[:end]
+            ok = seg > rb
+            for j in np.flatnonzero(~ok).tolist():
+                ti, li = int(seg[j]), int(rb[j])
+                skips.append((int(pos[a + j]), "duplicate", _text_duplicate(ti)) if ti == li
+                             else (int(pos[a + j]), "order", _text_order(ti, li)))
+            keep[a:a + end] = ok
+            if end:
+                last = int(ref[end - 1])
+            a += end
+            if len(jump):
+                keep[a] = back[a] = True  # time went back: a restart, and this one is taken
+                last = int(t[a])
+                a += 1
+    return keep, back

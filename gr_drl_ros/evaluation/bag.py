@@ -28,8 +28,6 @@ the recorded ones. Writes ``posteriors.csv`` (and ``posteriors.png`` with ``--pl
 from __future__ import annotations
 
 import argparse
-import contextlib
-import gc
 import json
 import sys
 from dataclasses import dataclass, field
@@ -39,7 +37,8 @@ from typing import Optional, Sequence
 import numpy as np
 
 from gr_drl_ros.bags import io as bag_io
-from gr_drl_ros.core.bookkeeping import NS_PER_S, Bookkeeper
+from gr_drl_ros.core.bookkeeping import NS_PER_S
+from gr_drl_ros.evaluation.bag_feed import feed, no_gc_pauses, run_bookkeeping  # noqa: F401
 # reading the bag is bag_data's; its names are imported from here by the tests and the sweep
 from gr_drl_ros.evaluation.bag_data import (KIND_CMD, KIND_GOALS, KIND_ODOM, KIND_SCAN, REQUIRED,  # noqa: F401
                                             BagData, decode_estimates, read_bag_data)
@@ -87,124 +86,6 @@ class BagEvaluation:
         return None if self.true_goal_id is None or self.final_id is None else self.final_id == self.true_goal_id
 
 
-class _Run:
-    """What the bookkeeper gives out over a bag, collected in the order the node would score it."""
-
-    def __init__(self, filt):
-        self.filt = filt
-        self.run = -1  # a new run at every restart (a new goal set, time going back)
-        self.cur_set = -1  # index of the goal set in force (-1: none yet)
-        self.stamps, self.poses, self.ranges, self.prevs, self.cmds = [], [], [], [], []
-        self.runs, self.sets, self.delivered = [], [], []
-        self.skipped: dict[str, list] = {}
-        self.scan_row_of: Optional[dict] = None  # id of a scan row view -> its row (see run_bookkeeping)
-
-    def observe(self, stamp: int, obs) -> None:
-        if self.cur_set < 0:
-            self.skip("nogoals", f"observation at t={obs.t:.3f} s before any goal set; skipped")
-            return
-        seen = obs if self.filt is None else self.filt.apply(obs)
-        delivered = seen is not None
-        seen = obs if seen is None else seen  # undelivered rows score nothing; their values do not matter
-        self.stamps.append(stamp)
-        self.poses.append(seen.pose)
-        self.ranges.append(seen.ranges)
-        self.prevs.append(seen.prev_cmd)
-        self.cmds.append(seen.cmd)
-        self.runs.append(self.run)
-        self.sets.append(self.cur_set)
-        self.delivered.append(delivered)
-
-    def skip(self, kind: str, text: str) -> None:
-        seen = self.skipped.setdefault(kind, [0, text])
-        seen[0] += 1
-
-    def restart(self, _reason: str) -> None:
-        self.run += 1
-        if self.filt is not None:
-            self.filt.reset()
-
-
-@contextlib.contextmanager
-def _no_gc_pauses():
-    """The cyclic garbage collector off for a while: the bookkeeping loop makes millions of
-    small objects that are not cycles, and the collector re-scanning them halved its speed
-    (``benchmark offline``, docs/bags.md)."""
-    was = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was:
-            gc.enable()
-
-
-def run_bookkeeping(data: BagData, spec, rcfg, fcfg=None, world_goals: Optional[np.ndarray] = None,
-                    world_ids: Optional[Sequence[str]] = None) -> tuple[_Run, list]:
-    """Feed the bag's messages in receive order through the node's
-    :class:`gr_drl_ros.core.bookkeeping.Bookkeeper` (and the online filter); returns what it
-    gave out and the goal sets installed, (goals, ids) in order."""
-    from gr_drl_ros.core import filters
-    from gr_drl_ros.core.recognizer import check_goals
-
-    filt = filters.ObservationFilter(fcfg) if fcfg is not None and not fcfg.passthrough else None
-    out = _Run(filt)
-    book = Bookkeeper(spec, int(round(rcfg.reorder_tolerance_s * NS_PER_S)), "cmd_vel",
-                      on_observation=out.observe, on_skip=out.skip, on_restart=out.restart)
-    sets: list[tuple[np.ndarray, list]] = []
-
-    def install(goals, ids=None, topic=True):
-        try:
-            g, checked = check_goals(goals, ids)
-        except ValueError as e:
-            out.skip("goals", f"{CANDIDATE_GOALS}: a goal set refused ({e}); the old set kept")
-            return
-        change = book.goal_set(g, None if topic else checked)
-        if change is not None:
-            sets.append(change)
-            out.cur_set = len(sets) - 1
-
-    if world_goals is not None:
-        known = np.asarray(world_goals, dtype=np.float64).reshape(-1, 2)
-        book.set_known_goals(known, world_ids)
-        install(known, world_ids, topic=False)
-    poses = data.odom_poses.tolist()
-    odom_ns, scan_ns = data.odom_ns.tolist(), data.scan_ns.tolist()
-    cmds = data.cmds.tolist()
-    cmd_ns = None if data.cmd_ns is None else data.cmd_ns.tolist()
-    scans = data.scans
-    odom_ok = [True] * len(odom_ns) if data.odom_ok is None else data.odom_ok.tolist()
-    scan_ok = [True] * len(scan_ns) if data.scan_ok is None else data.scan_ok.tolist()
-    odometry, scan, command = book.odometry, book.scan, book.command
-    # one scan array and no filter: remember which row each scan the bookkeeper holds is, so
-    # that the observations' scans are gathered with one index instead of stacking 1e5 arrays
-    row_of = out.scan_row_of = {} if isinstance(scans, np.ndarray) and filt is None else None
-    for kind, i in zip(data.kinds.tolist(), data.index.tolist()):
-        if kind == KIND_ODOM:
-            if odom_ok[i]:
-                odometry(odom_ns[i], poses[i])
-            else:
-                out.skip("field", f"{ODOM} at t={odom_ns[i] / NS_PER_S:.3f} s has a non-finite pose field; skipped")
-        elif kind == KIND_SCAN:
-            if scan_ok[i]:
-                r = scans[i]
-                if row_of is not None:
-                    row_of[id(r)] = i
-                scan(scan_ns[i], r)
-            else:
-                out.skip("field", f"{SCAN} at t={scan_ns[i] / NS_PER_S:.3f} s has a non-finite range_min or "
-                                  "range_max; skipped")
-        elif kind == KIND_CMD:
-            v, w = cmds[i]
-            command(v, w, None if cmd_ns is None else cmd_ns[i])
-        else:
-            install(data.goal_sets[i][1])
-    book.flush()
-    if not sets:
-        raise ValueError(f"bag '{data.path}': no {CANDIDATE_GOALS} message and no goals given (--world)")
-    return out, sets
-
-
 _SKIP_WHAT = {"order": "out-of-order observations skipped", "invalid": "observations failed validation",
               "nogoals": "observations before any goal set skipped", "cmd": "non-finite commands skipped",
               "duplicate": "second observations for one stamp skipped", "goals": "goal sets refused",
@@ -232,30 +113,24 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
     Raises:
         ValueError: no goal set at all, or no observation.
     """
-    with _no_gc_pauses():
+    with no_gc_pauses():
         return _evaluate(data, policy, rcfg, fcfg, world_goals, world_ids)
 
 
 def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids) -> BagEvaluation:
     from gr_drl_ros.core import recognizer
 
-    out, sets = run_bookkeeping(data, policy.spec, rcfg, fcfg, world_goals, world_ids)
+    fed, sets = feed(data, policy.spec, rcfg, fcfg, world_goals, world_ids)
     problems = list(data.problems)
-    for kind, (n, example) in out.skipped.items():
+    for kind, (n, example) in fed.skipped.items():
         problems.append(f"{n} {_SKIP_WHAT.get(kind, kind)} (first: {example})")
-    T = len(out.stamps)
+    T = len(fed.stamps)
     if T == 0:
         raise ValueError(f"bag '{data.path}': no observation could be made (each needs a {CMD_VEL} "
                          f"after an {ODOM} and a {SCAN}, and a goal set)")
-    t_arr = np.asarray(out.stamps, dtype=np.int64) / NS_PER_S
-    run_arr, set_arr = np.asarray(out.runs), np.asarray(out.sets)
-    del_arr = np.asarray(out.delivered, dtype=bool)
-    poses, prevs, cmds = (np.asarray(x, dtype=np.float64) for x in (out.poses, out.prevs, out.cmds))
-    rows_of_scans = None if out.scan_row_of is None else [out.scan_row_of.get(id(r), -1) for r in out.ranges]
-    if rows_of_scans is not None and min(rows_of_scans) >= 0:
-        ranges = data.scans[np.asarray(rows_of_scans)]
-    else:
-        ranges = np.stack(out.ranges).astype(np.float64, copy=False)
+    t_arr = fed.stamps / NS_PER_S
+    run_arr, set_arr, del_arr = fed.runs, fed.sets, fed.delivered
+    poses, prevs, cmds, ranges = fed.poses, fed.prevs, fed.cmds, fed.ranges
     posts: list = [None] * T
     running_rows: list = [None] * T
     ids_rows: list = [None] * T
@@ -278,7 +153,7 @@ def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids) -> BagE
     final_id = final_ids[int(np.argmax(posts[-1]))]
     true_id = match_true_goal(data, sets[int(set_arr[-1])][0], final_ids)
     ev = BagEvaluation(t_arr, run_arr, del_arr, ids_rows, posts, true_id, final_id, problems=problems,
-                       scores=running_rows, stamps=np.asarray(out.stamps, dtype=np.int64))
+                       scores=running_rows, stamps=fed.stamps)
     compare_recorded(ev, data)
     return ev
 

@@ -26,7 +26,7 @@ from rosbags.interfaces import Qos
 from gr_drl_ros.bags.format import (MCAP_MAGIC, OP_CHANNEL, OP_CHUNK, OP_FOOTER, OP_MESSAGE,
                                     OP_MESSAGE_INDEX, OP_SCHEMA, STORAGE_ID, YAML_LOADER, BagNotFoundError, CorruptBagError, EmptyBagError,
                                     MissingTopicsError, qos_from_metadata)
-from gr_drl_ros.bags.table import MessageSink, MessageTable, indexed_chunk, parse_message_index
+from gr_drl_ros.bags.table import PAD, Block, MessageSink, MessageTable, indexed_chunk, parse_message_index
 from gr_drl_ros.bags.writer import BagWriter
 
 log = logging.getLogger(__name__)
@@ -294,12 +294,24 @@ class _Scan:
         self.truncated = False
         # a chunk read but not yet split into records: (records, byte position, message indexes
         # or None when one was unreadable); the indexes follow the chunk in the file
-        self._pending: Optional[tuple[bytes, int, Optional[list]]] = None
+        self._pending: Optional[tuple] = None  # + where the records lie in the file (None: decompressed)
         self.readable = False
+        self.file: Optional[np.ndarray] = None  # the file's bytes, then PAD zero bytes
+
+    def _read(self) -> memoryview:
+        """The file's bytes, read once into a buffer with :data:`PAD` zero bytes after them:
+        records are then views into it and the messages of an uncompressed chunk are
+        decoded where they lie, without a copy."""
+        with open(self.path, "rb") as f:
+            size = os.fstat(f.fileno()).st_size
+            buf = bytearray(size + PAD)
+            got = f.readinto(memoryview(buf)[:size])
+        self.file = np.frombuffer(buf, np.uint8)
+        return memoryview(buf)[:got]
 
     def run(self) -> None:
         try:
-            data = self.path.read_bytes()
+            data = self._read()
         except OSError as e:
             self.problems.append(f"{self.path}: cannot be read ({type(e).__name__}: {e.strerror or e})")
             return
@@ -308,7 +320,7 @@ class _Scan:
             self.problems.append(f"{self.path}: empty file (0 bytes)")
             return
         if data[:8] != MCAP_MAGIC:
-            self.problems.append(f"{self.path}: not an MCAP file (bad magic {data[:8]!r})")
+            self.problems.append(f"{self.path}: not an MCAP file (bad magic {bytes(data[:8])!r})")
             return
         self.readable = True
         pos, footer = 8, False
@@ -355,22 +367,24 @@ class _Scan:
         elif op == OP_MESSAGE:
             self._message(body)
         elif op == OP_CHUNK:
-            chunk = McapChunk.read(ReadDataStream(io.BytesIO(body)))
-            if chunk.compression == "":
-                inner = chunk.data
-            elif chunk.compression == "zstd":
+            compression, records, usize, crc, at = _chunk_fields(body)
+            if compression == "":
+                inner = records
+            elif compression == "zstd":
                 from rosbags.rosbag2.writer import zstd  # backports.zstd ships with rosbags
-                inner = zstd.decompress(chunk.data)
-            elif chunk.compression == "lz4":
+                inner, at = zstd.decompress(records), None
+            elif compression == "lz4":
                 import lz4.frame  # optional; a clear ImportError names it otherwise
-                inner = lz4.frame.decompress(chunk.data)
+                inner, at = lz4.frame.decompress(records), None
             else:
-                raise ValueError(f"unsupported chunk compression '{chunk.compression}'")
-            if len(inner) != chunk.uncompressed_size:
-                raise ValueError(f"chunk size {len(inner)} != recorded {chunk.uncompressed_size}")
-            if chunk.uncompressed_crc and zlib.crc32(inner) != chunk.uncompressed_crc:
+                raise ValueError(f"unsupported chunk compression '{compression}'")
+            if len(inner) != usize:
+                raise ValueError(f"chunk size {len(inner)} != recorded {usize}")
+            if crc and zlib.crc32(inner) != crc:
                 raise ValueError("chunk CRC mismatch (data damaged)")
-            self._pending = (inner, pos, [])
+            # an uncompressed chunk's records lie in the file: their offset there
+            where = None if at is None else pos + 9 + at
+            self._pending = (inner, pos, [], where)
 
     def _apply(self, rec) -> None:
         if isinstance(rec, McapSchema):
@@ -382,24 +396,24 @@ class _Scan:
     def _index(self, body: bytes) -> None:
         """A MessageIndex record after the pending chunk (one that does not parse: the chunk's
         records are walked instead)."""
-        inner, pos, found = self._pending
+        inner, pos, found, where = self._pending
         ix = parse_message_index(body)
-        self._pending = (inner, pos, None if found is None or ix is None else found + [ix])
+        self._pending = (inner, pos, None if found is None or ix is None else found + [ix], where)
 
     def _flush_chunk(self) -> None:
         """Split the pending chunk into its records; an error there names the chunk."""
         if self._pending is None:
             return
-        inner, pos, indexes = self._pending
+        inner, pos, indexes, where = self._pending
         self._pending = None
         try:
-            if not self._indexed(inner, indexes):
+            if not self._indexed(inner, indexes, where):
                 self._records_in(inner)
         except Exception as e:  # as for any damaged record: note it, skip it, go on
             self.problems.append(f"{self.path}: damaged record 0x{OP_CHUNK:02x} at byte {pos} "
                                  f"({type(e).__name__}: {e}); skipped")
 
-    def _indexed(self, inner: bytes, indexes: Optional[list]) -> bool:
+    def _indexed(self, inner, indexes: Optional[list], where: Optional[int]) -> bool:
         """Take a chunk's messages as one block located by its message indexes, when the
         index and the records between the messages say exactly what walking the records one
         by one would (else False, nothing changed: the caller walks them)."""
@@ -431,6 +445,9 @@ class _Scan:
                 return False  # a message before its channel: the walk raises there
         for _, rec in defs:
             self._apply(rec)
+        if where is not None:  # the messages where they lie in the file's buffer
+            block = Block(self.file, block.log, block.pub, block.channel, block.start + where,
+                          block.end + where, padded=True)
         self.sink.add_block(block)
         return True
 
@@ -440,7 +457,7 @@ class _Scan:
             if len(partial) < 32:
                 return
             (clen,) = struct.unpack_from("<I", partial, 28)
-            comp = partial[32:32 + clen].decode()
+            comp = bytes(partial[32:32 + clen]).decode()
             if comp != "":
                 return  # a compressed chunk cannot be read in part
             start = 32 + clen + 8
@@ -470,7 +487,24 @@ class _Scan:
         cid, _seq, log_time, pub_time = struct.unpack_from("<HIQQ", body, 0)
         if cid not in self.channels:
             raise ValueError(f"message on unknown channel {cid}")
-        self.sink.add(log_time, pub_time, cid, body[22:])
+        self.sink.add(log_time, pub_time, cid, bytes(body[22:]))
+
+
+def _chunk_fields(body) -> tuple[str, Any, int, int, Optional[int]]:
+    """A Chunk record's body -> (compression, records (a view of ``body``), uncompressed
+    size, uncompressed CRC, offset of the records in ``body``); what mcap's reader raises for a
+    body whose lengths do not add up."""
+    try:
+        _start, _end, usize, crc, clen = struct.unpack_from("<QQQII", body, 0)
+        compression = bytes(body[32:32 + clen]).decode("utf-8")
+        (rlen,) = struct.unpack_from("<Q", body, 32 + clen)
+        at = 32 + clen + 8
+        if len(compression.encode()) == clen and at + rlen <= len(body):
+            return compression, body[at:at + rlen], usize, crc, at
+    except (struct.error, UnicodeDecodeError):
+        pass
+    chunk = McapChunk.read(ReadDataStream(io.BytesIO(bytes(body))))
+    return chunk.compression, chunk.data, chunk.uncompressed_size, chunk.uncompressed_crc, None
 
 
 def _definition(op: int, body: bytes):

@@ -47,6 +47,7 @@ class Block:
     channel: np.ndarray  #: (N,) int64
     start: np.ndarray  #: (N,) int64
     end: np.ndarray  #: (N,) int64
+    padded: bool = False  #: ``buf`` ends in :data:`PAD` zero bytes
 
 
 class MessageSink:
@@ -73,10 +74,10 @@ class MessageSink:
         log, pub, cid, datas = zip(*self._loose)
         size = np.fromiter((len(d) for d in datas), np.int64, len(datas))
         end = np.cumsum(size)
-        buf = np.frombuffer(b"".join(datas), np.uint8)
+        buf = np.frombuffer(b"".join(datas) + bytes(PAD), np.uint8)
         self.blocks.append(Block(buf, np.asarray(log, np.uint64).astype(np.int64),
                                  np.asarray(pub, np.uint64).astype(np.int64), np.asarray(cid, np.int64),
-                                 end - size, end))
+                                 end - size, end, padded=True))
         self._loose = []
 
     def finish(self) -> list[Block]:
@@ -141,22 +142,34 @@ class MessageTable:
     """
 
     def __init__(self, files: Sequence[tuple[list[Block], dict[int, int]]]):
-        bufs, logs, pubs, streams, starts, ends = [], [], [], [], [], []
-        base = 0
+        # the blocks' buffers, each once (the chunks of a file share its buffer); one padded
+        # buffer (one file, uncompressed) is used as it is, else they are joined
+        bufs: dict[int, tuple[int, np.ndarray]] = {}
+        for blocks, _ in files:
+            for b in blocks:
+                if id(b.buf) not in bufs:
+                    bufs[id(b.buf)] = (len(bufs), b.buf)
+        alone = len(bufs) == 1 and all(b.padded for blocks, _ in files for b in blocks)
+        offsets, at = {}, 0
+        for key, (_, buf) in bufs.items():
+            offsets[key] = at
+            at += len(buf)
+        logs, pubs, streams, starts, ends = [], [], [], [], []
         for blocks, stream_of in files:
             lut_keys = np.array(sorted(stream_of), np.int64)
             lut_vals = np.array([stream_of[k] for k in sorted(stream_of)], np.int64)
             for b in blocks:
-                bufs.append(b.buf)
                 logs.append(b.log)
                 pubs.append(b.pub)
                 # every channel of a block is known (the reader checked), so the lookup finds it
                 streams.append(lut_vals[np.searchsorted(lut_keys, b.channel)] if len(b.channel) else b.channel)
-                starts.append(b.start + base)
-                ends.append(b.end + base)
-                base += len(b.buf)
+                starts.append(b.start + offsets[id(b.buf)])
+                ends.append(b.end + offsets[id(b.buf)])
         cat = (lambda xs: np.concatenate(xs) if xs else np.zeros(0, np.int64))
-        self.buf = np.concatenate(bufs + [np.zeros(PAD, np.uint8)])
+        if alone:
+            self.buf = next(iter(bufs.values()))[1]
+        else:
+            self.buf = np.concatenate([buf for _, buf in bufs.values()] + [np.zeros(PAD, np.uint8)])
         log = cat(logs)
         order = np.argsort(log, kind="stable")
         self.log, self.pub, self.stream = log[order], cat(pubs)[order], cat(streams)[order]

@@ -95,7 +95,7 @@ _SKIP_WHAT = {"order": "out-of-order observations skipped", "invalid": "observat
 
 
 def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[np.ndarray] = None,
-                  world_ids: Optional[Sequence[str]] = None) -> BagEvaluation:
+                  world_ids: Optional[Sequence[str]] = None, bulk: bool = True) -> BagEvaluation:
     """Run the recogniser core over decoded bag data exactly as ``recognizer_node`` would have.
 
     The bookkeeping is the node's own (:func:`run_bookkeeping`: pairing, time rules, goal
@@ -110,17 +110,19 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
         world_goals, world_ids: the goals the node starts with (its ``goals``/``goal_ids``
             parameters; ids of topic goals are matched to them). Used until the bag's first
             ``candidate_goals`` message.
+        bulk: False: every message through the Bookkeeper one by one, even where the bulk
+            path gives the same (:func:`gr_drl_ros.evaluation.bag_feed.feed`).
     Raises:
         ValueError: no goal set at all, or no observation.
     """
     with no_gc_pauses():
-        return _evaluate(data, policy, rcfg, fcfg, world_goals, world_ids)
+        return _evaluate(data, policy, rcfg, fcfg, world_goals, world_ids, bulk)
 
 
-def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids) -> BagEvaluation:
+def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=True) -> BagEvaluation:
     from gr_drl_ros.core import recognizer
 
-    fed, sets = feed(data, policy.spec, rcfg, fcfg, world_goals, world_ids)
+    fed, sets = feed(data, policy.spec, rcfg, fcfg, world_goals, world_ids, bulk)
     problems = list(data.problems)
     for kind, (n, example) in fed.skipped.items():
         problems.append(f"{n} {_SKIP_WHAT.get(kind, kind)} (first: {example})")

@@ -1,0 +1,139 @@
+"""Reading a bag's chunks from their message indexes (gr_drl_ros/bags/table.py) gives what walking
+every record gives: the same messages, counts and problems, for sound, compressed, damaged and
+cut bags and for indexes that do not describe their chunk."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gr_drl_ros.bags import io as bag_io
+from gr_drl_ros.bags import reader
+
+ODOM_T, CLOCK_T = "nav_msgs/msg/Odometry", "rosgraph_msgs/msg/Clock"
+
+
+def _payload(rng, i: int) -> bytes:
+    return b"\x00\x01\x00\x00" + i.to_bytes(4, "little") + rng.bytes(int(rng.integers(0, 90)))
+
+
+def _sound(path: Path) -> Path:
+    """Three flushed chunks, a topic first used in the middle of a chunk, receive times out of
+    order (the reader sorts them, ties in record order)."""
+    rng = np.random.default_rng(0)
+    w = bag_io.BagWriter(path)
+    w.add_topic("/odom", ODOM_T)
+    for i in range(60):
+        if i == 25:
+            w.add_topic("/clock", CLOCK_T)  # its channel record lands between messages
+        w.write("/odom", 1_000 + (i * 7919) % 50 * 10, _payload(rng, i), 5 + i)
+        if i >= 25:
+            w.write("/clock", 1_000 + i * 10, _payload(rng, 1000 + i))
+        if i in (20, 40):
+            w.flush()
+    w.close()
+    return path
+
+
+def _records(data: bytes, op: int) -> list[int]:
+    pos, out = 8, []
+    while pos + 9 <= len(data):
+        (length,) = struct.unpack_from("<Q", data, pos + 1)
+        if data[pos] == op:
+            out.append(pos)
+        if data[pos] == 0x02:
+            break
+        pos += 9 + length
+    return out
+
+
+def _edit(path: Path, change) -> Path:
+    f = next(path.glob("*.mcap"))
+    data = bytearray(f.read_bytes())
+    change(data)
+    f.write_bytes(bytes(data))
+    return path
+
+
+def _bad_index_offset(data: bytearray) -> None:
+    ix = _records(bytes(data), 0x07)[1]
+    struct.pack_into("<Q", data, ix + 9 + 6 + 8, 3)  # the first entry's offset: inside a record
+
+
+def _cut(data: bytearray) -> None:
+    second = _records(bytes(data), 0x06)[1]
+    del data[second + 300:]
+
+
+def _crc(data: bytearray) -> None:
+    second = _records(bytes(data), 0x06)[1]
+    data[second + 120:second + 140] = b"\xff" * 20
+
+
+def _compressed(path: Path) -> Path:
+    from mcap.writer import CompressionType, Writer
+
+    path.mkdir()
+    rng = np.random.default_rng(1)
+    with open(path / "z.mcap", "wb") as f:
+        w = Writer(f, chunk_size=2000, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="test")
+        defn, _ = bag_io.message_definition(ODOM_T)
+        sid = w.register_schema(ODOM_T, "ros2msg", defn.encode())
+        cid = w.register_channel("/odom", "cdr", sid)
+        for i in range(80):
+            w.add_message(cid, 1_000 + i, _payload(rng, i), 1_000 + i, sequence=i)
+        w.finish()
+    return path / "z.mcap"
+
+
+CASES = {
+    "sound": lambda p: _sound(p),
+    "index offset inside a record": lambda p: _edit(_sound(p), _bad_index_offset),
+    "cut in a chunk": lambda p: _edit(_sound(p), _cut),
+    "damaged chunk": lambda p: _edit(_sound(p), _crc),
+    "zstd chunks": lambda p: _compressed(p),
+}
+
+
+def _read(path: Path):
+    bag = bag_io.open_bag(path)
+    return ([(m.topic, m.msgtype, m.timestamp, m.publish_time, m.data) for m in bag.messages()],
+            {t.name: t.count for t in bag.topics.values()}, bag.problems, bag.truncated)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_indexed_reading_equals_walking_every_record(tmp_path, monkeypatch, case):
+    path = CASES[case](tmp_path / "b")
+    used = []
+    real = reader.indexed_chunk
+
+    def spy(inner, indexes):
+        got = real(inner, indexes)
+        used.append(got is not None)
+        return got
+
+    monkeypatch.setattr(reader, "indexed_chunk", spy)
+    fast = _read(path)
+    monkeypatch.setattr(reader, "indexed_chunk", lambda inner, indexes: None)
+    walked = _read(path)
+    assert fast == walked
+    assert len(fast[0]) > 20
+    if case in ("sound", "zstd chunks"):
+        assert used and all(used)  # every chunk was taken from its index
+    if case == "index offset inside a record":
+        assert False in used and True in used  # that chunk was walked, the others not
+    if case == "sound":
+        times = [m[2] for m in fast[0]]
+        assert times == sorted(times) and fast[1] == {"/odom": 60, "/clock": 35}
+
+
+def test_rows_select_like_messages(tmp_path):
+    bag = bag_io.open_bag(_sound(tmp_path / "b"))
+    rows = bag.rows(["clock"], start=1_300, stop=1_500)
+    got = list(bag.messages(["clock"], start=1_300, stop=1_500))
+    assert len(rows) == len(got) == 20
+    assert [bag.table.data(i) for i in rows.tolist()] == [m.data for m in got]

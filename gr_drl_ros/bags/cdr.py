@@ -54,10 +54,7 @@ class _Joined:
 
     def stamps(self) -> np.ndarray:
         """Header stamps (every message here starts with a std_msgs/Header), integer ns."""
-        b = _gather(self.buf, self.base + 4, 8)
-        sec = b[:, :4].copy().view("<i4")[:, 0].astype(np.int64)
-        nsec = b[:, 4:].copy().view("<u4")[:, 0].astype(np.int64)
-        return sec * NS_PER_S + nsec
+        return _stamps_at(self, np.arange(len(self.rows)))
 
     def after_string(self, rel: np.ndarray, align: int) -> np.ndarray:
         """Relative offset after the string whose length sits at relative ``rel``, aligned."""
@@ -216,29 +213,95 @@ def decode_scans(datas, with_ok: bool = False):
     return (t, ranges, ok_fields) if with_ok else (t, ranges)
 
 
+def _joint_state_names(data) -> tuple[int, list[str], int]:
+    """A little-endian JointState's stamp (ns), names and the relative offset of its position
+    count; raises ValueError, struct.error, UnicodeDecodeError or IndexError on odd bytes."""
+    if data[1] != 0x01:
+        raise ValueError("big-endian")
+    sec, nsec, flen = struct.unpack_from("<iII", data, 4)
+    r = _align(12 + flen, 4)
+    (count,) = struct.unpack_from("<I", data, 4 + r)
+    r += 4
+    names = []
+    for _ in range(count):
+        (ln,) = struct.unpack_from("<I", data, 4 + r)
+        names.append(bytes(data[4 + r + 4:4 + r + 4 + ln - 1]).decode("utf8"))
+        r = _align(r + 4 + ln, 4)
+    return sec * NS_PER_S + nsec, names, r
+
+
 def decode_joint_state(data: bytes) -> tuple[int, list[str], np.ndarray]:
     """sensor_msgs/JointState -> (stamp ns, name, position) (velocity and effort are not read)."""
     try:
-        if data[1] != 0x01:
-            raise ValueError("big-endian")
-        sec, nsec, flen = struct.unpack_from("<iII", data, 4)
-        r = _align(12 + flen, 4)
-        (count,) = struct.unpack_from("<I", data, 4 + r)
-        r += 4
-        names = []
-        for _ in range(count):
-            (ln,) = struct.unpack_from("<I", data, 4 + r)
-            names.append(data[4 + r + 4:4 + r + 4 + ln - 1].decode("utf8"))
-            r = _align(r + 4 + ln, 4)
+        stamp, names, r = _joint_state_names(data)
         (npos,) = struct.unpack_from("<I", data, 4 + r)
         r = _align(r + 4, 8)
         if 4 + r + 8 * npos > len(data):
             raise ValueError("short")
         pos = np.frombuffer(data, "<f8", npos, 4 + r).copy()
-        return sec * NS_PER_S + nsec, names, pos
+        return stamp, names, pos
     except (ValueError, struct.error, UnicodeDecodeError, IndexError):
         m = bag_io.deserialize(data, "sensor_msgs/msg/JointState")
         return _stamp_of(m), list(m.name), np.asarray(m.position, dtype=np.float64)
+
+
+#: JointState layouts (frame id and names) decoded in bulk at most; the rest one by one
+MAX_LAYOUTS = 8
+
+
+def decode_joint_states(datas) -> tuple[np.ndarray, list, list, np.ndarray]:
+    """Many sensor_msgs/JointState -> (stamps (N,) ns, names per message, positions per
+    message, layout (N,): messages of one layout (the same frame id and names, bytes for bytes,
+    and position count) share one names list and their positions are rows of one array; -1:
+    decoded alone by :func:`decode_joint_state`). ``datas`` as for :class:`_Joined`; what each
+    message gives is what :func:`decode_joint_state` gives for it."""
+    n = len(datas)
+    stamps = np.zeros(n, np.int64)
+    names: list = [None] * n
+    pos: list = [None] * n
+    layout = np.full(n, -1, np.int64)
+    j = _Joined(datas, 16)
+    left = np.ones(len(j.rows), bool)
+    for k in range(MAX_LAYOUTS):
+        if not left.any():
+            break
+        first = int(np.flatnonzero(left)[0])
+        i0 = int(j.rows[first])
+        left[first] = False
+        try:
+            _, tmpl, r = _joint_state_names(datas[i0])
+        except (ValueError, struct.error, UnicodeDecodeError, IndexError):
+            continue
+        width = 4 + r - 12  # frame id and names, from the frame id's length on
+        cand = np.flatnonzero(left | (np.arange(len(j.rows)) == first))
+        cand = cand[j.size[cand] >= 4 + r + 4]
+        same = np.all(_gather(j.buf, j.base[cand] + 12, width) ==
+                      _gather(j.buf, j.base[[first]] + 12, width), axis=1)
+        cand = cand[same]
+        npos = _u32(j.buf, j.base[cand] + 4 + r)
+        rp = _align(r + 4, 8)
+        for c in np.unique(npos).tolist():
+            sel = cand[(npos == c) & (4 + rp + 8 * c <= j.size[cand])]
+            if not len(sel):
+                continue
+            rows = j.rows[sel]
+            vals = _gather(j.buf, j.base[sel] + 4 + rp, 8 * c).view("<f8").reshape(len(sel), c).copy()
+            stamps[rows] = _stamps_at(j, sel)
+            shared = list(tmpl)
+            for q, i in enumerate(rows.tolist()):
+                names[i], pos[i] = shared, vals[q]
+            layout[rows] = k * 1024 + c
+            left[sel] = False
+    for i in np.flatnonzero(layout < 0).tolist():
+        stamps[i], names[i], pos[i] = decode_joint_state(datas[i])
+    return stamps, names, pos, layout
+
+
+def _stamps_at(j: _Joined, sel: np.ndarray) -> np.ndarray:
+    """The header stamps of messages ``sel`` of ``j``, integer ns."""
+    b = _gather(j.buf, j.base[sel] + 4, 8)
+    sec = b[:, :4].copy().view("<i4")[:, 0].astype(np.int64)
+    return sec * NS_PER_S + b[:, 4:].copy().view("<u4")[:, 0].astype(np.int64)
 
 
 def decode_pose_array_xy(data: bytes, msgtype: str) -> np.ndarray:

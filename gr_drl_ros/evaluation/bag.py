@@ -41,7 +41,7 @@ from gr_drl_ros.core.bookkeeping import NS_PER_S
 from gr_drl_ros.evaluation.bag_feed import feed, no_gc_pauses, run_bookkeeping  # noqa: F401
 # reading the bag is bag_data's; its names are imported from here by the tests and the sweep
 from gr_drl_ros.evaluation.bag_data import (KIND_CMD, KIND_GOALS, KIND_ODOM, KIND_SCAN, REQUIRED,  # noqa: F401
-                                            BagData, decode_estimates, read_bag_data)
+                                            BagData, Estimates, decode_estimates, read_bag_data)
 from gr_drl_ros.nodes.topics import CANDIDATE_GOALS, CMD_VEL, ODOM, SCAN  # noqa: F401
 
 
@@ -176,11 +176,21 @@ def compare_recorded(ev: BagEvaluation, data: BagData, time_tol: float = 1e-6) -
     """Fill ``recorded_max_abs_diff``: each recorded estimate against the offline posterior of
     the delivered observation with the same time and goal ids (rows are searched in order,
     so a looping bag matches each pass)."""
-    if not data.estimates or not len(ev.t):
+    if not len(data.estimates) or not len(ev.t):
         return
     rows = np.flatnonzero(ev.delivered)
+    got = _match_in_one_pass(ev, data.estimates, rows, time_tol)
+    if got is None:
+        got = _match_in_order(ev, data.estimates, rows, time_tol)
+    worst, n = got
+    ev.recorded_max_abs_diff, ev.n_matched = (worst if n else None), n
+
+
+def _match_in_order(ev: BagEvaluation, estimates, rows: np.ndarray, time_tol: float) -> tuple[float, int]:
+    """Each estimate to the first delivered row at or after the last match within
+    ``time_tol`` of its time; (worst difference, number compared)."""
     worst, n, j = 0.0, 0, 0
-    for est in data.estimates:
+    for est in estimates:
         k = j
         while k < len(rows) and abs(ev.t[rows[k]] - est["t"]) > time_tol:
             k += 1
@@ -193,7 +203,45 @@ def compare_recorded(ev: BagEvaluation, data: BagData, time_tol: float = 1e-6) -
             continue
         worst = max(worst, float(np.max(np.abs(est["p"] - p))))
         n += 1
-    ev.recorded_max_abs_diff, ev.n_matched = (worst if n else None), n
+    return worst, n
+
+
+def _match_in_one_pass(ev: BagEvaluation, estimates, rows: np.ndarray, time_tol: float):
+    """:func:`_match_in_order` on whole arrays for the usual bag, one pass: delivered rows'
+    times strictly increasing and estimates more than ``2 * time_tol`` apart, so that the
+    first row within the tolerance is found by a sorted search and never lies before the last
+    match. None for any other bag."""
+    if not isinstance(estimates, Estimates):
+        return None
+    t_rows, t_est = ev.t[rows], estimates.t
+    if np.any(np.diff(t_rows) <= 0) or np.any(np.diff(t_est) <= 2 * time_tol):
+        return None
+    k = np.searchsorted(t_rows, t_est - time_tol, side="left")
+    hit = k < len(rows)
+    hit[hit] = np.abs(t_rows[k[hit]] - t_est[hit]) <= time_tol
+    est_i, row_i = np.flatnonzero(hit), rows[k[hit]]
+    worst, n = 0.0, 0
+    # by (estimate layout, row's goal id list): the ids compared once per pair
+    id_key = np.array([id(ev.goal_ids[r]) for r in row_i.tolist()], np.int64)
+    lay = estimates.layout[est_i]
+    single = lay < 0
+    for e, r in zip(est_i[single].tolist(), row_i[single].tolist()):  # decoded alone: one by one
+        w, c = _match_in_order(ev, [estimates[e]], np.array([r]), np.inf)
+        worst, n = (max(worst, w), n + 1) if c else (worst, n)
+    pairs = np.stack([lay[~single], id_key[~single]], axis=1) if (~single).any() else np.zeros((0, 2), np.int64)
+    for la, key in {tuple(x) for x in pairs.tolist()}:
+        sel = np.flatnonzero(~single & (lay == la) & (id_key == key))
+        e0, r0 = int(est_i[sel[0]]), int(row_i[sel[0]])
+        p0 = ev.posteriors[r0]
+        if list(estimates.ids[e0]) != list(ev.goal_ids[r0]) or len(p0) != len(estimates.p[e0]):
+            continue
+        post = np.stack([ev.posteriors[r] for r in row_i[sel].tolist()])
+        rec = np.stack([estimates.p[e] for e in est_i[sel].tolist()])
+        per = np.max(np.abs(rec - post), axis=1)
+        per = per[~np.isnan(per)]  # as max(worst, nan) keeps worst, one by one
+        worst = max(worst, float(per.max())) if len(per) else worst
+        n += len(sel)
+    return worst, n
 
 
 # --------------------------------------------------------------------------------------------

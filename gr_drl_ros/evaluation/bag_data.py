@@ -9,12 +9,12 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
+from typing import Optional, Sequence
 
 import numpy as np
 
 from gr_drl_ros.bags import io as bag_io
-from gr_drl_ros.bags.cdr import (decode_joint_state, decode_odoms, decode_pose_array_xy,
+from gr_drl_ros.bags.cdr import (decode_joint_states, decode_odoms, decode_pose_array_xy,
                                  decode_scans, decode_twist_stampeds, decode_twists)
 from gr_drl_ros.bags.table import Spans
 from gr_drl_ros.core.bookkeeping import NS_PER_S
@@ -109,7 +109,12 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
         true_goal = (ps.pose.position.x, ps.pose.position.y)
     for m in bag.messages([names[TRUE_GOAL_NAME]]):
         true_name = bag_io.deserialize(m.data, m.msgtype).data
-    est_msgs = list(bag.messages([names[GOAL_ESTIMATE]]))
+    est_rows = bag.rows([names[GOAL_ESTIMATE]])
+    est_ok = np.array([bag.streams[k][1] == JOINT_STATE for k in tab.stream[est_rows].tolist()], bool)
+    for k in tab.stream[est_rows[~est_ok]].tolist():
+        log.warning("goal_estimate of type %s is not understood; skipped", bag.streams[k][1])
+    est_rows = est_rows[est_ok] if len(est_rows) else est_rows
+    estimates = Estimates.decode(Spans(tab.buf, tab.start[est_rows], tab.end[est_rows]), tab.log[est_rows])
     odom_ns, odom_poses, odom_ok = decode_odoms(streams[KIND_ODOM], with_ok=True)
     scan_ns, scans, scan_ok = decode_scans(streams[KIND_SCAN], with_ok=True)
     if isinstance(scans, list) and scans and len({len(r) for r in scans}) == 1:
@@ -122,18 +127,46 @@ def read_bag_data(path: str | Path, namespace: str = "") -> BagData:
     return BagData(str(path), kinds, index,
                    odom_ns, odom_poses, scan_ns, scans, cmds.reshape(-1, 2), cmd_ns,
                    cmd_recv.astype(np.int64), goal_sets, true_goal, true_name,
-                   decode_estimates(est_msgs), list(bag.problems), odom_ok, scan_ok)
+                   estimates, list(bag.problems), odom_ok, scan_ok)
 
 
-def decode_estimates(msgs: list) -> list[dict]:
+JOINT_STATE = "sensor_msgs/msg/JointState"
+
+
+class Estimates(Sequence):
     """Recorded ``goal_estimate`` messages (sensor_msgs/JointState: ``name`` = goal ids,
-    ``position`` = posterior, ``header.stamp`` = observation time) -> dicts with ``t``,
-    ``stamp_ns``, ``recv_ns``, ``ids``, ``p``. Messages of another type are skipped with a warning."""
-    out = []
+    ``position`` = posterior, ``header.stamp`` = observation time), decoded: as arrays
+    (``stamp_ns``, ``recv_ns``, ``t`` in s; ``ids`` and ``p`` per message, ``layout`` as
+    :func:`gr_drl_ros.bags.cdr.decode_joint_states` gives it), and item by item as dicts with
+    ``t``, ``stamp_ns``, ``recv_ns``, ``ids``, ``p``."""
+
+    def __init__(self, stamp_ns: np.ndarray, recv_ns: np.ndarray, ids: list, p: list, layout: np.ndarray):
+        self.stamp_ns, self.recv_ns = np.asarray(stamp_ns, np.int64), np.asarray(recv_ns, np.int64)
+        self.t = self.stamp_ns / NS_PER_S
+        self.ids, self.p, self.layout = ids, p, np.asarray(layout, np.int64)
+
+    @classmethod
+    def decode(cls, datas, recv_ns) -> "Estimates":
+        stamps, ids, p, layout = decode_joint_states(datas)
+        return cls(stamps, recv_ns, ids, p, layout)
+
+    def __len__(self) -> int:
+        return len(self.stamp_ns)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        return {"t": float(self.t[i]), "stamp_ns": int(self.stamp_ns[i]), "recv_ns": int(self.recv_ns[i]),
+                "ids": self.ids[i], "p": self.p[i]}
+
+
+def decode_estimates(msgs: list) -> Estimates:
+    """Recorded ``goal_estimate`` messages (:class:`gr_drl_ros.bags.io.BagMessage`) ->
+    :class:`Estimates`. Messages of another type than JointState are skipped with a warning."""
+    keep = []
     for m in msgs:
-        if m.msgtype != "sensor_msgs/msg/JointState":
+        if m.msgtype != JOINT_STATE:
             log.warning("goal_estimate of type %s is not understood; skipped", m.msgtype)
             continue
-        stamp, names, pos = decode_joint_state(m.data)
-        out.append({"t": stamp / NS_PER_S, "stamp_ns": stamp, "recv_ns": m.timestamp, "ids": names, "p": pos})
-    return out
+        keep.append(m)
+    return Estimates.decode([m.data for m in keep], np.array([m.timestamp for m in keep], np.int64))

@@ -147,11 +147,14 @@ def _no_return(r: np.ndarray, rmin, rmax) -> np.ndarray:
     return np.where(~np.isfinite(r) | (r < rmin) | (r > rmax), np.inf, r)
 
 
-def _f32_rows(buf: np.ndarray, starts: np.ndarray, count: int) -> np.ndarray:
-    """(N, count) little-endian float32 at byte offsets ``starts`` of a uint8 buffer: gathered
-    as floats from the 4-byte view each offset's alignment allows (a quarter of the indices
-    of a byte gather), in blocks that stay in the cache."""
-    out = np.empty((len(starts), count), np.float32)
+def _scan_rows(buf: np.ndarray, starts: np.ndarray, count: int, rmin: np.ndarray, rmax: np.ndarray) -> np.ndarray:
+    """(N, count) ranges as float64 from the little-endian float32 readings at byte offsets
+    ``starts`` of a uint8 buffer, readings outside [rmin, rmax] of their row (float32) or
+    non-finite as inf (:func:`_no_return`). Gathered as floats from the 4-byte view each
+    offset's alignment allows (a quarter of the indices of a byte gather) and tested in float32
+    (exactly the float64 test: the conversion is exact), in blocks of rows that stay in the
+    cache."""
+    out = np.empty((len(starts), count))
     cols = np.arange(count)
     for a in range(4):
         rows = np.flatnonzero(starts % 4 == a)
@@ -159,8 +162,14 @@ def _f32_rows(buf: np.ndarray, starts: np.ndarray, count: int) -> np.ndarray:
             continue
         view = buf[a:a + (len(buf) - a) // 4 * 4].view("<f4")
         first = (starts[rows] - a) // 4
-        for k in range(0, len(rows), 4096):
-            out[rows[k:k + 4096]] = view[first[k:k + 4096, None] + cols]
+        for k in range(0, len(rows), 2048):
+            sel = rows[k:k + 2048]
+            r = view[first[k:k + 2048, None] + cols]
+            bad = ~np.isfinite(r)
+            bad |= r < rmin[sel, None]
+            bad |= r > rmax[sel, None]
+            r[bad] = np.inf
+            out[sel] = r
     return out
 
 
@@ -192,15 +201,7 @@ def decode_scans(datas, with_ok: bool = False):
         counts = np.unique(count[ok])
         for c in counts.tolist():
             sel = np.flatnonzero(count[ok] == c)
-            r = _f32_rows(j.buf, base[sel] + 32, c)
-            # comparing float32 readings with float32 limits is exact, so the test is the
-            # same as in float64, on half the bytes
-            rmin, rmax = hdr[sel, 5:6].astype(np.float32), hdr[sel, 6:7].astype(np.float32)
-            bad = ~np.isfinite(r)
-            bad |= r < rmin
-            bad |= r > rmax
-            r[bad] = np.inf
-            r = r.astype(np.float64)
+            r = _scan_rows(j.buf, base[sel] + 32, c, hdr[sel, 5].astype(np.float32), hdr[sel, 6].astype(np.float32))
             if len(counts) == 1 and len(sel) == n:
                 return (t, r, ok_fields) if with_ok else (t, r)
             for k, i in enumerate(rows[sel].tolist()):

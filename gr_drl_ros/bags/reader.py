@@ -304,9 +304,10 @@ class _Scan:
         decoded where they lie, without a copy."""
         with open(self.path, "rb") as f:
             size = os.fstat(f.fileno()).st_size
-            buf = bytearray(size + PAD)
+            buf = np.empty(size + PAD, np.uint8)  # not zeroed first: the read fills it
             got = f.readinto(memoryview(buf)[:size])
-        self.file = np.frombuffer(buf, np.uint8)
+        buf[got:] = 0
+        self.file = buf
         return memoryview(buf)[:got]
 
     def run(self) -> None:

@@ -139,7 +139,9 @@ def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=Tr
     for e in np.unique(set_arr):
         rows = np.flatnonzero(set_arr == e)
         goals, ids = sets[int(e)]
-        step = recognizer.score_batch(policy, ranges[rows], poses[rows], prevs[rows], cmds[rows], goals,
+        # one goal set over the whole bag (the usual case): the arrays as they are, not a copy
+        pick = (lambda x: x) if len(rows) == T else (lambda x: x[rows])
+        step = recognizer.score_batch(policy, pick(ranges), pick(poses), pick(prevs), pick(cmds), goals,
                                       rcfg.measure, rcfg.sigma, rcfg.critic_head, rcfg.denoise)
         for run_id in np.unique(run_arr[rows]):
             sel = run_arr[rows] == run_id

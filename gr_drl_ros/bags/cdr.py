@@ -18,7 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from gr_drl_ros.bags import io as bag_io
-from gr_drl_ros.bags.table import PAD, Spans, gather as _gather
+from gr_drl_ros.bags.table import PAD, Spans, gather as _gather, value_at
 
 NS_PER_S = 1_000_000_000
 
@@ -28,7 +28,32 @@ def _align(r, n: int):
 
 
 def _u32(buf: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    return _gather(buf, starts, 4).view("<u4")[:, 0].astype(np.int64)
+    return value_at(buf, starts, "<u4").astype(np.int64)
+
+
+def _f8s(buf: np.ndarray, starts: np.ndarray, fields: Sequence[int]) -> np.ndarray:
+    """(N, len(fields)) float64 at byte offsets ``starts + 8 * field``."""
+    return _rows_at(buf, starts, "<f8", max(fields) + 1)[:, list(fields)]
+
+
+def _rows_at(buf: np.ndarray, starts: np.ndarray, dtype: str, count: int, block: int = 2048):
+    """(N, count) values of a little-endian ``dtype`` from byte offsets ``starts`` of a uint8
+    buffer, gathered from the view of the buffer each offset's alignment allows (one index
+    per value, not one per byte as :func:`gather`), in blocks of rows that stay in the cache."""
+    dt = np.dtype(dtype)
+    out = np.empty((len(starts), count), dt)
+    cols = np.arange(count)
+    size = dt.itemsize
+    mod = starts % size
+    for a in range(size):
+        rows = np.flatnonzero(mod == a)
+        if not len(rows):
+            continue
+        view = buf[a:a + (len(buf) - a) // size * size].view(dt)
+        first = (starts[rows] - a) // size
+        for k in range(0, len(rows), block):
+            out[rows[k:k + block]] = view[first[k:k + block, None] + cols]
+    return out
 
 
 class _Joined:
@@ -70,8 +95,8 @@ def decode_twists(datas: Sequence[bytes] | Spans) -> np.ndarray:
     out = np.empty((len(datas), 2))
     j = _Joined(datas, 52)
     if len(j.rows):
-        vals = _gather(j.buf, j.base + 4, 48).copy().view("<f8")
-        out[j.rows, 0], out[j.rows, 1] = vals[:, 0], vals[:, 5]
+        vals = _f8s(j.buf, j.base + 4, (0, 5))  # linear.x, angular.z
+        out[j.rows, 0], out[j.rows, 1] = vals[:, 0], vals[:, 1]
     fast = np.zeros(len(datas), bool)
     fast[j.rows] = True
     for i in np.flatnonzero(~fast).tolist():
@@ -90,9 +115,9 @@ def decode_twist_stampeds(datas: Sequence[bytes] | Spans) -> tuple[np.ndarray, n
         r = j.after_string(np.full(len(j.rows), 8), 8)  # header.frame_id, then the twist
         ok = 4 + r + 48 <= j.size
         rows = j.rows[ok]
-        vals = _gather(j.buf, (j.base + 4 + r)[ok], 48).copy().view("<f8")
+        vals = _f8s(j.buf, (j.base + 4 + r)[ok], (0, 5))
         t[rows] = j.stamps()[ok]
-        out[rows, 0], out[rows, 1] = vals[:, 0], vals[:, 5]
+        out[rows, 0], out[rows, 1] = vals[:, 0], vals[:, 1]
         fast[rows] = True
     for i in np.flatnonzero(~fast):
         m = bag_io.deserialize(datas[i], "geometry_msgs/msg/TwistStamped")
@@ -123,7 +148,7 @@ def decode_odoms(datas: Sequence[bytes] | Spans, with_ok: bool = False):
         r = j.after_string(r, 8)  # child_frame_id, then pose.pose (position, orientation)
         ok &= 4 + r + 56 <= j.size
         rows = j.rows[ok]
-        p = _gather(j.buf, (j.base + 4 + r)[ok], 56).copy().view("<f8")
+        p = _f8s(j.buf, (j.base + 4 + r)[ok], range(7))
         qx, qy, qz, qw = p[:, 3], p[:, 4], p[:, 5], p[:, 6]
         t[rows] = j.stamps()[ok]
         poses[rows, 0], poses[rows, 1] = p[:, 0], p[:, 1]
@@ -150,26 +175,16 @@ def _no_return(r: np.ndarray, rmin, rmax) -> np.ndarray:
 def _scan_rows(buf: np.ndarray, starts: np.ndarray, count: int, rmin: np.ndarray, rmax: np.ndarray) -> np.ndarray:
     """(N, count) ranges as float64 from the little-endian float32 readings at byte offsets
     ``starts`` of a uint8 buffer, readings outside [rmin, rmax] of their row (float32) or
-    non-finite as inf (:func:`_no_return`). Gathered as floats from the 4-byte view each
-    offset's alignment allows (a quarter of the indices of a byte gather) and tested in float32
-    (exactly the float64 test: the conversion is exact), in blocks of rows that stay in the
-    cache."""
+    non-finite as inf (:func:`_no_return`), tested in float32 (exactly the float64 test: the
+    conversion is exact) block by block, so that a block stays in the cache."""
     out = np.empty((len(starts), count))
-    cols = np.arange(count)
-    for a in range(4):
-        rows = np.flatnonzero(starts % 4 == a)
-        if not len(rows):
-            continue
-        view = buf[a:a + (len(buf) - a) // 4 * 4].view("<f4")
-        first = (starts[rows] - a) // 4
-        for k in range(0, len(rows), 2048):
-            sel = rows[k:k + 2048]
-            r = view[first[k:k + 2048, None] + cols]
-            bad = ~np.isfinite(r)
-            bad |= r < rmin[sel, None]
-            bad |= r > rmax[sel, None]
-            r[bad] = np.inf
-            out[sel] = r
+    for k in range(0, len(starts), 2048):
+        r = _rows_at(buf, starts[k:k + 2048], "<f4", count)
+        bad = ~np.isfinite(r)
+        bad |= r < rmin[k:k + 2048, None]
+        bad |= r > rmax[k:k + 2048, None]
+        r[bad] = np.inf
+        out[k:k + 2048] = r
     return out
 
 
@@ -194,14 +209,14 @@ def decode_scans(datas, with_ok: bool = False):
         ok &= 4 + off + 32 + 4 * count <= j.size
         base = (j.base + 4 + off)[ok]
         rows = j.rows[ok]
-        hdr = _gather(j.buf, base, 28).view("<f4").astype(np.float64)
+        rmin, rmax = value_at(j.buf, base + 20, "<f4"), value_at(j.buf, base + 24, "<f4")  # range_min, range_max
         t[rows] = j.stamps()[ok]
-        ok_fields[rows] = np.isfinite(hdr[:, 5]) & np.isfinite(hdr[:, 6])
+        ok_fields[rows] = np.isfinite(rmin) & np.isfinite(rmax)
         fast[rows] = True
         counts = np.unique(count[ok])
         for c in counts.tolist():
             sel = np.flatnonzero(count[ok] == c)
-            r = _scan_rows(j.buf, base[sel] + 32, c, hdr[sel, 5].astype(np.float32), hdr[sel, 6].astype(np.float32))
+            r = _scan_rows(j.buf, base[sel] + 32, c, rmin[sel], rmax[sel])
             if len(counts) == 1 and len(sel) == n:
                 return (t, r, ok_fields) if with_ok else (t, r)
             for k, i in enumerate(rows[sel].tolist()):
@@ -300,9 +315,9 @@ def decode_joint_states(datas) -> tuple[np.ndarray, list, list, np.ndarray]:
 
 def _stamps_at(j: _Joined, sel: np.ndarray) -> np.ndarray:
     """The header stamps of messages ``sel`` of ``j``, integer ns."""
-    b = _gather(j.buf, j.base[sel] + 4, 8)
-    sec = b[:, :4].copy().view("<i4")[:, 0].astype(np.int64)
-    return sec * NS_PER_S + b[:, 4:].copy().view("<u4")[:, 0].astype(np.int64)
+    base = j.base[sel]
+    sec = value_at(j.buf, base + 4, "<i4").astype(np.int64)
+    return sec * NS_PER_S + value_at(j.buf, base + 8, "<u4").astype(np.int64)
 
 
 def decode_pose_array_xy(data: bytes, msgtype: str) -> np.ndarray:

@@ -29,12 +29,19 @@ def gather(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
     return buf[starts[:, None] + np.arange(width)[None, :]]
 
 
+def value_at(buf: np.ndarray, starts: np.ndarray, dtype: str) -> np.ndarray:
+    """(N,) values of a little-endian ``dtype`` at byte offsets ``starts`` of a uint8 buffer
+    (a byte gather: faster than reading aligned views per offset class, measured)."""
+    dt = np.dtype(dtype)
+    return gather(buf, starts, dt.itemsize).view(dt)[:, 0]
+
+
 def u64_at(buf: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    return gather(buf, starts, 8).view("<u8")[:, 0]
+    return value_at(buf, starts, "<u8")
 
 
 def u16_at(buf: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    return gather(buf, starts, 2).view("<u2")[:, 0].astype(np.int64)
+    return value_at(buf, starts, "<u2").astype(np.int64)
 
 
 @dataclass
@@ -127,8 +134,9 @@ def indexed_chunk(inner: bytes, indexes: Sequence[tuple[int, np.ndarray]]):
         return None
     log = u64_at(buf, offs + 15).astype(np.int64)
     pub = u64_at(buf, offs + 23).astype(np.int64)
-    bounds = np.concatenate([[0], ends]), np.concatenate([offs, [n]])
-    gaps = [(int(a), int(b)) for a, b in zip(*bounds) if b > a]
+    lo, hi = np.concatenate([[0], ends]), np.concatenate([offs, [n]])
+    gap = hi > lo
+    gaps = list(zip(lo[gap].tolist(), hi[gap].tolist()))
     return Block(buf, log, pub, cids, offs + _HEAD, ends), gaps
 
 

@@ -288,11 +288,11 @@ def decode_joint_states(datas) -> tuple[np.ndarray, list, list, np.ndarray]:
             _, tmpl, r = _joint_state_names(datas[i0])
         except (ValueError, struct.error, UnicodeDecodeError, IndexError):
             continue
-        width = 4 + r - 12  # frame id and names, from the frame id's length on
+        words = (4 + r - 12) // 4  # frame id and names, from the frame id's length on (r is 4-aligned)
         cand = np.flatnonzero(left | (np.arange(len(j.rows)) == first))
         cand = cand[j.size[cand] >= 4 + r + 4]
-        same = np.all(_gather(j.buf, j.base[cand] + 12, width) ==
-                      _gather(j.buf, j.base[[first]] + 12, width), axis=1)
+        same = np.all(_rows_at(j.buf, j.base[cand] + 12, "<u4", words) ==
+                      _rows_at(j.buf, j.base[[first]] + 12, "<u4", words), axis=1)
         cand = cand[same]
         npos = _u32(j.buf, j.base[cand] + 4 + r)
         rp = _align(r + 4, 8)
@@ -301,7 +301,7 @@ def decode_joint_states(datas) -> tuple[np.ndarray, list, list, np.ndarray]:
             if not len(sel):
                 continue
             rows = j.rows[sel]
-            vals = _gather(j.buf, j.base[sel] + 4 + rp, 8 * c).view("<f8").reshape(len(sel), c).copy()
+            vals = _rows_at(j.buf, j.base[sel] + 4 + rp, "<f8", c)
             stamps[rows] = _stamps_at(j, sel)
             shared = list(tmpl)
             for q, i in enumerate(rows.tolist()):

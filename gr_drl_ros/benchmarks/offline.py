@@ -1,7 +1,7 @@
 """``benchmark offline``: throughput of offline recognition over a recorded bag.
 
     benchmark offline [--bag bags/static_G3] [--model PATH] [--measure likelihood]
-                      [--observations 100000] [--rounds 3] [--per-message] [--json]
+                      [--observations 100000] [--rounds 3] [--threads 1] [--per-message] [--json]
 
 Four figures, each the best of ``--rounds`` (the machine is shared and noisy), for the measure
 named (the default is the recogniser's default measure; issue 12's 50,000 observations/s is
@@ -123,10 +123,15 @@ def main(argv=None) -> int:
     ap.add_argument("--measure", default=RecognizerConfig().measure, choices=MEASURES)
     ap.add_argument("--observations", type=int, default=100_000)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--threads", type=bag_eval._positive_int, default=1,
+                    help="torch threads (default 1, as evaluate bag and recognizer_node)")
     ap.add_argument("--per-message", action="store_true",
                     help="feed every message through the Bookkeeper one by one (no bulk path)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(a.threads)
     try:
         policy = load_policy(a.model or paths.default_model())
         data = bag_eval.read_bag_data(a.bag)

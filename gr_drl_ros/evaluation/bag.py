@@ -330,6 +330,9 @@ def build_parser() -> tuple:
     ap.add_argument("--out", default=None, help="directory for posteriors.csv (and .png with --plot)")
     ap.add_argument("--plot", action="store_true", help="also write posteriors.png")
     ap.add_argument("--json", action="store_true", help="print one JSON line with the result")
+    ap.add_argument("--threads", type=_positive_int, default=1,
+                    help="torch threads for the networks (default 1, as recognizer_node: on a shared "
+                         "machine a second thread waits on the other processes, docs/bags.md)")
     return ap, flags
 
 
@@ -341,8 +344,20 @@ FILTER_FLAGS = {"observability": "--observability", "filter_mode": "--mode", "no
                 "snr_db": "--snr-db", "filter_seed": "--seed"}
 
 
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return n
+
+
 def main(argv: Optional[list[str]] = None) -> int:
     """``evaluate bag ...``: returns 0 on success, 2 on a bad bag / bad arguments."""
+    import torch
+
     from gr_drl_ros.core import filters
     from gr_drl_ros import paths
     from gr_drl_ros.core import recognizer
@@ -350,6 +365,7 @@ def main(argv: Optional[list[str]] = None) -> int:
 
     ap, flags = build_parser()
     args = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    torch.set_num_threads(args.threads)
     try:
         flags.check(args)
         rcfg = recognizer.RecognizerConfig(measure=args.measure, temperature=args.temperature,

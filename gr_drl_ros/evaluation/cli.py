@@ -3,6 +3,7 @@
     evaluate sweep [--trials 100] [--world test_map --world test_map_dynamic] [--goals X,Y;X,Y;...]
                    [--conditions all|observability|noise|NAME,...] [--recognizers maxutil,advantage,likelihood,cost]
                    [--model PT] [--out docs/results] [--cache out/eval_cache] [--workers N]
+    evaluate sweep --bags DIR --world W ...   recorded runs as the trials (:mod:`gr_drl_ros.evaluation.bag_sweep`)
     evaluate report SWEEP_JSON [--out DIR] [--no-plots]   tables, summary and plots again from a sweep's JSON
     evaluate bag BAG ...        offline recognition of a recorded bag (:mod:`gr_drl_ros.evaluation.bag`)
     evaluate calibrate BAG ...  fit the temperature to recorded bags (:mod:`gr_drl_ros.evaluation.calibrate`)
@@ -46,6 +47,10 @@ def build_parser() -> tuple:
     s.add_argument("--agent", action="append", metavar="NAME[:key=value,...]",
                    help="observed robot of the agent zoo driving the trials: self, td3:PATH, planner, dwa, teleop "
                    "(repeatable: one sweep per agent into OUT/<agent>/ and the agents x maps matrix OUT/matrix.md)")
+    s.add_argument("--bags", action="append", metavar="PATH",
+                   help="recorded runs instead of simulated trials: a bag or a directory of bags (repeatable), "
+                   "each with its true goal (true_goal topic); one --world names the map they were recorded on "
+                   "(gr_drl_ros.evaluation.bag_sweep)")
     s.add_argument("--temperature", action="append", metavar="NAME=T",
                    help="fix a recogniser's temperature instead of tuning it (repeatable)")
     # the recogniser's flags from recognizer_node's table: its defaults, its refusals
@@ -132,7 +137,11 @@ def main(argv: Optional[list[str]] = None) -> int:
 
         flags.check(args)
         options = sweep_options(args, argv)
-        if args.agent:
+        if args.bags:
+            from gr_drl_ros.evaluation.bag_sweep import run_bag_sweep
+
+            run_bag_sweep(options, args.bags)
+        elif args.agent:
             run_agents(options, args.agent)
         else:
             run_sweep(options)

@@ -55,7 +55,10 @@ def _tables_header(doc: dict) -> list[str]:
     cols = world_columns(doc)
     worlds = " / ".join(f"{doc['worlds'][k]['label']} = `{k}`" for k, _ in cols)
     agent = doc.get("agent_model")
-    if agent and "spec" in agent:
+    if agent and "bags" in agent:
+        agent_note = (f" The observed robots are {agent['bags']} recorded bags (`evaluate sweep --bags`), one trial "
+                      "each, whatever drove them.")
+    elif agent and "spec" in agent:
         agent_note = (f" The observed robot is the zoo's `{agent['spec']}`"
                       + (" (the recogniser's own policy: an upper bound, not a test)." if agent.get("upper_bound")
                          else ", not the recogniser's policy."))

@@ -124,3 +124,34 @@ def test_waiting_command_takes_the_bookkeeper():
     fed, _ = bag_feed.feed(data, SPEC, cfg, None, GOALS, None)
     slow, _ = bag_feed.feed(data, SPEC, cfg, None, GOALS, None, bulk=False)
     _fed_equal(fed, slow)
+
+
+def test_tiled_bag_bulk_equals_per_message_and_estimates_match(tmp_path):
+    """A recorded bag repeated (``benchmark offline``'s large bag, 3 repeats here): the bulk path
+    and the per-message path give the same posteriors, and the recorded estimates are matched
+    by the sorted search exactly as by the ordered scan."""
+    from gr_drl_ros import paths
+    from gr_drl_ros.benchmarks.offline import DEFAULT_BAG, write_tiled_bag
+    from gr_drl_ros.core.td3 import load_policy
+    from gr_drl_ros.evaluation import bag as bag_eval
+
+    n_msgs = write_tiled_bag(DEFAULT_BAG, tmp_path / "big", 3 * 208)
+    assert n_msgs == 3 * bag_io_count(DEFAULT_BAG)
+    data = bag_eval.read_bag_data(tmp_path / "big")
+    policy = load_policy(paths.default_model())
+    cfg = RecognizerConfig(measure="likelihood")
+    goals, ids = bag_eval.node_goals(None, data)
+    fast = bag_eval.evaluate_data(data, policy, cfg, world_goals=goals, world_ids=ids)
+    slow = bag_eval.evaluate_data(data, policy, cfg, world_goals=goals, world_ids=ids, bulk=False)
+    np.testing.assert_array_equal(np.array(fast.posteriors), np.array(slow.posteriors))
+    assert len(np.unique(fast.segment)) == 1  # shifted repeats: one run, no restart
+    rows = np.flatnonzero(fast.delivered)
+    ordered = bag_eval._match_in_order(fast, data.estimates, rows, 1e-6)
+    assert bag_eval._match_in_one_pass(fast, data.estimates, rows, 1e-6) == ordered
+    assert ordered[1] == fast.n_matched == 3 * 205
+
+
+def bag_io_count(path) -> int:
+    from gr_drl_ros.bags import io as bag_io
+
+    return bag_io.open_bag(path).message_count

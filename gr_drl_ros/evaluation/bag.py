@@ -80,6 +80,8 @@ class BagEvaluation:
     problems: list = field(default_factory=list)
     scores: list = field(default_factory=list)
     stamps: Optional[np.ndarray] = None  #: (T,) observation stamps, integer ns
+    #: (T, G) every posterior, when one goal set holds throughout (``posteriors`` are its rows)
+    posterior_matrix: Optional[np.ndarray] = None
 
     @property
     def correct(self) -> Optional[bool]:
@@ -136,6 +138,8 @@ def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=Tr
     posts: list = [None] * T
     running_rows: list = [None] * T
     ids_rows: list = [None] * T
+    one_set = len(np.unique(set_arr)) == 1
+    matrix = None  # one goal set: every posterior a row of one (T, G) array, for compare_recorded
     for e in np.unique(set_arr):
         rows = np.flatnonzero(set_arr == e)
         goals, ids = sets[int(e)]
@@ -147,6 +151,10 @@ def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=Tr
             sel = run_arr[rows] == run_id
             run_rows = rows[sel]
             running, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[run_rows])
+            if one_set:
+                matrix = np.empty((T, post.shape[1])) if matrix is None else matrix
+                matrix[run_rows] = post
+                post = matrix[run_rows] if len(run_rows) < T else matrix
             a, b = int(run_rows[0]), int(run_rows[-1]) + 1
             if b - a == len(run_rows):  # contiguous rows (the usual case): slice assignment
                 posts[a:b], running_rows[a:b], ids_rows[a:b] = list(post), list(running), [ids] * (b - a)
@@ -157,7 +165,7 @@ def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=Tr
     final_id = final_ids[int(np.argmax(posts[-1]))]
     true_id = match_true_goal(data, sets[int(set_arr[-1])][0], final_ids)
     ev = BagEvaluation(t_arr, run_arr, del_arr, ids_rows, posts, true_id, final_id, problems=problems,
-                       scores=running_rows, stamps=fed.stamps)
+                       scores=running_rows, stamps=fed.stamps, posterior_matrix=matrix)
     compare_recorded(ev, data)
     return ev
 
@@ -224,7 +232,9 @@ def _match_in_one_pass(ev: BagEvaluation, estimates, rows: np.ndarray, time_tol:
     est_i, row_i = np.flatnonzero(hit), rows[k[hit]]
     worst, n = 0.0, 0
     # by (estimate layout, row's goal id list): the ids compared once per pair
-    id_key = np.array([id(ev.goal_ids[r]) for r in row_i.tolist()], np.int64)
+    matrix = ev.posterior_matrix
+    id_key = np.zeros(len(row_i), np.int64) if matrix is not None else \
+        np.array([id(ev.goal_ids[r]) for r in row_i.tolist()], np.int64)
     lay = estimates.layout[est_i]
     single = lay < 0
     for e, r in zip(est_i[single].tolist(), row_i[single].tolist()):  # decoded alone: one by one
@@ -237,7 +247,7 @@ def _match_in_one_pass(ev: BagEvaluation, estimates, rows: np.ndarray, time_tol:
         p0 = ev.posteriors[r0]
         if list(estimates.ids[e0]) != list(ev.goal_ids[r0]) or len(p0) != len(estimates.p[e0]):
             continue
-        post = np.stack([ev.posteriors[r] for r in row_i[sel].tolist()])
+        post = matrix[row_i[sel]] if matrix is not None else np.stack([ev.posteriors[r] for r in row_i[sel].tolist()])
         rec = np.stack([estimates.p[e] for e in est_i[sel].tolist()])
         per = np.max(np.abs(rec - post), axis=1)
         per = per[~np.isnan(per)]  # as max(worst, nan) keeps worst, one by one

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from gr_drl_ros.bags import io as bag_io
-from gr_drl_ros.bags import reader
+from gr_drl_ros.bags import mcap_scan
 
 ODOM_T, CLOCK_T = "nav_msgs/msg/Odometry", "rosgraph_msgs/msg/Clock"
 
@@ -109,16 +109,16 @@ def _read(path: Path):
 def test_indexed_reading_equals_walking_every_record(tmp_path, monkeypatch, case):
     path = CASES[case](tmp_path / "b")
     used = []
-    real = reader.indexed_chunk
+    real = mcap_scan.indexed_chunk
 
     def spy(inner, indexes):
         got = real(inner, indexes)
         used.append(got is not None)
         return got
 
-    monkeypatch.setattr(reader, "indexed_chunk", spy)
+    monkeypatch.setattr(mcap_scan, "indexed_chunk", spy)
     fast = _read(path)
-    monkeypatch.setattr(reader, "indexed_chunk", lambda inner, indexes: None)
+    monkeypatch.setattr(mcap_scan, "indexed_chunk", lambda inner, indexes: None)
     walked = _read(path)
     assert fast == walked
     assert len(fast[0]) > 20

@@ -18,7 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from gr_drl_ros.bags import io as bag_io
-from gr_drl_ros.bags.table import PAD, Spans, gather as _gather, value_at
+from gr_drl_ros.bags.table import PAD, Spans, value_at
 
 NS_PER_S = 1_000_000_000
 

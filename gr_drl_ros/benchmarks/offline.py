@@ -113,6 +113,39 @@ def write_tiled_bag(src: str | Path, dst: Path, n_obs: int) -> int:
     return reps * len(msgs)
 
 
+def _timings(a, policy, cfg, data, goals, ids) -> tuple:
+    """Best of ``a.rounds`` of each figure (seconds) and the observation counts."""
+    bulk = not a.per_message
+    best_read = best_rec = best_e2e = best_large = best_large_read = float("inf")
+    big = tile(data, a.observations)
+    n_big = n_large = 0
+
+    def evaluate(d):
+        return bag_eval.evaluate_data(d, policy, cfg, world_goals=goals, world_ids=ids, bulk=bulk)
+
+    with tempfile.TemporaryDirectory(prefix="gr_offline_") as tmp:
+        large = Path(tmp) / "large"
+        n_large_msgs = write_tiled_bag(a.bag, large, a.observations)
+        for _ in range(max(1, a.rounds)):
+            t0 = time.perf_counter()
+            d = bag_eval.read_bag_data(a.bag)
+            best_read = min(best_read, time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            evaluate(d)
+            best_e2e = min(best_e2e, best_read + time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            n_big = len(evaluate(big).t)
+            best_rec = min(best_rec, time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            d = bag_eval.read_bag_data(large)
+            t1 = time.perf_counter()
+            n_large = len(evaluate(d).t)
+            t2 = time.perf_counter()
+            if t2 - t0 < best_large:
+                best_large, best_large_read = t2 - t0, t1 - t0
+    return best_read, best_e2e, best_rec, n_big, best_large, best_large_read, n_large, n_large_msgs
+
+
 def main(argv=None) -> int:
     from gr_drl_ros.core.recognizer import MEASURES, RecognizerConfig
     from gr_drl_ros.core.td3 import ModelLoadError, load_policy
@@ -123,12 +156,14 @@ def main(argv=None) -> int:
     ap.add_argument("--measure", default=RecognizerConfig().measure, choices=MEASURES)
     ap.add_argument("--observations", type=int, default=100_000)
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--threads", type=bag_eval._positive_int, default=1,
+    ap.add_argument("--threads", type=int, default=1,
                     help="torch threads (default 1, as evaluate bag and recognizer_node)")
     ap.add_argument("--per-message", action="store_true",
                     help="feed every message through the Bookkeeper one by one (no bulk path)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
+    if a.threads < 1:
+        ap.error(f"--threads must be >= 1, got {a.threads}")
     import torch
 
     torch.set_num_threads(a.threads)
@@ -142,32 +177,8 @@ def main(argv=None) -> int:
     goals, ids = bag_eval.node_goals(None, data)
     n_msgs = bag_io.open_bag(a.bag).message_count
 
-    bulk = not a.per_message
-    best_read = best_rec = best_e2e = best_large = best_large_read = float("inf")
-    big = tile(data, a.observations)
-    n_big = n_large = 0
-    with tempfile.TemporaryDirectory(prefix="gr_offline_") as tmp:
-        large = Path(tmp) / "large"
-        n_large_msgs = write_tiled_bag(a.bag, large, a.observations)
-        for _ in range(max(1, a.rounds)):
-            t0 = time.perf_counter()
-            d = bag_eval.read_bag_data(a.bag)
-            best_read = min(best_read, time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            bag_eval.evaluate_data(d, policy, cfg, world_goals=goals, world_ids=ids, bulk=bulk)
-            best_e2e = min(best_e2e, best_read + time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            ev = bag_eval.evaluate_data(big, policy, cfg, world_goals=goals, world_ids=ids, bulk=bulk)
-            best_rec = min(best_rec, time.perf_counter() - t0)
-            n_big = len(ev.t)
-            t0 = time.perf_counter()
-            d = bag_eval.read_bag_data(large)
-            t1 = time.perf_counter()
-            ev = bag_eval.evaluate_data(d, policy, cfg, world_goals=goals, world_ids=ids, bulk=bulk)
-            t2 = time.perf_counter()
-            if t2 - t0 < best_large:
-                best_large, best_large_read = t2 - t0, t1 - t0
-            n_large = len(ev.t)
+    best_read, best_e2e, best_rec, n_big, best_large, best_large_read, n_large, n_large_msgs = \
+        _timings(a, policy, cfg, data, goals, ids)
     n = len(data.cmds)
     results = [
         {"benchmark": "offline_read", "bag": Path(a.bag).name, "observations": n, "messages": n_msgs,

@@ -340,7 +340,7 @@ def build_parser() -> tuple:
     ap.add_argument("--out", default=None, help="directory for posteriors.csv (and .png with --plot)")
     ap.add_argument("--plot", action="store_true", help="also write posteriors.png")
     ap.add_argument("--json", action="store_true", help="print one JSON line with the result")
-    ap.add_argument("--threads", type=_positive_int, default=1,
+    ap.add_argument("--threads", type=int, default=1,
                     help="torch threads for the networks (default 1, as recognizer_node: on a shared "
                          "machine a second thread waits on the other processes, docs/bags.md)")
     return ap, flags
@@ -354,16 +354,6 @@ FILTER_FLAGS = {"observability": "--observability", "filter_mode": "--mode", "no
                 "snr_db": "--snr-db", "filter_seed": "--seed"}
 
 
-def _positive_int(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        n = 0
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return n
-
-
 def main(argv: Optional[list[str]] = None) -> int:
     """``evaluate bag ...``: returns 0 on success, 2 on a bad bag / bad arguments."""
     import torch
@@ -375,6 +365,8 @@ def main(argv: Optional[list[str]] = None) -> int:
 
     ap, flags = build_parser()
     args = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.threads < 1:
+        ap.error(f"--threads must be >= 1, got {args.threads}")
     torch.set_num_threads(args.threads)
     try:
         flags.check(args)

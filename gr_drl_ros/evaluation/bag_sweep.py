@@ -19,7 +19,6 @@ JSON (``bags.skipped``) with the reason, and the sweep goes on with the rest. No
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
 import time
 from dataclasses import replace
@@ -30,7 +29,7 @@ import numpy as np
 
 from gr_drl_ros.evaluation.sweep import (SweepOptions, WorldTrajectories, _bar, _resolve_models, display_path,
                                          load_worlds, run_conditions, sweep_document, tune_temperatures,
-                                         world_setup)
+                                         worker_pool, world_setup)
 
 
 def is_bag(path: Path) -> bool:
@@ -133,9 +132,8 @@ def run_bag_sweep(options: SweepOptions, bag_paths: Sequence[str]) -> dict:
             or no usable bag.
     """
     from gr_drl_ros.core.td3 import load_policy
-    from gr_drl_ros.evaluation.jobs import clear_worker_cache
     from gr_drl_ros.evaluation.report import write_reports
-    from gr_drl_ros.evaluation.trajectories import init_worker, load_or_generate
+    from gr_drl_ros.evaluation.trajectories import load_or_generate
     from gr_drl_ros.evaluation.tuning import TUNE_SEED0
 
     if len(options.worlds) != 1:
@@ -154,8 +152,7 @@ def run_bag_sweep(options: SweepOptions, bag_paths: Sequence[str]) -> dict:
     fixed = dict(options.fixed_temperatures)
     need = [r for r in options.recognizers if r not in fixed]
     workers = max(1, options.workers or os.cpu_count() or 1)
-    pool = mp.get_context("spawn").Pool(workers, initializer=init_worker) if workers > 1 else None
-    try:
+    with worker_pool(workers) as pool:
         tuned, tune_path = {}, None
         if need and options.tune_trials > 0:  # fitted once on simulated drives of the world, as the sweep does
             with _bar(options, options.tune_trials, f"trajectories {key} (tune)", "trial") as bar:
@@ -166,11 +163,6 @@ def run_bag_sweep(options: SweepOptions, bag_paths: Sequence[str]) -> dict:
         temperatures = {r: fixed.get(r, tuned.get(r, {}).get("temperature", 1.0)) for r in options.recognizers}
         setups = [world_setup(key, world, str(trials_path), model, options, temperatures)]
         results, curves = run_conditions(pool, setups, options.conditions, options.recognizers, options)
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
-        clear_worker_cache()
     navigation = {"events": {"goal": len(ts)}, "cache": display_path(trials_path), "from_cache": False,
                   "mean_duration_s": round(float(np.mean([ts.duration(i) for i in range(len(ts))])), 2)}
     trajectories = {key: WorldTrajectories(str(trials_path), None if tune_path is None else str(tune_path), navigation)}

@@ -17,6 +17,7 @@ bars. No rclpy.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import multiprocessing as mp
@@ -351,11 +352,26 @@ def sweep_document(options: SweepOptions, worlds: dict, trajectories: dict, mode
     }
 
 
+@contextlib.contextmanager
+def worker_pool(workers: int):
+    """A process pool of ``workers`` (None for one: the jobs run in this process), closed and
+    the workers' cache cleared afterwards."""
+    from gr_drl_ros.evaluation.trajectories import init_worker
+
+    pool = mp.get_context("spawn").Pool(workers, initializer=init_worker) if workers > 1 else None
+    try:
+        yield pool
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
+        clear_worker_cache()
+
+
 def run_sweep(options: SweepOptions) -> dict:
     """Run the sweep, write ``sweep.json`` and the reports into ``options.out``; returns the document."""
     from gr_drl_ros.core.recognizer import RecognizerConfig
     from gr_drl_ros.evaluation.report import write_reports
-    from gr_drl_ros.evaluation.trajectories import init_worker
 
     started = time.time()
     model, agent = _resolve_models(options)
@@ -365,8 +381,7 @@ def run_sweep(options: SweepOptions) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     workers = max(1, options.workers or os.cpu_count() or 1)
     fixed = dict(options.fixed_temperatures)
-    pool = mp.get_context("spawn").Pool(workers, initializer=init_worker) if workers > 1 else None
-    try:
+    with worker_pool(workers) as pool:
         trajectories = make_trajectories(pool, worlds, model, agent, options, workers)
         tuned = {}
         need = [r for r in options.recognizers if r not in fixed]
@@ -378,11 +393,6 @@ def run_sweep(options: SweepOptions) -> dict:
         temperatures = {r: fixed.get(r, tuned.get(r, {}).get("temperature", 1.0)) for r in options.recognizers}
         setups = [world_setup(k, w, trajectories[k].sweep, model, options, temperatures) for k, w in worlds.items()]
         results, curves = run_conditions(pool, setups, options.conditions, options.recognizers, options)
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
-        clear_worker_cache()
     recognizers = {r: setups[0].describe(r) for r in options.recognizers}
     doc = sweep_document(options, worlds, trajectories, model, agent, recognizers, tuned, results, curves, started)
     (out / "sweep.json").write_text(json.dumps(doc, indent=1))

@@ -22,11 +22,14 @@ def _run(*args: str) -> list[dict]:
 
 def test_benchmark_offline_reads_and_recognises_a_shipped_bag():
     rows = {r["benchmark"]: r for r in _run("offline", "--observations", "3000", "--rounds", "1")}
-    assert set(rows) == {"offline_read", "offline_recognise", "offline_end_to_end"}
+    assert set(rows) == {"offline_read", "offline_recognise", "offline_end_to_end", "offline_large_bag"}
     assert rows["offline_read"]["bag"] == "static_G3" and rows["offline_read"]["observations"] > 100
     assert rows["offline_recognise"]["observations"] >= 3000
     assert all(r["obs_per_s"] > 0 for r in rows.values())
     assert rows["offline_recognise"]["target_obs_per_s"] == 50_000
+    large = rows["offline_large_bag"]  # the bag's messages repeated to >= 3000 observations, read back
+    assert large["bag"] == "static_G3 x 15" and large["messages"] == 15 * rows["offline_read"]["messages"]
+    assert large["observations"] >= 3000 and 0 < large["read_share"] < 1 and large["target_obs_per_s"] == 50_000
 
 
 def test_benchmark_recognizer_times_every_measure_clean_and_noisy():

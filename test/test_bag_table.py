@@ -68,6 +68,13 @@ def _cut(data: bytearray) -> None:
     del data[second + 300:]
 
 
+def _cut_after_an_index(data: bytearray) -> None:
+    """The file ends with a chunk's message indexes: its last message lies within a few dozen
+    bytes of the end, so a mapped file has no room after it (the decoders get a padded copy)."""
+    third = _records(bytes(data), 0x06)[2]
+    del data[third:]
+
+
 def _crc(data: bytearray) -> None:
     second = _records(bytes(data), 0x06)[1]
     data[second + 120:second + 140] = b"\xff" * 20
@@ -94,6 +101,7 @@ CASES = {
     "sound": lambda p: _sound(p),
     "index offset inside a record": lambda p: _edit(_sound(p), _bad_index_offset),
     "cut in a chunk": lambda p: _edit(_sound(p), _cut),
+    "cut after a chunk's index": lambda p: _edit(_sound(p), _cut_after_an_index),
     "damaged chunk": lambda p: _edit(_sound(p), _crc),
     "zstd chunks": lambda p: _compressed(p),
 }
@@ -122,7 +130,7 @@ def test_indexed_reading_equals_walking_every_record(tmp_path, monkeypatch, case
     walked = _read(path)
     assert fast == walked
     assert len(fast[0]) > 20
-    if case in ("sound", "zstd chunks"):
+    if case in ("sound", "zstd chunks", "cut after a chunk's index"):
         assert used and all(used)  # every chunk was taken from its index
     if case == "index offset inside a record":
         assert False in used and True in used  # that chunk was walked, the others not
@@ -137,3 +145,16 @@ def test_rows_select_like_messages(tmp_path):
     got = list(bag.messages(["clock"], start=1_300, stop=1_500))
     assert len(rows) == len(got) == 20
     assert [bag.table.data(i) for i in rows.tolist()] == [m.data for m in got]
+
+
+def test_a_buffer_without_room_after_its_last_message_is_copied_with_padding():
+    from gr_drl_ros.bags.table import PAD, Block, MessageTable
+
+    buf = np.arange(1, 41, dtype=np.uint8)  # a mapped file whose last message ends at its last byte
+    i64 = (lambda *x: np.array(x, np.int64))
+    tight = Block(buf, i64(5, 3), i64(0, 0), i64(1, 1), i64(0, 20), i64(20, 40), padded=False)
+    tab = MessageTable([([tight], {1: 0})])
+    assert len(tab.buf) == 40 + PAD and not tab.buf[40:].any()
+    assert [tab.data(i) for i in range(2)] == [bytes(range(21, 41)), bytes(range(1, 21))]  # by receive time
+    roomy = Block(np.concatenate([buf, np.ones(PAD, np.uint8)]), i64(1), i64(0), i64(1), i64(0), i64(20), padded=True)
+    assert MessageTable([([roomy], {1: 0})]).buf is roomy.buf  # used where it lies, no copy

@@ -59,8 +59,8 @@ def _rows_at(buf: np.ndarray, starts: np.ndarray, dtype: str, count: int, block:
 class _Joined:
     """The little-endian messages of at least ``min_len`` bytes in one buffer; ``rows`` are
     their indices in the input, ``base`` their offsets, ``size`` their lengths. ``datas``: CDR
-    bytes, or :class:`gr_drl_ros.bags.table.Spans` (read in place; its buffer ends in
-    :data:`PAD` bytes)."""
+    bytes, or :class:`gr_drl_ros.bags.table.Spans` (read in place; its buffer holds
+    :data:`PAD` bytes after the last message)."""
 
     def __init__(self, datas, min_len: int):
         if isinstance(datas, Spans):

@@ -17,8 +17,8 @@ from typing import Optional, Sequence
 import numpy as np
 
 OP_MESSAGE = 0x05
-#: zero bytes after the last message of a table's buffer, so that a decoder's gather past a
-#: short message's end stays inside it
+#: bytes a table's buffer holds after its last message (zeros where nothing else follows), so
+#: that a decoder's gather past a short message's end stays inside it
 PAD = 64
 #: a message record: opcode (1), length (8), channel (2), sequence (4), log time (8), publish time (8)
 _HEAD = 9 + 22
@@ -54,7 +54,7 @@ class Block:
     channel: np.ndarray  #: (N,) int64
     start: np.ndarray  #: (N,) int64
     end: np.ndarray  #: (N,) int64
-    padded: bool = False  #: ``buf`` ends in :data:`PAD` zero bytes
+    padded: bool = False  #: ``buf`` holds :data:`PAD` bytes after the block's last message
 
 
 class MessageSink:
@@ -150,8 +150,9 @@ class MessageTable:
     """
 
     def __init__(self, files: Sequence[tuple[list[Block], dict[int, int]]]):
-        # the blocks' buffers, each once (the chunks of a file share its buffer); one padded
-        # buffer (one file, uncompressed) is used as it is, else they are joined
+        # the blocks' buffers, each once (the chunks of a file share its buffer); one buffer
+        # with PAD bytes after every block (one file, uncompressed) is used as it is, else they
+        # are joined, with PAD zero bytes after them
         bufs: dict[int, tuple[int, np.ndarray]] = {}
         for blocks, _ in files:
             for b in blocks:
@@ -194,7 +195,7 @@ class MessageTable:
 class Spans:
     """Some messages of a :class:`MessageTable` as a sequence of their CDR bytes, which the
     decoders of :mod:`gr_drl_ros.bags.cdr` also read in place (``buf``, ``start``, ``size``;
-    ``buf`` ends in :data:`PAD` zero bytes)."""
+    ``buf`` holds :data:`PAD` bytes after the last message)."""
 
     def __init__(self, buf: np.ndarray, start: np.ndarray, end: np.ndarray):
         self.buf, self.start, self.size = buf, start, end - start

@@ -158,3 +158,18 @@ def test_a_buffer_without_room_after_its_last_message_is_copied_with_padding():
     assert [tab.data(i) for i in range(2)] == [bytes(range(21, 41)), bytes(range(1, 21))]  # by receive time
     roomy = Block(np.concatenate([buf, np.ones(PAD, np.uint8)]), i64(1), i64(0), i64(1), i64(0), i64(20), padded=True)
     assert MessageTable([([roomy], {1: 0})]).buf is roomy.buf  # used where it lies, no copy
+
+
+def test_the_bulk_path_imports_without_rclpy():
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.modules['rclpy'] = None\n"
+            "import gr_drl_ros.bags.table, gr_drl_ros.bags.mcap_scan, gr_drl_ros.evaluation.bag_feed\n"
+            "import gr_drl_ros.evaluation.bag_sweep, gr_drl_ros.evaluation.bag\n"
+            "from gr_drl_ros.evaluation.bag_data import read_bag_data\n"
+            "print(len(read_bag_data(sys.argv[1]).cmds))\n")
+    out = subprocess.run([sys.executable, "-c", code, str(Path(__file__).resolve().parents[1] / "bags" / "static_G3")],
+                         capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1])
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "208"

@@ -462,9 +462,7 @@ def _time_rules(t: np.ndarray, segment: np.ndarray, tol: int, pos: np.ndarray, s
     n = len(t)
     keep, back = np.zeros(n, bool), np.zeros(n, bool)
     starts = np.flatnonzero(np.concatenate([[True], segment[1:] != segment[:-1]])) if n else np.zeros(0, int)
-    bounds = list(zip(starts.tolist(), starts[1:].tolist() + [n]))
-    while bounds:
-        a, b = bounds.pop(0)
+    for a, b in zip(starts.tolist(), starts[1:].tolist() + [n]):
         last = None
         width = 1024
         while a < b:

@@ -57,6 +57,7 @@ cannot make it overconfident through a few odd steps. It applies to the scores <
 
 from __future__ import annotations
 
+import functools
 from typing import Optional
 
 import numpy as np
@@ -110,7 +111,28 @@ def resolve_head(measure: str, head: str) -> str:
 def _q(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str) -> torch.Tensor:
     if head == "min":
         return policy.critic.q_min(s, a)
-    return policy.critic(s, a)[0].squeeze(-1)
+    return _q1_at(policy, _q1_pre(policy, s), a)
+
+
+def _q1_pre(policy: Policy, s: torch.Tensor) -> torch.Tensor:
+    """The state part of Q1's combined layer, L_s W_s + b: (N, H2). The action enters that layer
+    linearly (L_c = ReLU(L_s W_s + a W_a + b), :class:`gr_drl_ros.core.td3.Critic`), so one state
+    pass serves any number of actions, and Q2 is never computed where only Q1 is used."""
+    c = policy.critic
+    h = torch.relu(c.s1(s))
+    return torch.addmm(c.c1.bias, h, c.c1.weight[:, :h.shape[-1]].T)
+
+
+def _q1_at(policy: Policy, pre: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+    """Q1 of rows whose state part is ``pre`` (:func:`_q1_pre`) at actions ``a`` (N, 2): (N,)."""
+    c = policy.critic
+    w_a = c.c1.weight[:, c.c1.in_features - a.shape[-1]:]
+    return torch.addmm(pre, a, w_a.T).relu_() @ c.q1.weight[0] + c.q1.bias[0]
+
+
+@functools.lru_cache(maxsize=8)
+def _grid_tensor(n: int) -> torch.Tensor:
+    return torch.from_numpy(action_grid(n))
 
 
 def action_grid(n: int) -> np.ndarray:
@@ -123,23 +145,28 @@ def action_grid(n: int) -> np.ndarray:
 
 def _q_many(policy: Policy, s: torch.Tensor, acts: torch.Tensor, head: str) -> torch.Tensor:
     """Q(s_n, acts_k) for every row n and action k: (N, K). The critic's state layer runs once
-    per row and the action enters the combined layer linearly (L_c = ReLU(L_s W_s + a W_a + b),
-    :class:`gr_drl_ros.core.td3.Critic`), so only the combined and output layers run N x K times."""
+    per row and the action enters the combined layer linearly (see :func:`_q1_pre`), so only
+    the combined and output layers run N x K times."""
     c = policy.critic
     heads = [(c.s1, c.c1, c.q1)] + ([(c.s2, c.c2, c.q2)] if head == "min" else [])
     out = []
     for s_l, c_l, q_l in heads:
         h = torch.relu(s_l(s))
         w_s, w_a = c_l.weight[:, :h.shape[-1]], c_l.weight[:, h.shape[-1]:]
-        pre_s = h @ w_s.T + c_l.bias  # (N, H2)
-        pre_a = acts @ w_a.T  # (K, H2)
-        out.append((pre_s[:, None, :] + pre_a[None, :, :]).relu_() @ q_l.weight[0] + q_l.bias[0])
+        out.append(_q_pre_many(h @ w_s.T + c_l.bias, acts @ w_a.T, q_l))
     return out[0] if len(out) == 1 else torch.minimum(out[0], out[1])
+
+
+def _q_pre_many(pre_s: torch.Tensor, pre_a: torch.Tensor, q_l: torch.nn.Linear) -> torch.Tensor:
+    """(N, H2) state parts and (K, H2) action parts of a combined layer -> Q (N, K)."""
+    return (pre_s[:, None, :] + pre_a[None, :, :]).relu_() @ q_l.weight[0] + q_l.bias[0]
 
 
 def _boltzmann(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str, beta: float,
                grid: torch.Tensor) -> torch.Tensor:
     """beta Q(s, a) - logsumexp_k beta Q(s, grid_k) per row, in chunks of rows."""
+    if head == "q1":
+        return _boltzmann_q1(policy, _q1_pre(policy, s), a, beta, grid)
     rows = max(1, _CHUNK_PAIRS // (grid.shape[0] + 1))
     out = []
     for lo in range(0, s.shape[0], rows):
@@ -148,6 +175,18 @@ def _boltzmann(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str, beta
         q_obs = beta * _q(policy, ss, aa, head)
         out.append(q_obs - torch.logsumexp(q_grid.double(), -1).to(q_obs.dtype))
     return torch.cat(out)
+
+
+def _boltzmann_q1(policy: Policy, pre: torch.Tensor, a: torch.Tensor, beta: float,
+                  grid: torch.Tensor) -> torch.Tensor:
+    """:func:`_boltzmann` on Q1 from the rows' state parts (:func:`_q1_pre`)."""
+    c = policy.critic
+    pre_grid = grid @ c.c1.weight[:, c.c1.in_features - grid.shape[-1]:].T  # (K, H2), once per call
+    q_obs = beta * _q1_at(policy, pre, a)
+    rows = max(1, _CHUNK_PAIRS // grid.shape[0])
+    lse = torch.cat([torch.logsumexp(beta * _q_pre_many(pre[lo:lo + rows], pre_grid, c.q1).double(), -1)
+                     for lo in range(0, pre.shape[0], rows)])
+    return q_obs - lse.to(q_obs.dtype)
 
 
 def _face_goal(s: torch.Tensor, spec: StateSpec) -> torch.Tensor:
@@ -164,6 +203,18 @@ def _value(policy: Policy, s: torch.Tensor, kind: str, head: str) -> torch.Tenso
     if kind == "progress_facing":
         s = _face_goal(s, policy.spec)
     return _q(policy, s, policy.actor(s), head)
+
+
+def _boltzmann_progress_q1(policy: Policy, s: torch.Tensor, a: torch.Tensor, prog_m: str, beta: float,
+                           grid: torch.Tensor) -> torch.Tensor:
+    """A ``boltzmann+progress*`` mixture on Q1 in one state pass: the observed states and the
+    states V is taken at (the same, or facing the goal) go through Q1's state layer together.
+    Returns (2, N): the Boltzmann log-probability and V."""
+    n = s.shape[0]
+    s_v = _face_goal(s, policy.spec) if prog_m == "progress_facing" else s
+    pre = _q1_pre(policy, torch.cat([s, s_v]) if prog_m == "progress_facing" else s)
+    pre_v = pre[n:] if prog_m == "progress_facing" else pre
+    return torch.stack([_boltzmann_q1(policy, pre[:n], a, beta, grid), _q1_at(policy, pre_v, policy.actor(s_v))])
 
 
 def _action_scores(policy: Policy, s: torch.Tensor, a: torch.Tensor, measure: str, sigma: float,
@@ -208,14 +259,18 @@ def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measur
     lead = states.shape[:-1]
     flat_s = states.reshape(-1, states.shape[-1])
     acts = np.broadcast_to(np.asarray(actions, dtype=np.float32)[..., None, :], (*lead, 2)).reshape(-1, 2)
-    grid = torch.from_numpy(action_grid(grid_size)) if act_m == "boltzmann" else None
+    grid = _grid_tensor(int(grid_size)) if act_m == "boltzmann" else None
     out = np.zeros((2, flat_s.shape[0]), dtype=np.float64)
     with torch.inference_mode():
         for lo in range(0, flat_s.shape[0], _CHUNK_ROWS):
             s = torch.from_numpy(np.ascontiguousarray(flat_s[lo:lo + _CHUNK_ROWS]))
             hi = lo + s.shape[0]
+            a = torch.from_numpy(np.ascontiguousarray(acts[lo:hi])) if act_m is not None else None
+            if act_m == "boltzmann" and prog_m is not None and \
+                    resolve_head(act_m, critic_head) == resolve_head(prog_m, critic_head) == "q1":
+                out[:, lo:hi] = _boltzmann_progress_q1(policy, s, a, prog_m, beta, grid).double().numpy()
+                continue
             if act_m is not None:
-                a = torch.from_numpy(np.ascontiguousarray(acts[lo:hi]))
                 out[0, lo:hi] = _action_scores(policy, s, a, act_m, sigma, resolve_head(act_m, critic_head),
                                                beta, grid).double().numpy()
             if prog_m is not None:

@@ -151,14 +151,32 @@ class TrialScores:
         self.rows = [_fraction_rows(ts, i) for i in range(len(ts))]
 
 
-def running_parts(policy, ts: TrajectorySet, measure: str, beta: float) -> TrialScores:
+def parse_candidate(cand: str) -> tuple[str, int]:
+    """A candidate's measure and ``boltzmann`` action grid: ``NAME`` or ``NAME@N`` (an N x N grid;
+    default :attr:`RecognizerConfig.action_grid`).
+
+    Raises:
+        ValueError: an unknown name, or a grid that is not an integer >= 2 on a ``boltzmann`` measure.
+    """
+    name, at, grid = cand.partition("@")
+    if name not in CANDIDATES and name not in MEASURES:
+        raise ValueError(f"unknown candidate '{cand}' (known: {', '.join(CANDIDATES)}, optionally @GRID)")
+    if not at:
+        return name, RecognizerConfig.action_grid
+    if not name.startswith("boltzmann") or not grid.isdigit() or int(grid) < 2:
+        raise ValueError(f"candidate '{cand}': @GRID is an integer >= 2 on a boltzmann measure")
+    return name, int(grid)
+
+
+def running_parts(policy, ts: TrajectorySet, measure: str, beta: float,
+                  grid_size: int = RecognizerConfig.action_grid) -> TrialScores:
     """Running scores of a GR_DRL measure per trial, split into (action part, progress part)
     for a mixture so the weight can be fitted after scoring."""
     out = []
     for i in range(len(ts)):
         tr = ts.trial(i)
         sc = score_batch(policy, tr["ranges"], tr["pose"], tr["prev_cmd"], tr["cmd"], ts.goals, measure,
-                         beta=beta)
+                         beta=beta, grid_size=grid_size)
         if "+" in measure:
             act, prog = measure.split("+")
             ra = posteriors_from_scores(sc[:, 0], RecognizerConfig(measure=act))[0]
@@ -278,7 +296,8 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
                 if key not in cache_prog:
                     cache_prog[key] = running_parts(policy, ts, cand.split("+", 1)[1], 1.0)
                 return cost_parts(world, ts, cache_prog[key])
-            return running_parts(policy, ts, cand, beta)
+            measure, grid = parse_candidate(cand)
+            return running_parts(policy, ts, measure, beta, grid)
 
         best = None
         for beta in (BETAS if cand.startswith("boltzmann") else (1.0,)):
@@ -345,7 +364,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap.add_argument("--tune-trials", type=int, default=5, help="trials per tuning layout")
     ap.add_argument("--trials", type=int, default=60, help="scored trials per evaluation map")
     ap.add_argument("--worlds", default=",".join(EVAL_WORLDS), help="comma-separated evaluation maps")
-    ap.add_argument("--candidates", default=",".join(CANDIDATES), help="comma-separated candidates")
+    ap.add_argument("--candidates", default=",".join(CANDIDATES),
+                    help="comma-separated candidates; NAME@N runs a boltzmann measure on an N x N action grid")
     ap.add_argument("--cache", type=Path, default=Path("out/study_cache"), help="trajectory cache")
     ap.add_argument("--json", type=Path, default=None, help="also write the results as JSON here")
     ap.add_argument("--from-json", type=Path, default=None,
@@ -367,9 +387,11 @@ def main(argv: Optional[list[str]] = None) -> int:
 
     torch.set_num_threads(1)
     cands = [c for c in args.candidates.split(",") if c]
-    bad = [c for c in cands if c not in CANDIDATES and c not in MEASURES]
-    if bad:
-        print(f"measures_study: unknown candidates {bad} (known: {', '.join(CANDIDATES)})", file=sys.stderr)
+    try:
+        for c in cands:
+            parse_candidate(c)
+    except ValueError as e:
+        print(f"measures_study: --candidates: {e}", file=sys.stderr)
         return 2
     policy = load_policy(paths.resolve(args.model or paths.default_model()))
     agent = None

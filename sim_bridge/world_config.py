@@ -175,7 +175,10 @@ class _Reader:
         self.source = source
 
     def fail(self, path: str, msg: str) -> WorldConfigError:
-        return WorldConfigError(f"{self.source}: field '{path}': {msg}")
+        # a field name is the file's text: control characters are shown escaped, so the error
+        # stays one line
+        shown = "".join(c if c.isprintable() else repr(c)[1:-1] for c in path)
+        return WorldConfigError(f"{self.source}: field '{shown}': {msg}")
 
     def mapping(self, d: Any, path: str) -> dict:
         if d is None:

@@ -77,3 +77,12 @@ def test_any_bytes_are_a_world_or_a_named_refusal(raw):
     except WorldConfigError as e:
         result = e
     _check(path, result)
+
+
+def test_a_field_name_with_a_newline_is_refused_in_one_line():
+    # found by the fuzzer: an unknown top-level key "\n" was echoed into the message as is
+    doc = dict(BASES["test_map"])
+    doc["\n"] = 1
+    path, result = _load(doc)
+    assert isinstance(result, WorldConfigError) and "field '\\n'" in str(result)
+    _check(path, result)

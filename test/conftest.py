@@ -23,6 +23,15 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 from ros_helpers import NodeProcess, allocate_domain_id, find_ros_tools, ros_env  # noqa: E402
 
+# The fuzz suites explore new inputs on every local run (and keep what fails in .hypothesis/);
+# under CI=true they run a fixed sequence, so that a submission is judged on what it changed,
+# and a defect found locally is turned into an explicit example test.
+from hypothesis import settings as _hypothesis_settings  # noqa: E402
+
+_hypothesis_settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI", "").lower() == "true":
+    _hypothesis_settings.load_profile("ci")
+
 
 @dataclass
 class RosFixture:

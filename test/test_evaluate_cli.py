@@ -49,7 +49,8 @@ def test_small_sweep_writes_tables_json_and_plots_and_reuses_trajectories(tiny_m
         assert list(doc["results"][world]) == ["sampling-100", "gaussian-10db-50"]
         assert doc["worlds"][world]["navigation"]["from_cache"] is False
         for cond in doc["results"][world].values():
-            assert set(cond) == {"maxutil", "advantage", "likelihood", "boltzmann+progress_facing", "cost", "cost_fmm"}
+            assert set(cond) == {"maxutil", "advantage", "likelihood", "boltzmann+progress_facing", "cost", "cost_fmm",
+                                 "nearest", "heading"}
             for rec in cond.values():
                 assert rec["n"] == 3
                 assert 0.0 <= rec["top1"] <= 1.0
@@ -60,6 +61,13 @@ def test_small_sweep_writes_tables_json_and_plots_and_reuses_trajectories(tiny_m
     for name, rc in doc["recognizers"].items():
         assert rc["temperature"] == pytest.approx(doc["temperature_tuning"]["result"][name]["temperature"])
         assert rc["temperature"] > 0
+    assert doc["recognizers"]["heading"]["kind"] == doc["recognizers"]["nearest"]["kind"] == "reference"
+    # the references' fit ran over their own grids (radians for heading, metres for nearest)
+    from gr_drl_ros.evaluation.tuning import temperature_grid
+
+    for name in ("nearest", "heading"):
+        fitted = doc["temperature_tuning"]["result"][name]["grid"]
+        assert [T for T, _ in fitted] == pytest.approx(list(temperature_grid(name)))
     tables = (out / "tables.md").read_text()
     for heading in ("Table 1: partial observability", "Table 2: noise", "Table 3: recognition time",
                     "Table 4: recognition time, Gaussian noise", "Recognisers side by side"):
@@ -71,6 +79,7 @@ def test_small_sweep_writes_tables_json_and_plots_and_reuses_trajectories(tiny_m
     assert "test_map (static)" in r.stdout and "wall time" in r.stdout
     summary = (out / "summary.md").read_text()
     assert "GR_DRL maxutil (paper) | static" in summary and "worst top-1" in summary
+    assert "reference floor: nearest goal | static" in summary and "are reference floors" in tables
 
     # the tables and the summary render again from the JSON alone
     rep = _run("report", str(out / "sweep.json"), "--out", str(tmp_path / "report"), "--no-plots", timeout=300)
@@ -220,7 +229,8 @@ def test_any_agent_drives_the_trials(tmp_path):
 def test_agents_of_the_zoo_drive_one_sweep_each_and_make_the_matrix(tiny_model, tmp_path):
     out, cache = tmp_path / "results", tmp_path / "cache"
     r = _run("sweep", "--trials", "2", "--tune-trials", "0", "--conditions", "sampling-100", "--world", "test_map",
-             "--recognizers", "likelihood,cost", "--temperature", "likelihood=10", "--temperature", "cost=1",
+             "--recognizers", "likelihood,cost,nearest,heading", "--temperature", "likelihood=10",
+             "--temperature", "cost=1", "--temperature", "nearest=1", "--temperature", "heading=0.5",
              "--agent", "self", "--agent", "planner:speed=0.4", "--model", str(tiny_model), "--out", str(out),
              "--cache", str(cache), "--max-steps", "80", "--workers", "1", "--no-plots", "--quiet")
     assert r.returncode == 0, r.stderr[-3000:]
@@ -236,6 +246,12 @@ def test_agents_of_the_zoo_drive_one_sweep_each_and_make_the_matrix(tiny_model, 
     assert 0.0 <= matrix["success"]["planner:speed=0.4"]["test_map"] <= 1.0
     text = (out / "matrix.md").read_text()
     assert "self (upper bound" in text and "## `cost`" in text
+    # the two floors are in the matrix with finite figures, and marked as references
+    for name in ("nearest", "heading"):
+        for agent in matrix["agents"]:
+            assert all(math.isfinite(v) for v in matrix["cells"][name][agent]["test_map"].values())
+        assert f"## `{name}` — reference floor: the goal" in text
+    assert "`nearest` and `heading` are reference floors" in text
     bad = _run("sweep", "--agent", "astar", "--trials", "1", "--out", str(tmp_path / "x"), "--cache", str(cache))
     assert bad.returncode == 2 and "astar" in bad.stderr
 

@@ -1,7 +1,7 @@
 """``evaluate``: offline evaluation of the recognisers (paper section 5, design section 5).
 
     evaluate sweep [--trials 100] [--world test_map --world test_map_dynamic] [--goals X,Y;X,Y;...]
-                   [--conditions all|observability|noise|NAME,...] [--recognizers maxutil,advantage,likelihood,cost]
+                   [--conditions all|observability|noise|NAME,...] [--recognizers maxutil,...,cost,nearest,heading]
                    [--model PT] [--out docs/results] [--cache out/eval_cache] [--workers N]
     evaluate report SWEEP_JSON [--out DIR] [--no-plots]   tables, summary and plots again from a sweep's JSON
     evaluate bag BAG ...        offline recognition of a recorded bag (:mod:`gr_drl_ros.evaluation.bag`)

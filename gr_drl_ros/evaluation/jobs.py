@@ -4,7 +4,9 @@ A job is a frozen, picklable description: a :class:`WorldSetup` (the world's tra
 candidate goals, model and every recogniser's configuration) plus the condition. The worker
 process keeps what is expensive to rebuild (the trajectory set, the policy, the cost
 recognisers' distance fields, the clean scores) in a per-process cache, so that the jobs of one
-world share them. Two kinds of job:
+world share them. The cost baselines and the two reference recognisers (``nearest``,
+``heading``) see only the delivered poses, and share one path (:class:`PoseScorer`). Two kinds
+of job:
 
 - :func:`run_condition_job`: the metrics of every recogniser under one condition (and the
   posterior curves of a few trials for the plots);
@@ -19,10 +21,11 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, NamedTuple, Optional
+from typing import TYPE_CHECKING, Callable, NamedTuple, Optional
 
 import numpy as np
 
+from gr_drl_ros.core.reference import REFERENCE_RECOGNIZERS
 from gr_drl_ros.evaluation.conditions import Condition, filter_seed
 from gr_drl_ros.evaluation.tuning import GridLoss, fraction_indices, grid_losses, temperature_grid
 
@@ -34,7 +37,12 @@ GRDRL_MEASURES = ("maxutil", "advantage", "likelihood", "boltzmann+progress_faci
 #: cost-based baselines and their planner: "cost" on Masters and Sardina's 8-connected grid,
 #: "cost_fmm" on the fast-marching (direction-free) distance
 COST_PLANNERS = {"cost": "dijkstra8", "cost_fmm": "fmm"}
-RECOGNIZERS = GRDRL_MEASURES + tuple(COST_PLANNERS)
+#: the two floors of every table (:mod:`gr_drl_ros.core.reference`): the goal nearest the current
+#: position, and the goal the robot is heading at
+REFERENCES = tuple(REFERENCE_RECOGNIZERS)
+RECOGNIZERS = GRDRL_MEASURES + tuple(COST_PLANNERS) + REFERENCES
+#: the recognisers that see only the delivered poses (no scans, no commands, no policy)
+POSE_RECOGNIZERS = tuple(COST_PLANNERS) + REFERENCES
 #: trials whose posterior curves are kept for the plots (indices into the sweep's trials)
 CURVE_TRIALS = 4
 
@@ -50,15 +58,16 @@ class WorldSetup:
     goals: tuple  #: ((x, y), ...) candidate goals
     grdrl: tuple = ()  #: ((measure, RecognizerConfig), ...)
     costs: tuple = ()  #: ((cost recogniser name, CostConfig), ...)
+    references: tuple = ()  #: ((reference recogniser name, ReferenceConfig), ...)
 
     @property
     def configs(self) -> dict:
-        """Every recogniser's configuration by name, GR_DRL measures first."""
-        return dict(self.grdrl) | dict(self.costs)
+        """Every recogniser's configuration by name, GR_DRL measures first, references last."""
+        return dict(self.grdrl) | dict(self.costs) | dict(self.references)
 
     def describe(self, name: str) -> dict:
         """A recogniser's kind and configuration, as the sweep's JSON records it."""
-        kind = "gr_drl" if name in dict(self.grdrl) else "cost"
+        kind = "gr_drl" if name in dict(self.grdrl) else "cost" if name in dict(self.costs) else "reference"
         return {"kind": kind, **asdict(self.configs[name])}
 
 
@@ -97,7 +106,9 @@ class TrialPosteriors:
     delivered: np.ndarray  #: (T,) the delivery mask of the condition's filter
     posteriors: dict = field(default_factory=dict)  #: recogniser -> (times (K,), posteriors (K, G))
     running: dict = field(default_factory=dict)  #: GR_DRL measure -> (T, G) running scores
-    cost_deltas: dict = field(default_factory=dict)  #: cost recogniser -> (K, G) cost differences
+    #: cost or reference recogniser -> (K, G) its scores of the delivered poses (a cost
+    #: recogniser's cost differences, a reference's distances or heading errors)
+    pose_scores: dict = field(default_factory=dict)
 
 
 # ---- the worker's cache ------------------------------------------------------------------
@@ -132,6 +143,27 @@ def _cost_recognizer(setup: WorldSetup, config: CostConfig):
     return _CACHE[key]
 
 
+class PoseScorer(NamedTuple):
+    """A recogniser of the delivered poses alone, as the jobs use it: the scores of a sequence
+    of poses, and the posteriors of those scores at a temperature."""
+
+    scores: Callable  #: (K, 3) poses -> (K, G) scores
+    posterior: Callable  #: ((K, G) scores, temperature) -> (K, G) posteriors
+
+
+def _pose_scorer(setup: WorldSetup, name: str) -> PoseScorer:
+    """The cost or reference recogniser ``name`` of a world's setup, cached."""
+    config = setup.configs[name]
+    if name in COST_PLANNERS:
+        recognizer = _cost_recognizer(setup, config)
+        return PoseScorer(recognizer.cost_differences, recognizer.posterior_from_deltas)
+    key = ("reference", name, setup.goals)
+    if key not in _CACHE:
+        _CACHE[key] = REFERENCE_RECOGNIZERS[name](np.asarray(setup.goals))
+    recognizer = _CACHE[key]
+    return PoseScorer(recognizer.costs, recognizer.posterior_from_costs)
+
+
 def _clean_scores(setup: WorldSetup) -> dict:
     """(trial, measure) -> per-step scores of the clean observations (the same for every
     noise-free condition: the filters only choose which steps are delivered)."""
@@ -163,12 +195,11 @@ def trial_posteriors(setup: WorldSetup, trial: int, condition: Condition, condit
     times = tr["t"][delivered]
     configs = setup.configs
     for name in recognizers:
-        if name in COST_PLANNERS:
-            config = configs[name]
-            recognizer = _cost_recognizer(setup, config)
-            delta = recognizer.cost_differences(noisy["poses"][delivered])
-            out.cost_deltas[name] = delta
-            out.posteriors[name] = (times, recognizer.posterior_from_deltas(delta, config.temperature))
+        if name in POSE_RECOGNIZERS:
+            scorer = _pose_scorer(setup, name)
+            scores = scorer.scores(noisy["poses"][delivered])
+            out.pose_scores[name] = scores
+            out.posteriors[name] = (times, scorer.posterior(scores, configs[name].temperature))
             continue
         config = configs[name]
         reuse = condition.noise == "none" and scores_cache is not None
@@ -223,13 +254,13 @@ def run_tuning_job(job: TuningJob) -> dict:
         res = trial_posteriors(job.setup, i, job.condition, job.condition_index, job.recognizers)
         t_all, duration = trajectories.trial(i)["t"], trajectories.duration(i)
         # the GR_DRL running scores carry over undelivered steps (zero = the prior before any);
-        # a cost recogniser's posterior exists only from its first delivered pose on
+        # a cost or reference recogniser's posterior exists only from its first delivered pose on
         at_step = fraction_indices(t_all, duration).clip(0)
         at_delivered = fraction_indices(t_all[res.delivered], duration)
         for r in job.recognizers:
-            if r in COST_PLANNERS:
-                posterior_at = _cost_posterior_at(_cost_recognizer(job.setup, job.setup.configs[r]),
-                                                  res.cost_deltas[r], at_delivered, n_goals)
+            if r in POSE_RECOGNIZERS:
+                posterior_at = _pose_posterior_at(_pose_scorer(job.setup, r).posterior, res.pose_scores[r],
+                                                  at_delivered, n_goals)
             else:
                 running = res.running[r][at_step]
                 posterior_at = lambda T, running=running: softmax_posterior(running, T, uniform)  # noqa: E731
@@ -237,14 +268,15 @@ def run_tuning_job(job: TuningJob) -> dict:
     return totals
 
 
-def _cost_posterior_at(recognizer, deltas: np.ndarray, at_delivered: np.ndarray, n_goals: int):
-    """``T -> posteriors`` of a cost recogniser at the fit points (uniform before any delivery)."""
+def _pose_posterior_at(posterior: Callable, scores: np.ndarray, at_delivered: np.ndarray, n_goals: int):
+    """``T -> posteriors`` of a cost or reference recogniser at the fit points (uniform before
+    any delivery), from its scores of the delivered poses and its ``posterior(scores, T)``."""
     seen = at_delivered >= 0
 
     def posterior_at(temperature: float) -> np.ndarray:
         p = np.full((len(at_delivered), n_goals), 1.0 / n_goals)
         if seen.any():
-            p[seen] = recognizer.posterior_from_deltas(deltas[at_delivered[seen]], temperature)
+            p[seen] = posterior(scores[at_delivered[seen]], temperature)
         return p
 
     return posterior_at

@@ -7,7 +7,8 @@ for every recogniser, the headline metrics of :mod:`gr_drl_ros.core.metrics` at 
 observability per agent and map — online accuracy (mean over 10 %, ..., 100 % of each
 drive), accuracy at 50 %, the censored recognition time, online log loss and final top-1 —
 plus every agent's own success rate. ``self`` (the recogniser's own policy) is marked as the
-upper bound it is. No rclpy.
+upper bound it is, the reference recognisers ``nearest`` and ``heading`` as the floors they are.
+No rclpy.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from pathlib import Path
 from typing import Sequence
 
 from gr_drl_ros.evaluation.conditions import CLEAN_CONDITIONS
+from gr_drl_ros.evaluation.paper import REFERENCE_NOTES, references_note
 
 
 HEADLINE = (("online acc", lambda s: s["online_accuracy"], "{:.2f}"),
@@ -58,6 +60,10 @@ def _label(agent: str) -> str:
     return f"{agent} (upper bound: the recogniser's own policy)" if agent == "self" else agent
 
 
+def _recognizer_name(recognizer: str) -> str:
+    return f"`{recognizer}` (reference)" if recognizer in REFERENCE_NOTES else f"`{recognizer}`"
+
+
 def held_out_means(matrix: dict) -> dict:
     """``{recogniser: {"static"|"dynamic": {metric: mean}}}`` over the agents other than ``self``
     on the ``eval_*`` maps (the layouts no policy was trained or selected on)."""
@@ -84,7 +90,7 @@ def _means_table(matrix: dict) -> list[str]:
     for recognizer, kinds in means.items():
         cells = [" / ".join(fmt.format(kinds[k][name]) for k in ("static", "dynamic") if k in kinds)
                  for name, _, fmt in HEADLINE]
-        lines.append(f"| `{recognizer}` | " + " | ".join(cells) + " |")
+        lines.append(f"| {_recognizer_name(recognizer)} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -95,7 +101,8 @@ def matrix_markdown(matrix: dict) -> str:
              "Full observability, no noise. Each cell: " + ", ".join(n for n, _, _ in HEADLINE)
              + ". Recognition time is censored (unrecognised trials count at their end; a tie is not "
                "right; recognised = right at three consecutive updates and to the end). `self` is the "
-               "recogniser's own policy: an upper bound, not a test.\n",
+               "recogniser's own policy: an upper bound, not a test. "
+             + references_note(matrix["cells"]) + "\n",
              "## Success of each observed robot (fraction of trials that reached the goal)\n",
              "| agent | " + " | ".join(worlds) + " |", "|---|" + "---|" * len(worlds)]
     for agent in matrix["agents"]:
@@ -103,7 +110,8 @@ def matrix_markdown(matrix: dict) -> str:
                                                      for w in worlds) + " |")
     lines += _means_table(matrix)
     for recognizer, by_agent in matrix["cells"].items():
-        lines += [f"\n## `{recognizer}`\n", "| agent | " + " | ".join(worlds) + " |", "|---|" + "---|" * len(worlds)]
+        floor = f" — reference floor: {REFERENCE_NOTES[recognizer]}" if recognizer in REFERENCE_NOTES else ""
+        lines += [f"\n## `{recognizer}`{floor}\n", "| agent | " + " | ".join(worlds) + " |", "|---|" + "---|" * len(worlds)]
         for agent in matrix["agents"]:
             row = by_agent.get(agent, {})
             cells = [" / ".join(fmt.format(row[w][name]) for name, _, fmt in HEADLINE) if w in row else "-"

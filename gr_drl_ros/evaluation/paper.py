@@ -58,7 +58,21 @@ PAPER_TIME = {
 #: how the reports name each recogniser
 LABELS = {"maxutil": "GR_DRL maxutil (paper)", "advantage": "GR_DRL advantage", "likelihood": "GR_DRL likelihood",
           "boltzmann+progress_facing": "GR_DRL boltzmann+progress_facing (default)",
-          "cost": "cost-based, 8-conn. Dijkstra (Masters & Sardina)", "cost_fmm": "cost-based, fast marching"}
+          "cost": "cost-based, 8-conn. Dijkstra (Masters & Sardina)", "cost_fmm": "cost-based, fast marching",
+          "nearest": "reference floor: nearest goal", "heading": "reference floor: goal headed at"}
+#: what each reference recogniser (:mod:`gr_drl_ros.core.reference`) says, for the reports' text
+REFERENCE_NOTES = {"nearest": "the goal nearest the current position", "heading": "the goal the robot is heading at"}
+
+
+def references_note(recognizers) -> str:
+    """A sentence naming the reference floors among ``recognizers`` ("" when there are none)."""
+    refs = [r for r in recognizers if r in REFERENCE_NOTES]
+    if not refs:
+        return ""
+    what = "; ".join(f"`{r}`: {REFERENCE_NOTES[r]}" for r in refs)
+    return (f"{' and '.join(f'`{r}`' for r in refs)} {'are' if len(refs) > 1 else 'is a'} reference "
+            f"floor{'s' if len(refs) > 1 else ''}, with no model of the robot ({what}); a recogniser that "
+            "does not beat them has learned nothing a ruler and a compass would not tell.")
 
 
 def label(recognizer: str) -> str:

@@ -14,7 +14,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from gr_drl_ros.evaluation.conditions import CLEAN_CONDITIONS, is_noise_condition
-from gr_drl_ros.evaluation.paper import PAPER_T12, PAPER_TIME, label, world_columns
+from gr_drl_ros.evaluation.paper import PAPER_T12, PAPER_TIME, label, references_note, world_columns
 
 #: the sweep's metrics of Tables 1-2, and the paper's metric each is printed beside (its "prec"
 #: is its top-1 accuracy, design section 5)
@@ -68,7 +68,8 @@ def _tables_header(doc: dict) -> list[str]:
             f"Model: `{model['path']}` (mtime {model['mtime']}, sha256 {model['sha256'][:12]}), {doc['trials']} trials "
             f"per world ({worlds}).{agent_note} Cells read **paper / ours**; the paper's numbers are for its own map "
             "and model. \"acc\" is one-vs-rest accuracy (= 1 - 2(1 - top-1)/G), \"top-1\" is our top-1 accuracy "
-            "(the paper's \"prec\" column is its top-1, see design section 5); prec/rec/F1 are macro averages.\n"]
+            "(the paper's \"prec\" column is its top-1, see design section 5); prec/rec/F1 are macro averages. "
+            + references_note(doc["recognizers"]) + "\n"]
 
 
 def _accuracy_tables(doc: dict, recognizer: str, conditions: Sequence[str]) -> list[str]:

@@ -30,8 +30,8 @@ from typing import Callable, Iterable, Optional, Sequence
 import numpy as np
 
 from gr_drl_ros.evaluation.conditions import Condition, parse_goals, standard_conditions
-from gr_drl_ros.evaluation.jobs import (COST_PLANNERS, GRDRL_MEASURES, RECOGNIZERS, ConditionJob, TuningJob,
-                                        WorldSetup, clear_worker_cache, run_condition_job, run_tuning_job)
+from gr_drl_ros.evaluation.jobs import (COST_PLANNERS, GRDRL_MEASURES, RECOGNIZERS, REFERENCES, ConditionJob,
+                                        TuningJob, WorldSetup, clear_worker_cache, run_condition_job, run_tuning_job)
 from gr_drl_ros.evaluation.tuning import TUNE_CONDITIONS, TUNE_SEED0, GridLoss, fit_temperature, temperature_grid
 
 DEFAULT_WORLDS = ("test_map", "test_map_dynamic")
@@ -196,17 +196,20 @@ def _resolve_models(options: SweepOptions):
 
 def world_setup(key: str, world: SweepWorld, trajectories: str, model: str, options: SweepOptions,
                 temperatures: dict) -> WorldSetup:
-    """The worker setup of one world with the given temperatures (1.0 / the cost default where absent)."""
+    """The worker setup of one world with the given temperatures (each configuration's default where absent)."""
     from gr_drl_ros.core.baselines import CostConfig
     from gr_drl_ros.core.recognizer import FLOORED_MEASURES, RecognizerConfig
+    from gr_drl_ros.core.reference import ReferenceConfig
 
     grdrl = tuple((m, RecognizerConfig(measure=m, temperature=temperatures.get(m, 1.0), **options.recognizer_settings(),
                                        score_floor=options.score_floor if m in FLOORED_MEASURES else 0.0))
                   for m in GRDRL_MEASURES if m in options.recognizers)
     costs = tuple((c, CostConfig(temperature=temperatures.get(c, CostConfig().temperature), planner=planner))
                   for c, planner in COST_PLANNERS.items() if c in options.recognizers)
+    references = tuple((r, ReferenceConfig(temperature=temperatures.get(r, ReferenceConfig().temperature)))
+                       for r in REFERENCES if r in options.recognizers)
     return WorldSetup(key, trajectories, world.config.source, model,
-                      tuple((g.x, g.y) for g in world.goals), grdrl, costs)
+                      tuple((g.x, g.y) for g in world.goals), grdrl, costs, references)
 
 
 def _imap(pool, fn: Callable, jobs: Sequence):

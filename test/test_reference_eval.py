@@ -132,3 +132,25 @@ def test_the_tuning_objective_covers_each_references_own_grid(tmp_path):
     heading, nearest = totals["heading"].mean_log_loss(), totals["nearest"].mean_log_loss()
     assert np.all(np.diff(heading) >= -1e-12) and heading[0] < 1e-3
     assert int(np.argmin(nearest)) not in (0, len(nearest) - 1)
+
+
+def test_the_measures_study_scores_the_references_as_the_sweep_does(tmp_path):
+    """measures_study (the pooled fit over tuning agents) has the two floors as candidates; its
+    posterior of them is the recogniser's own, so on the same drive its metrics are the jobs'."""
+    from gr_drl_ros.evaluation import measures_study as ms
+
+    path = _straight_drive(tmp_path / "straight.npz")
+    ts = TrajectorySet.load(tmp_path / "straight.npz")
+    assert set(REFERENCES) <= set(ms.CANDIDATES)
+    jobs = run_condition_job(ConditionJob(_setup(path, temperature=0.5), condition_from_name("sampling-100"), 0,
+                                          REFERENCES)).summaries
+    for r in REFERENCES:
+        study = ms.summary(ms.reference_parts(ts, r), 0.5, 1.0, False)
+        for key in ("online_accuracy", "accuracy_vs_fraction", "recognition_time_s", "top1"):
+            assert study[key] == pytest.approx(jobs[r][key]), (r, key)
+        assert study["log_loss_online"] == pytest.approx(jobs[r]["log_loss_online"])
+    # the study's pooled fit runs over them (no policy needed): one temperature each
+    results = ms.study(None, {"static": [(None, ts)], "dynamic": []}, {"straight": (None, ts)}, REFERENCES)
+    for r in REFERENCES:
+        assert results[r]["fit"]["temperature"] in ms.TEMPERATURES
+        assert results[r]["cells"]["straight"]["online_accuracy"] == jobs[r]["online_accuracy"]

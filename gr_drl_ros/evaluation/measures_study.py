@@ -1,8 +1,9 @@
 """Side-by-side study of the recogniser's measures on observed robots that are not its policy,
 on maps it never saw (issue "critic-based default measure", protocol of "the honest protocol").
 
-For every measure (and the fast-marching cost baseline, and the baseline with value progress
-added) the fitted settings are chosen **once** on *tuning* trials, in layouts of the training
+For every measure (and the fast-marching cost baseline, the baseline with value progress
+added, and the two reference floors ``nearest`` and ``heading`` of
+:mod:`gr_drl_ros.core.reference`) the fitted settings are chosen **once** on *tuning* trials, in layouts of the training
 world family (``sim_bridge/worlds/train.yaml``: its arena, robot, laser and obstacle sizes,
 with seeded obstacle draws and five seeded candidate goals, see :func:`tuning_world`), and
 then used unchanged on the *scored* trials of every evaluation map. Nothing of an evaluation
@@ -44,6 +45,7 @@ from gr_drl_ros import paths
 from gr_drl_ros.core import metrics
 from gr_drl_ros.core.baselines import CostConfig, CostRecognizer, OccupancyGrid, distance_field
 from gr_drl_ros.core.recognizer import MEASURES, RecognizerConfig, posteriors_from_scores, score_batch
+from gr_drl_ros.core.reference import REFERENCE_RECOGNIZERS
 from gr_drl_ros.evaluation.agents import ZooAgent
 from gr_drl_ros.evaluation.trajectories import TrajectorySet, load_or_generate
 from sim_bridge.world_config import WorldConfig, WorldConfigError, load_world, parse_world
@@ -52,10 +54,10 @@ log = logging.getLogger(__name__)
 
 EVAL_WORLDS = ("eval_rooms", "eval_corridor", "eval_clutter",
                "eval_rooms_dynamic", "eval_corridor_dynamic", "eval_clutter_dynamic")
-#: the candidates of the table: recogniser measures, then the map-based ones
+#: the candidates of the table: recogniser measures, then the map-based ones, then the floors
 CANDIDATES = ("likelihood", "advantage", "maxutil", "boltzmann", "progress", "progress_facing",
               "likelihood+progress", "likelihood+progress_facing", "boltzmann+progress_facing",
-              "fmm", "fmm+progress_facing")
+              "fmm", "fmm+progress_facing") + tuple(REFERENCE_RECOGNIZERS)
 TEMPERATURES = np.geomspace(1e-2, 1e3, 61)
 BETAS = (0.1, 0.3, 1.0, 3.0)
 #: progress weights of a mixture (Q units of progress per unit of the action measure)
@@ -181,6 +183,14 @@ def cost_parts(world: WorldConfig, ts: TrajectorySet, progress: Optional[TrialSc
     return TrialScores(ts, out)
 
 
+def reference_parts(ts: TrajectorySet, name: str) -> TrialScores:
+    """A reference recogniser's costs of every pose per trial (negated, so that like a running
+    score higher is better): the study's posterior of them over a temperature is the
+    recogniser's own (uniform prior)."""
+    rec = REFERENCE_RECOGNIZERS[name](ts.goals)
+    return TrialScores(ts, [-rec.costs(ts.trial(i)["pose"])[None] for i in range(len(ts))])
+
+
 def posterior(parts: np.ndarray, temperature: float, weight: float, sigmoid: bool) -> np.ndarray:
     """(T, G) posteriors from running parts: part 0 over the temperature (as a Boltzmann
     sigmoid of the cost difference for the cost baseline), plus ``weight`` times part 1."""
@@ -273,6 +283,8 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
         def parts_for(world, ts, beta):
             if cand == "fmm":
                 return cost_parts(world, ts)
+            if cand in REFERENCE_RECOGNIZERS:
+                return reference_parts(ts, cand)
             if cand.startswith("fmm+"):
                 key = id(ts)
                 if key not in cache_prog:

@@ -200,8 +200,13 @@ def _drive_bag(path: Path, steps: int = 80, goal_switch: bool = False, loop: boo
     return {"goals": goals}
 
 
-@pytest.mark.parametrize("loop", [True, False], ids=["time-jumps-back", "in-order"])
-def test_offline_equals_online_recognizer(tmp_path, small_model, loop):
+@pytest.mark.parametrize("loop,settings", [
+    (True, dict(measure="advantage", temperature=0.5, score_floor=1.0)),
+    (False, dict(measure="advantage", temperature=0.5, score_floor=1.0)),
+    # every setting of the action model reaches the offline path, not only the defaults
+    (False, dict(measure="boltzmann", temperature=2.0, beta=3.0, action_grid=5)),
+], ids=["time-jumps-back", "in-order", "in-order-boltzmann-beta3-grid5"])
+def test_offline_equals_online_recognizer(tmp_path, small_model, loop, settings):
     """The batched offline path gives what the online Recognizer gives message by message
     under the node's rules: a new goal set and a jump back in time restart it (scores and
     prev_cmd); the observation time is the odometry stamp."""
@@ -211,7 +216,7 @@ def test_offline_equals_online_recognizer(tmp_path, small_model, loop):
 
     info = _drive_bag(tmp_path / "b", goal_switch=True, loop=loop)
     policy = load_policy(small_model)
-    cfg = RecognizerConfig(measure="advantage", temperature=0.5, score_floor=1.0)
+    cfg = RecognizerConfig(**settings)
     data = bag_eval.read_bag_data(tmp_path / "b")
     assert len(data.cmds) == 80 and len(data.odom_ns) == 80 and len(data.scan_ns) == 80
     w = load_world("test_map")
@@ -373,7 +378,7 @@ SHIPPED_BAGS = {"static_G3": "G3", "static_G1": "G1", "dynamic_G5": "G5", "dynam
 RECORDED_WITH = dict(measure="maxutil", critic_head="q1", temperature=1.0, sigma=0.3, forgetting=0.0,
                      reorder_tolerance_s=0.5)
 #: the model they were recorded with: the shipped policy before its critic refit (same actor)
-RECORDED_MODEL = REPO / "models" / "gr_drl_td3_prerefit.pt"
+RECORDED_MODEL = REPO / "models" / "legacy" / "gr_drl_td3_preprotocol.pt"
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED_BAGS))

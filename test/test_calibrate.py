@@ -103,14 +103,16 @@ def test_a_bag_without_its_true_goal_is_refused_by_name(tmp_path):
 
 
 def test_runs_of_another_robot_call_for_a_hotter_posterior_than_the_recognisers_own():
-    """On the shipped agent's bags the recogniser is right everywhere: the loss is lowest at the
-    bottom of the grid. On bags of a robot driven by another policy it is lowest well above the
-    default temperature, and lower there than at the default."""
+    """On the bags of the policy the recogniser runs (the legacy policy the bags were recorded
+    with, bags/README.md) the recogniser is right everywhere: the loss is lowest at the bottom of
+    the grid. On bags of a robot driven by another policy it is lowest well above the default
+    temperature, and lower there than at the default."""
+    model = ("--model", str(REPO / "models" / "legacy" / "gr_drl_td3_preprotocol.pt"))
     own = json.loads(_run(*(str(REPO / "bags" / b) for b in ("static_G1", "dynamic_G2")), "--json",
-                          "--measure", "likelihood").stdout)
+                          "--measure", "likelihood", *model).stdout)
     other_bags = sorted(str(p) for p in (REPO / "bags").glob("other_agent_G*"))
     assert len(other_bags) == 5
-    r = _run(*other_bags, "--json", "--measure", "likelihood")
+    r = _run(*other_bags, "--json", "--measure", "likelihood", *model)
     assert r.returncode == 0, r.stderr
     other = json.loads(r.stdout)
     default_T = 10.0  # likelihood's temperature, calibrated on the shipped policy's own drives

@@ -133,7 +133,7 @@ def test_boltzmann_prefers_the_goal_whose_q_rises_with_the_observed_action():
             c_l.bias[1] = -6.0
         for q_l in (pol.critic.q1, pol.critic.q2):
             q_l.weight[0, 1] = 1.0
-    rec = Recognizer(pol, GOALS, RecognizerConfig(measure="boltzmann"))
+    rec = Recognizer(pol, GOALS, RecognizerConfig(measure="boltzmann", beta=1.0, action_grid=11))
     for k in range(5):
         rec.update(obs(0.1 * k, (0.05 * k, 0.0, 0.0), (0.5, 0.0)))
     assert int(np.argmax(rec.posterior)) == 0, rec.scores

@@ -49,7 +49,7 @@ def test_the_default_beats_the_cost_baseline_on_planner_drives(tmp_path):
 def test_a_candidate_names_its_action_grid():
     from gr_drl_ros.evaluation.measures_study import parse_candidate
 
-    assert parse_candidate("boltzmann+progress_facing") == ("boltzmann+progress_facing", 11)
+    assert parse_candidate("boltzmann+progress_facing") == ("boltzmann+progress_facing", 2)  # the default grid
     assert parse_candidate("boltzmann@5") == ("boltzmann", 5)
     for bad in ("boltzmann@1", "boltzmann@x", "likelihood@5", "nosuch", "fmm@3"):
         with pytest.raises(ValueError, match="candidate"):

@@ -18,10 +18,10 @@ from sim_bridge.world_family import KINDS, VALIDATION_SEED0, generate_world, val
 
 REPO = Path(__file__).resolve().parents[1]
 MODELS = REPO / "models"
-#: checkpoints shipped before the protocol, kept for the evaluations that use them as an
-#: observed agent, or (``_prerefit``) to reproduce what was recorded and measured with the
-#: recogniser's model before its critic refit; never the recogniser's model (see models/README.md)
-LEGACY = {"gr_drl_td3_seed1.pt", "gr_drl_td3_prerefit.pt"}
+#: a checkpoint trained before the protocol, kept as an observed agent of the evaluations; never
+#: the recogniser's model (see models/README.md). Older ones live in models/legacy/, which no
+#: glob of this test or of the install reads.
+LEGACY = {"gr_drl_td3_seed1.pt"}
 
 
 def _eval_goal_sets() -> dict[str, set[tuple[float, float]]]:
@@ -96,17 +96,6 @@ def test_validation_layouts_come_from_their_own_seeds():
         assert int(w.source.rsplit(":", 1)[1]) >= VALIDATION_SEED0
 
 
-#: shipped checkpoints trained before the protocol existed (25 % of episodes and checkpoint
-#: selection on test_map_dynamic): their protocol checks are expected to fail, strictly, so
-#: that replacing one by a clean retrained model turns its entry into an error to remove
-PRE_PROTOCOL = {"gr_drl_td3.pt"}
-
-
-def _shipped(names):
-    return [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason="trained before the protocol"))
-            if n in PRE_PROTOCOL else n for n in names]
-
-
 SHIPPED = sorted(p.name for p in MODELS.glob("*.pt") if p.name not in LEGACY)
 
 
@@ -119,7 +108,7 @@ def test_the_recognisers_model_is_shipped():
     assert "gr_drl_td3.pt" in SHIPPED
 
 
-@pytest.mark.parametrize("name", _shipped(SHIPPED))
+@pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_checkpoints_were_trained_and_selected_on_training_worlds_only(name):
     extra = load_policy(MODELS / name).extra
     tc = extra.get("train_config")
@@ -152,7 +141,7 @@ def test_model_card_describes_every_shipped_checkpoint_as_its_metadata_says():
         assert meta["reward"] == load_policy(MODELS / name).extra["reward"], name
 
 
-@pytest.mark.parametrize("name", _shipped(SHIPPED))
+@pytest.mark.parametrize("name", SHIPPED)
 def test_model_card_training_and_selection_hold_no_evaluation_map(name):
     meta = _card_metadata()[name]
     _assert_clean(meta["training_worlds"], [s for s in meta["selection_worlds"] if s != "family_validation"])

@@ -77,6 +77,11 @@ MEASURES = ACTION_MEASURES + PROGRESS_MEASURES + tuple(f"{a}+{b}" for a in MIXAB
 #: the measures whose scores are <= 0 and take ``score_floor`` (raw Q does not)
 FLOORED_MEASURES = ("advantage", "likelihood", "boltzmann")
 CRITIC_HEADS = ("auto", "q1", "min")
+#: the ``boltzmann`` action model's defaults (``RecognizerConfig.beta`` and ``action_grid`` take
+#: them, so the online and offline paths agree): fitted once with the default temperature, see
+#: :class:`gr_drl_ros.core.recognizer.RecognizerConfig`
+DEFAULT_BETA = 0.1
+DEFAULT_ACTION_GRID = 2
 #: rows per forward pass in the offline path: small enough that a layer's activations stay in
 #: the CPU cache (4096 x 256 float32 = 4 MiB; on the 2-core development machine the actor runs
 #: 2x faster than with 65536-row passes); the result does not depend on it
@@ -234,8 +239,8 @@ def _action_scores(policy: Policy, s: torch.Tensor, a: torch.Tensor, measure: st
 
 
 def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measure: str,
-                 sigma: float = 0.3, critic_head: str = "auto", beta: float = 1.0,
-                 grid_size: int = 11) -> np.ndarray:
+                 sigma: float = 0.3, critic_head: str = "auto", beta: float = DEFAULT_BETA,
+                 grid_size: int = DEFAULT_ACTION_GRID) -> np.ndarray:
     """Per-row scores of goal-relative states against the observed actions.
 
     Args:
@@ -282,8 +287,8 @@ def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measur
 
 def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray,
                 cmds: np.ndarray, goals: np.ndarray, measure: str = "likelihood", sigma: float = 0.3,
-                critic_head: str = "auto", denoise: ScanDenoise = ScanDenoise(), beta: float = 1.0,
-                grid_size: int = 11) -> np.ndarray:
+                critic_head: str = "auto", denoise: ScanDenoise = ScanDenoise(),
+                beta: float = DEFAULT_BETA, grid_size: int = DEFAULT_ACTION_GRID) -> np.ndarray:
     """Offline path: per-step scores of a whole trajectory for every goal, batched over time.
 
     Args:

@@ -50,8 +50,8 @@ from typing import Iterable, Optional, Sequence
 import numpy as np
 
 # the measures' names and functions are imported from here by the evaluator and the tests
-from gr_drl_ros.core.measures import (ACTION_MEASURES, CRITIC_HEADS, FLOORED_MEASURES, MEASURES,  # noqa: F401
-                                      MIXABLE, PROGRESS_MEASURES, _q_many, action_grid, floor_scores,
+from gr_drl_ros.core.measures import (ACTION_MEASURES, CRITIC_HEADS, DEFAULT_ACTION_GRID, DEFAULT_BETA,  # noqa: F401
+                                      FLOORED_MEASURES, MEASURES, MIXABLE, PROGRESS_MEASURES, _q_many, action_grid, floor_scores,
                                       measure_parts, resolve_head, score_batch, score_states)
 from gr_drl_ros.core.observation import Observation
 from gr_drl_ros.core.scan_denoise import ScanDenoise
@@ -64,16 +64,17 @@ class RecognizerConfig:
     """How observations are scored and turned into posteriors.
 
     Attributes:
-        measure: ``boltzmann+progress_facing`` (default: the critic's Boltzmann action model
-            plus its value progress), ``likelihood``, ``advantage``, ``maxutil`` (the paper's),
-            ``boltzmann``, ``progress``, ``progress_facing`` or another mixture ``A+B``
-            (:data:`MEASURES`); see the module docstring.
+        measure: ``boltzmann`` (default: the critic's Boltzmann action model), ``likelihood``,
+            ``advantage``, ``maxutil`` (the paper's), ``progress``, ``progress_facing`` or a
+            mixture ``A+B`` such as ``boltzmann+progress_facing`` (:data:`MEASURES`); see the
+            module docstring.
         temperature: Boltzmann temperature of the posterior, > 0, in units of the measure;
             it changes no argmax, only how sure the posterior is. The defaults of temperature,
-            ``beta`` and ``progress_weight`` are the values fitted once for the default measure
-            and the shipped critic, on pooled tuning drivers in training-family layouts
+            ``beta`` and ``action_grid`` are the values fitted once for the default measure and
+            the shipped critic, on pooled tuning drivers in training-family layouts
             (``measures_study --tune-agent ...``, docs/critic_study.md); never on an evaluation
-            map or agent.
+            map or agent. ``progress_weight``'s is the fit of ``boltzmann+progress_facing`` on
+            the same grid.
         prior: None (uniform) or one positive weight per goal (normalised here).
         forgetting: in [0, 1): fraction of the running score forgotten at each update
             (0 = the paper's plain sum; > 0 lets the estimate follow a goal change).
@@ -93,8 +94,8 @@ class RecognizerConfig:
         progress_weight: >= 0, weight of the progress part of a mixture ``A+B``.
     """
 
-    measure: str = "boltzmann+progress_facing"
-    temperature: float = 100.0
+    measure: str = "boltzmann"
+    temperature: float = 5.62
     prior: Optional[tuple] = None
     forgetting: float = 0.0
     sigma: float = 0.3
@@ -104,9 +105,9 @@ class RecognizerConfig:
     scan_median_window: int = 9
     scan_noise_threshold: float = 0.05
     score_floor: float = 0.0
-    beta: float = 1.0
-    action_grid: int = 11
-    progress_weight: float = 30.0
+    beta: float = DEFAULT_BETA
+    action_grid: int = DEFAULT_ACTION_GRID
+    progress_weight: float = 0.1
 
     def __post_init__(self):
         measure_parts(self.measure)  # validates the name
@@ -256,6 +257,15 @@ def softmax_posterior(scores: np.ndarray, temperature: float, log_prior: np.ndar
     z = z - z.max(-1, keepdims=True)
     e = np.exp(z)
     return e / e.sum(-1, keepdims=True)
+
+
+def score_batch_with(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray,
+                     cmds: np.ndarray, goals: np.ndarray, config: RecognizerConfig) -> np.ndarray:
+    """:func:`score_batch` with every scoring setting of ``config`` (measure, sigma, critic head,
+    scan denoising, beta, action grid): the one way the offline paths (``evaluate sweep``,
+    ``evaluate bag``) score, so that a setting the node takes cannot be left out of them."""
+    return score_batch(policy, scans, poses, prev_cmds, cmds, goals, config.measure, config.sigma,
+                       config.critic_head, config.denoise, config.beta, config.action_grid)
 
 
 def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig,

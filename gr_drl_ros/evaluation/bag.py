@@ -262,8 +262,8 @@ def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids) -> BagE
     for e in np.unique(set_arr):
         rows = np.flatnonzero(set_arr == e)
         goals, ids = sets[int(e)]
-        step = recognizer.score_batch(policy, ranges[rows], poses[rows], prevs[rows], cmds[rows], goals,
-                                      rcfg.measure, rcfg.sigma, rcfg.critic_head, rcfg.denoise)
+        step = recognizer.score_batch_with(policy, ranges[rows], poses[rows], prevs[rows], cmds[rows], goals,
+                                           rcfg)
         for run_id in np.unique(run_arr[rows]):
             sel = run_arr[rows] == run_id
             run_rows = rows[sel]

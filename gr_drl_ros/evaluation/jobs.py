@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from gr_drl_ros.core.baselines import CostConfig
 
 #: the GR_DRL measures the sweep runs: the paper's, two actor-based ones and the default
-GRDRL_MEASURES = ("maxutil", "advantage", "likelihood", "boltzmann+progress_facing")
+GRDRL_MEASURES = ("maxutil", "advantage", "likelihood", "boltzmann")
 #: cost-based baselines and their planner: "cost" on Masters and Sardina's 8-connected grid,
 #: "cost_fmm" on the fast-marching (direction-free) distance
 COST_PLANNERS = {"cost": "dijkstra8", "cost_fmm": "fmm"}
@@ -183,7 +183,7 @@ def trial_posteriors(setup: WorldSetup, trial: int, condition: Condition, condit
         scores_cache: reuse clean scores across noise-free conditions (see :func:`_clean_scores`).
     """
     from gr_drl_ros.core.filters import filter_arrays
-    from gr_drl_ros.core.recognizer import posteriors_from_scores, score_batch
+    from gr_drl_ros.core.recognizer import posteriors_from_scores, score_batch_with
     from gr_drl_ros.evaluation.drivers import load_cached_policy
 
     trajectories = _trajectories(setup)
@@ -206,9 +206,8 @@ def trial_posteriors(setup: WorldSetup, trial: int, condition: Condition, condit
         if reuse and (trial, name) in scores_cache:
             scores = scores_cache[(trial, name)]
         else:
-            scores = score_batch(load_cached_policy(setup.model), noisy["ranges"], noisy["poses"],
-                                 noisy["prev_cmds"], noisy["cmds"], trajectories.goals, config.measure,
-                                 config.sigma, config.critic_head, config.denoise)
+            scores = score_batch_with(load_cached_policy(setup.model), noisy["ranges"], noisy["poses"],
+                                      noisy["prev_cmds"], noisy["cmds"], trajectories.goals, config)
             if reuse:
                 scores_cache[(trial, name)] = scores
         running, posteriors = posteriors_from_scores(scores, config, delivered)

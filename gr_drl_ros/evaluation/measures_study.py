@@ -1,7 +1,7 @@
 """Side-by-side study of the recogniser's measures on observed robots that are not its policy,
 on maps it never saw (issue "critic-based default measure", protocol of "the honest protocol").
 
-For every measure (and the fast-marching cost baseline, the baseline with value progress
+For every measure (and the cost baselines, fast marching and 8-connected Dijkstra, the baseline with value progress
 added, and the two reference floors ``nearest`` and ``heading`` of
 :mod:`gr_drl_ros.core.reference`) the fitted settings are chosen **once** on *tuning* trials, in layouts of the training
 world family (``sim_bridge/worlds/train.yaml``: its arena, robot, laser and obstacle sizes,
@@ -57,11 +57,11 @@ EVAL_WORLDS = ("eval_rooms", "eval_corridor", "eval_clutter",
 #: the candidates of the table: recogniser measures, then the map-based ones, then the floors
 CANDIDATES = ("likelihood", "advantage", "maxutil", "boltzmann", "progress", "progress_facing",
               "likelihood+progress", "likelihood+progress_facing", "boltzmann+progress_facing",
-              "fmm", "fmm+progress_facing") + tuple(REFERENCE_RECOGNIZERS)
+              "fmm", "fmm+progress_facing", "dijkstra8") + tuple(REFERENCE_RECOGNIZERS)
 TEMPERATURES = np.geomspace(1e-2, 1e3, 61)
-BETAS = (0.1, 0.3, 1.0, 3.0)
+BETAS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
 #: progress weights of a mixture (Q units of progress per unit of the action measure)
-WEIGHTS = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
+WEIGHTS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
 #: progress weights beside the cost baseline (per unit of Q, in units of log-probability)
 COST_WEIGHTS = (0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
 
@@ -189,10 +189,12 @@ def running_parts(policy, ts: TrajectorySet, measure: str, beta: float,
     return TrialScores(ts, out)
 
 
-def cost_parts(world: WorldConfig, ts: TrajectorySet, progress: Optional[TrialScores] = None) -> TrialScores:
-    """The fast-marching cost baseline's cost differences per trial (negated, so that like a
-    running score higher is better), with the value progress beside them when given."""
-    rec = CostRecognizer(world, ts.goals, CostConfig(planner="fmm"))
+def cost_parts(world: WorldConfig, ts: TrajectorySet, progress: Optional[TrialScores] = None,
+               planner: str = "fmm") -> TrialScores:
+    """The cost baseline's cost differences per trial (negated, so that like a running score
+    higher is better; fast marching, or ``planner``), with the value progress beside them when
+    given."""
+    rec = CostRecognizer(world, ts.goals, CostConfig(planner=planner))
     out = []
     for i in range(len(ts)):
         delta = rec.cost_differences(ts.trial(i)["pose"])
@@ -295,12 +297,12 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
     tune_all = tune["static"] + tune["dynamic"]
     for cand in candidates:
         t0 = time.perf_counter()
-        sigmoid = cand.startswith("fmm")
+        sigmoid = cand.startswith(("fmm", "dijkstra8"))
         cache_prog: dict = {}
 
         def parts_for(world, ts, beta):
-            if cand == "fmm":
-                return cost_parts(world, ts)
+            if cand in ("fmm", "dijkstra8"):
+                return cost_parts(world, ts, planner=cand)
             if cand in REFERENCE_RECOGNIZERS:
                 return reference_parts(ts, cand)
             if cand.startswith("fmm+"):

@@ -57,7 +57,7 @@ PAPER_TIME = {
 
 #: how the reports name each recogniser
 LABELS = {"maxutil": "GR_DRL maxutil (paper)", "advantage": "GR_DRL advantage", "likelihood": "GR_DRL likelihood",
-          "boltzmann+progress_facing": "GR_DRL boltzmann+progress_facing (default)",
+          "boltzmann": "GR_DRL boltzmann (default)",
           "cost": "cost-based, 8-conn. Dijkstra (Masters & Sardina)", "cost_fmm": "cost-based, fast marching",
           "nearest": "reference floor: nearest goal", "heading": "reference floor: goal headed at"}
 #: what each reference recogniser (:mod:`gr_drl_ros.core.reference`) says, for the reports' text

@@ -56,13 +56,14 @@ SPECS = (
     ParamSpec("goal_ids", _IDS, "one id per goal (empty = G1..Gn)", type=list,
               doc_range="one distinct id per goal; `[]` = G1..Gn", doc="goal ids, as published in `goal_estimate.name`"),
     ParamSpec("measure", _R.measure, f"scoring measure: {', '.join(MEASURES)}", choices=MEASURES,
-              doc="scoring measure (`maxutil` = the paper's; `likelihood` = the observed action's log-density under "
-              "the actor; docs/recognizer.md has the others)"),
+              doc="scoring measure (`boltzmann`, the default = the critic's Boltzmann action model; `maxutil` = the "
+              "paper's; `likelihood` = the observed action's log-density under the actor; docs/recognizer.md has "
+              "the others)"),
     ParamSpec("temperature", _R.temperature, "Boltzmann temperature of the posterior (units of the measure)",
-              lo=1e-6, hi=1e6, doc="Boltzmann temperature of the posterior (units of the measure; 100 is fitted once "
-              "for the default measure on tuning drivers in training layouts, where the same fit gave 316 for "
-              "`likelihood` and `maxutil` and 100 for `advantage`, docs/critic_study.md; 10 suits `likelihood` on "
-              "the shipped policy's own drives; fit it to another robot with `evaluate calibrate`)"),
+              lo=1e-6, hi=1e6, doc="Boltzmann temperature of the posterior (units of the measure; 5.62 is fitted "
+              "once for the default measure, with `beta` and `action_grid`, on tuning drivers in training layouts, "
+              "where the same fit gave 316 for `maxutil`, 147 for `likelihood` and 82.5 for `advantage`, "
+              "docs/critic_study.md; fit it to another robot with `evaluate calibrate`)"),
     # an empty default (not an unset parameter: an unset one makes rclpy's get_parameters
     # service, and so `ros2 param dump`, answer nothing at all); rclpy types an empty list as a
     # byte array, so the type is dynamic and the node checks what it reads
@@ -77,8 +78,9 @@ SPECS = (
               doc="rationality of the `boltzmann` action model, per unit of Q: P(a | s, g) proportional to "
               "exp(beta Q(s, a, g)) over the action grid"),
     ParamSpec("action_grid", _R.action_grid, "points per action dimension of the boltzmann normaliser", lo=2, hi=101,
-              doc="points per action dimension of the `boltzmann` normaliser (its square: actions over [-1, 1]^2); "
-              "the update costs grow with its square"),
+              doc="points per action dimension of the `boltzmann` normaliser (its square: actions over [-1, 1]^2; "
+              "the fit chose 2, the four extreme commands, over 3, 4, 5, 7 and 11); the update costs grow with "
+              "its square"),
     ParamSpec("progress_weight", _R.progress_weight, "weight of the value progress in a mixture A+B", lo=0.0, hi=1e6,
               doc="weight of the value-progress part of a mixture measure `A+B`"),
     ParamSpec("critic_head", _R.critic_head, f"Q used: {', '.join(CRITIC_HEADS)}", choices=CRITIC_HEADS,

@@ -321,7 +321,8 @@ def main(argv=None) -> int:
     ap.add_argument("--model", default=None, help="checkpoint (default: the shipped model)")
     ap.add_argument("--steps", type=_positive_int, default=500, help="timed control steps (latency figure)")
     ap.add_argument("--goals", type=_positive_int, default=5, help="candidate goals")
-    ap.add_argument("--measure", default="likelihood", help="the node's measure (default: its default)")
+    ap.add_argument("--measure", default=None,
+                    help="the node's measure (default: the node's default, RecognizerConfig.measure)")
     ap.add_argument("--load-curve", action="store_true", help="steps at fixed rates instead of one at a time")
     ap.add_argument("--rates", type=_rates, default=LOAD_RATES_HZ,
                     help=f"load curve rates in Hz, comma-separated (default {','.join(map(str, LOAD_RATES_HZ))})")
@@ -335,6 +336,10 @@ def main(argv=None) -> int:
     except FileNotFoundError as e:
         print(f"benchmark e2e: {e}")
         return 2
+    if args.measure is None:
+        from gr_drl_ros.core.recognizer import RecognizerConfig
+
+        args.measure = RecognizerConfig().measure
     domain, lock = _allocate_domain(args.domain_id)
     log_dir = Path(tempfile.mkdtemp(prefix="gr_drl_e2e_"))
     log_path = log_dir / "recognizer_node.log"

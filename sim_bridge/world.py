@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import logging
 import math
+import weakref
 from operator import itemgetter
 from dataclasses import dataclass
 from typing import Optional
@@ -38,6 +39,15 @@ _OBST_HEIGHT = 0.5
 # GJK and made the laser 2-3x slower).
 _PLANE_Z = _OBST_HEIGHT / 2
 _RAY_HEIGHT = _PLANE_Z
+
+
+def _disconnect(client) -> None:
+    """Disconnect a BulletClient once; its __del__ then has nothing left to do."""
+    try:
+        client.disconnect()
+    except Exception:  # already gone
+        pass
+    client._client = -1
 
 
 class _QuietStdout:
@@ -130,6 +140,9 @@ class World:
         self._pb = pb
         with _QuietStdout():
             self.client = bc.BulletClient(connection_mode=pb.DIRECT)
+        # disconnect when the world is collected or at interpreter exit, while pybullet is still
+        # loaded: BulletClient's own __del__ runs too late at exit and prints a TypeError
+        self._finalizer = weakref.finalize(self, _disconnect, self.client)
         self.client.setGravity(0, 0, 0)
         robot = config.robot
         col = self.client.createCollisionShape(pb.GEOM_SPHERE, radius=robot.radius)
@@ -206,10 +219,7 @@ class World:
 
     def close(self) -> None:
         """Disconnect the PyBullet client."""
-        try:
-            self.client.disconnect()
-        except Exception:  # already gone
-            pass
+        self._finalizer()
 
     # ---- queries --------------------------------------------------------------------------
 

@@ -145,8 +145,7 @@ def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=Tr
         goals, ids = sets[int(e)]
         # one goal set over the whole bag (the usual case): the arrays as they are, not a copy
         pick = (lambda x: x) if len(rows) == T else (lambda x: x[rows])
-        step = recognizer.score_batch(policy, pick(ranges), pick(poses), pick(prevs), pick(cmds), goals,
-                                      rcfg.measure, rcfg.sigma, rcfg.critic_head, rcfg.denoise)
+        step = recognizer.score_batch_with(policy, pick(ranges), pick(poses), pick(prevs), pick(cmds), goals, rcfg)
         for run_id in np.unique(run_arr[rows]):
             sel = run_arr[rows] == run_id
             run_rows = rows[sel]

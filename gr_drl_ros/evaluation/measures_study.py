@@ -1,8 +1,9 @@
 """Side-by-side study of the recogniser's measures on observed robots that are not its policy,
 on maps it never saw (issue "critic-based default measure", protocol of "the honest protocol").
 
-For every measure (and the fast-marching cost baseline, and the baseline with value progress
-added) the fitted settings are chosen **once** on *tuning* trials, in layouts of the training
+For every measure (and the cost baselines, fast marching and 8-connected Dijkstra, the baseline with value progress
+added, and the two reference floors ``nearest`` and ``heading`` of
+:mod:`gr_drl_ros.core.reference`) the fitted settings are chosen **once** on *tuning* trials, in layouts of the training
 world family (``sim_bridge/worlds/train.yaml``: its arena, robot, laser and obstacle sizes,
 with seeded obstacle draws and five seeded candidate goals, see :func:`tuning_world`), and
 then used unchanged on the *scored* trials of every evaluation map. Nothing of an evaluation
@@ -44,6 +45,7 @@ from gr_drl_ros import paths
 from gr_drl_ros.core import metrics
 from gr_drl_ros.core.baselines import CostConfig, CostRecognizer, OccupancyGrid, distance_field
 from gr_drl_ros.core.recognizer import MEASURES, RecognizerConfig, posteriors_from_scores, score_batch
+from gr_drl_ros.core.reference import REFERENCE_RECOGNIZERS
 from gr_drl_ros.evaluation.agents import ZooAgent
 from gr_drl_ros.evaluation.trajectories import TrajectorySet, load_or_generate
 from sim_bridge.world_config import WorldConfig, WorldConfigError, load_world, parse_world
@@ -52,14 +54,14 @@ log = logging.getLogger(__name__)
 
 EVAL_WORLDS = ("eval_rooms", "eval_corridor", "eval_clutter",
                "eval_rooms_dynamic", "eval_corridor_dynamic", "eval_clutter_dynamic")
-#: the candidates of the table: recogniser measures, then the map-based ones
+#: the candidates of the table: recogniser measures, then the map-based ones, then the floors
 CANDIDATES = ("likelihood", "advantage", "maxutil", "boltzmann", "progress", "progress_facing",
               "likelihood+progress", "likelihood+progress_facing", "boltzmann+progress_facing",
-              "fmm", "fmm+progress_facing")
+              "fmm", "fmm+progress_facing", "dijkstra8") + tuple(REFERENCE_RECOGNIZERS)
 TEMPERATURES = np.geomspace(1e-2, 1e3, 61)
-BETAS = (0.1, 0.3, 1.0, 3.0)
+BETAS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
 #: progress weights of a mixture (Q units of progress per unit of the action measure)
-WEIGHTS = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
+WEIGHTS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
 #: progress weights beside the cost baseline (per unit of Q, in units of log-probability)
 COST_WEIGHTS = (0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
 
@@ -151,14 +153,32 @@ class TrialScores:
         self.rows = [_fraction_rows(ts, i) for i in range(len(ts))]
 
 
-def running_parts(policy, ts: TrajectorySet, measure: str, beta: float) -> TrialScores:
+def parse_candidate(cand: str) -> tuple[str, int]:
+    """A candidate's measure and ``boltzmann`` action grid: ``NAME`` or ``NAME@N`` (an N x N grid;
+    default :attr:`RecognizerConfig.action_grid`).
+
+    Raises:
+        ValueError: an unknown name, or a grid that is not an integer >= 2 on a ``boltzmann`` measure.
+    """
+    name, at, grid = cand.partition("@")
+    if name not in CANDIDATES and name not in MEASURES:
+        raise ValueError(f"unknown candidate '{cand}' (known: {', '.join(CANDIDATES)}, optionally @GRID)")
+    if not at:
+        return name, RecognizerConfig.action_grid
+    if not name.startswith("boltzmann") or not grid.isdigit() or int(grid) < 2:
+        raise ValueError(f"candidate '{cand}': @GRID is an integer >= 2 on a boltzmann measure")
+    return name, int(grid)
+
+
+def running_parts(policy, ts: TrajectorySet, measure: str, beta: float,
+                  grid_size: int = RecognizerConfig.action_grid) -> TrialScores:
     """Running scores of a GR_DRL measure per trial, split into (action part, progress part)
     for a mixture so the weight can be fitted after scoring."""
     out = []
     for i in range(len(ts)):
         tr = ts.trial(i)
         sc = score_batch(policy, tr["ranges"], tr["pose"], tr["prev_cmd"], tr["cmd"], ts.goals, measure,
-                         beta=beta)
+                         beta=beta, grid_size=grid_size)
         if "+" in measure:
             act, prog = measure.split("+")
             ra = posteriors_from_scores(sc[:, 0], RecognizerConfig(measure=act))[0]
@@ -169,16 +189,26 @@ def running_parts(policy, ts: TrajectorySet, measure: str, beta: float) -> Trial
     return TrialScores(ts, out)
 
 
-def cost_parts(world: WorldConfig, ts: TrajectorySet, progress: Optional[TrialScores] = None) -> TrialScores:
-    """The fast-marching cost baseline's cost differences per trial (negated, so that like a
-    running score higher is better), with the value progress beside them when given."""
-    rec = CostRecognizer(world, ts.goals, CostConfig(planner="fmm"))
+def cost_parts(world: WorldConfig, ts: TrajectorySet, progress: Optional[TrialScores] = None,
+               planner: str = "fmm") -> TrialScores:
+    """The cost baseline's cost differences per trial (negated, so that like a running score
+    higher is better; fast marching, or ``planner``), with the value progress beside them when
+    given."""
+    rec = CostRecognizer(world, ts.goals, CostConfig(planner=planner))
     out = []
     for i in range(len(ts)):
         delta = rec.cost_differences(ts.trial(i)["pose"])
         parts = [-delta] if progress is None else [-delta, progress.parts[i][0]]
         out.append(np.stack(parts))
     return TrialScores(ts, out)
+
+
+def reference_parts(ts: TrajectorySet, name: str) -> TrialScores:
+    """A reference recogniser's costs of every pose per trial (negated, so that like a running
+    score higher is better): the study's posterior of them over a temperature is the
+    recogniser's own (uniform prior)."""
+    rec = REFERENCE_RECOGNIZERS[name](ts.goals)
+    return TrialScores(ts, [-rec.costs(ts.trial(i)["pose"])[None] for i in range(len(ts))])
 
 
 def posterior(parts: np.ndarray, temperature: float, weight: float, sigmoid: bool) -> np.ndarray:
@@ -267,18 +297,21 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
     tune_all = tune["static"] + tune["dynamic"]
     for cand in candidates:
         t0 = time.perf_counter()
-        sigmoid = cand.startswith("fmm")
+        sigmoid = cand.startswith(("fmm", "dijkstra8"))
         cache_prog: dict = {}
 
         def parts_for(world, ts, beta):
-            if cand == "fmm":
-                return cost_parts(world, ts)
+            if cand in ("fmm", "dijkstra8"):
+                return cost_parts(world, ts, planner=cand)
+            if cand in REFERENCE_RECOGNIZERS:
+                return reference_parts(ts, cand)
             if cand.startswith("fmm+"):
                 key = id(ts)
                 if key not in cache_prog:
                     cache_prog[key] = running_parts(policy, ts, cand.split("+", 1)[1], 1.0)
                 return cost_parts(world, ts, cache_prog[key])
-            return running_parts(policy, ts, cand, beta)
+            measure, grid = parse_candidate(cand)
+            return running_parts(policy, ts, measure, beta, grid)
 
         best = None
         for beta in (BETAS if cand.startswith("boltzmann") else (1.0,)):
@@ -345,7 +378,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap.add_argument("--tune-trials", type=int, default=5, help="trials per tuning layout")
     ap.add_argument("--trials", type=int, default=60, help="scored trials per evaluation map")
     ap.add_argument("--worlds", default=",".join(EVAL_WORLDS), help="comma-separated evaluation maps")
-    ap.add_argument("--candidates", default=",".join(CANDIDATES), help="comma-separated candidates")
+    ap.add_argument("--candidates", default=",".join(CANDIDATES),
+                    help="comma-separated candidates; NAME@N runs a boltzmann measure on an N x N action grid")
     ap.add_argument("--cache", type=Path, default=Path("out/study_cache"), help="trajectory cache")
     ap.add_argument("--json", type=Path, default=None, help="also write the results as JSON here")
     ap.add_argument("--from-json", type=Path, default=None,
@@ -367,9 +401,11 @@ def main(argv: Optional[list[str]] = None) -> int:
 
     torch.set_num_threads(1)
     cands = [c for c in args.candidates.split(",") if c]
-    bad = [c for c in cands if c not in CANDIDATES and c not in MEASURES]
-    if bad:
-        print(f"measures_study: unknown candidates {bad} (known: {', '.join(CANDIDATES)})", file=sys.stderr)
+    try:
+        for c in cands:
+            parse_candidate(c)
+    except ValueError as e:
+        print(f"measures_study: --candidates: {e}", file=sys.stderr)
         return 2
     policy = load_policy(paths.resolve(args.model or paths.default_model()))
     agent = None

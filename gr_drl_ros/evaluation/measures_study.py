@@ -171,22 +171,34 @@ def parse_candidate(cand: str) -> tuple[str, int]:
 
 
 def running_parts(policy, ts: TrajectorySet, measure: str, beta: float,
-                  grid_size: int = RecognizerConfig.action_grid) -> TrialScores:
+                  grid_size: int = RecognizerConfig.action_grid, forgetting: float = 0.0,
+                  step_scores: Optional[list] = None) -> TrialScores:
     """Running scores of a GR_DRL measure per trial, split into (action part, progress part)
-    for a mixture so the weight can be fitted after scoring."""
+    for a mixture so the weight can be fitted after scoring; ``step_scores`` (one
+    :func:`score_batch` result per trial, from :func:`step_scores_of`) skips the scoring."""
+    scores = step_scores if step_scores is not None else step_scores_of(policy, ts, measure, beta, grid_size)
+    out = []
+    for sc in scores:
+        if "+" in measure:
+            act, prog = measure.split("+")
+            ra = posteriors_from_scores(sc[:, 0], RecognizerConfig(measure=act, forgetting=forgetting))[0]
+            rp = posteriors_from_scores(sc, RecognizerConfig(measure=measure, progress_weight=1.0,
+                                                             forgetting=forgetting))[0] - ra
+            out.append(np.stack([ra, rp]))
+        else:
+            out.append(posteriors_from_scores(sc, RecognizerConfig(measure=measure, forgetting=forgetting))[0][None])
+    return TrialScores(ts, out)
+
+
+def step_scores_of(policy, ts: TrajectorySet, measure: str, beta: float,
+                   grid_size: int = RecognizerConfig.action_grid) -> list:
+    """The per-step scores (:func:`score_batch`) of every trial."""
     out = []
     for i in range(len(ts)):
         tr = ts.trial(i)
-        sc = score_batch(policy, tr["ranges"], tr["pose"], tr["prev_cmd"], tr["cmd"], ts.goals, measure,
-                         beta=beta, grid_size=grid_size)
-        if "+" in measure:
-            act, prog = measure.split("+")
-            ra = posteriors_from_scores(sc[:, 0], RecognizerConfig(measure=act))[0]
-            rp = posteriors_from_scores(sc, RecognizerConfig(measure=measure, progress_weight=1.0))[0] - ra
-            out.append(np.stack([ra, rp]))
-        else:
-            out.append(posteriors_from_scores(sc, RecognizerConfig(measure=measure))[0][None])
-    return TrialScores(ts, out)
+        out.append(score_batch(policy, tr["ranges"], tr["pose"], tr["prev_cmd"], tr["cmd"], ts.goals, measure,
+                               beta=beta, grid_size=grid_size))
+    return out
 
 
 def cost_parts(world: WorldConfig, ts: TrajectorySet, progress: Optional[TrialScores] = None,
@@ -289,18 +301,21 @@ def _first(ts: TrajectorySet, n: int) -> TrajectorySet:
 # ---- the study --------------------------------------------------------------------------
 
 
-def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_cb=None) -> dict:
+def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_cb=None,
+          forgettings: Sequence[float] = (0.0,)) -> dict:
     """Fit every candidate on ``tune`` ({"static": [(world, ts)], "dynamic": [...]}), score
     it on ``scored`` ({world name: (world, ts)}); the fit is shared by static and dynamic
-    (one deployed setting)."""
+    (one deployed setting). A GR_DRL candidate's fit also chooses its ``forgetting`` among
+    ``forgettings``."""
     results: dict = {}
     tune_all = tune["static"] + tune["dynamic"]
     for cand in candidates:
         t0 = time.perf_counter()
         sigmoid = cand.startswith(("fmm", "dijkstra8"))
         cache_prog: dict = {}
+        cache_steps: dict = {}
 
-        def parts_for(world, ts, beta):
+        def parts_for(world, ts, beta, forgetting=0.0):
             if cand in ("fmm", "dijkstra8"):
                 return cost_parts(world, ts, planner=cand)
             if cand in REFERENCE_RECOGNIZERS:
@@ -311,17 +326,24 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
                     cache_prog[key] = running_parts(policy, ts, cand.split("+", 1)[1], 1.0)
                 return cost_parts(world, ts, cache_prog[key])
             measure, grid = parse_candidate(cand)
-            return running_parts(policy, ts, measure, beta, grid)
+            key = (id(ts), beta)
+            if key not in cache_steps:
+                cache_steps[key] = step_scores_of(policy, ts, measure, beta, grid)
+            return running_parts(policy, ts, measure, beta, grid, forgetting, cache_steps[key])
 
         best = None
-        for beta in (BETAS if cand.startswith("boltzmann") else (1.0,)):
-            scs = [parts_for(w, ts, beta) for w, ts in tune_all]
-            t, wgt, loss = fit(scs, sigmoid)
-            if best is None or loss < best["tune_log_loss"]:
-                best = {"beta": beta, "temperature": t, "weight": wgt, "tune_log_loss": loss}
+        grdrl = not sigmoid and cand not in REFERENCE_RECOGNIZERS
+        for forgetting in (forgettings if grdrl else (0.0,)):
+            for beta in (BETAS if cand.startswith("boltzmann") else (1.0,)):
+                scs = [parts_for(w, ts, beta, forgetting) for w, ts in tune_all]
+                t, wgt, loss = fit(scs, sigmoid)
+                if best is None or loss < best["tune_log_loss"]:
+                    best = {"beta": beta, "temperature": t, "weight": wgt, "forgetting": forgetting,
+                            "tune_log_loss": loss}
         cells = {}
         for name, (w, ts) in scored.items():
-            s = summary(parts_for(w, ts, best["beta"]), best["temperature"], best["weight"], sigmoid)
+            s = summary(parts_for(w, ts, best["beta"], best.get("forgetting", 0.0)), best["temperature"],
+                        best["weight"], sigmoid)
             cells[name] = {k: s[k] for k in ("n", "online_accuracy", "accuracy_at", "log_loss_online", "top1",
                                              "recognition_time_s", "recognised_rate")}
         results[cand] = {"fit": best, "cells": cells, "seconds": round(time.perf_counter() - t0, 1)}
@@ -344,7 +366,8 @@ def render(results: dict, scored_names: Sequence[str]) -> str:
              "|---|---|" + "---|" * len(cols)]
     for cand, r in results.items():
         f = r["fit"]
-        fitted = f"{f['temperature']:.3g}, {f['beta']:g}, {f['weight']:g}"
+        fitted = f"{f['temperature']:.3g}, {f['beta']:g}, {f['weight']:g}" + \
+            (f", forgetting {f['forgetting']:g}" if f.get("forgetting") else "")
         cells = " | ".join(f"{_mean(r['cells'], static, k):.2f} / {_mean(r['cells'], dynamic, k):.2f}"
                            for _, k in cols)
         lines.append(f"| {cand} | {fitted} | {cells} |")
@@ -380,6 +403,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap.add_argument("--worlds", default=",".join(EVAL_WORLDS), help="comma-separated evaluation maps")
     ap.add_argument("--candidates", default=",".join(CANDIDATES),
                     help="comma-separated candidates; NAME@N runs a boltzmann measure on an N x N action grid")
+    ap.add_argument("--forgetting", default="0", metavar="LIST",
+                    help="comma-separated forgetting values the fit of each GR_DRL candidate chooses from")
     ap.add_argument("--cache", type=Path, default=Path("out/study_cache"), help="trajectory cache")
     ap.add_argument("--json", type=Path, default=None, help="also write the results as JSON here")
     ap.add_argument("--from-json", type=Path, default=None,
@@ -432,8 +457,15 @@ def main(argv: Optional[list[str]] = None) -> int:
                                                                     args.cache))}
     for name, (_, ts) in scored.items():
         log.info("%s: %d trials, %s", name, len(ts), ts.event_counts())
+    try:
+        forgettings = [float(x) for x in args.forgetting.split(",") if x]
+        for f in forgettings:
+            RecognizerConfig(forgetting=f)
+    except ValueError as e:
+        print(f"measures_study: --forgetting {args.forgetting}: {e}", file=sys.stderr)
+        return 2
     results = study(policy, tune, scored, cands,
-                    lambda c, r: log.info("%s fitted %s in %.0f s", c, r["fit"], r["seconds"]))
+                    lambda c, r: log.info("%s fitted %s in %.0f s", c, r["fit"], r["seconds"]), forgettings or (0.0,))
     print(f"observed robot: {args.trajectories or args.agent}; recogniser model: {policy.path}; "
           f"tuning: {args.tune_layouts} static + {args.tune_layouts} dynamic training-family layouts x "
           f"{args.tune_trials} trials of {', '.join(args.tune_agent) if args.tune_agent else 'the same robot'}; scored: {args.trials} trials per map on {', '.join(scored)}")

@@ -64,7 +64,7 @@ def test_bags_are_the_trials(swept):
 def test_posteriors_are_those_of_evaluate_bag(swept):
     """The clean condition's metrics come from the posteriors ``evaluate bag`` gives."""
     from gr_drl_ros.core.metrics import Trace, summarise
-    from gr_drl_ros.core.recognizer import RecognizerConfig
+    from gr_drl_ros.core.recognizer import fitted_config
     from gr_drl_ros.core.td3 import load_policy
     from gr_drl_ros.evaluation import bag as bag_eval
     from gr_drl_ros.evaluation.trajectories import TrajectorySet
@@ -78,7 +78,7 @@ def test_posteriors_are_those_of_evaluate_bag(swept):
     traces = []
     for i, name in enumerate(("other_agent_G1", "other_agent_G4")):
         ev = bag_eval.evaluate_data(bag_eval.read_bag_data(BAGS / name), policy,
-                                    RecognizerConfig(measure="likelihood", temperature=T_LIKELIHOOD), None, goals, ids)
+                                    fitted_config("likelihood", temperature=T_LIKELIHOOD), None, goals, ids)
         post = np.array(ev.posteriors)
         assert len(post) == trials.offsets[i + 1] - trials.offsets[i]
         traces.append(Trace(ev.t - ev.t[0], post, ids.index(ev.true_goal_id), trials.duration(i)))

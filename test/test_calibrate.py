@@ -107,7 +107,7 @@ def test_runs_of_another_robot_call_for_a_hotter_posterior_than_the_recognisers_
     with, bags/README.md) the recogniser is right everywhere: the loss is lowest at the bottom of
     the grid. On bags of a robot driven by another policy it is lowest well above the default
     temperature, and lower there than at the default."""
-    model = ("--model", str(REPO / "models" / "legacy" / "gr_drl_td3_preprotocol.pt"))
+    model = ("--model", str(REPO / "models" / "legacy" / "gr_drl_td3_preprotocol.pt"), "--forgetting", "0")
     own = json.loads(_run(*(str(REPO / "bags" / b) for b in ("static_G1", "dynamic_G2")), "--json",
                           "--measure", "likelihood", *model).stdout)
     other_bags = sorted(str(p) for p in (REPO / "bags").glob("other_agent_G*"))

@@ -49,7 +49,7 @@ def test_small_sweep_writes_tables_json_and_plots_and_reuses_trajectories(tiny_m
         assert list(doc["results"][world]) == ["sampling-100", "gaussian-10db-50"]
         assert doc["worlds"][world]["navigation"]["from_cache"] is False
         for cond in doc["results"][world].values():
-            assert set(cond) == {"maxutil", "advantage", "likelihood", "boltzmann", "cost", "cost_fmm",
+            assert set(cond) == {"default", "maxutil", "advantage", "likelihood", "boltzmann", "cost", "cost_fmm",
                                  "nearest", "heading"}
             for rec in cond.values():
                 assert rec["n"] == 3

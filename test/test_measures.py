@@ -133,7 +133,7 @@ def test_boltzmann_prefers_the_goal_whose_q_rises_with_the_observed_action():
             c_l.bias[1] = -6.0
         for q_l in (pol.critic.q1, pol.critic.q2):
             q_l.weight[0, 1] = 1.0
-    rec = Recognizer(pol, GOALS, RecognizerConfig(measure="boltzmann", beta=1.0, action_grid=11))
+    rec = Recognizer(pol, GOALS, RecognizerConfig(measure="boltzmann", beta=1.0, action_grid=11, forgetting=0.0))
     for k in range(5):
         rec.update(obs(0.1 * k, (0.05 * k, 0.0, 0.0), (0.5, 0.0)))
     assert int(np.argmax(rec.posterior)) == 0, rec.scores
@@ -143,7 +143,7 @@ def test_boltzmann_prefers_the_goal_whose_q_rises_with_the_observed_action():
 def test_progress_is_the_known_value_difference_and_positive_towards_the_goal_approached():
     pol = handmade()
     poses = [(0.1 * k, 0.0, 0.0) for k in range(6)]  # straight at G1, away from G3
-    rec = Recognizer(pol, GOALS, RecognizerConfig(measure="progress"))
+    rec = Recognizer(pol, GOALS, RecognizerConfig(measure="progress", forgetting=0.0))
     for k, p in enumerate(poses):
         rec.update(obs(0.1 * k, p))
         if k == 0:
@@ -160,8 +160,8 @@ def test_turning_in_place_moves_progress_but_not_progress_facing():
     facing a goal credits G2 anyway, the facing variant does not."""
     pol = handmade()
     turn = [(0.0, 0.0, 0.3 * k) for k in range(6)]
-    plain = Recognizer(pol, GOALS, RecognizerConfig(measure="progress"))
-    facing = Recognizer(pol, GOALS, RecognizerConfig(measure="progress_facing"))
+    plain = Recognizer(pol, GOALS, RecognizerConfig(measure="progress", forgetting=0.0))
+    facing = Recognizer(pol, GOALS, RecognizerConfig(measure="progress_facing", forgetting=0.0))
     for k, p in enumerate(turn):
         plain.update(obs(0.1 * k, p, (0.0, 1.0)))
         facing.update(obs(0.1 * k, p, (0.0, 1.0)))
@@ -180,7 +180,7 @@ def test_progress_sums_to_the_value_change_whatever_is_delivered():
     assert steps.shape == (20, 2, len(GOALS))
     mask = np.zeros(20, bool)
     mask[[2, 3, 9, 15]] = True
-    running, _ = posteriors_from_scores(steps, RecognizerConfig(measure="progress"), mask)
+    running, _ = posteriors_from_scores(steps, RecognizerConfig(measure="progress", forgetting=0.0), mask)
     want = [q_known(stream[15].pose, g) - q_known(stream[2].pose, g) for g in GOALS]
     np.testing.assert_allclose(running[-1], want, rtol=1e-4, atol=1e-4)
     np.testing.assert_allclose(running[:2], 0.0)  # the prior before the first delivered step
@@ -202,10 +202,11 @@ def test_a_mixture_is_the_action_measure_plus_the_weighted_progress(random_polic
 
 def test_floor_applies_to_the_action_part_only(random_policy):
     stream = [obs(0.1 * k, (0.2 * k, 0.0, 0.0), (0.05, -0.9)) for k in range(6)]
-    cfg = RecognizerConfig(measure="likelihood+progress", score_floor=0.5, sigma=0.05, progress_weight=1.0)
+    cfg = RecognizerConfig(measure="likelihood+progress", score_floor=0.5, sigma=0.05, progress_weight=1.0,
+                           forgetting=0.0)
     mixed, lik, prog = (Recognizer(random_policy, GOALS, c) for c in
-                        (cfg, RecognizerConfig(measure="likelihood", score_floor=0.5, sigma=0.05),
-                         RecognizerConfig(measure="progress")))
+                        (cfg, RecognizerConfig(measure="likelihood", score_floor=0.5, sigma=0.05, forgetting=0.0),
+                         RecognizerConfig(measure="progress", forgetting=0.0)))
     for o in stream:
         for r in (mixed, lik, prog):
             r.update(o)
@@ -216,7 +217,7 @@ def test_floor_applies_to_the_action_part_only(random_policy):
 
 def test_a_reset_forgets_the_previous_value():
     pol = handmade()
-    rec = Recognizer(pol, GOALS, RecognizerConfig(measure="progress"))
+    rec = Recognizer(pol, GOALS, RecognizerConfig(measure="progress", forgetting=0.0))
     rec.update(obs(0.0, (0.0, 0.0, 0.0)))
     rec.update(obs(0.1, (1.0, 0.0, 0.0)))
     rec.set_goals(GOALS[:2])
@@ -243,6 +244,6 @@ def test_measure_names_and_settings_are_validated():
 
 def test_offline_shapes_are_checked(random_policy):
     with pytest.raises(ValueError, match=r"\(T, 2, G\)"):
-        posteriors_from_scores(np.zeros((5, 3)), RecognizerConfig(measure="progress"))
+        posteriors_from_scores(np.zeros((5, 3)), RecognizerConfig(measure="progress", forgetting=0.0))
     with pytest.raises(ValueError, match=r"\(T, G\)"):
         posteriors_from_scores(np.zeros((5, 2, 3)), RecognizerConfig(measure="likelihood"))

@@ -134,7 +134,7 @@ def test_posteriors_finite_and_normalised_even_for_extreme_scores(policy):
 
 def test_goal_set_change_resets_and_times_are_taken_as_given(policy):
     stream = random_stream(20, seed=5)
-    rec = Recognizer(policy, GOALS, RecognizerConfig(reorder_tolerance_s=0.5))
+    rec = Recognizer(policy, GOALS, RecognizerConfig(reorder_tolerance_s=0.5, forgetting=0.0))
     for obs in stream[:10]:
         rec.update(obs)
     # an older observation is scored like any other: the time rules are the bookkeeper's
@@ -250,7 +250,7 @@ def test_configure_keeps_or_restarts_scores(policy):
         rec.update(obs)
     rec.configure(RecognizerConfig(temperature=5.0))
     assert rec.n_updates == 5
-    rec.configure(RecognizerConfig(measure="maxutil"))
+    rec.configure(RecognizerConfig(measure="likelihood"))  # another measure: a scoring change
     assert rec.n_updates == 0 and np.all(rec.scores == 0)
 
 

@@ -64,20 +64,23 @@ class RecognizerConfig:
     """How observations are scored and turned into posteriors.
 
     Attributes:
-        measure: ``boltzmann`` (default: the critic's Boltzmann action model), ``likelihood``,
-            ``advantage``, ``maxutil`` (the paper's), ``progress``, ``progress_facing`` or a
-            mixture ``A+B`` such as ``boltzmann+progress_facing`` (:data:`MEASURES`); see the
-            module docstring.
+        measure: ``maxutil`` (default: the critic's Q at the observed action, the paper's
+            measure, here with ``forgetting``), ``boltzmann``, ``likelihood``, ``advantage``,
+            ``progress``, ``progress_facing`` or a mixture ``A+B`` such as
+            ``boltzmann+progress_facing`` (:data:`MEASURES`); see the module docstring.
         temperature: Boltzmann temperature of the posterior, > 0, in units of the measure;
-            it changes no argmax, only how sure the posterior is. The defaults of temperature,
-            ``beta`` and ``action_grid`` are the values fitted once for the default measure and
-            the shipped critic, on pooled tuning drivers in training-family layouts
+            it changes no argmax, only how sure the posterior is. The defaults of temperature
+            and ``forgetting`` are the values fitted once for the default measure and the
+            shipped critic, on pooled tuning drivers in training-family layouts
             (``measures_study --tune-agent ...``, docs/critic_study.md); never on an evaluation
-            map or agent. ``progress_weight``'s is the fit of ``boltzmann+progress_facing`` on
-            the same grid.
+            map or agent. Those of ``beta`` and ``action_grid`` are the fit of ``boltzmann``,
+            ``progress_weight``'s that of ``boltzmann+progress_facing``;
+            :data:`FITTED_SETTINGS` has every measure's with the plain sum, and
+            :func:`fitted_config` builds them.
         prior: None (uniform) or one positive weight per goal (normalised here).
         forgetting: in [0, 1): fraction of the running score forgotten at each update
-            (0 = the paper's plain sum; > 0 lets the estimate follow a goal change).
+            (0 = the paper's plain sum; > 0 weights the latest observations most, so the
+            estimate follows what the robot does now).
         sigma: > 0, width of the action likelihood in actor units (``likelihood`` only).
         critic_head: ``auto`` (default: min(Q1, Q2) for maxutil, Q1 for advantage), ``q1`` or ``min``.
         reorder_tolerance_s: >= 0, the bookkeeper's reorder tolerance; see "Time" in the module
@@ -94,10 +97,10 @@ class RecognizerConfig:
         progress_weight: >= 0, weight of the progress part of a mixture ``A+B``.
     """
 
-    measure: str = "boltzmann"
-    temperature: float = 5.62
+    measure: str = "maxutil"
+    temperature: float = 10.0
     prior: Optional[tuple] = None
-    forgetting: float = 0.0
+    forgetting: float = 0.7
     sigma: float = 0.3
     critic_head: str = "auto"
     reorder_tolerance_s: float = 0.5
@@ -152,6 +155,26 @@ class RecognizerConfig:
     def denoise(self) -> ScanDenoise:
         """The scan denoiser these settings describe."""
         return ScanDenoise(self.scan_denoise, self.scan_median_window, self.scan_noise_threshold)
+
+
+#: the settings fitted once per measure for the shipped model with the paper's plain running
+#: sum (forgetting 0): pooled tuning drivers in training-family layouts, the lowest online log
+#: loss (``measures_study --tune-agent ...``, docs/critic_study.md "Round 3"). The node's
+#: defaults (:class:`RecognizerConfig`) are the best fit of all, forgetting included:
+#: ``maxutil`` with forgetting 0.7.
+FITTED_SETTINGS = {
+    "maxutil": {"temperature": 316.0},
+    "boltzmann": {"temperature": 5.62, "beta": 0.1, "action_grid": 2},
+    "advantage": {"temperature": 82.5},
+    "likelihood": {"temperature": 147.0},
+}
+
+
+def fitted_config(measure: str, **overrides) -> RecognizerConfig:
+    """``measure`` with its fitted settings and the plain sum (:data:`FITTED_SETTINGS`; the
+    defaults for a measure without an entry), then ``overrides``."""
+    return RecognizerConfig(**{"measure": measure, "forgetting": 0.0, **FITTED_SETTINGS.get(measure, {}),
+                               **overrides})
 
 
 def check_goals(goals, goal_ids: Optional[Sequence[str]] = None) -> tuple[np.ndarray, list[str]]:

@@ -160,7 +160,8 @@ def run_bag_sweep(options: SweepOptions, bag_paths: Sequence[str]) -> dict:
                                                    Path(options.cache), TUNE_SEED0 + options.seed, options.max_steps,
                                                    workers, progress=bar.update, pool=pool)
             tuned = tune_temperatures(pool, [world_setup(key, world, str(tune_path), model, options, {})], need)
-        temperatures = {r: fixed.get(r, tuned.get(r, {}).get("temperature", 1.0)) for r in options.recognizers}
+        temperatures = {r: fixed[r] if r in fixed else tuned[r]["temperature"]
+                        for r in options.recognizers if r in fixed or r in tuned}
         setups = [world_setup(key, world, str(trials_path), model, options, temperatures)]
         results, curves = run_conditions(pool, setups, options.conditions, options.recognizers, options)
     navigation = {"events": {"goal": len(ts)}, "cache": display_path(trials_path), "from_cache": False,

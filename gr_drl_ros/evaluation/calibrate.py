@@ -98,7 +98,7 @@ def build_parser() -> tuple:
                     "its true goal")
     ap.add_argument("--model", default=None, help="TD3 checkpoint (default: the shipped model)")
     flags = Flags(ap)
-    for name in ("measure", "sigma", "critic_head", "score_floor", "scan_denoise"):
+    for name in ("measure", "forgetting", "sigma", "critic_head", "score_floor", "scan_denoise"):
         flags.add(SPEC[name])
     ap.add_argument("--namespace", default="", help="robot namespace of the topics (/robot1)")
     ap.add_argument("--world", default=None,
@@ -150,8 +150,8 @@ def _print_fit(args: argparse.Namespace, config, fit: dict, per_bag: list) -> No
     print(f"temperature: {T:.4g} (online log loss {fit['log_loss']:.3f}, Brier {fit['brier']:.3f}, {fit['n']} points; "
           f"the largest within {args.tolerance:g} of the lowest, {fit['lowest'][1]:.3f} at {fit['lowest'][0]:.4g})")
     defaults = RecognizerConfig()
-    params = [(name, value) for name, value in (("measure", config.measure), ("sigma", config.sigma),
-                                                ("critic_head", config.critic_head),
+    params = [(name, value) for name, value in (("measure", config.measure), ("forgetting", config.forgetting),
+                                                ("sigma", config.sigma), ("critic_head", config.critic_head),
                                                 ("scan_denoise", config.scan_denoise),
                                                 ("score_floor", config.score_floor))
               if value != getattr(defaults, name)] + [("temperature", T)]
@@ -177,8 +177,9 @@ def main(argv: Optional[list[str]] = None) -> int:
         return 2
     try:
         flags.check(args)
-        config = RecognizerConfig(measure=args.measure, sigma=args.sigma, critic_head=args.critic_head,
-                                  score_floor=args.score_floor, scan_denoise=args.scan_denoise)
+        config = RecognizerConfig(measure=args.measure, forgetting=args.forgetting, sigma=args.sigma,
+                                  critic_head=args.critic_head, score_floor=args.score_floor,
+                                  scan_denoise=args.scan_denoise)
         policy = load_policy(args.model or paths.default_model())
         points, per_bag = _read_bags(args, config, policy)
     except (bag_io.BagError, ValueError, ModelLoadError, FileNotFoundError) as e:
@@ -186,7 +187,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         return 2
     fit = fit_to_points(points, temperature_grid(args.measure), tolerance=args.tolerance)
     if args.json:
-        print(json.dumps({"measure": args.measure, "sigma": args.sigma, "score_floor": config.floor,
+        print(json.dumps({"measure": args.measure, "forgetting": config.forgetting, "sigma": args.sigma,
+                          "score_floor": config.floor,
                           "bags": per_bag, **fit}))
     else:
         _print_fit(args, config, fit, per_bag)

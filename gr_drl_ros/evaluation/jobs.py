@@ -32,8 +32,14 @@ from gr_drl_ros.evaluation.tuning import GridLoss, fraction_indices, grid_losses
 if TYPE_CHECKING:
     from gr_drl_ros.core.baselines import CostConfig
 
-#: the GR_DRL measures the sweep runs: the paper's, two actor-based ones and the default
-GRDRL_MEASURES = ("maxutil", "advantage", "likelihood", "boltzmann")
+#: the GR_DRL recognisers the sweep runs: the node's default (``maxutil`` with forgetting, the
+#: best fit of all), then each measure with its fitted settings and the plain sum
+#: (:data:`gr_drl_ros.core.recognizer.FITTED_SETTINGS`): the paper's, two actor-based ones and
+#: the Boltzmann action model
+GRDRL_MEASURES = ("default", "maxutil", "advantage", "likelihood", "boltzmann")
+#: the temperatures of the map-based baselines and the floors, fitted once like the GR_DRL
+#: settings (pooled tuning drivers in training-family layouts, docs/critic_study.md "Round 3")
+FITTED_TEMPERATURES = {"cost": 0.261, "cost_fmm": 0.215, "nearest": 0.825, "heading": 0.316}
 #: cost-based baselines and their planner: "cost" on Masters and Sardina's 8-connected grid,
 #: "cost_fmm" on the fast-marching (direction-free) distance
 COST_PLANNERS = {"cost": "dijkstra8", "cost_fmm": "fmm"}
@@ -41,6 +47,14 @@ COST_PLANNERS = {"cost": "dijkstra8", "cost_fmm": "fmm"}
 #: position, and the goal the robot is heading at
 REFERENCES = tuple(REFERENCE_RECOGNIZERS)
 RECOGNIZERS = GRDRL_MEASURES + tuple(COST_PLANNERS) + REFERENCES
+
+
+def grdrl_config(name: str, **overrides):
+    """The configuration a GR_DRL recogniser of the sweep runs with: the node's defaults for
+    ``default``, else the measure's fitted settings; then ``overrides``."""
+    from gr_drl_ros.core.recognizer import RecognizerConfig, fitted_config
+
+    return RecognizerConfig(**overrides) if name == "default" else fitted_config(name, **overrides)
 #: the recognisers that see only the delivered poses (no scans, no commands, no policy)
 POSE_RECOGNIZERS = tuple(COST_PLANNERS) + REFERENCES
 #: trials whose posterior curves are kept for the plots (indices into the sweep's trials)

@@ -56,8 +56,8 @@ PAPER_TIME = {
 }
 
 #: how the reports name each recogniser
-LABELS = {"maxutil": "GR_DRL maxutil (paper)", "advantage": "GR_DRL advantage", "likelihood": "GR_DRL likelihood",
-          "boltzmann": "GR_DRL boltzmann (default)",
+LABELS = {"default": "GR_DRL default (maxutil, forgetting 0.7)", "maxutil": "GR_DRL maxutil (paper)",
+          "advantage": "GR_DRL advantage", "likelihood": "GR_DRL likelihood", "boltzmann": "GR_DRL boltzmann",
           "cost": "cost-based, 8-conn. Dijkstra (Masters & Sardina)", "cost_fmm": "cost-based, fast marching",
           "nearest": "reference floor: nearest goal", "heading": "reference floor: goal headed at"}
 #: what each reference recogniser (:mod:`gr_drl_ros.core.reference`) says, for the reports' text

@@ -24,15 +24,16 @@ import multiprocessing as mp
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Callable, Iterable, Optional, Sequence
 
 import numpy as np
 
 from gr_drl_ros.evaluation.conditions import Condition, parse_goals, standard_conditions
-from gr_drl_ros.evaluation.jobs import (COST_PLANNERS, GRDRL_MEASURES, RECOGNIZERS, REFERENCES, ConditionJob,
-                                        TuningJob, WorldSetup, clear_worker_cache, run_condition_job, run_tuning_job)
+from gr_drl_ros.evaluation.jobs import (COST_PLANNERS, FITTED_TEMPERATURES, GRDRL_MEASURES, RECOGNIZERS, REFERENCES,
+                                        ConditionJob, TuningJob, WorldSetup, clear_worker_cache, grdrl_config,
+                                        run_condition_job, run_tuning_job)
 from gr_drl_ros.evaluation.tuning import TUNE_CONDITIONS, TUNE_SEED0, GridLoss, fit_temperature, temperature_grid
 
 DEFAULT_WORLDS = ("test_map", "test_map_dynamic")
@@ -199,15 +200,18 @@ def world_setup(key: str, world: SweepWorld, trajectories: str, model: str, opti
                 temperatures: dict) -> WorldSetup:
     """The worker setup of one world with the given temperatures (each configuration's default where absent)."""
     from gr_drl_ros.core.baselines import CostConfig
-    from gr_drl_ros.core.recognizer import FLOORED_MEASURES, RecognizerConfig
+    from gr_drl_ros.core.recognizer import FLOORED_MEASURES
     from gr_drl_ros.core.reference import ReferenceConfig
 
-    grdrl = tuple((m, RecognizerConfig(measure=m, temperature=temperatures.get(m, 1.0), **options.recognizer_settings(),
-                                       score_floor=options.score_floor if m in FLOORED_MEASURES else 0.0))
-                  for m in GRDRL_MEASURES if m in options.recognizers)
-    costs = tuple((c, CostConfig(temperature=temperatures.get(c, CostConfig().temperature), planner=planner))
+    def grdrl(m):
+        kw = {"temperature": temperatures[m]} if m in temperatures else {}
+        cfg = grdrl_config(m, **kw, **options.recognizer_settings())
+        return replace(cfg, score_floor=options.score_floor if cfg.measure in FLOORED_MEASURES else 0.0)
+
+    grdrl = tuple((m, grdrl(m)) for m in GRDRL_MEASURES if m in options.recognizers)
+    costs = tuple((c, CostConfig(temperature=temperatures.get(c, FITTED_TEMPERATURES[c]), planner=planner))
                   for c, planner in COST_PLANNERS.items() if c in options.recognizers)
-    references = tuple((r, ReferenceConfig(temperature=temperatures.get(r, ReferenceConfig().temperature)))
+    references = tuple((r, ReferenceConfig(temperature=temperatures.get(r, FITTED_TEMPERATURES[r])))
                        for r in REFERENCES if r in options.recognizers)
     return WorldSetup(key, trajectories, world.config.source, model,
                       tuple((g.x, g.y) for g in world.goals), grdrl, costs, references)
@@ -393,7 +397,9 @@ def run_sweep(options: SweepOptions) -> dict:
             setups = [world_setup(k, worlds[k], path, model, options, {}) for k, path in tuning.items()]
             with _bar(options, len(setups) * len(TUNE_CONDITIONS), "temperatures", "cond") as bar:
                 tuned = tune_temperatures(pool, setups, need, bar.update)
-        temperatures = {r: fixed.get(r, tuned.get(r, {}).get("temperature", 1.0)) for r in options.recognizers}
+        # fixed, else tuned, else each recogniser's fitted-once value (world_setup)
+        temperatures = {r: fixed[r] if r in fixed else tuned[r]["temperature"]
+                        for r in options.recognizers if r in fixed or r in tuned}
         setups = [world_setup(k, w, trajectories[k].sweep, model, options, temperatures) for k, w in worlds.items()]
         results, curves = run_conditions(pool, setups, options.conditions, options.recognizers, options)
     recognizers = {r: setups[0].describe(r) for r in options.recognizers}

@@ -56,14 +56,14 @@ SPECS = (
     ParamSpec("goal_ids", _IDS, "one id per goal (empty = G1..Gn)", type=list,
               doc_range="one distinct id per goal; `[]` = G1..Gn", doc="goal ids, as published in `goal_estimate.name`"),
     ParamSpec("measure", _R.measure, f"scoring measure: {', '.join(MEASURES)}", choices=MEASURES,
-              doc="scoring measure (`boltzmann`, the default = the critic's Boltzmann action model; `maxutil` = the "
-              "paper's; `likelihood` = the observed action's log-density under the actor; docs/recognizer.md has "
-              "the others)"),
+              doc="scoring measure (`maxutil`, the default = the critic's Q at the observed action, the paper's "
+              "measure, here with `forgetting`; `boltzmann` = the critic's Boltzmann action model; `likelihood` = "
+              "the observed action's log-density under the actor; docs/recognizer.md has the others)"),
     ParamSpec("temperature", _R.temperature, "Boltzmann temperature of the posterior (units of the measure)",
-              lo=1e-6, hi=1e6, doc="Boltzmann temperature of the posterior (units of the measure; 5.62 is fitted "
-              "once for the default measure, with `beta` and `action_grid`, on tuning drivers in training layouts, "
-              "where the same fit gave 316 for `maxutil`, 147 for `likelihood` and 82.5 for `advantage`, "
-              "docs/critic_study.md; fit it to another robot with `evaluate calibrate`)"),
+              lo=1e-6, hi=1e6, doc="Boltzmann temperature of the posterior (units of the measure; 10 is fitted "
+              "once for the default measure with `forgetting` 0.7, on tuning drivers in training layouts; with the "
+              "plain sum the same fit gave 316 for `maxutil`, 5.62 for `boltzmann`, 147 for `likelihood` and 82.5 "
+              "for `advantage`, docs/critic_study.md; fit it to another robot with `evaluate calibrate`)"),
     # an empty default (not an unset parameter: an unset one makes rclpy's get_parameters
     # service, and so `ros2 param dump`, answer nothing at all); rclpy types an empty list as a
     # byte array, so the type is dynamic and the node checks what it reads
@@ -71,7 +71,9 @@ SPECS = (
               doc_default="`[]` (uniform)", doc_range="positive finite weights, one per goal, or `[]`",
               doc="prior over the goals"),
     ParamSpec("forgetting", _R.forgetting, "fraction of the running score forgotten per update (0 = plain sum)",
-              lo=0.0, hi=0.999, doc="fraction of the running score forgotten per update; 0 = the paper's plain sum"),
+              lo=0.0, hi=0.999, doc="fraction of the running score forgotten per update; 0 = the paper's plain sum; "
+              "the default 0.7 is fitted once with the default measure and temperature (the estimate then rests on "
+              "the last few observations)"),
     ParamSpec("sigma", _R.sigma, "action likelihood width, actor units (likelihood)", lo=1e-3, hi=10.0,
               doc="width of the action likelihood, actor units (`likelihood` only)"),
     ParamSpec("beta", _R.beta, "rationality of the boltzmann action model, per unit of Q", lo=1e-6, hi=1e6,

@@ -3,7 +3,7 @@
     demo [--world test_map_dynamic] [--goal G3] [--seed 0] [--rate 2.0] [--out out/demo]
          [--no-record] [--timeout 120] [--model PATH] [--agent-model PATH] [--domain-id N]
          [--noise gaussian --snr-db 10] [--observability 0.3] [--filter-mode failure]
-         [--temperature T] [--score-floor F]
+         [--temperature T] [--score-floor F] [--forgetting F]
 
 One command starts, each as its own process in a fresh ROS domain (``ROS_DOMAIN_ID`` picked
 free, ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``): ``sim_node`` (the test map, seeded),
@@ -27,7 +27,7 @@ recogniser then sees what a degraded observer would, live; the robot and the bag
 affected (the bag records the clean topics and the recogniser's estimates).
 ``--agent-model`` makes the navigator drive with another checkpoint than the recogniser's
 (``--model``): the observed robot is then not the recogniser's own policy, as with any real
-robot it watches; ``--temperature``/``--score-floor`` set those recogniser parameters (e.g.
+robot it watches; ``--temperature``/``--score-floor``/``--forgetting`` set those recogniser parameters (e.g.
 from ``evaluate calibrate`` on bags of that robot).
 
 The nodes and their settings come from :class:`gr_drl_ros.nodes.stack.DemoStack`, the same
@@ -103,13 +103,15 @@ class DemoArgs:
     agent_model: Optional[str] = None
     temperature: Optional[float] = None
     score_floor: Optional[float] = None
+    forgetting: Optional[float] = None
 
     def recognizer_parameters(self) -> dict:
-        """``recognizer_node`` parameters: the observation filters, and the temperature and
-        score floor when given."""
+        """``recognizer_node`` parameters: the observation filters, and the temperature, score
+        floor and forgetting when given."""
         out = {"noise": self.noise, "snr_db": float(self.snr_db), "observability": float(self.observability),
                "filter_mode": self.filter_mode}
-        for name, value in (("temperature", self.temperature), ("score_floor", self.score_floor)):
+        for name, value in (("temperature", self.temperature), ("score_floor", self.score_floor),
+                            ("forgetting", self.forgetting)):
             if value is not None:
                 out[name] = float(value)
         return out
@@ -154,6 +156,7 @@ def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
     flags = Flags(ap)
     flags.add(SPEC["temperature"], default=None, help="the recogniser's temperature (default: its own)")
     flags.add(SPEC["score_floor"], default=None, help="the recogniser's score_floor (default: its own)")
+    flags.add(SPEC["forgetting"], default=None, help="the recogniser's forgetting (default: its own)")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
     flags.add(SPEC["noise"], help="observation noise the recogniser sees")
     flags.add(SPEC["snr_db"], help="SNR of that noise in dB")
@@ -173,7 +176,8 @@ def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
     if a.domain_id is not None and not 0 <= a.domain_id <= 232:
         ap.error(f"--domain-id must be in 0..232, got {a.domain_id}")
     return DemoArgs(a.world, a.goal, a.seed, a.rate, Path(a.out), not a.no_record, a.timeout, a.model, a.domain_id,
-                    a.noise, a.snr_db, a.observability, a.filter_mode, a.agent_model, a.temperature, a.score_floor)
+                    a.noise, a.snr_db, a.observability, a.filter_mode, a.agent_model, a.temperature, a.score_floor,
+                    a.forgetting)
 
 
 def _world_and_goal(args: DemoArgs):

@@ -118,11 +118,11 @@ def test_demo_with_a_noisy_observer(tmp_path):
 
 def test_demo_with_another_agent_driving(tmp_path):
     """--agent-model: the navigator drives with another checkpoint, the recogniser keeps the
-    shipped model and takes --temperature/--score-floor; the drive is recognised."""
+    shipped model and takes --temperature/--forgetting; the drive is recognised."""
     out = tmp_path / "other"
     agent = REPO / "models" / "gr_drl_td3_seed1.pt"
     r = _run_demo(tmp_path, "--out", str(out), "--goal", "G3", "--seed", "11", "--timeout", "45", "--no-record",
-                  "--agent-model", str(agent), "--temperature", "12.5", "--score-floor", "5")
+                  "--agent-model", str(agent), "--temperature", "12.5", "--forgetting", "0.5")
     msg = f"stdout:\n{r.stdout}\nstderr:\n{r.stderr}"
     assert r.returncode == 0, msg
     assert f"the robot drives with {agent}" in r.stdout, msg
@@ -131,7 +131,7 @@ def test_demo_with_another_agent_driving(tmp_path):
     rec = (out / "logs" / "recognizer_node.log").read_text()
     assert f"model {agent}" in nav, nav[-2000:]
     assert "gr_drl_td3.pt" in rec and "seed1" not in rec, rec[-2000:]
-    assert "temperature 12.5, score floor 5" in rec, rec[-2000:]
+    assert "measure maxutil, temperature 12.5, forgetting 0.5;" in rec, rec[-2000:]
 
 
 def test_demo_rejects_bad_filter_settings(tmp_path):

@@ -384,6 +384,27 @@ def render_per_map(results: dict, scored_names: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
+def _candidates_and_forgettings(args: argparse.Namespace) -> tuple[list, list]:
+    """--candidates and --forgetting, checked.
+
+    Raises:
+        ValueError: naming the flag and what is wrong.
+    """
+    cands = [c for c in args.candidates.split(",") if c]
+    for c in cands:
+        try:
+            parse_candidate(c)
+        except ValueError as e:
+            raise ValueError(f"--candidates: {e}") from None
+    try:
+        forgettings = [float(x) for x in args.forgetting.split(",") if x]
+        for f in forgettings:
+            RecognizerConfig(forgetting=f)
+    except ValueError as e:
+        raise ValueError(f"--forgetting {args.forgetting}: {e}") from None
+    return cands, forgettings
+
+
 def main(argv: Optional[list[str]] = None) -> int:
     ap = argparse.ArgumentParser(prog="measures_study", description=__doc__.splitlines()[0])
     src = ap.add_mutually_exclusive_group()
@@ -425,12 +446,10 @@ def main(argv: Optional[list[str]] = None) -> int:
     from gr_drl_ros.core.td3 import load_policy
 
     torch.set_num_threads(1)
-    cands = [c for c in args.candidates.split(",") if c]
     try:
-        for c in cands:
-            parse_candidate(c)
+        cands, forgettings = _candidates_and_forgettings(args)
     except ValueError as e:
-        print(f"measures_study: --candidates: {e}", file=sys.stderr)
+        print(f"measures_study: {e}", file=sys.stderr)
         return 2
     policy = load_policy(paths.resolve(args.model or paths.default_model()))
     agent = None
@@ -457,13 +476,6 @@ def main(argv: Optional[list[str]] = None) -> int:
                                                                     args.cache))}
     for name, (_, ts) in scored.items():
         log.info("%s: %d trials, %s", name, len(ts), ts.event_counts())
-    try:
-        forgettings = [float(x) for x in args.forgetting.split(",") if x]
-        for f in forgettings:
-            RecognizerConfig(forgetting=f)
-    except ValueError as e:
-        print(f"measures_study: --forgetting {args.forgetting}: {e}", file=sys.stderr)
-        return 2
     results = study(policy, tune, scored, cands,
                     lambda c, r: log.info("%s fitted %s in %.0f s", c, r["fit"], r["seconds"]), forgettings or (0.0,))
     print(f"observed robot: {args.trajectories or args.agent}; recogniser model: {policy.path}; "

@@ -208,6 +208,7 @@ class RecognizerNode(Node):
         self.get_logger().info(
             f"model {self.policy.path} ({self.spec.beams} beams); action from {self.params.action_source}; "
             f"measure {r.measure}, temperature {r.temperature:g}"
+            + (f", forgetting {r.forgetting:g}" if r.forgetting else "")
             + (f", score floor {r.floor:g}" if r.floor else "") + "; filter observability "
             f"{self.params.filter.observability:g} ({self.params.filter.mode}), noise {self.params.filter.noise}")
 

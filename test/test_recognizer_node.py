@@ -482,8 +482,8 @@ def test_bad_model_fails_at_start_with_one_clear_line(ros, tmp_path, content, te
 def test_full_graph_final_argmax_is_the_true_goal(ros):
     """sim_node + navigator_node + recognizer_node as separate processes with the shipped model;
     the navigator drives to each test-map goal in turn (a fresh graph per goal, so every run
-    starts in the start region); the last estimate's argmax is the true goal (``likelihood``,
-    the measure for a robot driven by the shipped actor)."""
+    starts in the start region); the last estimate's argmax is the true goal (``likelihood``
+    with the plain sum, the setting for a robot driven by the shipped actor)."""
     model = paths.default_model()
     load_policy(model)  # the shipped model must exist and load
     for gi, goal in enumerate(TEST_IDS):
@@ -494,7 +494,7 @@ def test_full_graph_final_argmax_is_the_true_goal(ros):
         # the observed robot is the shipped actor: the measure the docs give for that case
         # (the default's own figures on this robot are the matrix's `self` row, not a test)
         rec = ros.start("recognizer_node", "--ros-args", "-p", f"model:={model}", "-p", "use_sim_time:=true",
-                        "-p", "measure:=likelihood", name=f"rec_{goal}")
+                        "-p", "measure:=likelihood", "-p", "forgetting:=0.0", name=f"rec_{goal}")
         obs = Observer(ros)
         n = obs.node
         try:

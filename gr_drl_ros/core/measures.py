@@ -119,20 +119,28 @@ def _q(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str) -> torch.Ten
     return _q1_at(policy, _q1_pre(policy, s), a)
 
 
+def _state_part(s_l: torch.nn.Linear, c_l: torch.nn.Linear, s: torch.Tensor) -> torch.Tensor:
+    """The state part of a critic head's combined layer, L_s W_s + b: (N, H2). The action enters
+    that layer linearly (L_c = ReLU(L_s W_s + a W_a + b), :class:`gr_drl_ros.core.td3.Critic`),
+    so one state pass serves any number of actions."""
+    h = torch.relu(s_l(s))
+    return torch.addmm(c_l.bias, h, c_l.weight[:, :h.shape[-1]].T)
+
+
+def _action_weights(c_l: torch.nn.Linear, action_dim: int) -> torch.Tensor:
+    """W_a of a combined layer (its last ``action_dim`` input columns): (H2, action_dim)."""
+    return c_l.weight[:, c_l.in_features - action_dim:]
+
+
 def _q1_pre(policy: Policy, s: torch.Tensor) -> torch.Tensor:
-    """The state part of Q1's combined layer, L_s W_s + b: (N, H2). The action enters that layer
-    linearly (L_c = ReLU(L_s W_s + a W_a + b), :class:`gr_drl_ros.core.td3.Critic`), so one state
-    pass serves any number of actions, and Q2 is never computed where only Q1 is used."""
-    c = policy.critic
-    h = torch.relu(c.s1(s))
-    return torch.addmm(c.c1.bias, h, c.c1.weight[:, :h.shape[-1]].T)
+    """Q1's :func:`_state_part`; Q2 is never computed where only Q1 is used."""
+    return _state_part(policy.critic.s1, policy.critic.c1, s)
 
 
 def _q1_at(policy: Policy, pre: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
     """Q1 of rows whose state part is ``pre`` (:func:`_q1_pre`) at actions ``a`` (N, 2): (N,)."""
     c = policy.critic
-    w_a = c.c1.weight[:, c.c1.in_features - a.shape[-1]:]
-    return torch.addmm(pre, a, w_a.T).relu_() @ c.q1.weight[0] + c.q1.bias[0]
+    return torch.addmm(pre, a, _action_weights(c.c1, a.shape[-1]).T).relu_() @ c.q1.weight[0] + c.q1.bias[0]
 
 
 @functools.lru_cache(maxsize=8)
@@ -150,15 +158,11 @@ def action_grid(n: int) -> np.ndarray:
 
 def _q_many(policy: Policy, s: torch.Tensor, acts: torch.Tensor, head: str) -> torch.Tensor:
     """Q(s_n, acts_k) for every row n and action k: (N, K). The critic's state layer runs once
-    per row and the action enters the combined layer linearly (see :func:`_q1_pre`), so only
-    the combined and output layers run N x K times."""
+    per row (:func:`_state_part`), so only the combined and output layers run N x K times."""
     c = policy.critic
     heads = [(c.s1, c.c1, c.q1)] + ([(c.s2, c.c2, c.q2)] if head == "min" else [])
-    out = []
-    for s_l, c_l, q_l in heads:
-        h = torch.relu(s_l(s))
-        w_s, w_a = c_l.weight[:, :h.shape[-1]], c_l.weight[:, h.shape[-1]:]
-        out.append(_q_pre_many(h @ w_s.T + c_l.bias, acts @ w_a.T, q_l))
+    out = [_q_pre_many(_state_part(s_l, c_l, s), acts @ _action_weights(c_l, acts.shape[-1]).T, q_l)
+           for s_l, c_l, q_l in heads]
     return out[0] if len(out) == 1 else torch.minimum(out[0], out[1])
 
 
@@ -186,7 +190,7 @@ def _boltzmann_q1(policy: Policy, pre: torch.Tensor, a: torch.Tensor, beta: floa
                   grid: torch.Tensor) -> torch.Tensor:
     """:func:`_boltzmann` on Q1 from the rows' state parts (:func:`_q1_pre`)."""
     c = policy.critic
-    pre_grid = grid @ c.c1.weight[:, c.c1.in_features - grid.shape[-1]:].T  # (K, H2), once per call
+    pre_grid = grid @ _action_weights(c.c1, grid.shape[-1]).T  # (K, H2), once per call
     q_obs = beta * _q1_at(policy, pre, a)
     rows = max(1, _CHUNK_PAIRS // grid.shape[0])
     lse = torch.cat([torch.logsumexp(beta * _q_pre_many(pre[lo:lo + rows], pre_grid, c.q1).double(), -1)

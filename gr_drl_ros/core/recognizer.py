@@ -164,7 +164,7 @@ class RecognizerConfig:
 #: ``maxutil`` with forgetting 0.7.
 FITTED_SETTINGS = {
     "maxutil": {"temperature": 316.0},
-    "boltzmann": {"temperature": 5.62, "beta": 0.1, "action_grid": 2},
+    "boltzmann": {"temperature": 5.62, "beta": DEFAULT_BETA, "action_grid": DEFAULT_ACTION_GRID},
     "advantage": {"temperature": 82.5},
     "likelihood": {"temperature": 147.0},
 }

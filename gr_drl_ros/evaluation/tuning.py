@@ -32,10 +32,11 @@ import numpy as np
 #: temperature grids (units of each measure's running score; metres for the cost baselines and
 #: the reference ``nearest``, radians of heading error for the reference ``heading``, whose
 #: errors lie in [0, pi]: 10 rad is already near uniform)
-T_GRID = {"default": np.logspace(-2, 6, 41), "maxutil": np.logspace(-2, 6, 41), "advantage": np.logspace(-3, 6, 46),
+T_GRID = {"maxutil": np.logspace(-2, 6, 41), "advantage": np.logspace(-3, 6, 46),
           "likelihood": np.logspace(-2, 5, 36), "cost": np.logspace(-2, 2, 33),
           "cost_fmm": np.logspace(-2, 2, 33), "boltzmann": np.logspace(-1, 4, 31),
           "nearest": np.logspace(-2, 2, 33), "heading": np.logspace(-3, 1, 33)}
+T_GRID["default"] = T_GRID["maxutil"]  # the sweep's "default" recogniser is maxutil (with forgetting)
 #: the grid of a measure without its own (every measure the node takes can be calibrated)
 WIDE_T_GRID = np.logspace(-3, 6, 46)
 

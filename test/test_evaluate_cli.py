@@ -151,6 +151,8 @@ def test_another_agent_drives_the_trials(tiny_model, tmp_path):
     (["sweep", "--temperature", "maxutil=-1"], "maxutil=-1"),
     (["sweep", "--critic-head", "q3"], "--critic-head: got 'q3'; allowed: one of auto, q1, min"),
     (["sweep", "--score-floor", "-1"], "--score-floor: got -1.0; allowed: a finite number in [0, 1e6]"),
+    (["sweep", "--ray", "127.0.0.1:1"], "--ray 127.0.0.1:1: no Ray head answers there"),
+    (["sweep", "--ray", "ray://127.0.0.1:head"], "port 'head' is not a number"),
 ])
 def test_bad_arguments_fail_with_a_clear_message(args, needle, tiny_model, tmp_path):
     if "--model" not in args:

@@ -152,7 +152,7 @@ def run_bag_sweep(options: SweepOptions, bag_paths: Sequence[str]) -> dict:
     fixed = dict(options.fixed_temperatures)
     need = [r for r in options.recognizers if r not in fixed]
     workers = max(1, options.workers or os.cpu_count() or 1)
-    with worker_pool(workers) as pool:
+    with worker_pool(workers, options.ray) as pool:
         tuned, tune_path = {}, None
         if need and options.tune_trials > 0:  # fitted once on simulated drives of the world, as the sweep does
             with _bar(options, options.tune_trials, f"trajectories {key} (tune)", "trial") as bar:

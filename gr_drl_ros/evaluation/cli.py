@@ -2,7 +2,7 @@
 
     evaluate sweep [--trials 100] [--world test_map --world test_map_dynamic] [--goals X,Y;X,Y;...]
                    [--conditions all|observability|noise|NAME,...] [--recognizers maxutil,...,cost,nearest,heading]
-                   [--model PT] [--out docs/results] [--cache out/eval_cache] [--workers N]
+                   [--model PT] [--out docs/results] [--cache out/eval_cache] [--workers N] [--ray auto|ADDRESS|local]
     evaluate sweep --bags DIR --world W ...   recorded runs as the trials (:mod:`gr_drl_ros.evaluation.bag_sweep`)
     evaluate report SWEEP_JSON [--out DIR] [--no-plots]   tables, summary and plots again from a sweep's JSON
     evaluate bag BAG ...        offline recognition of a recorded bag (:mod:`gr_drl_ros.evaluation.bag`)
@@ -69,6 +69,9 @@ def build_parser() -> tuple:
     s.add_argument("--out", default="docs/results", help="output directory")
     s.add_argument("--cache", default="out/eval_cache", help="trajectory cache directory")
     s.add_argument("--workers", type=int, default=0, help="processes (default: every core)")
+    s.add_argument("--ray", metavar="auto|ADDRESS|local", default="",
+                   help="run the jobs on a Ray cluster (auto: the one this machine joined; HOST:PORT; local: a "
+                   "private instance on this machine) instead of the local process pool (see docs/evaluation.md)")
     s.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     rp = sub.add_parser("report", help="re-render tables, summary and plots from a sweep JSON")
@@ -98,7 +101,7 @@ def sweep_options(args: argparse.Namespace, argv: Sequence[str]):
         agent_model=args.agent_model, fixed_temperatures=parse_temperatures(args.temperature or []),
         critic_head=args.critic_head, scan_denoise=args.scan_denoise, score_floor=args.score_floor,
         tune_on=args.tune_on, tune_trials=args.tune_trials, seed=args.seed, max_steps=args.max_steps,
-        out=args.out, cache=args.cache, workers=args.workers, plots=not args.no_plots, quiet=args.quiet)
+        out=args.out, cache=args.cache, workers=args.workers, ray=args.ray, plots=not args.no_plots, quiet=args.quiet)
 
 
 def run_report(args: argparse.Namespace) -> int:
@@ -128,6 +131,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     from gr_drl_ros.core.td3 import ModelLoadError
+    from gr_drl_ros.evaluation.ray_pool import RayClusterError
     from sim_bridge.world_config import WorldConfigError
 
     try:
@@ -146,7 +150,7 @@ def main(argv: Optional[list[str]] = None) -> int:
         else:
             run_sweep(options)
         return 0
-    except (ValueError, FileNotFoundError, ModelLoadError, WorldConfigError) as e:
+    except (ValueError, FileNotFoundError, ModelLoadError, WorldConfigError, RayClusterError) as e:
         print(f"evaluate {args.cmd}: {e}", file=sys.stderr)
         return 2
 

@@ -82,6 +82,7 @@ class SweepOptions:
     out: str = "docs/results"
     cache: str = "out/eval_cache"
     workers: int = 0  #: processes (0: every core)
+    ray: str = ""  #: Ray cluster address (auto, HOST:PORT, local), "" for the local process pool
     plots: bool = True
     quiet: bool = False
 
@@ -360,12 +361,18 @@ def sweep_document(options: SweepOptions, worlds: dict, trajectories: dict, mode
 
 
 @contextlib.contextmanager
-def worker_pool(workers: int):
-    """A process pool of ``workers`` (None for one: the jobs run in this process), closed and
-    the workers' cache cleared afterwards."""
+def worker_pool(workers: int, ray: str = ""):
+    """A process pool of ``workers`` (None for one: the jobs run in this process), or the Ray
+    cluster at ``ray`` (:mod:`gr_drl_ros.evaluation.ray_pool`), closed and the workers' cache
+    cleared afterwards."""
     from gr_drl_ros.evaluation.trajectories import init_worker
 
-    pool = mp.get_context("spawn").Pool(workers, initializer=init_worker) if workers > 1 else None
+    if ray:
+        from gr_drl_ros.evaluation.ray_pool import RayPool
+
+        pool = RayPool(ray, workers)
+    else:
+        pool = mp.get_context("spawn").Pool(workers, initializer=init_worker) if workers > 1 else None
     try:
         yield pool
     finally:
@@ -388,7 +395,7 @@ def run_sweep(options: SweepOptions) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     workers = max(1, options.workers or os.cpu_count() or 1)
     fixed = dict(options.fixed_temperatures)
-    with worker_pool(workers) as pool:
+    with worker_pool(workers, options.ray) as pool:
         trajectories = make_trajectories(pool, worlds, model, agent, options, workers)
         tuned = {}
         need = [r for r in options.recognizers if r not in fixed]

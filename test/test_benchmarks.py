@@ -75,3 +75,32 @@ def test_benchmark_e2e_refuses_bad_load_curve_flags():
                            env={**os.environ, "PYTHONPATH": str(SOURCE_ROOT)})
         assert p.returncode == 2, (flags, p.stdout, p.stderr)
         assert flags[0] in p.stderr and "Traceback" not in p.stderr, (flags, p.stderr)
+
+
+def test_benchmark_sb3_trains_both_trainers_with_one_selection_rule(tmp_path):
+    """A tiny ``benchmark sb3``: both trainers run the same steps and seed, are validated at the
+    same steps, keep their best row, and are scored on every held-out map."""
+    from gr_drl_ros.benchmarks.sb3 import HELDOUT_WORLDS, _select
+
+    env = {**os.environ, "PYTHONPATH": str(SOURCE_ROOT)}
+    out = tmp_path / "sb3"
+    p = subprocess.run([sys.executable, "-m", "gr_drl_ros.benchmarks.cli", "sb3", "--steps", "600", "--seeds", "3",
+                        "--eval-every", "300", "--eval-episodes", "2", "--heldout-episodes", "1", "--out", str(out)],
+                       capture_output=True, text=True, timeout=600, env=env, cwd=SOURCE_ROOT)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "| 3 |" in p.stdout and "ours validation (step)" in p.stdout
+    doc = json.loads((out / "results.json").read_text())
+    assert {r["trainer"] for r in doc["results"]} == {"ours", "sb3"}
+    for r in doc["results"]:
+        assert r["seed"] == 3 and [int(c["step"]) for c in r["curve"]] == [300, 600]
+        assert r["selected"] == _select(r["curve"])
+        assert set(r["heldout"]) == set(HELDOUT_WORLDS) and all(0 <= v <= 1 for v in r["heldout"].values())
+    assert (out / "ours_seed3" / "best.pt").is_file() and (out / "sb3_seed3" / "best_sb3.zip").is_file()
+
+
+def test_benchmark_sb3_refuses_bad_flags():
+    env = {**os.environ, "PYTHONPATH": str(SOURCE_ROOT)}
+    for args, needle in ((["--trainers", "ours,rllib"], "--trainers takes ours, sb3"), (["--steps", "0"], "--steps")):
+        p = subprocess.run([sys.executable, "-m", "gr_drl_ros.benchmarks.cli", "sb3", *args], capture_output=True,
+                           text=True, timeout=120, env=env, cwd=SOURCE_ROOT)
+        assert p.returncode == 2 and needle in p.stderr, p.stderr

@@ -7,6 +7,8 @@
     benchmark e2e --load-curve      the same at 50..1000 Hz: delivered fraction, latency, node CPU and RSS
     benchmark offline [--json]      offline recognition throughput over a bag (observations/s)
     benchmark all [--json]          all of the above in turn
+    benchmark sb3 [--steps 50000]   our TD3 trainer beside Stable-Baselines3's, success side by side
+                                    (trains both: tens of minutes; not part of 'all')
 
 Machines are shared and noisy: compare figures measured in one run.
 """
@@ -24,6 +26,8 @@ SUBCOMMANDS = {
     "e2e": "gr_drl_ros.benchmarks.e2e",
     "offline": "gr_drl_ros.benchmarks.offline",
 }
+#: subcommands that train, run only when named
+LONG = {"sb3": "gr_drl_ros.benchmarks.sb3"}
 
 
 def main(argv: Optional[list[str]] = None) -> int:
@@ -35,12 +39,13 @@ def main(argv: Optional[list[str]] = None) -> int:
     names = list(SUBCOMMANDS) if sub == "all" else [sub]
     rc = 0
     for name in names:
-        if name not in SUBCOMMANDS:
-            print(f"benchmark: unknown subcommand '{name}' (choose from {', '.join(SUBCOMMANDS)}, all)",
+        module = SUBCOMMANDS.get(name) or LONG.get(name)
+        if module is None:
+            print(f"benchmark: unknown subcommand '{name}' (choose from {', '.join([*SUBCOMMANDS, *LONG])}, all)",
                   file=sys.stderr)
             return 2
         try:
-            mod = importlib.import_module(SUBCOMMANDS[name])
+            mod = importlib.import_module(module)
         except ImportError as e:
             print(f"benchmark {name}: not available ({e})", file=sys.stderr)
             rc = rc or 1

@@ -114,16 +114,21 @@ def resolve_head(measure: str, head: str) -> str:
 
 
 def _q(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str) -> torch.Tensor:
-    if head == "min":
-        return policy.critic.q_min(s, a)
-    return _q1_at(policy, _q1_pre(policy, s), a)
+    """Q1, or min(Q1, Q2) (:meth:`gr_drl_ros.core.td3.Critic.q_min`) for ``min``: (N,). Each head
+    as :func:`_state_part` plus the action's part, with no concatenated input (the offline
+    default's hot path, issue 14's throughput target)."""
+    c = policy.critic
+    q1 = _q1_at(policy, _q1_pre(policy, s), a)
+    if head != "min":
+        return q1
+    return torch.minimum(q1, _head_at(_state_part(c.s2, c.c2, s), c.c2, c.q2, a))
 
 
 def _state_part(s_l: torch.nn.Linear, c_l: torch.nn.Linear, s: torch.Tensor) -> torch.Tensor:
     """The state part of a critic head's combined layer, L_s W_s + b: (N, H2). The action enters
     that layer linearly (L_c = ReLU(L_s W_s + a W_a + b), :class:`gr_drl_ros.core.td3.Critic`),
     so one state pass serves any number of actions."""
-    h = torch.relu(s_l(s))
+    h = s_l(s).relu_()
     return torch.addmm(c_l.bias, h, c_l.weight[:, :h.shape[-1]].T)
 
 
@@ -137,10 +142,15 @@ def _q1_pre(policy: Policy, s: torch.Tensor) -> torch.Tensor:
     return _state_part(policy.critic.s1, policy.critic.c1, s)
 
 
+def _head_at(pre: torch.Tensor, c_l: torch.nn.Linear, q_l: torch.nn.Linear, a: torch.Tensor) -> torch.Tensor:
+    """One critic head's Q of rows whose state part is ``pre`` (:func:`_state_part`) at actions
+    ``a`` (N, 2): (N,)."""
+    return torch.addmm(pre, a, _action_weights(c_l, a.shape[-1]).T).relu_() @ q_l.weight[0] + q_l.bias[0]
+
+
 def _q1_at(policy: Policy, pre: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
     """Q1 of rows whose state part is ``pre`` (:func:`_q1_pre`) at actions ``a`` (N, 2): (N,)."""
-    c = policy.critic
-    return torch.addmm(pre, a, _action_weights(c.c1, a.shape[-1]).T).relu_() @ c.q1.weight[0] + c.q1.bias[0]
+    return _head_at(pre, policy.critic.c1, policy.critic.q1, a)
 
 
 @functools.lru_cache(maxsize=8)

@@ -187,6 +187,21 @@ def _clean_scores(setup: WorldSetup) -> dict:
 # ---- one trial -------------------------------------------------------------------------------
 
 
+def filtered_trial(trial: dict, condition: Condition, condition_index: int) -> tuple[np.ndarray, dict]:
+    """One trial (a :meth:`TrajectorySet.trial` dict) as the condition delivers it, its filter
+    seeded by the trial's seed and the condition's place (:func:`filter_seed`): what every
+    recogniser of the sweep, and ``measures_study --conditions``, sees.
+
+    Returns:
+        (delivered mask (T,), dict of the observed ``poses``, ``ranges``, ``prev_cmds``, ``cmds``).
+    """
+    from gr_drl_ros.core.filters import filter_arrays
+
+    filter_cfg = condition.filter_config(filter_seed(trial["seed"], condition_index))
+    return filter_arrays(trial["pose"], trial["ranges"], trial["prev_cmd"], trial["cmd"], filter_cfg,
+                         exact=condition.mode == "failure")
+
+
 def trial_posteriors(setup: WorldSetup, trial: int, condition: Condition, condition_index: int,
                      recognizers: tuple, scores_cache: Optional[dict] = None) -> TrialPosteriors:
     """Filter trial ``trial`` of the setup's trajectories by the condition and run every recogniser
@@ -196,15 +211,11 @@ def trial_posteriors(setup: WorldSetup, trial: int, condition: Condition, condit
     Args:
         scores_cache: reuse clean scores across noise-free conditions (see :func:`_clean_scores`).
     """
-    from gr_drl_ros.core.filters import filter_arrays
     from gr_drl_ros.core.recognizer import posteriors_from_scores, score_batch_with
     from gr_drl_ros.evaluation.drivers import load_cached_policy
 
     trajectories = _trajectories(setup)
-    tr = trajectories.trial(trial)
-    filter_cfg = condition.filter_config(filter_seed(tr["seed"], condition_index))
-    delivered, noisy = filter_arrays(tr["pose"], tr["ranges"], tr["prev_cmd"], tr["cmd"], filter_cfg,
-                                     exact=condition.mode == "failure")
+    delivered, noisy = filtered_trial(trajectories.trial(trial), condition, condition_index)
     out = TrialPosteriors(delivered)
     times = tr["t"][delivered]
     configs = setup.configs

@@ -1,0 +1,230 @@
+"""The scoring of :mod:`gr_drl_ros.evaluation.measures_study`: what each candidate says over a
+set of trajectories, as seen under an observation condition (:class:`Observed`), as running score
+parts at every step, so that its fitted settings (temperature, mixture weight) are a cheap
+re-softmax; the tuning objective and its fit; the metrics of a fitted candidate. No rclpy.
+"""
+
+from __future__ import annotations
+
+from typing import Optional, Sequence
+
+import numpy as np
+
+from gr_drl_ros.core import metrics
+from gr_drl_ros.core.baselines import CostConfig, CostRecognizer
+from gr_drl_ros.core.recognizer import RecognizerConfig, posteriors_from_scores, score_batch
+from gr_drl_ros.core.reference import REFERENCE_RECOGNIZERS
+from gr_drl_ros.evaluation.conditions import Condition, standard_conditions
+from gr_drl_ros.evaluation.jobs import filtered_trial
+from gr_drl_ros.evaluation.trajectories import TrajectorySet
+from gr_drl_ros.evaluation.tuning import fraction_indices
+from sim_bridge.world_config import WorldConfig
+
+TEMPERATURES = np.geomspace(1e-2, 1e3, 61)
+#: progress weights of a mixture (Q units of progress per unit of the action measure)
+WEIGHTS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
+#: progress weights beside the cost baseline (per unit of Q, in units of log-probability)
+COST_WEIGHTS = (0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
+
+
+class Observed:
+    """A trajectory set as one observation condition delivers it to the recogniser, through the
+    sweep's own filter (:func:`gr_drl_ros.evaluation.jobs.filtered_trial`); no condition: every
+    step, exactly as recorded (the study without ``--conditions``).
+
+    Args:
+        ts: the trajectories.
+        condition: the condition, or None.
+        condition_index: its place, part of the filter seed (:func:`condition_indices`).
+    """
+
+    def __init__(self, ts: TrajectorySet, condition: Optional[Condition] = None, condition_index: int = 0):
+        self.ts, self.condition, self.condition_index = ts, condition, condition_index
+        self._masks: dict = {}
+
+    def trial(self, i: int) -> tuple[Optional[np.ndarray], dict]:
+        """(delivered mask or None for every step, observed ``poses``, ``ranges``, ``prev_cmds``,
+        ``cmds``) of trial i; the noise is drawn again at each call (seeded: the same draws)."""
+        tr = self.ts.trial(i)
+        if self.condition is None:
+            return None, {"poses": tr["pose"], "ranges": tr["ranges"], "prev_cmds": tr["prev_cmd"],
+                          "cmds": tr["cmd"]}
+        mask, arrays = filtered_trial(tr, self.condition, self.condition_index)
+        self._masks[i] = mask
+        return mask, arrays
+
+    def delivered(self, i: int) -> Optional[np.ndarray]:
+        """Trial i's delivery mask (None: every step)."""
+        if self.condition is None:
+            return None
+        if i not in self._masks:
+            self.trial(i)
+        return self._masks[i]
+
+    @property
+    def noisy(self) -> bool:
+        """Whether the observed values differ from the recorded ones (not only which are delivered)."""
+        return self.condition is not None and self.condition.noise != "none"
+
+
+def condition_indices(conditions: Sequence[Condition]) -> list[int]:
+    """Each condition's place for its filter seed: its index in :func:`standard_conditions` (so a
+    scored trial sees the draws the standard sweep gives it), else one past them."""
+    standard = [c.name for c in standard_conditions()]
+    return [standard.index(c.name) if c.name in standard else len(standard) + k for k, c in enumerate(conditions)]
+
+
+#: tuning trials take filter seeds of their own, as the sweep's tuning does
+TUNE_FILTER_OFFSET = 1000
+
+
+def _carried(values: np.ndarray, delivered: Optional[np.ndarray]) -> np.ndarray:
+    """Per-step rows of what a recogniser of the delivered observations says: ``values`` (one row
+    per delivered step) carried over the undelivered steps, zeros (a uniform posterior) before
+    the first."""
+    if delivered is None:
+        return values
+    at = np.cumsum(delivered) - 1
+    out = np.zeros((len(delivered),) + values.shape[1:])
+    out[at >= 0] = values[at[at >= 0]]
+    return out
+
+
+class TrialScores:
+    """Per-trial inputs of the posterior for one candidate on one trajectory set: the running
+    score parts at every step (so a temperature or weight is a cheap re-softmax), and which
+    steps were delivered (the online posterior is read there)."""
+
+    def __init__(self, ts: TrajectorySet, parts: list[np.ndarray], delivered: Optional[list] = None):
+        self.ts, self.parts = ts, parts  # parts[i]: (K_parts, T_i, G) running parts of trial i
+        self.delivered = delivered if delivered is not None else [None] * len(ts)
+        self.rows = [fraction_indices(ts.t[ts.offsets[i]:ts.offsets[i + 1]], ts.duration(i)).clip(0)
+                     for i in range(len(ts))]
+
+
+def running_parts(policy, ts: TrajectorySet, measure: str, beta: float,
+                  grid_size: int = RecognizerConfig.action_grid, forgetting: float = 0.0,
+                  step_scores: Optional[list] = None, observed: Optional[Observed] = None) -> TrialScores:
+    """Running scores of a GR_DRL measure per trial, split into (action part, progress part)
+    for a mixture so the weight can be fitted after scoring; ``step_scores`` (one
+    :func:`score_batch` result per trial, from :func:`step_scores_of`) skips the scoring;
+    ``observed`` (of ``ts``) says which steps are delivered, and scores them when
+    ``step_scores`` is not given."""
+    obs = observed or Observed(ts)
+    scores = step_scores if step_scores is not None else step_scores_of(policy, ts, measure, beta, grid_size, obs)
+    out = []
+    delivered = [obs.delivered(i) for i in range(len(ts))]
+    for sc, m in zip(scores, delivered):
+        if "+" in measure:
+            act, prog = measure.split("+")
+            ra = posteriors_from_scores(sc[:, 0], RecognizerConfig(measure=act, forgetting=forgetting), m)[0]
+            rp = posteriors_from_scores(sc, RecognizerConfig(measure=measure, progress_weight=1.0,
+                                                             forgetting=forgetting), m)[0] - ra
+            out.append(np.stack([ra, rp]))
+        else:
+            out.append(posteriors_from_scores(sc, RecognizerConfig(measure=measure, forgetting=forgetting),
+                                              m)[0][None])
+    return TrialScores(ts, out, delivered)
+
+
+def step_scores_of(policy, ts: TrajectorySet, measure: str, beta: float,
+                   grid_size: int = RecognizerConfig.action_grid, observed: Optional[Observed] = None) -> list:
+    """The per-step scores (:func:`score_batch`) of every trial, of its observed values when
+    ``observed`` (of ``ts``) is given (every step is scored: the mask only says which count)."""
+    obs = observed or Observed(ts)
+    out = []
+    for i in range(len(ts)):
+        _, o = obs.trial(i)
+        out.append(score_batch(policy, o["ranges"], o["poses"], o["prev_cmds"], o["cmds"], ts.goals, measure,
+                               beta=beta, grid_size=grid_size))
+    return out
+
+
+def _pose_parts(ts: TrajectorySet, observed: Optional[Observed], scores) -> tuple[list, list]:
+    """``scores`` ((K, 3) delivered poses -> (K, G), higher is better) of every trial's
+    delivered observed poses, carried over the undelivered steps; and the delivery masks."""
+    obs = observed or Observed(ts)
+    out, masks = [], []
+    for i in range(len(ts)):
+        m, o = obs.trial(i)
+        out.append(_carried(scores(o["poses"] if m is None else o["poses"][m]), m))
+        masks.append(m)
+    return out, masks
+
+
+def cost_parts(world: WorldConfig, ts: TrajectorySet, progress: Optional[TrialScores] = None,
+               planner: str = "fmm", observed: Optional[Observed] = None) -> TrialScores:
+    """The cost baseline's cost differences per trial (negated, so that like a running score
+    higher is better; fast marching, or ``planner``), with the value progress beside them when
+    given; of the delivered observed poses when ``observed`` (of ``ts``) is given."""
+    rec = CostRecognizer(world, ts.goals, CostConfig(planner=planner))
+    costs, masks = _pose_parts(ts, observed, lambda poses: -rec.cost_differences(poses))
+    out = [np.stack([c] if progress is None else [c, progress.parts[i][0]]) for i, c in enumerate(costs)]
+    return TrialScores(ts, out, masks)
+
+
+def reference_parts(ts: TrajectorySet, name: str, observed: Optional[Observed] = None) -> TrialScores:
+    """A reference recogniser's costs of every pose per trial (negated, so that like a running
+    score higher is better): the study's posterior of them over a temperature is the
+    recogniser's own (uniform prior); of the delivered observed poses when ``observed`` is given."""
+    rec = REFERENCE_RECOGNIZERS[name](ts.goals)
+    costs, masks = _pose_parts(ts, observed, lambda poses: -rec.costs(poses))
+    return TrialScores(ts, [c[None] for c in costs], masks)
+
+
+def posterior(parts: np.ndarray, temperature: float, weight: float, sigmoid: bool) -> np.ndarray:
+    """(T, G) posteriors from running parts: part 0 over the temperature (as a Boltzmann
+    sigmoid of the cost difference for the cost baseline), plus ``weight`` times part 1."""
+    z = parts[0] / temperature
+    if sigmoid:
+        z = -np.logaddexp(0.0, -z)
+    if parts.shape[0] > 1:
+        z = z + weight * parts[1]
+    z = z - z.max(-1, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(-1, keepdims=True)
+
+
+def online_log_loss(sc: TrialScores, temperature: float, weight: float, sigmoid: bool) -> float:
+    losses = []
+    for i, parts in enumerate(sc.parts):
+        p = posterior(parts[:, sc.rows[i]], temperature, weight, sigmoid)
+        losses.append(-np.log(np.clip(p[:, int(sc.ts.true_goal[i])], 1e-12, 1.0)))
+    return float(np.mean(losses))
+
+
+def _posterior_weight(sc: TrialScores, temperature: float, weight: float, sigmoid: bool) -> float:
+    """The fitted weight in the units :func:`posterior` takes: in a GR_DRL mixture it is Q units
+    of progress per unit of the action measure, so it shares the temperature."""
+    return weight / temperature if sc.parts[0].shape[0] > 1 and not sigmoid else weight
+
+
+def mean_log_loss(scs: Sequence[TrialScores], temperature: float, weight: float, sigmoid: bool) -> float:
+    """The tuning objective: the online log loss averaged over the sets (a fitted ``weight``)."""
+    return float(np.mean([online_log_loss(s, temperature, _posterior_weight(s, temperature, weight, sigmoid),
+                                          sigmoid) for s in scs]))
+
+
+def fit(scs: Sequence[TrialScores], sigmoid: bool) -> tuple[float, float, float]:
+    """(temperature, weight, online log loss) minimising the pooled tuning online log loss."""
+    two = scs[0].parts[0].shape[0] > 1
+    best = (float("inf"), 1.0, 1.0)
+    for w in ((COST_WEIGHTS if sigmoid else WEIGHTS) if two else (1.0,)):
+        for t in TEMPERATURES:
+            loss = mean_log_loss(scs, t, w, sigmoid)
+            if loss < best[0]:
+                best = (loss, float(t), float(w))
+    return best[1], best[2], best[0]
+
+
+def summary(sc: TrialScores, temperature: float, weight: float, sigmoid: bool) -> dict:
+    """The metrics of the posteriors after each delivered observation (every step without a
+    condition)."""
+    traces = []
+    w = _posterior_weight(sc, temperature, weight, sigmoid)
+    for i, parts in enumerate(sc.parts):
+        tr = sc.ts.trial(i)
+        m = sc.delivered[i] if sc.delivered[i] is not None else slice(None)
+        traces.append(metrics.Trace(tr["t"][m], posterior(parts[:, m], temperature, w, sigmoid), tr["true_goal"],
+                                    tr["duration"]))
+    return metrics.summarise(traces)

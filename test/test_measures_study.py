@@ -54,3 +54,61 @@ def test_a_candidate_names_its_action_grid():
     for bad in ("boltzmann@1", "boltzmann@x", "likelihood@5", "nosuch", "fmm@3"):
         with pytest.raises(ValueError, match="candidate"):
             parse_candidate(bad)
+
+
+def test_an_unknown_condition_is_refused_naming_it(capsys):
+    from gr_drl_ros.evaluation.measures_study import main
+
+    assert main(["--conditions", "sampling-100,gaussian-10db", "--candidates", "maxutil"]) == 2
+    err = capsys.readouterr().err
+    assert "--conditions sampling-100,gaussian-10db" in err and "unknown condition 'gaussian-10db'" in err
+
+
+def test_under_a_noisy_condition_the_critic_scores_the_sweeps_noisy_observations(tmp_path):
+    """A GR_DRL candidate of measures_study --conditions scores the values the sweep's filter
+    delivers (same seeds), so its running scores are the sweep job's, forgetting included, and
+    differ from the scores of the recorded values."""
+    import numpy as np
+
+    from gr_drl_ros import paths
+    from gr_drl_ros.core.recognizer import RecognizerConfig
+    from gr_drl_ros.core.td3 import load_policy
+    from gr_drl_ros.evaluation import measures_study as ms
+    from gr_drl_ros.evaluation.conditions import condition_from_name
+    from gr_drl_ros.evaluation.jobs import WorldSetup, clear_worker_cache, trial_posteriors
+    from gr_drl_ros.evaluation.trajectories import TrajectorySet
+    from sim_bridge.world_config import load_world
+
+    steps, dt = 40, 0.1
+    t = np.arange(steps) * dt
+    pose = np.column_stack([-4.0 + 0.3 * t, np.full(steps, -4.2), np.zeros(steps)])
+    cmd = np.tile([0.3, 0.0], (steps, 1))
+    goals = np.array([[2.0, -4.2], [-3.0, -2.0], [-4.0, 0.0]])
+    ts = TrajectorySet(world="hand_made", goal_names=["A", "B", "C"], goals=goals, dt=dt, seeds=np.array([3, 4]),
+                       true_goal=np.array([0, 0]), event=np.array([1, 1]), offsets=np.array([0, steps, 2 * steps]),
+                       t=np.concatenate([t, t]), pose=np.vstack([pose, pose]),
+                       ranges=np.full((2 * steps, 180), 2.5, np.float32),
+                       prev_cmd=np.vstack([[0.0, 0.0], cmd[:-1]] * 2), cmd=np.vstack([cmd, cmd]),
+                       moving=np.full((2 * steps, 0, 2), np.nan), meta={})
+    path = tmp_path / "drive.npz"
+    ts.save(path)
+    ts = TrajectorySet.load(path)
+    config = RecognizerConfig(measure="maxutil", forgetting=0.7)
+    setup = WorldSetup("hand_made", str(path), load_world("test_map").source, str(paths.default_model()),
+                       tuple(map(tuple, goals)), (("maxutil", config),))
+    cond = condition_from_name("gaussian-10db-50")
+    index = ms.condition_indices([cond])[0]
+    policy = load_policy(paths.default_model())
+    observed = ms.Observed(ts, cond, index)
+    study = ms.running_parts(policy, ts, "maxutil", 1.0, forgetting=0.7, observed=observed)
+    as_recorded = ms.running_parts(policy, ts, "maxutil", 1.0, forgetting=0.7)
+    clear_worker_cache()
+    try:
+        for i in range(len(ts)):
+            job = trial_posteriors(setup, i, cond, index, ("maxutil",))
+            assert 0 < job.delivered.sum() < steps
+            np.testing.assert_array_equal(study.delivered[i], job.delivered)
+            np.testing.assert_allclose(study.parts[i][0], job.running["maxutil"], rtol=1e-9, atol=1e-9)
+            assert not np.allclose(as_recorded.parts[i][0], job.running["maxutil"])
+    finally:
+        clear_worker_cache()

@@ -154,3 +154,34 @@ def test_the_measures_study_scores_the_references_as_the_sweep_does(tmp_path):
     for r in REFERENCES:
         assert results[r]["fit"]["temperature"] in ms.TEMPERATURES
         assert results[r]["cells"]["straight"]["online_accuracy"] == jobs[r]["online_accuracy"]
+
+
+@pytest.mark.parametrize("condition", ["gaussian-10db-50", "failure-50"])
+def test_under_a_condition_the_measures_study_sees_what_the_sweep_delivers(tmp_path, condition):
+    """measures_study --conditions: the study's trials go through the sweep's filter with the
+    sweep's seeds, so its metrics of the floors are the jobs' under the same condition, and not
+    the clean ones; the fit pools the tuning loss over the conditions and reports each."""
+    from gr_drl_ros.evaluation import measures_study as ms
+    from gr_drl_ros.evaluation.conditions import standard_conditions
+
+    path = _straight_drive(tmp_path / "straight.npz")
+    ts = TrajectorySet.load(path)
+    cond, clean = condition_from_name(condition), condition_from_name("sampling-100")
+    index = ms.condition_indices([cond])[0]
+    assert index == [c.name for c in standard_conditions()].index(condition)
+    jobs = run_condition_job(ConditionJob(_setup(path, temperature=0.5), cond, index, REFERENCES)).summaries
+    for r in REFERENCES:
+        noisy = ms.summary(ms.reference_parts(ts, r, ms.Observed(ts, cond, index)), 0.5, 1.0, False)
+        for key in ("online_accuracy", "accuracy_vs_fraction", "recognition_time_s", "top1", "log_loss_online"):
+            assert noisy[key] == pytest.approx(jobs[r][key]), (r, key)
+    as_recorded = ms.summary(ms.reference_parts(ts, "heading"), 0.5, 1.0, False)
+    assert as_recorded["log_loss_online"] != pytest.approx(jobs["heading"]["log_loss_online"])
+    results = ms.study(None, {"static": [(None, ts)], "dynamic": []}, {"straight": (None, ts)}, REFERENCES,
+                       conditions=[clean, cond])
+    for r in REFERENCES:
+        fit, cells = results[r]["fit"], results[r]["cells"]
+        assert set(cells) == {"sampling-100/straight", f"{condition}/straight"}
+        assert cells[f"{condition}/straight"]["online_accuracy"] == jobs[r]["online_accuracy"]
+        by_condition = fit["tune_log_loss_by_condition"]
+        assert set(by_condition) == {"sampling-100", condition}
+        assert fit["tune_log_loss"] == pytest.approx(np.mean(list(by_condition.values())))

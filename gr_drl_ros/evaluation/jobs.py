@@ -215,7 +215,8 @@ def trial_posteriors(setup: WorldSetup, trial: int, condition: Condition, condit
     from gr_drl_ros.evaluation.drivers import load_cached_policy
 
     trajectories = _trajectories(setup)
-    delivered, noisy = filtered_trial(trajectories.trial(trial), condition, condition_index)
+    tr = trajectories.trial(trial)
+    delivered, noisy = filtered_trial(tr, condition, condition_index)
     out = TrialPosteriors(delivered)
     times = tr["t"][delivered]
     configs = setup.configs

@@ -27,7 +27,7 @@ delivered steps, and the fit minimises the tuning log loss pooled over all condi
 Ties are not right; recognition time censored (unrecognised trials at their end). The printed
 table (:mod:`gr_drl_ros.evaluation.study_report`) has one row per candidate with online
 accuracy, accuracy at 50 %, censored recognition time and online log loss over the static
-maps and over the dynamic maps; under conditions, one such table for the clean conditions, one
+maps and over the dynamic maps; under conditions, one such table for the noise-free conditions, one
 for the noisy ones and one pooled, and a table with each forgetting's own fit.
 
 Run (background, a few minutes on two cores)::

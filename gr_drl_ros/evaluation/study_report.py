@@ -53,9 +53,9 @@ def render_per_map(results: dict, scored_names: Sequence[str]) -> str:
 
 
 def condition_groups(conditions: Sequence[Condition]) -> dict:
-    """``{"clean": [names], "noisy": [names]}``: the conditions without noise and with it (a
-    group without conditions is left out)."""
-    groups = {"clean": [c.name for c in conditions if c.noise == "none"],
+    """``{"noise-free": [names], "noisy": [names]}``: the conditions without noise (full or
+    partial observability) and with it (a group without conditions is left out)."""
+    groups = {"noise-free": [c.name for c in conditions if c.noise == "none"],
               "noisy": [c.name for c in conditions if c.noise != "none"]}
     return {k: v for k, v in groups.items() if v}
 
@@ -65,7 +65,7 @@ def _cell_names(condition_names: Sequence[str], maps: Sequence[str]) -> list:
 
 
 def render_groups(results: dict, conditions: Sequence[Condition], maps: Sequence[str]) -> str:
-    """The main table over the clean conditions, over the noisy ones and over all (pooled)."""
+    """The main table over the noise-free conditions, over the noisy ones and over all (pooled)."""
     out = []
     groups = condition_groups(conditions) | {"pooled": [c.name for c in conditions]}
     for label, names in groups.items():

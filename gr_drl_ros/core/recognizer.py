@@ -71,8 +71,9 @@ class RecognizerConfig:
         temperature: Boltzmann temperature of the posterior, > 0, in units of the measure;
             it changes no argmax, only how sure the posterior is. The defaults of temperature
             and ``forgetting`` are the values fitted once for the default measure and the
-            shipped critic, on pooled tuning drivers in training-family layouts
-            (``measures_study --tune-agent ...``, docs/critic_study.md); never on an evaluation
+            shipped critic, on pooled tuning drivers in training-family layouts under the
+            sweep's tuning conditions, sparse and noisy ones included (``measures_study
+            --tune-agent ... --conditions ...``, docs/critic_study.md "Round 4"); never on an evaluation
             map or agent. Those of ``beta`` and ``action_grid`` are the fit of ``boltzmann``,
             ``progress_weight``'s that of ``boltzmann+progress_facing``;
             :data:`FITTED_SETTINGS` has every measure's with the plain sum, and
@@ -98,9 +99,9 @@ class RecognizerConfig:
     """
 
     measure: str = "maxutil"
-    temperature: float = 10.0
+    temperature: float = 21.5
     prior: Optional[tuple] = None
-    forgetting: float = 0.7
+    forgetting: float = 0.3
     sigma: float = 0.3
     critic_head: str = "auto"
     reorder_tolerance_s: float = 0.5
@@ -160,8 +161,10 @@ class RecognizerConfig:
 #: the settings fitted once per measure for the shipped model with the paper's plain running
 #: sum (forgetting 0): pooled tuning drivers in training-family layouts, the lowest online log
 #: loss (``measures_study --tune-agent ...``, docs/critic_study.md "Round 3"). The node's
-#: defaults (:class:`RecognizerConfig`) are the best fit of all, forgetting included:
-#: ``maxutil`` with forgetting 0.7.
+#: defaults (:class:`RecognizerConfig`) are the best fit of all, forgetting included, under the
+#: sweep's tuning conditions (sparse, outages and noise as well as clean; "Round 4"):
+#: ``maxutil`` with forgetting 0.3 and temperature 21.5. On clean trials alone 0.7 fits best,
+#: and loses the noisy ones.
 FITTED_SETTINGS = {
     "maxutil": {"temperature": 316.0},
     "boltzmann": {"temperature": 5.62, "beta": DEFAULT_BETA, "action_grid": DEFAULT_ACTION_GRID},

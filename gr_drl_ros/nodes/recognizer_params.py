@@ -60,8 +60,9 @@ SPECS = (
               "measure, here with `forgetting`; `boltzmann` = the critic's Boltzmann action model; `likelihood` = "
               "the observed action's log-density under the actor; docs/recognizer.md has the others)"),
     ParamSpec("temperature", _R.temperature, "Boltzmann temperature of the posterior (units of the measure)",
-              lo=1e-6, hi=1e6, doc="Boltzmann temperature of the posterior (units of the measure; 10 is fitted "
-              "once for the default measure with `forgetting` 0.7, on tuning drivers in training layouts; with the "
+              lo=1e-6, hi=1e6, doc="Boltzmann temperature of the posterior (units of the measure; 21.5 is fitted "
+              "once for the default measure with `forgetting` 0.3, on tuning drivers in training layouts under clean, "
+              "sparse and noisy conditions; with the "
               "plain sum the same fit gave 316 for `maxutil`, 5.62 for `boltzmann`, 147 for `likelihood` and 82.5 "
               "for `advantage`, docs/critic_study.md; fit it to another robot with `evaluate calibrate`)"),
     # an empty default (not an unset parameter: an unset one makes rclpy's get_parameters
@@ -72,8 +73,9 @@ SPECS = (
               doc="prior over the goals"),
     ParamSpec("forgetting", _R.forgetting, "fraction of the running score forgotten per update (0 = plain sum)",
               lo=0.0, hi=0.999, doc="fraction of the running score forgotten per update; 0 = the paper's plain sum; "
-              "the default 0.7 is fitted once with the default measure and temperature (the estimate then rests on "
-              "the last few observations)"),
+              "the default 0.3 is fitted once with the default measure and temperature, under clean, sparse and "
+              "noisy conditions (the estimate rests on the last few observations; more forgetting follows the "
+              "robot sooner and lets noise through)"),
     ParamSpec("sigma", _R.sigma, "action likelihood width, actor units (likelihood)", lo=1e-3, hi=10.0,
               doc="width of the action likelihood, actor units (`likelihood` only)"),
     ParamSpec("beta", _R.beta, "rationality of the boltzmann action model, per unit of Q", lo=1e-6, hi=1e6,

@@ -96,6 +96,8 @@ def test_benchmark_sb3_trains_both_trainers_with_one_selection_rule(tmp_path):
         assert r["selected"] == _select(r["curve"])
         assert set(r["heldout"]) == set(HELDOUT_WORLDS) and all(0 <= v <= 1 for v in r["heldout"].values())
     assert (out / "ours_seed3" / "best.pt").is_file() and (out / "sb3_seed3" / "best_sb3.zip").is_file()
+    assert (out / "curves.png").stat().st_size > 0
+    assert len((out / "curves.csv").read_text().splitlines()) == 1 + 2 * 2  # header, two rows per trainer
 
 
 def test_benchmark_sb3_refuses_bad_flags():

@@ -184,6 +184,38 @@ def table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def write_curves(results: list[dict], out: Path) -> list[Path]:
+    """``curves.csv`` (trainer, seed, step, validation success and collisions) and
+    ``curves.png`` (validation success against steps, one line per run)."""
+    import csv
+
+    rows = [{"trainer": r["trainer"], "seed": r["seed"], **c} for r in results for c in r["curve"]]
+    with open(out / "curves.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, ["trainer", "seed", "step", "wall_s", "eval_success", "eval_collision"])
+        w.writeheader()
+        w.writerows(rows)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    seeds = sorted({r["seed"] for r in results})
+    for r in results:  # one colour per seed, solid ours, dashed SB3
+        style = "-" if r["trainer"] == "ours" else "--"
+        ax.plot([c["step"] for c in r["curve"]], [c["eval_success"] for c in r["curve"]], style,
+                color=f"C{seeds.index(r['seed']) % 10}", label=f"{r['trainer']} seed {r['seed']}")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("validation success")
+    ax.set_ylim(0, 1)
+    ax.legend(fontsize=7)
+    ax.set_title("our TD3 (solid) and Stable-Baselines3's (dashed), family validation layouts", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "curves.png", dpi=100)
+    plt.close(fig)
+    return [out / "curves.csv", out / "curves.png"]
+
+
 def main(argv: Optional[list[str]] = None) -> int:
     p = argparse.ArgumentParser(prog="benchmark sb3", description=__doc__.split("\n\n")[0])
     p.add_argument("--steps", type=int, default=50_000, help="environment steps per run")
@@ -228,8 +260,9 @@ def main(argv: Optional[list[str]] = None) -> int:
            "wall_s": round(time.time() - t0, 1), "results": results}
     out.mkdir(parents=True, exist_ok=True)
     (out / "results.json").write_text(json.dumps(doc, indent=1))
+    write_curves(results, out)
     print(table(results))
-    print(f"wrote {out / 'results.json'} ({doc['wall_s']:.0f} s)")
+    print(f"wrote {out / 'results.json'}, curves.csv, curves.png ({doc['wall_s']:.0f} s)")
     return 0
 
 

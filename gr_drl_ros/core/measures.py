@@ -85,7 +85,7 @@ DEFAULT_ACTION_GRID = 2
 #: rows per forward pass in the offline path: small enough that a layer's activations stay in
 #: the CPU cache (4096 x 256 float32 = 4 MiB; on the 2-core development machine the actor runs
 #: 2x faster than with 65536-row passes); the result does not depend on it
-_CHUNK_ROWS = 4096
+_CHUNK_ROWS = 2048
 #: (row, grid action) pairs per chunk of the ``boltzmann`` measure's combined layer: a chunk's
 #: activations (2048 x 256 float32 = 2 MiB) stay in the cache; on the 2-core development machine
 #: 2x faster than 65536 pairs; the result does not depend on it
@@ -118,10 +118,11 @@ def _q(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str) -> torch.Ten
     as :func:`_state_part` plus the action's part, with no concatenated input (the offline
     default's hot path, issue 14's throughput target)."""
     c = policy.critic
-    q1 = _q1_at(policy, _q1_pre(policy, s), a)
+    # each state part is used once here, so the action's part is added to it in place
+    q1 = _head_at(_q1_pre(policy, s), c.c1, c.q1, a, in_place=True)
     if head != "min":
         return q1
-    return torch.minimum(q1, _head_at(_state_part(c.s2, c.c2, s), c.c2, c.q2, a))
+    return torch.minimum(q1, _head_at(_state_part(c.s2, c.c2, s), c.c2, c.q2, a, in_place=True))
 
 
 def _state_part(s_l: torch.nn.Linear, c_l: torch.nn.Linear, s: torch.Tensor) -> torch.Tensor:
@@ -142,10 +143,14 @@ def _q1_pre(policy: Policy, s: torch.Tensor) -> torch.Tensor:
     return _state_part(policy.critic.s1, policy.critic.c1, s)
 
 
-def _head_at(pre: torch.Tensor, c_l: torch.nn.Linear, q_l: torch.nn.Linear, a: torch.Tensor) -> torch.Tensor:
+def _head_at(pre: torch.Tensor, c_l: torch.nn.Linear, q_l: torch.nn.Linear, a: torch.Tensor,
+             in_place: bool = False) -> torch.Tensor:
     """One critic head's Q of rows whose state part is ``pre`` (:func:`_state_part`) at actions
-    ``a`` (N, 2): (N,)."""
-    return torch.addmm(pre, a, _action_weights(c_l, a.shape[-1]).T).relu_() @ q_l.weight[0] + q_l.bias[0]
+    ``a`` (N, 2): (N,). ``in_place`` overwrites ``pre`` (1.2-1.3x faster on 4096 rows: no
+    second N x H2 buffer), for a caller that does not use it again."""
+    w_a = _action_weights(c_l, a.shape[-1]).T
+    combined = pre.addmm_(a, w_a) if in_place else torch.addmm(pre, a, w_a)
+    return combined.relu_() @ q_l.weight[0] + q_l.bias[0]
 
 
 def _q1_at(policy: Policy, pre: torch.Tensor, a: torch.Tensor) -> torch.Tensor:

@@ -132,5 +132,6 @@ def action_to_cmd(a: np.ndarray, spec: StateSpec) -> np.ndarray:
 def cmd_to_action(cmd: np.ndarray, spec: StateSpec) -> np.ndarray:
     """The command (v, omega) back to actor units, clipped to [-1, 1]^2."""
     cmd = np.asarray(cmd, dtype=np.float64)
-    a = np.stack([2.0 * cmd[..., 0] / spec.v_max - 1.0, cmd[..., 1] / spec.omega_max], -1)
+    with np.errstate(over="ignore"):  # a command near the float limit overflows to inf: clipped below
+        a = np.stack([2.0 * cmd[..., 0] / spec.v_max - 1.0, cmd[..., 1] / spec.omega_max], -1)
     return np.clip(a, -1.0, 1.0).astype(np.float32)

@@ -39,7 +39,7 @@ def test_benchmark_recognizer_times_every_measure_clean_and_noisy():
     from gr_drl_ros.core.recognizer import MEASURES
 
     assert {(r["goals"], r["measure"]) for r in updates if not r["scan_noise_m"]} == {
-        (g, m) for g in (5, 100) for m in MEASURES}
+        (g, m) for g in (5, 100) for m in (*MEASURES, "cost_fmm")}
     assert [r["measure"] for r in updates if r["scan_noise_m"]] == ["likelihood"]
     assert all(0 < r["p50_ms"] <= r["p99_ms"] <= r["max_ms"] for r in updates)
     assert len(offline) == len(MEASURES) + 1 and all(r["obs_per_s"] > 0 for r in offline)

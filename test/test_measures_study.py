@@ -110,5 +110,12 @@ def test_under_a_noisy_condition_the_critic_scores_the_sweeps_noisy_observations
             np.testing.assert_array_equal(study.delivered[i], job.delivered)
             np.testing.assert_allclose(study.parts[i][0], job.running["maxutil"], rtol=1e-9, atol=1e-9)
             assert not np.allclose(as_recorded.parts[i][0], job.running["maxutil"])
+        # beside the cost baseline (fmm+maxutil) the critic's part keeps the forgetting it is fitted at
+        parts_for = ms._candidate_parts(policy, "fmm+maxutil")
+        mixed, plain = (parts_for(load_world("test_map"), observed, 1.0, f) for f in (0.7, 0.0))
+        for i in range(len(ts)):
+            np.testing.assert_allclose(mixed.parts[i][1], study.parts[i][0], rtol=1e-9, atol=1e-9)
+            np.testing.assert_array_equal(mixed.parts[i][0], plain.parts[i][0])  # the same cost part
+            assert not np.allclose(plain.parts[i][1], study.parts[i][0])
     finally:
         clear_worker_cache()

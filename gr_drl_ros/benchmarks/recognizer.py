@@ -5,6 +5,10 @@
   torch on one thread as the node runs it. Targets: p99 <= 1 ms (5 goals), <= 5 ms (100).
   The scans are clean (rays to the walls of a 10 m room), so the default laser denoising only
   checks them; one more case, ``likelihood`` with 0.5 m of laser noise, times the median too.
+- The cost-based baseline beside them (``CostRecognizer.update(pose)`` with fast-marching path
+  costs on the static test map, its fitted temperature; the distance fields are built once per
+  goal set, before timing, as a node would on receiving the goals and the map), 5 and 100
+  goals in free cells.
 - The offline path (``score_batch`` + ``posteriors_from_scores`` over 300-step trajectories,
   5 goals): observations per second, clean scans, and noisy ones for ``likelihood``.
 
@@ -81,6 +85,34 @@ def update_latency(policy, n_goals: int, measure: str, updates: int, noise_m: fl
             "max_ms": round(float(ms.max()), 4)}
 
 
+def cost_update_latency(n_goals: int, updates: int, world: str = "test_map") -> dict:
+    """Latency figures (ms) of ``updates`` calls of the fast-marching cost baseline's
+    ``CostRecognizer.update``, goals drawn in free cells of ``world``."""
+    from gr_drl_ros.core.baselines import CostConfig, CostRecognizer, OccupancyGrid
+    from gr_drl_ros.evaluation.jobs import FITTED_TEMPERATURES
+    from sim_bridge.world_config import load_world
+
+    cfg = load_world(world)
+    config = CostConfig(planner="fmm", temperature=FITTED_TEMPERATURES["cost_fmm"])
+    grid = OccupancyGrid.from_world(cfg, config.resolution, config.inflation)
+    rng = np.random.default_rng(1)
+    free = [(x, y) for x, y in rng.uniform(-4.5, 4.5, (40 * n_goals, 2)) if not grid.occ[grid.cell(x, y)]]
+    rec = CostRecognizer(cfg, np.array(free[:n_goals]), config)
+    rec.reset()
+    poses = [(float(x), float(y), 0.0) for x, y in free[n_goals:]]
+    times = np.empty(updates)
+    for i in range(updates + 50):
+        t0 = time.perf_counter()
+        rec.update(poses[i % len(poses)])
+        if i >= 50:
+            times[i - 50] = time.perf_counter() - t0
+    ms = times * 1e3
+    return {"benchmark": "recognizer_update", "goals": n_goals, "measure": "cost_fmm", "updates": updates,
+            "scan_noise_m": 0.0,
+            "p50_ms": round(float(np.percentile(ms, 50)), 4), "p99_ms": round(float(np.percentile(ms, 99)), 4),
+            "max_ms": round(float(ms.max()), 4)}
+
+
 def offline_throughput(policy, measure: str, trajectories: int = 20, steps: int = 300, n_goals: int = 5,
                        noise_m: float = 0.0) -> dict:
     """Observations per second of the batched offline path."""
@@ -146,6 +178,7 @@ def main(argv=None) -> int:
         return 2
     results = [update_latency(policy, g, m, args.updates) for g in (5, 100) for m in MEASURES]
     results.append(update_latency(policy, 5, "likelihood", args.updates, NOISY_SCAN_M))
+    results += [cost_update_latency(g, args.updates) for g in (5, 100)]
     results += [offline_throughput(policy, m) for m in MEASURES]
     results.append(offline_throughput(policy, "likelihood", noise_m=NOISY_SCAN_M))
     if args.accuracy > 0:

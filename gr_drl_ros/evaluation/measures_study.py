@@ -70,7 +70,7 @@ EVAL_WORLDS = ("eval_rooms", "eval_corridor", "eval_clutter",
 #: the candidates of the table: recogniser measures, then the map-based ones, then the floors
 CANDIDATES = ("likelihood", "advantage", "maxutil", "boltzmann", "progress", "progress_facing",
               "likelihood+progress", "likelihood+progress_facing", "boltzmann+progress_facing",
-              "fmm", "fmm+progress_facing", "dijkstra8") + tuple(REFERENCE_RECOGNIZERS)
+              "fmm", "fmm+progress_facing", "fmm+maxutil", "dijkstra8") + tuple(REFERENCE_RECOGNIZERS)
 BETAS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
 
 
@@ -137,10 +137,12 @@ def _candidate_parts(policy, cand: str):
             return cost_parts(world, obs.ts, planner=cand, observed=obs)
         if cand in REFERENCE_RECOGNIZERS:
             return reference_parts(obs.ts, cand, obs)
-        if cand.startswith("fmm+"):
-            if id(obs) not in cache_prog:
-                cache_prog[id(obs)] = running_parts(policy, obs.ts, cand.split("+", 1)[1], 1.0, observed=obs)
-            return cost_parts(world, obs.ts, cache_prog[id(obs)], observed=obs)
+        if cand.startswith("fmm+"):  # the cost baseline beside a GR_DRL measure's running score
+            key = (id(obs), forgetting)
+            if key not in cache_prog:
+                cache_prog[key] = running_parts(policy, obs.ts, cand.split("+", 1)[1], 1.0, forgetting=forgetting,
+                                                observed=obs)
+            return cost_parts(world, obs.ts, cache_prog[key], observed=obs)
         measure, grid = parse_candidate(cand)
         key = (id(obs), beta)
         if key not in cache_steps:
@@ -202,7 +204,8 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
         t0 = time.perf_counter()
         sigmoid = cand.startswith(("fmm", "dijkstra8"))
         parts_for = _candidate_parts(policy, cand)
-        grdrl = not sigmoid and cand not in REFERENCE_RECOGNIZERS
+        # a GR_DRL measure, alone or beside the cost baseline (``fmm+M``), has a forgetting to fit
+        grdrl = cand not in REFERENCE_RECOGNIZERS and cand not in ("fmm", "dijkstra8")
         fits = [_fit_at_forgetting(parts_for, tune_obs, cand, f, sigmoid, conditions is not None)
                 for f in (forgettings if grdrl else (0.0,))]
         best = fits[int(np.argmin([f["tune_log_loss"] for f in fits]))]  # the first of equal losses

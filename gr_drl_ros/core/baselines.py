@@ -248,9 +248,12 @@ def _fast_marching(occ: np.ndarray, gi: int, gj: int, d0: float, res: float) -> 
     return dist
 
 
-def _bilinear(field: np.ndarray, grid: OccupancyGrid, xy: np.ndarray) -> np.ndarray:
-    """Bilinear interpolation of a cell-centred field at (N, 2) positions (clamped to the grid)."""
-    h, w = field.shape
+def _bilinear(fields: np.ndarray, grid: OccupancyGrid, xy: np.ndarray) -> np.ndarray:
+    """Bilinear interpolation of cell-centred fields at (N, 2) positions (clamped to the grid):
+    one (H, W) field -> (N,), or (G, H, W) fields, all at once -> (N, G)."""
+    single = fields.ndim == 2
+    f = fields[None] if single else fields
+    h, w = f.shape[-2:]
     fx = (xy[:, 0] - grid.x0) / grid.resolution - 0.5
     fy = (xy[:, 1] - grid.y0) / grid.resolution - 0.5
     fx = np.clip(fx, 0.0, w - 1.0)
@@ -258,16 +261,14 @@ def _bilinear(field: np.ndarray, grid: OccupancyGrid, xy: np.ndarray) -> np.ndar
     j0 = np.minimum(np.floor(fx).astype(int), w - 2)
     i0 = np.minimum(np.floor(fy).astype(int), h - 2)
     tx, ty = fx - j0, fy - i0
-    f00, f01 = field[i0, j0], field[i0, j0 + 1]
-    f10, f11 = field[i0 + 1, j0], field[i0 + 1, j0 + 1]
-    corners = np.stack([f00, f01, f10, f11], -1)
+    corners = np.stack([f[:, i0, j0], f[:, i0, j0 + 1], f[:, i0 + 1, j0], f[:, i0 + 1, j0 + 1]], -1)  # (G, N, 4)
     wts = np.stack([(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty], -1)
     # an unreachable (inf) corner must not poison its finite neighbours
     fin = np.isfinite(corners)
     wsum = np.where(fin, wts, 0.0).sum(-1)
     val = (np.where(fin, corners, 0.0) * wts).sum(-1)
-    out = np.divide(val, wsum, out=np.full(len(xy), np.inf), where=wsum > 1e-12)
-    return out
+    out = np.divide(val, wsum, out=np.full(val.shape, np.inf), where=wsum > 1e-12).T
+    return out[:, 0] if single else out
 
 
 class CostRecognizer:
@@ -302,7 +303,7 @@ class CostRecognizer:
     def cost_to_goals(self, xy: np.ndarray) -> np.ndarray:
         """Optimal path cost from (N, 2) positions to every goal: (N, G)."""
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-        return np.stack([_bilinear(f, self.grid, xy) for f in self.fields], -1)
+        return _bilinear(self.fields, self.grid, xy)
 
     def posterior_from_deltas(self, delta: np.ndarray, temperature: Optional[float] = None) -> np.ndarray:
         """(..., G) cost differences -> (..., G) posteriors (``temperature`` overrides the config's)."""

@@ -282,7 +282,8 @@ def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measur
     states = np.asarray(states, dtype=np.float32)
     lead = states.shape[:-1]
     flat_s = states.reshape(-1, states.shape[-1])
-    acts = np.broadcast_to(np.asarray(actions, dtype=np.float32)[..., None, :], (*lead, 2)).reshape(-1, 2)
+    # a copy: a broadcast view is read-only, and torch warns about tensors of read-only arrays
+    acts = np.array(np.broadcast_to(np.asarray(actions, dtype=np.float32)[..., None, :], (*lead, 2)).reshape(-1, 2))
     grid = _grid_tensor(int(grid_size)) if act_m == "boltzmann" else None
     out = np.zeros((2, flat_s.shape[0]), dtype=np.float64)
     with torch.inference_mode():

@@ -24,7 +24,7 @@ TEMPERATURES = np.geomspace(1e-2, 1e3, 61)
 #: progress weights of a mixture (Q units of progress per unit of the action measure)
 WEIGHTS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
 #: progress weights beside the cost baseline (per unit of Q, in units of log-probability)
-COST_WEIGHTS = (0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
+COST_WEIGHTS = (0.003, 0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.3, 1.0)
 
 
 class Observed:

@@ -78,8 +78,13 @@ def update_latency(policy, n_goals: int, measure: str, updates: int, noise_m: fl
         t0 = time.perf_counter()
         rec.update(o)
         times[i] = time.perf_counter() - t0
+    return _latency_row(times, n_goals, measure, noise_m)
+
+
+def _latency_row(times: np.ndarray, n_goals: int, measure: str, noise_m: float = 0.0) -> dict:
+    """The ``recognizer_update`` figures of update times (s): p50 / p99 / max in ms."""
     ms = times * 1e3
-    return {"benchmark": "recognizer_update", "goals": n_goals, "measure": measure, "updates": updates,
+    return {"benchmark": "recognizer_update", "goals": n_goals, "measure": measure, "updates": len(times),
             "scan_noise_m": noise_m,
             "p50_ms": round(float(np.percentile(ms, 50)), 4), "p99_ms": round(float(np.percentile(ms, 99)), 4),
             "max_ms": round(float(ms.max()), 4)}
@@ -106,11 +111,7 @@ def cost_update_latency(n_goals: int, updates: int, world: str = "test_map") -> 
         rec.update(poses[i % len(poses)])
         if i >= 50:
             times[i - 50] = time.perf_counter() - t0
-    ms = times * 1e3
-    return {"benchmark": "recognizer_update", "goals": n_goals, "measure": "cost_fmm", "updates": updates,
-            "scan_noise_m": 0.0,
-            "p50_ms": round(float(np.percentile(ms, 50)), 4), "p99_ms": round(float(np.percentile(ms, 99)), 4),
-            "max_ms": round(float(ms.max()), 4)}
+    return _latency_row(times, n_goals, "cost_fmm")
 
 
 def offline_throughput(policy, measure: str, trajectories: int = 20, steps: int = 300, n_goals: int = 5,

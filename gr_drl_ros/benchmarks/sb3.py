@@ -52,8 +52,10 @@ def run_config(steps: int, seed: int, eval_every: int, eval_episodes: int):
 
 
 def _select(rows: list[dict]) -> dict:
-    """The row ``train_td3`` would keep: best validation success, then fewer collisions."""
-    return max(rows, key=lambda r: (r["eval_success"], -r["eval_collision"]))
+    """The row ``train_td3`` would keep (:func:`gr_drl_ros.training.train.selection_key`; the first of equals)."""
+    from gr_drl_ros.training.train import selection_key
+
+    return max(rows, key=selection_key)
 
 
 def _validation_row(act, cfg, step: int, wall: float) -> dict:
@@ -98,13 +100,16 @@ def train_sb3(cfg, out: Path, heldout_episodes: int) -> dict:
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.noise import NormalActionNoise
 
+    from gr_drl_ros.training.train import selection_key
     from gr_drl_ros.training.worlds import make_env
 
-    torch.set_num_threads(cfg.threads)
+    td3 = cfg.td3
     if len(cfg.worlds) != 1:
         raise ValueError("benchmark sb3 trains on one world entry (the default family)")
+    if td3.lr_actor != td3.lr_critic:
+        raise ValueError("SB3's TD3 has one learning rate; TrainConfig's actor and critic rates differ")
+    torch.set_num_threads(cfg.threads)
     env = make_env(cfg.worlds[0][0], cfg.seed * 7919, cfg)
-    td3 = cfg.td3
     model = TD3("MlpPolicy", env, seed=cfg.seed, verbose=0, device="cpu",
                 learning_rate=td3.lr_critic, buffer_size=min(cfg.buffer_size, cfg.total_steps),
                 learning_starts=cfg.start_steps, batch_size=td3.batch_size, tau=td3.tau, gamma=td3.gamma,
@@ -112,8 +117,6 @@ def train_sb3(cfg, out: Path, heldout_episodes: int) -> dict:
                 target_policy_noise=td3.policy_noise, target_noise_clip=td3.noise_clip,
                 action_noise=NormalActionNoise(np.zeros(2), np.full(2, cfg.expl_noise)),
                 policy_kwargs={"net_arch": [td3.hidden1, td3.hidden2]})
-    if td3.lr_actor != td3.lr_critic:
-        raise ValueError("SB3's TD3 has one learning rate; TrainConfig's actor and critic rates differ")
 
     def act(obs: np.ndarray) -> np.ndarray:
         return model.predict(obs, deterministic=True)[0]
@@ -129,7 +132,7 @@ def train_sb3(cfg, out: Path, heldout_episodes: int) -> dict:
             if step % cfg.eval_every == 0 or step == cfg.total_steps:
                 row = _validation_row(act, cfg, step, time.time() - t0)
                 rows.append(row)
-                key = (row["eval_success"], -row["eval_collision"])
+                key = selection_key(row)
                 if best_key is None or key > best_key:
                     best_key = key
                     model.save(out / "best_sb3")

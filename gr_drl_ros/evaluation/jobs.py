@@ -55,6 +55,8 @@ def grdrl_config(name: str, **overrides):
     from gr_drl_ros.core.recognizer import RecognizerConfig, fitted_config
 
     return RecognizerConfig(**overrides) if name == "default" else fitted_config(name, **overrides)
+
+
 #: the recognisers that see only the delivered poses (no scans, no commands, no policy)
 POSE_RECOGNIZERS = tuple(COST_PLANNERS) + REFERENCES
 #: trials whose posterior curves are kept for the plots (indices into the sweep's trials)

@@ -55,11 +55,12 @@ from gr_drl_ros.evaluation.agents import ZooAgent
 from gr_drl_ros.evaluation.conditions import Condition, parse_conditions
 from gr_drl_ros.evaluation.study_report import render, render_forgettings, render_groups, render_per_map
 # the study's scoring and layouts, importable from here as before the split
-from gr_drl_ros.evaluation.study_scoring import (COST_WEIGHTS, TEMPERATURES, TUNE_FILTER_OFFSET,  # noqa: F401
+from gr_drl_ros.evaluation.study_scoring import (COST_WEIGHTS, TEMPERATURES,  # noqa: F401
                                                  WEIGHTS, Observed, TrialScores, condition_indices, cost_parts,
                                                  fit, mean_log_loss, online_log_loss, posterior, reference_parts,
                                                  running_parts, step_scores_of, summary)
 from gr_drl_ros.evaluation.trajectories import TrajectorySet, load_or_generate
+from gr_drl_ros.evaluation.tuning import TUNE_FILTER_OFFSET
 from gr_drl_ros.evaluation.tuning_layouts import tuning_world, tuning_worlds  # noqa: F401
 from sim_bridge.world_config import WorldConfig, load_world
 
@@ -72,6 +73,8 @@ CANDIDATES = ("likelihood", "advantage", "maxutil", "boltzmann", "progress", "pr
               "likelihood+progress", "likelihood+progress_facing", "boltzmann+progress_facing",
               "fmm", "fmm+progress_facing", "fmm+maxutil", "dijkstra8") + tuple(REFERENCE_RECOGNIZERS)
 BETAS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
+#: the cost baselines alone (their planner by name); ``fmm+M`` puts a GR_DRL measure beside one
+COST_CANDIDATES = ("fmm", "dijkstra8")
 
 
 # ---- candidates ---------------------------------------------------------------------------
@@ -133,7 +136,7 @@ def _candidate_parts(policy, cand: str):
     cache_steps: dict = {}
 
     def parts_for(world, obs: Observed, beta: float, forgetting: float = 0.0) -> TrialScores:
-        if cand in ("fmm", "dijkstra8"):
+        if cand in COST_CANDIDATES:
             return cost_parts(world, obs.ts, planner=cand, observed=obs)
         if cand in REFERENCE_RECOGNIZERS:
             return reference_parts(obs.ts, cand, obs)
@@ -202,10 +205,10 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
     tune_obs, scored_obs = _observed_sets(tune["static"] + tune["dynamic"], scored, conditions)
     for cand in candidates:
         t0 = time.perf_counter()
-        sigmoid = cand.startswith(("fmm", "dijkstra8"))
+        sigmoid = cand.startswith(COST_CANDIDATES)
         parts_for = _candidate_parts(policy, cand)
         # a GR_DRL measure, alone or beside the cost baseline (``fmm+M``), has a forgetting to fit
-        grdrl = cand not in REFERENCE_RECOGNIZERS and cand not in ("fmm", "dijkstra8")
+        grdrl = cand not in REFERENCE_RECOGNIZERS and cand not in COST_CANDIDATES
         fits = [_fit_at_forgetting(parts_for, tune_obs, cand, f, sigmoid, conditions is not None)
                 for f in (forgettings if grdrl else (0.0,))]
         best = fits[int(np.argmin([f["tune_log_loss"] for f in fits]))]  # the first of equal losses

@@ -114,7 +114,7 @@ class RayPool:
         self._ray = ray
         if address != LOCAL:
             reachable(address)
-        kwargs = {"include_dashboard": False, "log_to_driver": False, "ignore_reinit_error": False}
+        kwargs = {"include_dashboard": False, "log_to_driver": False}
         try:
             if address == LOCAL:
                 # loopback only: a private instance must not open ports on the machine's network
@@ -125,11 +125,6 @@ class RayPool:
             raise RayClusterError(f"--ray {address}: cannot start or reach a Ray cluster: {e}") from e
         self.address = address
         self._task = ray.remote(num_cpus=1)(_run_job)
-
-    @property
-    def cpus(self) -> int:
-        """The cluster's CPUs as Ray counts them."""
-        return int(self._ray.cluster_resources().get("CPU", 0))
 
     def _submit(self, fn: Callable, jobs: Iterable) -> list:
         return [self._task.remote(fn, job) for job in jobs]

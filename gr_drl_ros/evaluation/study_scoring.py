@@ -74,10 +74,6 @@ def condition_indices(conditions: Sequence[Condition]) -> list[int]:
     return [standard.index(c.name) if c.name in standard else len(standard) + k for k, c in enumerate(conditions)]
 
 
-#: tuning trials take filter seeds of their own, as the sweep's tuning does
-TUNE_FILTER_OFFSET = 1000
-
-
 def _carried(values: np.ndarray, delivered: Optional[np.ndarray]) -> np.ndarray:
     """Per-step rows of what a recogniser of the delivered observations says: ``values`` (one row
     per delivered step) carried over the undelivered steps, zeros (a uniform posterior) before

@@ -34,7 +34,8 @@ from gr_drl_ros.evaluation.conditions import Condition, parse_goals, standard_co
 from gr_drl_ros.evaluation.jobs import (COST_PLANNERS, FITTED_TEMPERATURES, GRDRL_MEASURES, RECOGNIZERS, REFERENCES,
                                         ConditionJob, TuningJob, WorldSetup, clear_worker_cache, grdrl_config,
                                         run_condition_job, run_tuning_job)
-from gr_drl_ros.evaluation.tuning import TUNE_CONDITIONS, TUNE_SEED0, GridLoss, fit_temperature, temperature_grid
+from gr_drl_ros.evaluation.tuning import (TUNE_CONDITIONS, TUNE_FILTER_OFFSET, TUNE_SEED0, GridLoss, fit_temperature,
+                                          temperature_grid)
 
 DEFAULT_WORLDS = ("test_map", "test_map_dynamic")
 
@@ -282,8 +283,8 @@ def tune_temperatures(pool, setups: Sequence[WorldSetup], recognizers: Sequence[
         ``{recogniser: {"temperature": T, "log_loss_online": value, "grid": [[T, loss], ...]}}``.
     """
     standard = {c.name: (i, c) for i, c in enumerate(standard_conditions())}
-    # tuning conditions take filter seeds of their own (offset 1000), unlike any of the sweep's
-    jobs = [TuningJob(s, standard[name][1], 1000 + standard[name][0], tuple(recognizers))
+    # tuning conditions take filter seeds of their own, unlike any of the sweep's
+    jobs = [TuningJob(s, standard[name][1], TUNE_FILTER_OFFSET + standard[name][0], tuple(recognizers))
             for s in setups for name in TUNE_CONDITIONS]
     totals = {r: GridLoss.zeros(len(temperature_grid(r))) for r in recognizers}
     # summed in job order, not in the order the workers finish: a float sum depends on its order

@@ -48,6 +48,8 @@ def temperature_grid(recognizer: str) -> np.ndarray:
 TUNE_SEED0 = 500_000
 #: conditions whose tuning trials fit the sweep's temperatures, mixed like the standard sweep (2 of
 #: 9 at 10 dB, as 6 of its 28 are): clean, sparse, outages, mild and heavy noise of each kind
+#: tuning trials take filter seeds of their own: this offset plus the condition's place
+TUNE_FILTER_OFFSET = 1000
 TUNE_CONDITIONS = ("sampling-100", "sampling-30", "sampling-5", "failure-10", "failure-50",
                    "gaussian-50db-50", "laplace-80db-100", "gaussian-10db-100", "poisson-10db-50")
 #: time slack so that a sample exactly at a fraction of the run counts as seen by then

@@ -243,6 +243,11 @@ def train(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> dict:
     return summary
 
 
+def selection_key(row: dict) -> tuple:
+    """How checkpoints are ranked: best evaluation success, then fewer collisions."""
+    return row["eval_success"], -row["eval_collision"]
+
+
 class _Selection:
     """Checkpoint selection while training: each evaluation is a row of ``log.csv``; the best
     by evaluation success, then fewer collisions, is ``best.pt``, the latest ``last.pt``."""
@@ -262,7 +267,7 @@ class _Selection:
         if bar is not None:
             bar.write(f"seed {self.cfg.seed} step {step}: eval success {row['eval_success']:.3f} collisions "
                       f"{row['eval_collision']:.3f} (train {row['train_success_100']:.2f})")
-        key = (row["eval_success"], -row["eval_collision"])
+        key = selection_key(row)
         extra = {**self.extra_base, "step": step, "eval": evals}
         if self.best_key is None or key > self.best_key:
             self.best_key, self.best = key, row

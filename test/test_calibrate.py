@@ -64,18 +64,27 @@ def test_calibrate_the_shipped_bags_equals_evaluate_bag_at_the_chosen_temperatur
     assert [b["true_goal"] for b in fit["bags"]] == ["G3", "G5"]
     assert fit["measure"] == "likelihood" and fit["n"] == 2 * len(FRACTIONS)
     T = fit["temperature"]
-    # independently: evaluate each bag at that temperature and take the posteriors at the fractions
-    policy = load_policy(paths.default_model())
-    ps, ys = [], []
-    for bag in bags:
-        data = bag_eval.read_bag_data(bag)
-        goals, ids = bag_eval.node_goals(None, data)
-        ev = bag_eval.evaluate_data(data, policy, RecognizerConfig(measure="likelihood", temperature=T), None, goals, ids)
-        rows = np.flatnonzero(ev.segment == ev.segment[-1])
-        t = ev.t[rows] - ev.t[rows[0]]
-        for f in FRACTIONS:
-            ps.append(ev.posteriors[rows[max(0, np.searchsorted(t, f * t[-1] + 1e-9, "right") - 1)]])
-            ys.append(ev.goal_ids[rows[-1]].index(ev.true_goal_id))
+    # independently: evaluate each bag at that temperature and take the posteriors at the fractions,
+    # with one torch thread as calibrate runs (several threads sum in an order that varies under load)
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        policy = load_policy(paths.default_model())
+        ps, ys = [], []
+        for bag in bags:
+            data = bag_eval.read_bag_data(bag)
+            goals, ids = bag_eval.node_goals(None, data)
+            ev = bag_eval.evaluate_data(data, policy, RecognizerConfig(measure="likelihood", temperature=T), None,
+                                        goals, ids)
+            rows = np.flatnonzero(ev.segment == ev.segment[-1])
+            t = ev.t[rows] - ev.t[rows[0]]
+            for f in FRACTIONS:
+                ps.append(ev.posteriors[rows[max(0, np.searchsorted(t, f * t[-1] + 1e-9, "right") - 1)]])
+                ys.append(ev.goal_ids[rows[-1]].index(ev.true_goal_id))
+    finally:
+        torch.set_num_threads(threads)
     assert log_loss(np.array(ps), ys) == pytest.approx(fit["log_loss"], rel=1e-6, abs=1e-9)
     # the human-readable form says what to set
     r = _run(*map(str, bags), "--score-floor", "5", "--measure", "likelihood")

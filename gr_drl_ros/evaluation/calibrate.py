@@ -165,11 +165,16 @@ def _print_fit(args: argparse.Namespace, config, fit: dict, per_bag: list) -> No
 
 def main(argv: Optional[list[str]] = None) -> int:
     """``evaluate calibrate ...``: returns 0 on success, 2 on a bad bag / bad arguments."""
+    import torch
+
     from gr_drl_ros import paths
     from gr_drl_ros.bags import io as bag_io
     from gr_drl_ros.core.recognizer import RecognizerConfig
     from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
+    # one torch thread, as recognizer_node and evaluate bag run the networks: the scores are then
+    # the same from run to run (several threads on a loaded machine sum in varying order)
+    torch.set_num_threads(1)
     ap, flags = build_parser()
     args = ap.parse_args(sys.argv[1:] if argv is None else argv)
     if not (np.isfinite(args.tolerance) and args.tolerance >= 0):

@@ -9,6 +9,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from gr_drl_ros.paths import SOURCE_ROOT
 
 
@@ -20,8 +22,10 @@ def _run(*args: str) -> list[dict]:
     return [json.loads(line) for line in p.stdout.splitlines() if line.startswith("{")]
 
 
-def test_benchmark_offline_reads_and_recognises_a_shipped_bag():
-    rows = {r["benchmark"]: r for r in _run("offline", "--observations", "3000", "--rounds", "1")}
+@pytest.mark.parametrize("precision", ["float32", "bfloat16"])
+def test_benchmark_offline_reads_and_recognises_a_shipped_bag(precision):
+    rows = {r["benchmark"]: r for r in _run("offline", "--observations", "3000", "--rounds", "1",
+                                            "--precision", precision)}
     assert set(rows) == {"offline_read", "offline_recognise", "offline_end_to_end", "offline_large_bag"}
     assert rows["offline_read"]["bag"] == "static_G3" and rows["offline_read"]["observations"] > 100
     assert rows["offline_recognise"]["observations"] >= 3000
@@ -30,6 +34,7 @@ def test_benchmark_offline_reads_and_recognises_a_shipped_bag():
     large = rows["offline_large_bag"]  # the bag's messages repeated to >= 3000 observations, read back
     assert large["bag"] == "static_G3 x 15" and large["messages"] == 15 * rows["offline_read"]["messages"]
     assert large["observations"] >= 3000 and 0 < large["read_share"] < 1 and large["target_obs_per_s"] == 50_000
+    assert rows["offline_recognise"]["precision"] == large["precision"] == precision
 
 
 def test_benchmark_recognizer_times_every_measure_clean_and_noisy():

@@ -175,16 +175,34 @@ def _no_return(r: np.ndarray, rmin, rmax) -> np.ndarray:
 def _scan_rows(buf: np.ndarray, starts: np.ndarray, count: int, rmin: np.ndarray, rmax: np.ndarray) -> np.ndarray:
     """(N, count) ranges as float64 from the little-endian float32 readings at byte offsets
     ``starts`` of a uint8 buffer, readings outside [rmin, rmax] of their row (float32) or
-    non-finite as inf (:func:`_no_return`), tested in float32 (exactly the float64 test: the
-    conversion is exact) block by block, so that a block stays in the cache."""
+    non-finite as inf (:func:`_no_return`), block by block, so that a block stays in the cache.
+
+    Each row's bytes are one slice copy (a per-row copy is 2x faster than a gather with one
+    index per reading at 360 beams, ``benchmark offline``). A reading is kept where
+    ``fmax(rmin, -FLT_MAX) <= r <= fmin(rmax, FLT_MAX)``: the same test as "finite and not
+    below rmin and not above rmax" for every r, rmin and rmax, NaN and infinities included
+    (a NaN bound rejects nothing, as a comparison with NaN is false), in two comparisons."""
     out = np.empty((len(starts), count))
-    for k in range(0, len(starts), 2048):
-        r = _rows_at(buf, starts[k:k + 2048], "<f4", count)
-        bad = ~np.isfinite(r)
-        bad |= r < rmin[k:k + 2048, None]
-        bad |= r > rmax[k:k + 2048, None]
-        r[bad] = np.inf
-        out[k:k + 2048] = r
+    block = 1024
+    nb = 4 * count
+    tmp = np.empty((block, count), np.float32)
+    raw = tmp.view(np.uint8).reshape(block, nb)
+    keep, above = np.empty((block, count), bool), np.empty((block, count), bool)
+    big = np.finfo(np.float32).max
+    lo_all, hi_all = np.fmax(rmin, -big), np.fmin(rmax, big)
+    for k in range(0, len(starts), block):
+        rows = starts[k:k + block].tolist()
+        n = len(rows)
+        for i, s in enumerate(rows):
+            raw[i] = buf[s:s + nb]
+        r, ok, bad = tmp[:n], keep[:n], above[:n]
+        np.greater_equal(r, lo_all[k:k + n, None], out=ok)
+        np.less_equal(r, hi_all[k:k + n, None], out=bad)
+        ok &= bad
+        np.logical_not(ok, out=bad)
+        o = out[k:k + n]
+        np.copyto(o, r)
+        np.copyto(o, np.inf, where=bad)
     return out
 
 

@@ -1,7 +1,8 @@
 """``benchmark offline``: throughput of offline recognition over a recorded bag.
 
     benchmark offline [--bag bags/static_G3] [--model PATH] [--measure likelihood]
-                      [--observations 100000] [--rounds 3] [--threads 1] [--per-message] [--json]
+                      [--observations 100000] [--rounds 3] [--threads 1] [--precision bfloat16]
+                      [--per-message] [--json]
 
 Four figures, each the best of ``--rounds`` (the machine is shared and noisy), for the measure
 named (the default is the recogniser's default measure; issue 12's 50,000 observations/s is
@@ -21,6 +22,8 @@ stated for ``likelihood``):
   then read, decoded, paired and recognised (:func:`read_bag_data` + :func:`evaluate_data`),
   in observations/s. Target: >= 50,000 observations/s.
 
+``--precision bfloat16`` runs the networks' hidden layers in bfloat16, as ``evaluate bag
+--precision bfloat16`` does (:func:`gr_drl_ros.core.measures.score_states`).
 ``--per-message`` feeds every message through the node's ``Bookkeeper`` one by one (the path a
 bag whose commands wait for their scans takes, see :mod:`gr_drl_ros.evaluation.bag_feed`).
 """
@@ -121,7 +124,8 @@ def _timings(a, policy, cfg, data, goals, ids) -> tuple:
     n_big = n_large = 0
 
     def evaluate(d):
-        return bag_eval.evaluate_data(d, policy, cfg, world_goals=goals, world_ids=ids, bulk=bulk)
+        return bag_eval.evaluate_data(d, policy, cfg, world_goals=goals, world_ids=ids, bulk=bulk,
+                                      precision=a.precision)
 
     with tempfile.TemporaryDirectory(prefix="gr_offline_") as tmp:
         large = Path(tmp) / "large"
@@ -147,6 +151,7 @@ def _timings(a, policy, cfg, data, goals, ids) -> tuple:
 
 
 def main(argv=None) -> int:
+    from gr_drl_ros.core.measures import PRECISIONS
     from gr_drl_ros.core.recognizer import MEASURES, RecognizerConfig
     from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
@@ -158,6 +163,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--threads", type=int, default=1,
                     help="torch threads (default 1, as evaluate bag and recognizer_node)")
+    ap.add_argument("--precision", choices=PRECISIONS, default="float32",
+                    help="the networks' hidden layers in float32 (default, the node's) or bfloat16 "
+                         "(evaluate bag --precision)")
     ap.add_argument("--per-message", action="store_true",
                     help="feed every message through the Bookkeeper one by one (no bulk path)")
     ap.add_argument("--json", action="store_true")
@@ -183,12 +191,12 @@ def main(argv=None) -> int:
     results = [
         {"benchmark": "offline_read", "bag": Path(a.bag).name, "observations": n, "messages": n_msgs,
          "obs_per_s": round(n / best_read), "msgs_per_s": round(n_msgs / best_read)},
-        {"benchmark": "offline_recognise", "measure": a.measure, "goals": len(ids), "observations": n_big,
+        {"benchmark": "offline_recognise", "measure": a.measure, "precision": a.precision, "goals": len(ids), "observations": n_big,
          "obs_per_s": round(n_big / best_rec), "target_obs_per_s": 50_000},
         {"benchmark": "offline_end_to_end", "bag": Path(a.bag).name, "observations": n,
          "obs_per_s": round(n / best_e2e)},
         {"benchmark": "offline_large_bag", "bag": f"{Path(a.bag).name} x {n_large_msgs // max(1, n_msgs)}",
-         "measure": a.measure, "messages": n_large_msgs, "observations": n_large,
+         "measure": a.measure, "precision": a.precision, "messages": n_large_msgs, "observations": n_large,
          "obs_per_s": round(n_large / best_large), "read_share": round(best_large_read / best_large, 3),
          "target_obs_per_s": 50_000, "per_message": a.per_message},
     ]
@@ -199,10 +207,10 @@ def main(argv=None) -> int:
         r0, r1, r2, r3 = results
         print(f"offline read ({r0['bag']}: {n_msgs} messages, {n} observations): "
               f"{r0['msgs_per_s']:,} messages/s = {r0['obs_per_s']:,} observations/s")
-        print(f"offline recognise ({a.measure}, {len(ids)} goals, {n_big:,} observations): "
+        print(f"offline recognise ({a.measure}, {a.precision}, {len(ids)} goals, {n_big:,} observations): "
               f"{r1['obs_per_s']:,} observations/s (target >= 50,000)")
         print(f"offline end to end (read + recognise {r2['bag']}): {r2['obs_per_s']:,} observations/s")
-        print(f"offline large bag ({a.measure}, {r3['bag']}: {n_large_msgs:,} messages, {n_large:,} observations; "
+        print(f"offline large bag ({a.measure}, {a.precision}, {r3['bag']}: {n_large_msgs:,} messages, {n_large:,} observations; "
               f"bag to posteriors): {r3['obs_per_s']:,} observations/s, {100 * r3['read_share']:.0f} % reading "
               f"(target >= 50,000){' [per message]' if a.per_message else ''}")
     return 0

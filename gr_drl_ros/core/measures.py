@@ -57,7 +57,10 @@ cannot make it overconfident through a few odd steps. It applies to the scores <
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import functools
+import weakref
 from typing import Optional
 
 import numpy as np
@@ -90,6 +93,59 @@ _CHUNK_ROWS = 2048
 #: activations (2048 x 256 float32 = 2 MiB) stay in the cache; on the 2-core development machine
 #: 2x faster than 65536 pairs; the result does not depend on it
 _CHUNK_PAIRS = 2048
+
+
+#: the number formats the offline path can run the networks' hidden layers in
+#: (:func:`score_batch`'s ``precision``)
+PRECISIONS = ("float32", "bfloat16")
+_precision: contextvars.ContextVar[str] = contextvars.ContextVar("gr_drl_ros_precision", default="float32")
+#: bfloat16 copies of layers' weights, kept while a layer lives and its weights are unchanged
+_low: "weakref.WeakKeyDictionary[torch.nn.Linear, tuple]" = weakref.WeakKeyDictionary()
+
+
+def check_precision(precision: str) -> str:
+    """``precision`` if it is one of :data:`PRECISIONS`; ValueError naming it otherwise."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision '{precision}' is not one of {', '.join(PRECISIONS)}")
+    return precision
+
+
+@contextlib.contextmanager
+def _in_precision(precision: str):
+    """Run the networks' hidden layers in ``precision`` within the block (this thread only)."""
+    token = _precision.set(check_precision(precision))
+    try:
+        yield
+    finally:
+        _precision.reset(token)
+
+
+def _bf16(layer: torch.nn.Linear, cols: Optional[int] = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """A layer's bias and transposed weight (its first ``cols`` input columns) in bfloat16,
+    converted once per version of the weights."""
+    key = (cols, layer.weight._version, layer.bias._version)
+    hit = _low.get(layer)
+    if hit is None or hit[0] != key:
+        w = layer.weight if cols is None else layer.weight[:, :cols]
+        hit = (key, layer.bias.detach().bfloat16(), w.detach().T.contiguous().bfloat16())
+        _low[layer] = hit
+    return hit[1], hit[2]
+
+
+def _low_precision() -> bool:
+    return _precision.get() == "bfloat16"
+
+
+def _actor(policy: Policy, s: torch.Tensor) -> torch.Tensor:
+    """mu(s); under ``bfloat16`` (:func:`_in_precision`) the two hidden layers run in bfloat16
+    and the output layer in float32."""
+    a = policy.actor
+    if not _low_precision():
+        return a(s)
+    b1, w1 = _bf16(a.l1)
+    b2, w2 = _bf16(a.l2)
+    h = torch.addmm(b2, torch.addmm(b1, s.bfloat16(), w1).relu_(), w2).relu_()
+    return torch.tanh(a.l3(h.float()))
 
 
 def measure_parts(measure: str) -> tuple[Optional[str], Optional[str]]:
@@ -128,7 +184,12 @@ def _q(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str) -> torch.Ten
 def _state_part(s_l: torch.nn.Linear, c_l: torch.nn.Linear, s: torch.Tensor) -> torch.Tensor:
     """The state part of a critic head's combined layer, L_s W_s + b: (N, H2). The action enters
     that layer linearly (L_c = ReLU(L_s W_s + a W_a + b), :class:`gr_drl_ros.core.td3.Critic`),
-    so one state pass serves any number of actions."""
+    so one state pass serves any number of actions. Under ``bfloat16`` (:func:`_in_precision`)
+    both matrix products run in bfloat16 (float32 accumulation) and the result is float32."""
+    if _low_precision():
+        b1, w1 = _bf16(s_l)
+        bc, wc = _bf16(c_l, s_l.out_features)
+        return torch.addmm(bc, torch.addmm(b1, s.bfloat16(), w1).relu_(), wc).float()
     h = s_l(s).relu_()
     return torch.addmm(c_l.bias, h, c_l.weight[:, :h.shape[-1]].T)
 
@@ -226,7 +287,7 @@ def _value(policy: Policy, s: torch.Tensor, kind: str, head: str) -> torch.Tenso
     """V(s) = Q(s, mu(s)) (``progress``) or the same facing the goal (``progress_facing``)."""
     if kind == "progress_facing":
         s = _face_goal(s, policy.spec)
-    return _q(policy, s, policy.actor(s), head)
+    return _q(policy, s, _actor(policy, s), head)
 
 
 def _boltzmann_progress_q1(policy: Policy, s: torch.Tensor, a: torch.Tensor, prog_m: str, beta: float,
@@ -238,7 +299,7 @@ def _boltzmann_progress_q1(policy: Policy, s: torch.Tensor, a: torch.Tensor, pro
     s_v = _face_goal(s, policy.spec) if prog_m == "progress_facing" else s
     pre = _q1_pre(policy, torch.cat([s, s_v]) if prog_m == "progress_facing" else s)
     pre_v = pre[n:] if prog_m == "progress_facing" else pre
-    return torch.stack([_boltzmann_q1(policy, pre[:n], a, beta, grid), _q1_at(policy, pre_v, policy.actor(s_v))])
+    return torch.stack([_boltzmann_q1(policy, pre[:n], a, beta, grid), _q1_at(policy, pre_v, _actor(policy, s_v))])
 
 
 def _action_scores(policy: Policy, s: torch.Tensor, a: torch.Tensor, measure: str, sigma: float,
@@ -246,12 +307,12 @@ def _action_scores(policy: Policy, s: torch.Tensor, a: torch.Tensor, measure: st
     if measure == "maxutil":
         return _q(policy, s, a, head)
     if measure == "likelihood":
-        mu = policy.actor(s)
+        mu = _actor(policy, s)
         return -((a - mu) ** 2).sum(-1) / (2.0 * sigma * sigma)
     if measure == "boltzmann":
         return _boltzmann(policy, s, a, head, beta, grid)
     # advantage: one critic pass over [s, a] and [s, mu(s)] stacked
-    mu = policy.actor(s)
+    mu = _actor(policy, s)
     q = _q(policy, torch.cat([s, s]), torch.cat([a, mu]), head)
     n = s.shape[0]
     return q[:n] - q[n:]
@@ -259,7 +320,7 @@ def _action_scores(policy: Policy, s: torch.Tensor, a: torch.Tensor, measure: st
 
 def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measure: str,
                  sigma: float = 0.3, critic_head: str = "auto", beta: float = DEFAULT_BETA,
-                 grid_size: int = DEFAULT_ACTION_GRID) -> np.ndarray:
+                 grid_size: int = DEFAULT_ACTION_GRID, precision: str = "float32") -> np.ndarray:
     """Per-row scores of goal-relative states against the observed actions.
 
     Args:
@@ -271,6 +332,10 @@ def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measur
         critic_head: ``auto``, ``q1`` or ``min`` (see :func:`resolve_head`).
         beta, grid_size: the ``boltzmann`` action model (``RecognizerConfig.beta`` and
             ``action_grid``).
+        precision: ``float32`` (the node's), or ``bfloat16`` for the networks' hidden layers
+            (float32 accumulation, input and output layers in float32): about 3x faster on a
+            CPU with AMX or AVX512-BF16, scores within a small fraction of a temperature of
+            float32's (docs/bags.md "Faster, in bfloat16"); slower on a CPU without them.
     Returns:
         (..., G) float64 scores of an action measure; for a measure with a progress part
         (..., 2, G): the action part (zeros for a pure progress measure) and V(s) (the
@@ -286,7 +351,7 @@ def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measur
     acts = np.array(np.broadcast_to(np.asarray(actions, dtype=np.float32)[..., None, :], (*lead, 2)).reshape(-1, 2))
     grid = _grid_tensor(int(grid_size)) if act_m == "boltzmann" else None
     out = np.zeros((2, flat_s.shape[0]), dtype=np.float64)
-    with torch.inference_mode():
+    with torch.inference_mode(), _in_precision(precision):
         for lo in range(0, flat_s.shape[0], _CHUNK_ROWS):
             s = torch.from_numpy(np.ascontiguousarray(flat_s[lo:lo + _CHUNK_ROWS]))
             hi = lo + s.shape[0]
@@ -308,7 +373,8 @@ def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measur
 def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray,
                 cmds: np.ndarray, goals: np.ndarray, measure: str = "likelihood", sigma: float = 0.3,
                 critic_head: str = "auto", denoise: ScanDenoise = ScanDenoise(),
-                beta: float = DEFAULT_BETA, grid_size: int = DEFAULT_ACTION_GRID) -> np.ndarray:
+                beta: float = DEFAULT_BETA, grid_size: int = DEFAULT_ACTION_GRID,
+                precision: str = "float32") -> np.ndarray:
     """Offline path: per-step scores of a whole trajectory for every goal, batched over time.
 
     Args:
@@ -322,6 +388,7 @@ def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds:
         measure, sigma, critic_head, beta: as in :class:`~gr_drl_ros.core.recognizer.RecognizerConfig`; ``grid_size`` is
             its ``action_grid``.
         denoise: the scan denoiser (``RecognizerConfig.denoise``; default ``auto``).
+        precision: as in :func:`score_states`.
     Returns:
         (T, G) per-step scores for an action measure, equal to what :class:`~gr_drl_ros.core.recognizer.Recognizer`
         computes per observation; (T, 2, G) for a measure with a progress part (the action
@@ -329,6 +396,7 @@ def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds:
         ``recognizer.delivered_step_scores``) turns into the per-observation scores.
     """
     spec = policy.spec
+    check_precision(precision)
     scans = np.asarray(scans)
     if scans.ndim != 2:
         raise ValueError(f"scans have shape {scans.shape}, expected (T, {spec.sectors}) or (T, {spec.beams})")
@@ -346,7 +414,8 @@ def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds:
         block = np.asarray(scans[lo:hi], dtype=np.float64)
         sectors = block if pooled else laser_sectors(denoise.apply(block), spec)
         states = build_states(sectors, poses[lo:hi], prev_cmds[lo:hi], goals, spec)
-        out[lo:hi] = score_states(policy, states, actions[lo:hi], measure, sigma, critic_head, beta, grid_size)
+        out[lo:hi] = score_states(policy, states, actions[lo:hi], measure, sigma, critic_head, beta, grid_size,
+                                  precision)
     return out
 
 

@@ -286,12 +286,15 @@ def softmax_posterior(scores: np.ndarray, temperature: float, log_prior: np.ndar
 
 
 def score_batch_with(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray,
-                     cmds: np.ndarray, goals: np.ndarray, config: RecognizerConfig) -> np.ndarray:
+                     cmds: np.ndarray, goals: np.ndarray, config: RecognizerConfig,
+                     precision: str = "float32") -> np.ndarray:
     """:func:`score_batch` with every scoring setting of ``config`` (measure, sigma, critic head,
     scan denoising, beta, action grid): the one way the offline paths (``evaluate sweep``,
-    ``evaluate bag``) score, so that a setting the node takes cannot be left out of them."""
+    ``evaluate bag``) score, so that a setting the node takes cannot be left out of them.
+    ``precision`` is how the networks run (:func:`gr_drl_ros.core.measures.score_states`),
+    not a recogniser setting: the node always runs float32."""
     return score_batch(policy, scans, poses, prev_cmds, cmds, goals, config.measure, config.sigma,
-                       config.critic_head, config.denoise, config.beta, config.action_grid)
+                       config.critic_head, config.denoise, config.beta, config.action_grid, precision)
 
 
 def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
@@ -315,14 +318,26 @@ def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
     if cfg.forgetting == 0.0:
         running = np.cumsum(x, axis=0)
     else:
-        keep = 1.0 - cfg.forgetting
-        running = np.empty_like(x)
-        acc = np.zeros(G)
-        for t in range(T):
-            if m[t]:
-                acc = keep * acc + x[t]
-            running[t] = acc
+        running = _forgetting_sums(x, m, 1.0 - cfg.forgetting)
     return running, softmax_posterior(running, cfg.temperature, _log_prior(cfg.prior, G))
+
+
+def _forgetting_sums(x: np.ndarray, delivered: np.ndarray, keep: float) -> np.ndarray:
+    """Rows of ``S <- keep * S + x_t`` over the delivered rows, each undelivered row holding the
+    last delivered one's (zeros before the first): the first-order recursion run by
+    :func:`scipy.signal.lfilter` (y_n = x_n + keep * y_(n-1), the same two operations as
+    :meth:`Recognizer.update`, bit for bit) instead of a Python step per row."""
+    from scipy.signal import lfilter
+
+    rows = np.flatnonzero(delivered)
+    out = np.zeros_like(x)
+    if not len(rows):
+        return out
+    sums = lfilter([1.0], [1.0, -keep], x[rows], axis=0)
+    last = np.cumsum(delivered) - 1  # the last delivered row at or before each row
+    seen = last >= 0
+    out[seen] = sums[last[seen]]
+    return out
 
 
 class Recognizer:

@@ -97,7 +97,8 @@ _SKIP_WHAT = {"order": "out-of-order observations skipped", "invalid": "observat
 
 
 def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[np.ndarray] = None,
-                  world_ids: Optional[Sequence[str]] = None, bulk: bool = True) -> BagEvaluation:
+                  world_ids: Optional[Sequence[str]] = None, bulk: bool = True,
+                  precision: str = "float32") -> BagEvaluation:
     """Run the recogniser core over decoded bag data exactly as ``recognizer_node`` would have.
 
     The bookkeeping is the node's own (:func:`run_bookkeeping`: pairing, time rules, goal
@@ -114,16 +115,21 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
             ``candidate_goals`` message.
         bulk: False: every message through the Bookkeeper one by one, even where the bulk
             path gives the same (:func:`gr_drl_ros.evaluation.bag_feed.feed`).
+        precision: ``float32`` (what the node computes) or ``bfloat16``
+            (:func:`gr_drl_ros.core.measures.score_states`: faster, slightly different).
     Raises:
         ValueError: no goal set at all, or no observation.
     """
     with no_gc_pauses():
-        return _evaluate(data, policy, rcfg, fcfg, world_goals, world_ids, bulk)
+        return _evaluate(data, policy, rcfg, fcfg, world_goals, world_ids, bulk, precision)
 
 
-def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=True) -> BagEvaluation:
+def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=True,
+              precision="float32") -> BagEvaluation:
     from gr_drl_ros.core import recognizer
+    from gr_drl_ros.core.measures import check_precision
 
+    check_precision(precision)
     fed, sets = feed(data, policy.spec, rcfg, fcfg, world_goals, world_ids, bulk)
     problems = list(data.problems)
     for kind, (n, example) in fed.skipped.items():
@@ -145,7 +151,8 @@ def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=Tr
         goals, ids = sets[int(e)]
         # one goal set over the whole bag (the usual case): the arrays as they are, not a copy
         pick = (lambda x: x) if len(rows) == T else (lambda x: x[rows])
-        step = recognizer.score_batch_with(policy, pick(ranges), pick(poses), pick(prevs), pick(cmds), goals, rcfg)
+        step = recognizer.score_batch_with(policy, pick(ranges), pick(poses), pick(prevs), pick(cmds), goals, rcfg,
+                                                 precision)
         for run_id in np.unique(run_arr[rows]):
             sel = run_arr[rows] == run_id
             run_rows = rows[sel]
@@ -321,6 +328,7 @@ def node_goals(world: Optional[str], data: BagData) -> tuple[Optional[np.ndarray
 def build_parser() -> tuple:
     """The parser and its recogniser flags (made from recognizer_node's parameter table, so they
     have the node's defaults and accept what the node accepts; check them with ``flags.check``)."""
+    from gr_drl_ros.core.measures import PRECISIONS
     from gr_drl_ros.nodes.params import Flags
     from gr_drl_ros.nodes.recognizer_params import SPEC
 
@@ -342,6 +350,10 @@ def build_parser() -> tuple:
     ap.add_argument("--threads", type=int, default=1,
                     help="torch threads for the networks (default 1, as recognizer_node: on a shared "
                          "machine a second thread waits on the other processes, docs/bags.md)")
+    ap.add_argument("--precision", choices=PRECISIONS, default="float32",
+                    help="number format of the networks' hidden layers: float32 (default, what "
+                         "recognizer_node computes) or bfloat16 (about 3x faster on a CPU with AMX or "
+                         "AVX512-BF16, posteriors slightly different; docs/bags.md)")
     return ap, flags
 
 
@@ -380,7 +392,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         data = read_bag_data(args.bag, args.namespace)
         world_goals, world_ids = node_goals(args.world, data)
         policy = load_policy(args.model or paths.default_model())
-        ev = evaluate_data(data, policy, rcfg, None if fcfg.passthrough else fcfg, world_goals, world_ids)
+        ev = evaluate_data(data, policy, rcfg, None if fcfg.passthrough else fcfg, world_goals, world_ids,
+                           precision=args.precision)
         for p in ev.problems:
             print(f"evaluate bag: warning: {p}", file=sys.stderr)
     except (bag_io.BagError, ValueError, ModelLoadError, FileNotFoundError) as e:
@@ -395,7 +408,7 @@ def main(argv: Optional[list[str]] = None) -> int:
             write_plot(ev, out / "posteriors.png", f"{name}: {args.measure}")
     p_final = ev.posteriors[-1]
     res = {"bag": str(args.bag), "observations": int(len(ev.t)), "delivered": int(ev.delivered.sum()),
-           "measure": args.measure, "final": ev.final_id, "p_final": float(np.max(p_final)),
+           "measure": args.measure, "precision": args.precision, "final": ev.final_id, "p_final": float(np.max(p_final)),
            "true_goal": ev.true_goal_id, "correct": ev.correct,
            "recorded_max_abs_diff": ev.recorded_max_abs_diff, "recorded_matched": ev.n_matched}
     if args.json:

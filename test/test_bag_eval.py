@@ -81,6 +81,28 @@ def test_topic_names_are_the_nodes_names():
     assert bag_eval.REQUIRED == ("odom", "scan", "cmd_vel")
 
 
+def test_laser_rows_treat_every_odd_reading_and_bound_as_the_node_does():
+    """The decoder's two-comparison range test against the node's rule (REP 117: non-finite,
+    below range_min or above range_max -> inf), for NaN, infinite and huge readings and bounds,
+    rows at every byte alignment."""
+    from gr_drl_ros.bags import cdr
+
+    rng = np.random.default_rng(1)
+    n, count = 3000, 17
+    odd = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 0.5, 1.0, 2.0, 3.5, 1e38, -1e38, 7.0], np.float32)
+    rows = rng.choice(odd, size=(n, count)).astype(np.float32)
+    gaps = rng.integers(0, 9, n)
+    starts = np.cumsum(4 * count + gaps) - (4 * count + gaps) + 5
+    buf = np.zeros(int(starts[-1]) + 4 * count + 64, np.uint8)
+    for i in range(n):
+        buf[starts[i]:starts[i] + 4 * count] = rows[i].view(np.uint8)
+    rmin, rmax = rng.choice(odd, n).astype(np.float32), rng.choice(odd, n).astype(np.float32)
+    got = cdr._scan_rows(buf, starts, count, rmin, rmax)
+    with np.errstate(invalid="ignore"):
+        want = np.stack([cdr._no_return(rows[i].astype(np.float64), rmin[i], rmax[i]) for i in range(n)])
+    assert np.array_equal(got, want) and np.isinf(got).any() and np.isfinite(got).any()
+
+
 def test_vectorised_decoders_equal_rclpy():
     from geometry_msgs.msg import Twist, TwistStamped
     from nav_msgs.msg import Odometry

@@ -297,6 +297,10 @@ def _parser() -> argparse.ArgumentParser:
                     "the evaluation instances, e.g. the tuning set of critic_refit (default: the observed "
                     "robot itself, on the tuning layouts)")
     ap.add_argument("--tune-layouts", type=int, default=3, help="tuning layouts per variant (static, dynamic)")
+    ap.add_argument("--tune-family", action="store_true",
+                    help="tune on layouts of the procedural training family (rooms, corridors, clutter, fields) "
+                         "with goal sets to the evaluation maps' recipe (tuning_layouts.family_tuning_world) "
+                         "instead of train.yaml's open arena")
     ap.add_argument("--tune-trials", type=int, default=5, help="trials per tuning layout")
     ap.add_argument("--trials", type=int, default=60, help="scored trials per evaluation map")
     ap.add_argument("--worlds", default=",".join(EVAL_WORLDS), help="comma-separated evaluation maps")
@@ -344,7 +348,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     tune = {}
     tune_agents = [ZooAgent(spec, str(policy.path)) for spec in args.tune_agent or ()]
     for variant, dyn in (("static", False), ("dynamic", True)):
-        ws = tuning_worlds(args.tune_layouts, dyn)
+        ws = tuning_worlds(args.tune_layouts, dyn, family=args.tune_family)
         # tuning trials take seeds far from the scored ones
         if tune_agents:
             tune[variant] = [pair for ta in tune_agents for pair in
@@ -361,7 +365,8 @@ def main(argv: Optional[list[str]] = None) -> int:
                     lambda c, r: log.info("%s fitted %s in %.0f s", c, r["fit"], r["seconds"]), forgettings or (0.0,),
                     conditions)
     print(f"observed robot: {args.trajectories or args.agent}; recogniser model: {policy.path}; "
-          f"tuning: {args.tune_layouts} static + {args.tune_layouts} dynamic training-family layouts x "
+          f"tuning: {args.tune_layouts} static + {args.tune_layouts} dynamic "
+          f"{'procedural-family' if args.tune_family else 'train.yaml arena'} layouts x "
           f"{args.tune_trials} trials of {', '.join(args.tune_agent) if args.tune_agent else 'the same robot'}; scored: {args.trials} trials per map on {', '.join(scored)}; conditions: "
           f"{', '.join(c.name for c in conditions) if conditions else 'every step as recorded'}")
     _print_tables(results, list(scored), conditions)

@@ -1,16 +1,33 @@
 """The tuning layouts of :mod:`gr_drl_ros.evaluation.measures_study`: fixed, seeded layouts of the
-training world family (``sim_bridge/worlds/train.yaml``), on which every candidate's settings are
-fitted, so that nothing of an evaluation map enters a fit. No rclpy.
+training worlds, on which every candidate's settings are fitted, so that nothing of an
+evaluation map enters a fit. No rclpy.
+
+Two sets:
+
+- :func:`tuning_world` (the default): ``sim_bridge/worlds/train.yaml``'s open arena with
+  random boxes and cylinders and five goals at least 1 m apart;
+- :func:`family_tuning_world` (``measures_study --tune-family``): layouts of the procedural
+  training family (:mod:`sim_bridge.world_family`: clutter, rooms, corridors, fields), drawn
+  from seeds of their own (:data:`TUNING_SEED0`, neither training's nor validation's), with
+  goal sets built to the evaluation maps' recipe (issue 12: 4-6 goals, two of them within
+  1 m of each other, one behind the start, all reachable), so that a temperature fitted there
+  has seen goals as hard to tell apart as those it is deployed on, drawn afresh.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from gr_drl_ros.core.baselines import OccupancyGrid, distance_field
-from sim_bridge.world_config import WorldConfig, WorldConfigError, load_world, parse_world
+from sim_bridge.world_config import Goal, Region, WorldConfig, WorldConfigError, load_world, parse_world
+from sim_bridge.world_family import KINDS, VALIDATION_SEED0, generate_world
+
+#: the family tuning layouts' seeds start here: above every validation seed
+#: (``VALIDATION_SEED0 + i``), and training draws below those
+TUNING_SEED0 = 2 * VALIDATION_SEED0
 
 
 def tuning_world(seed: int, dynamic: bool, n_goals: int = 5) -> WorldConfig:
@@ -73,6 +90,79 @@ def tuning_world(seed: int, dynamic: bool, n_goals: int = 5) -> WorldConfig:
     raise RuntimeError(f"no valid tuning layout for seed {seed}")
 
 
-def tuning_worlds(n: int, dynamic: bool) -> list[WorldConfig]:
-    """The ``n`` tuning layouts (seeds 0..n-1, static or dynamic)."""
-    return [tuning_world(s, dynamic) for s in range(n)]
+def tuning_worlds(n: int, dynamic: bool, family: bool = False) -> list[WorldConfig]:
+    """The ``n`` tuning layouts (seeds 0..n-1, static or dynamic): :func:`tuning_world`, or
+    :func:`family_tuning_world` with ``family``."""
+    make = family_tuning_world if family else tuning_world
+    return [make(s, dynamic) for s in range(n)]
+
+
+def family_tuning_world(seed: int, dynamic: bool) -> WorldConfig:
+    """A tuning layout of the procedural training family, kinds in turn (``seed`` % 4 of
+    :data:`sim_bridge.world_family.KINDS`), with a goal set to the evaluation maps' recipe:
+    4-6 goals 1.5-9 m of path from a free 0.8 m start square, the robot facing one way
+    (start yaw within 0.4 rad of a drawn heading), one goal behind it (more than 135 degrees
+    off that heading), one pair 0.6-0.95 m apart, the others at least 1 m from every goal;
+    ``dynamic`` adds three moving obstacles.
+
+    Raises:
+        RuntimeError: no valid goal set within 50 layouts of the seed's kind.
+    """
+    kind = KINDS[seed % len(KINDS)]
+    rng = np.random.default_rng([TUNING_SEED0, seed])
+    for attempt in range(50):
+        layout = generate_world(TUNING_SEED0 + 1000 * attempt + seed, kind, moving=3 if dynamic else 0)
+        world = _with_goal_set(layout, rng)
+        if world is not None:
+            suffix = "_dynamic" if dynamic else ""
+            return dataclasses.replace(world, name=f"tune_{kind}{seed}{suffix}",
+                                       source=f"{layout.source}:tuning{suffix}")
+    raise RuntimeError(f"no valid family tuning layout for seed {seed} ({kind})")
+
+
+def _with_goal_set(world: WorldConfig, rng: np.random.Generator) -> WorldConfig | None:
+    """``world`` with a start square, a start heading and goals to the recipe of
+    :func:`family_tuning_world`, or None where the layout leaves no room for them."""
+    grid = OccupancyGrid.from_world(world, 0.1, world.robot.radius + 0.1)
+    a = world.arena
+    for _ in range(20):
+        sx, sy = rng.uniform(a.x_min + 0.6, a.x_max - 1.4), rng.uniform(a.y_min + 0.6, a.y_max - 1.4)
+        corners = [(sx, sy), (sx + 0.8, sy), (sx, sy + 0.8), (sx + 0.8, sy + 0.8), (sx + 0.4, sy + 0.4)]
+        if not any(grid.occ[grid.cell(*c)] for c in corners):
+            break
+    else:
+        return None
+    start = (sx + 0.4, sy + 0.4)
+    yaw = float(rng.uniform(-math.pi, math.pi))
+    field = distance_field(grid, start, "fmm")
+
+    def reachable(p) -> bool:
+        c = grid.cell(*p)
+        return not grid.occ[c] and bool(np.isfinite(field[c])) and 1.5 <= field[c] <= 9.0
+
+    pts = [p for p in rng.uniform([a.x_min + 0.4, a.y_min + 0.4], [a.x_max - 0.4, a.y_max - 0.4], (600, 2))
+           if reachable(p)]
+    off = [abs(math.remainder(math.atan2(p[1] - start[1], p[0] - start[0]) - yaw, 2 * math.pi)) for p in pts]
+    behind = [p for p, o in zip(pts, off) if o > 3 * math.pi / 4]
+    if not behind or len(pts) < 8:
+        return None
+    goals = [behind[0]]
+    # the close pair: a point and one 0.6-0.95 m from it
+    pair = next(((p, q) for i, p in enumerate(pts) for q in pts[i + 1:]
+                 if 0.6 <= math.dist(p, q) <= 0.95 and min(math.dist(p, goals[0]), math.dist(q, goals[0])) >= 1.0),
+                None)
+    if pair is None:
+        return None
+    goals += list(pair)
+    want = int(rng.integers(4, 7))
+    for p in pts:
+        if len(goals) == want:
+            break
+        if all(math.dist(p, g) >= 1.0 for g in goals):
+            goals.append(p)
+    if len(goals) < want:
+        return None
+    order = rng.permutation(len(goals))  # the pair and the goal behind are not always G1-G3
+    return dataclasses.replace(
+        world, goals=tuple(Goal(f"G{i + 1}", float(goals[k][0]), float(goals[k][1])) for i, k in enumerate(order)),
+        start_region=Region(sx, sx + 0.8, sy, sy + 0.8), start_yaw=(yaw - 0.4, yaw + 0.4))

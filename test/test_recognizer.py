@@ -342,3 +342,22 @@ def test_the_previous_command_enters_the_state_within_the_robot_limits():
     np.testing.assert_allclose(v, [0.0, 1.0, 1.0, 0.25 / spec.v_max])
     np.testing.assert_allclose(w, [0.5 / spec.omega_max, -1.0, 1.0, 0.5 / spec.omega_max])
     assert np.all(np.isfinite(s))
+
+
+@pytest.mark.parametrize("beams", [180, 182, 40])
+def test_laser_sectors_count_every_odd_reading_as_the_range(beams):
+    """Sectors are the minimum of their beams after each beam is clipped to [0, range_max]
+    and a non-finite one (NaN, +inf, -inf) counts as range_max, whichever order the pooling
+    takes; rows with -inf and rows of only odd readings included."""
+    spec = StateSpec(beams=beams, sectors=20)
+    rng = np.random.default_rng(beams)
+    odd = np.array([np.nan, np.inf, -np.inf, -1.0, 0.0, 0.3, 2.0, 7.0, 9.0, 1e300])
+    r = rng.choice(odd, (400, beams), p=[.02, .05, .02, .01, .01, .3, .3, .1, .1, .09])
+    r[0] = np.nan
+    r[1] = -np.inf
+    r[2, : beams // 20] = np.inf
+    want = np.clip(np.where(np.isfinite(r), r, spec.range_max), 0.0, spec.range_max)
+    edges = np.linspace(0, beams, 21).round().astype(int)
+    want = np.stack([want[:, a:b].min(-1) for a, b in zip(edges[:-1], edges[1:])], -1) / spec.range_max
+    got = laser_sectors(r.reshape(20, 20, beams), spec).reshape(400, 20)
+    assert np.array_equal(got, want) and got[0].tolist() == [1.0] * 20 and got[1].tolist() == [1.0] * 20

@@ -64,6 +64,31 @@ def test_an_unknown_condition_is_refused_naming_it(capsys):
     assert "--conditions sampling-100,gaussian-10db" in err and "unknown condition 'gaussian-10db'" in err
 
 
+def _hand_made_drive(tmp_path, steps: int, pause: slice = slice(0, 0)):
+    """Two identical straight drives of ``steps`` steps at 0.3 m/s in test_map's corner, standing
+    still over ``pause``, saved as a trajectory set; (its path, its three goals)."""
+    import numpy as np
+
+    from gr_drl_ros.evaluation.trajectories import TrajectorySet
+
+    dt = 0.1
+    t = np.arange(steps) * dt
+    cmd = np.tile([0.3, 0.0], (steps, 1))
+    cmd[pause] = 0.0
+    x = -4.0 + np.concatenate([[0.0], np.cumsum(cmd[:-1, 0] * dt)])
+    pose = np.column_stack([x, np.full(steps, -4.2), np.zeros(steps)])
+    goals = np.array([[2.0, -4.2], [-3.0, -2.0], [-4.0, 0.0]])
+    ts = TrajectorySet(world="hand_made", goal_names=["A", "B", "C"], goals=goals, dt=dt, seeds=np.array([3, 4]),
+                       true_goal=np.array([0, 0]), event=np.array([1, 1]), offsets=np.array([0, steps, 2 * steps]),
+                       t=np.concatenate([t, t]), pose=np.vstack([pose, pose]),
+                       ranges=np.full((2 * steps, 180), 2.5, np.float32),
+                       prev_cmd=np.vstack([[0.0, 0.0], cmd[:-1]] * 2), cmd=np.vstack([cmd, cmd]),
+                       moving=np.full((2 * steps, 0, 2), np.nan), meta={})
+    path = tmp_path / "drive.npz"
+    ts.save(path)
+    return path, goals
+
+
 def test_under_a_noisy_condition_the_critic_scores_the_sweeps_noisy_observations(tmp_path):
     """A GR_DRL candidate of measures_study --conditions scores the values the sweep's filter
     delivers (same seeds), so its running scores are the sweep job's, forgetting included, and
@@ -79,19 +104,8 @@ def test_under_a_noisy_condition_the_critic_scores_the_sweeps_noisy_observations
     from gr_drl_ros.evaluation.trajectories import TrajectorySet
     from sim_bridge.world_config import load_world
 
-    steps, dt = 40, 0.1
-    t = np.arange(steps) * dt
-    pose = np.column_stack([-4.0 + 0.3 * t, np.full(steps, -4.2), np.zeros(steps)])
-    cmd = np.tile([0.3, 0.0], (steps, 1))
-    goals = np.array([[2.0, -4.2], [-3.0, -2.0], [-4.0, 0.0]])
-    ts = TrajectorySet(world="hand_made", goal_names=["A", "B", "C"], goals=goals, dt=dt, seeds=np.array([3, 4]),
-                       true_goal=np.array([0, 0]), event=np.array([1, 1]), offsets=np.array([0, steps, 2 * steps]),
-                       t=np.concatenate([t, t]), pose=np.vstack([pose, pose]),
-                       ranges=np.full((2 * steps, 180), 2.5, np.float32),
-                       prev_cmd=np.vstack([[0.0, 0.0], cmd[:-1]] * 2), cmd=np.vstack([cmd, cmd]),
-                       moving=np.full((2 * steps, 0, 2), np.nan), meta={})
-    path = tmp_path / "drive.npz"
-    ts.save(path)
+    steps = 40
+    path, goals = _hand_made_drive(tmp_path, steps)
     ts = TrajectorySet.load(path)
     config = RecognizerConfig(measure="maxutil", forgetting=0.7)
     setup = WorldSetup("hand_made", str(path), load_world("test_map").source, str(paths.default_model()),
@@ -119,3 +133,48 @@ def test_under_a_noisy_condition_the_critic_scores_the_sweeps_noisy_observations
             assert not np.allclose(plain.parts[i][1], study.parts[i][0])
     finally:
         clear_worker_cache()
+
+
+def test_a_fitted_hold_is_the_sweeps_hold(tmp_path):
+    """With ``hold_below`` the study's running scores of a drive with a pause are the sweep job's
+    under the same setting (the held steps leave them as they are), and differ without it."""
+    import numpy as np
+
+    from gr_drl_ros import paths
+    from gr_drl_ros.core.recognizer import RecognizerConfig
+    from gr_drl_ros.core.td3 import load_policy
+    from gr_drl_ros.evaluation import measures_study as ms
+    from gr_drl_ros.evaluation.conditions import condition_from_name
+    from gr_drl_ros.evaluation.jobs import WorldSetup, clear_worker_cache, trial_posteriors
+    from gr_drl_ros.evaluation.trajectories import TrajectorySet
+    from sim_bridge.world_config import load_world
+
+    path, goals = _hand_made_drive(tmp_path, 40, slice(12, 24))
+    ts = TrajectorySet.load(path)
+    config = RecognizerConfig(measure="maxutil", forgetting=0.3, hold_below=0.01)
+    setup = WorldSetup("hand_made", str(path), load_world("test_map").source, str(paths.default_model()),
+                       tuple(map(tuple, goals)), (("maxutil", config),))
+    cond = condition_from_name("sampling-30")
+    index = ms.condition_indices([cond])[0]
+    policy = load_policy(paths.default_model())
+    observed = ms.Observed(ts, cond, index)
+    parts_for = ms._candidate_parts(policy, "maxutil")
+    held, moving = (parts_for(None, observed, 1.0, 0.3, h) for h in (0.01, 0.0))
+    clear_worker_cache()
+    try:
+        for i in range(len(ts)):
+            job = trial_posteriors(setup, i, cond, index, ("maxutil",))
+            np.testing.assert_allclose(held.parts[i][0], job.running["maxutil"], rtol=1e-9, atol=1e-9)
+            run = held.parts[i][0]
+            np.testing.assert_array_equal(run[12:24], np.broadcast_to(run[11], run[12:24].shape))
+            assert not np.allclose(moving.parts[i][0][12:24], run[12:24])
+    finally:
+        clear_worker_cache()
+
+
+def test_a_bad_hold_is_refused_naming_it(capsys):
+    from gr_drl_ros.evaluation.measures_study import main
+
+    assert main(["--hold", "0,-0.1", "--candidates", "maxutil"]) == 2
+    err = capsys.readouterr().err
+    assert "--hold 0,-0.1" in err and "hold_below" in err

@@ -6,6 +6,7 @@ measure ranks first the goal an actor trajectory drives to. No ROS."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -121,6 +122,73 @@ def test_offline_posteriors_equal_online_updates(policy, measure, forgetting, fl
     assert rec.n_updates == int(mask.sum())
 
 
+def pausing_stream(T: int, seed: int):
+    """A random stream with a pause (steps 10-17: v = omega = 0, or a creep below 0.01), a turn
+    in place (step 25: v = 0, omega = 0.8) and a stop at the end (the last 5 steps)."""
+    stream = random_stream(T, seed=seed)
+    cmds = [o.cmd for o in stream]
+    for t in range(10, 18):
+        cmds[t] = (0.0, 0.0) if t % 2 else (0.004, -0.006)
+    cmds[25] = (0.0, 0.8)
+    for t in range(T - 5, T):
+        cmds[t] = (0.0, 0.0)
+    return [replace(o, prev_cmd=cmds[t - 1] if t else (0.0, 0.0), cmd=cmds[t]) for t, o in enumerate(stream)]
+
+
+@pytest.mark.parametrize("measure", ["maxutil", "likelihood+progress_facing"])
+@pytest.mark.parametrize("mode", ["sampling", "failure"])
+def test_offline_hold_equals_online_hold(policy, measure, mode):
+    stream = pausing_stream(50, seed=9)
+    cfg = RecognizerConfig(measure=measure, forgetting=0.3, temperature=2.0, hold_below=0.01)
+    mask = delivery_mask(len(stream), FilterConfig(observability=0.7, mode=mode, outage_steps=3, seed=2))
+    arr = observations_to_arrays(stream)
+    steps = score_batch(policy, laser_sectors(cfg.denoise.apply(arr["ranges"]), policy.spec), arr["poses"],
+                        arr["prev_cmds"], arr["cmds"], GOALS, measure)
+    running, post = posteriors_from_scores(steps, cfg, mask, arr["cmds"])
+    rec = Recognizer(policy, GOALS, cfg)
+    for t, obs in enumerate(stream):
+        if mask[t]:
+            rec.update(obs)
+        np.testing.assert_allclose(rec.scores, running[t], rtol=1e-5, atol=1e-4)
+        np.testing.assert_allclose(rec.posterior, post[t], rtol=1e-4, atol=1e-6)
+    assert rec.n_updates == int(mask.sum())  # held observations are taken, only not scored
+    # without hold the pause changes the scores
+    assert not np.allclose(posteriors_from_scores(steps, replace(cfg, hold_below=0.0), mask)[0], running)
+
+
+def test_held_steps_leave_scores_and_posterior_unchanged(policy):
+    # offline, a known answer: forgetting 0.5, step 2 held, step 3 (turning in place) is not
+    x = np.array([[1.0, 0.0], [2.0, 0.0], [5.0, 5.0], [3.0, 0.0]])
+    cmds = np.array([[0.2, 0.1], [0.3, 0.0], [0.005, -0.005], [0.0, 0.4]])
+    cfg = RecognizerConfig(forgetting=0.5, temperature=1.0, hold_below=0.01)
+    running, post = posteriors_from_scores(x, cfg, cmds=cmds)
+    np.testing.assert_allclose(running[:, 0], [1.0, 2.5, 2.5, 4.25])
+    np.testing.assert_allclose(running[:, 1], 0.0)
+    np.testing.assert_array_equal(post[2], post[1])
+    np.testing.assert_allclose(posteriors_from_scores(x, replace(cfg, hold_below=0.0))[0][:, 0],
+                               [1.0, 2.5, 6.25, 6.125])
+    with pytest.raises(ValueError, match="needs the observed commands"):
+        posteriors_from_scores(x, cfg)
+    with pytest.raises(ValueError, match="commands for 3 steps"):
+        posteriors_from_scores(x, cfg, cmds=cmds[:3])
+    # online: a stop is held, a turn in place is not, and hold_below = 0 holds nothing
+    stream = pausing_stream(40, seed=10)
+    rec = Recognizer(policy, GOALS, RecognizerConfig(forgetting=0.3, hold_below=0.01))
+    off = Recognizer(policy, GOALS, RecognizerConfig(forgetting=0.3))
+    for t, obs in enumerate(stream):
+        before, p_before = rec.scores, rec.posterior
+        p = rec.update(obs)
+        off.update(obs)
+        if 10 <= t < 18 or t >= 35:
+            np.testing.assert_array_equal(rec.scores, before)
+            np.testing.assert_array_equal(p, p_before)
+            np.testing.assert_array_equal(rec.last_step_scores, 0.0)
+            assert not np.allclose(off.last_step_scores, 0.0)
+        else:
+            assert not np.array_equal(rec.scores, before), t
+    assert rec.n_updates == 40 and rec.last_time == pytest.approx(3.9)
+
+
 def test_posteriors_finite_and_normalised_even_for_extreme_scores(policy):
     for measure in MEASURES:
         rec = Recognizer(policy, GOALS, RecognizerConfig(measure=measure, temperature=1e-6))
@@ -203,7 +271,8 @@ def test_bad_observations_raise_and_change_nothing(policy, change, match):
     ({"measure": "kl"}, "measure"), ({"temperature": 0.0}, "temperature"), ({"forgetting": 1.0}, "forgetting"),
     ({"sigma": -1.0}, "sigma"), ({"critic_head": "q3"}, "critic_head"), ({"prior": (1.0, -1.0)}, "prior"),
     ({"reorder_tolerance_s": -1.0}, "reorder"), ({"score_floor": -1.0}, "score_floor"),
-    ({"score_floor": math.nan}, "score_floor"),
+    ({"score_floor": math.nan}, "score_floor"), ({"hold_below": -0.01}, "hold_below"),
+    ({"hold_below": math.inf}, "hold_below"),
 ])
 def test_bad_config_refused(kw, match):
     with pytest.raises(ValueError, match=match):

@@ -25,6 +25,12 @@ observation (``forgetting`` = 0 keeps the paper's plain sum), and
 ``P(g | O) = softmax(S_g / temperature + log prior_g)``. Before any observation the posterior
 is the prior (uniform by default).
 
+Holding (``hold_below`` > 0, off by default): an observation whose command has both
+``|v| < hold_below`` (m/s) and ``|omega| < hold_below`` (rad/s) leaves the running scores as
+they are (nothing added, nothing forgotten), as an undelivered one does, so a robot standing
+still keeps the posterior its motion gave; with forgetting the scores would otherwise soon be
+only the critic's value of standing there. Turning in place is not held.
+
 Time: the recogniser takes observations in the order it is given them. The rules on stamps
 (an out-of-order message is skipped, time going back by more than ``reorder_tolerance_s``
 restarts, equal stamps give one observation) are applied once, before it, by
@@ -96,6 +102,8 @@ class RecognizerConfig:
         action_grid: >= 2, points per action dimension of the ``boltzmann`` normaliser
             (``action_grid`` ** 2 actions over [-1, 1]^2).
         progress_weight: >= 0, weight of the progress part of a mixture ``A+B``.
+        hold_below: >= 0, command magnitude (m/s and rad/s) below which an observation is
+            held (0 = off, the default); see "Holding" in the module docstring.
     """
 
     measure: str = "maxutil"
@@ -112,6 +120,7 @@ class RecognizerConfig:
     beta: float = DEFAULT_BETA
     action_grid: int = DEFAULT_ACTION_GRID
     progress_weight: float = 0.1
+    hold_below: float = 0.0
 
     def __post_init__(self):
         measure_parts(self.measure)  # validates the name
@@ -132,6 +141,8 @@ class RecognizerConfig:
             raise ValueError(f"critic_head '{self.critic_head}' is not one of {', '.join(CRITIC_HEADS)}")
         if not (math.isfinite(self.reorder_tolerance_s) and self.reorder_tolerance_s >= 0):
             raise ValueError(f"reorder_tolerance_s={self.reorder_tolerance_s!r} must be >= 0")
+        if not (math.isfinite(self.hold_below) and self.hold_below >= 0):
+            raise ValueError(f"hold_below={self.hold_below!r} must be a finite number >= 0 (0 = off)")
         if not (math.isfinite(self.score_floor) and self.score_floor >= 0):
             raise ValueError(f"score_floor={self.score_floor!r} must be a finite number >= 0 (0 = off)")
         self.denoise  # validates the three scan_* fields
@@ -226,14 +237,45 @@ def combine(action_part: np.ndarray, progress: np.ndarray, cfg: RecognizerConfig
     return x + (cfg.progress_weight if act_m is not None else 1.0) * progress
 
 
+def held(cmds: np.ndarray, hold_below: float) -> np.ndarray:
+    """(T,) bool: which of the (T, 2) commands are held, both ``|v|`` and ``|omega|`` below
+    ``hold_below`` (none when it is 0); see "Holding" in the module docstring."""
+    c = np.asarray(cmds, dtype=np.float64)
+    if c.ndim != 2 or c.shape[1] != 2:
+        raise ValueError(f"commands have shape {c.shape}, expected (T, 2)")
+    return np.all(np.abs(c) < hold_below, axis=1)
+
+
+def counted_steps(T: int, cfg: RecognizerConfig, delivered: Optional[np.ndarray] = None,
+                  cmds: Optional[np.ndarray] = None) -> np.ndarray:
+    """(T,) bool: the steps that change the running scores, the delivered ones not held.
+
+    Raises:
+        ValueError: a mask or commands of the wrong shape, or ``hold_below`` > 0 without ``cmds``.
+    """
+    m = np.ones(T, bool) if delivered is None else np.asarray(delivered, bool)
+    if m.shape != (T,):
+        raise ValueError(f"delivery mask has shape {m.shape}, expected ({T},)")
+    if cfg.hold_below == 0.0:
+        return m
+    if cmds is None:
+        raise ValueError(f"hold_below={cfg.hold_below:g} needs the observed commands (cmds)")
+    h = held(cmds, cfg.hold_below)
+    if h.shape != (T,):
+        raise ValueError(f"commands for {h.size} steps, expected {T}")
+    return m & ~h
+
+
 def delivered_step_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
-                          delivered: Optional[np.ndarray] = None) -> np.ndarray:
-    """The score each delivered observation adds (after ``score_floor``; 0 at undelivered steps).
+                          delivered: Optional[np.ndarray] = None, cmds: Optional[np.ndarray] = None) -> np.ndarray:
+    """The score each delivered observation adds (after ``score_floor``; 0 at undelivered and
+    held steps).
 
     Args:
         step_scores: (T, G) or, for a progress measure, (T, 2, G) from :func:`score_batch`.
-        cfg: measure, score_floor and progress_weight are used.
+        cfg: measure, score_floor, progress_weight and hold_below are used.
         delivered: (T,) bool mask, None = all.
+        cmds: (T, 2) observed commands, needed when ``hold_below`` > 0.
     Returns:
         (T, G).
     """
@@ -244,9 +286,7 @@ def delivered_step_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
         shape = "(T, 2, G)" if progress else "(T, G)"
         raise ValueError(f"step scores have shape {x.shape}, expected {shape} for measure '{cfg.measure}'")
     T = x.shape[0]
-    m = np.ones(T, bool) if delivered is None else np.asarray(delivered, bool)
-    if m.shape != (T,):
-        raise ValueError(f"delivery mask has shape {m.shape}, expected ({T},)")
+    m = counted_steps(T, cfg, delivered, cmds)
     if not progress:
         return np.where(m[:, None], floor_scores(x, cfg.floor), 0.0)
     idx = np.flatnonzero(m)
@@ -294,24 +334,26 @@ def score_batch_with(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_
                        config.critic_head, config.denoise, config.beta, config.action_grid)
 
 
-def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
-                           delivered: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig, delivered: Optional[np.ndarray] = None,
+                           cmds: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
     """Running scores and posteriors over time from per-step scores (offline path).
 
-    Row t is the recogniser's state after step t: undelivered steps leave it unchanged (the
-    prior before the first delivered step). Equal to feeding the delivered observations one by
-    one to :meth:`Recognizer.update`.
+    Row t is the recogniser's state after step t: undelivered and held steps leave it
+    unchanged (the prior before the first delivered step). Equal to feeding the delivered
+    observations one by one to :meth:`Recognizer.update`.
 
     Args:
         step_scores: (T, G) or (T, 2, G) from :func:`score_batch`.
-        cfg: measure, temperature, prior, forgetting, score_floor and progress_weight are used.
+        cfg: measure, temperature, prior, forgetting, score_floor, progress_weight and
+            hold_below are used.
         delivered: (T,) bool mask (from :func:`gr_drl_ros.core.filters.delivery_mask`), None = all.
+        cmds: (T, 2) observed commands, needed when ``hold_below`` > 0.
     Returns:
         (running scores (T, G), posteriors (T, G)).
     """
-    x = delivered_step_scores(step_scores, cfg, delivered)
+    x = delivered_step_scores(step_scores, cfg, delivered, cmds)
     T, G = x.shape
-    m = np.ones(T, bool) if delivered is None else np.asarray(delivered, bool)
+    m = counted_steps(T, cfg, delivered, cmds)
     if cfg.forgetting == 0.0:
         running = np.cumsum(x, axis=0)
     else:
@@ -451,6 +493,13 @@ class Recognizer:
             return np.zeros(len(self._goals))
         return v - self._last_v
 
+    def _holds(self, obs: Observation) -> bool:
+        """Whether ``obs`` (validated first) is held (``hold_below``)."""
+        if self._cfg.hold_below == 0.0:
+            return False
+        obs.validate(self.spec)
+        return bool(held(np.asarray(obs.cmd, dtype=np.float64)[None], self._cfg.hold_below)[0])
+
     def step_scores(self, obs: Observation) -> np.ndarray:
         """(G,) scores of one observation for every goal (one batched pass), without updating:
         the action measure, and for a progress measure the progress since the last observation
@@ -467,10 +516,19 @@ class Recognizer:
         (out of order, time going back, equal stamps) belong to whoever orders the stream,
         :class:`gr_drl_ros.core.bookkeeping.Bookkeeper` for the node and ``evaluate bag``.
 
+        A held observation (``hold_below``) is checked and counted but not scored: the running
+        scores, and for a progress measure the value progress is measured from, stay as they
+        are, as offline at a step that is not delivered.
+
         Raises:
             ValueError: the observation cannot be scored (non-finite pose/commands, wrong beam
                 count); the recogniser is unchanged.
         """
+        if self._holds(obs):
+            self._last_step = np.zeros(len(self._goals))
+            self._n += 1
+            self._last_t = float(obs.t)
+            return self.posterior
         act, v = self._parts(obs)
         x = floor_scores(act, self._cfg.floor) if v is None else combine(act, self._progress(v), self._cfg)
         self._last_v = v

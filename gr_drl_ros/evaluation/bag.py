@@ -145,11 +145,13 @@ def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=Tr
         goals, ids = sets[int(e)]
         # one goal set over the whole bag (the usual case): the arrays as they are, not a copy
         pick = (lambda x: x) if len(rows) == T else (lambda x: x[rows])
-        step = recognizer.score_batch_with(policy, pick(ranges), pick(poses), pick(prevs), pick(cmds), goals, rcfg)
+        set_cmds = pick(cmds)
+        step = recognizer.score_batch_with(policy, pick(ranges), pick(poses), pick(prevs), set_cmds, goals, rcfg)
         for run_id in np.unique(run_arr[rows]):
             sel = run_arr[rows] == run_id
             run_rows = rows[sel]
-            running, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[run_rows])
+            running, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[run_rows],
+                                                              cmds=set_cmds[sel])
             if one_set:
                 matrix = np.empty((T, post.shape[1])) if matrix is None else matrix
                 matrix[run_rows] = post

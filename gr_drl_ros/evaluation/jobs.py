@@ -238,7 +238,7 @@ def trial_posteriors(setup: WorldSetup, trial: int, condition: Condition, condit
                                       noisy["prev_cmds"], noisy["cmds"], trajectories.goals, config)
             if reuse:
                 scores_cache[(trial, name)] = scores
-        running, posteriors = posteriors_from_scores(scores, config, delivered)
+        running, posteriors = posteriors_from_scores(scores, config, delivered, noisy["cmds"])
         out.running[name] = running
         out.posteriors[name] = (times, posteriors[delivered])
     return out

@@ -130,42 +130,43 @@ def _first(ts: TrajectorySet, n: int) -> TrajectorySet:
 
 
 def _candidate_parts(policy, cand: str):
-    """``parts_for(world, observed, beta, forgetting) -> TrialScores`` of one candidate, with the
-    per-step scores cached per observed set and beta (a forgetting only re-sums them)."""
+    """``parts_for(world, observed, beta, forgetting, hold) -> TrialScores`` of one candidate, with
+    the per-step scores cached per observed set and beta (a forgetting or hold only re-sums them)."""
     cache_prog: dict = {}
     cache_steps: dict = {}
 
-    def parts_for(world, obs: Observed, beta: float, forgetting: float = 0.0) -> TrialScores:
+    def parts_for(world, obs: Observed, beta: float, forgetting: float = 0.0, hold: float = 0.0) -> TrialScores:
         if cand in COST_CANDIDATES:
             return cost_parts(world, obs.ts, planner=cand, observed=obs)
         if cand in REFERENCE_RECOGNIZERS:
             return reference_parts(obs.ts, cand, obs)
         if cand.startswith("fmm+"):  # the cost baseline beside a GR_DRL measure's running score
-            key = (id(obs), forgetting)
+            key = (id(obs), forgetting, hold)
             if key not in cache_prog:
                 cache_prog[key] = running_parts(policy, obs.ts, cand.split("+", 1)[1], 1.0, forgetting=forgetting,
-                                                observed=obs)
+                                                observed=obs, hold_below=hold)
             return cost_parts(world, obs.ts, cache_prog[key], observed=obs)
         measure, grid = parse_candidate(cand)
         key = (id(obs), beta)
         if key not in cache_steps:
             cache_steps[key] = step_scores_of(policy, obs.ts, measure, beta, grid, obs)
-        return running_parts(policy, obs.ts, measure, beta, grid, forgetting, cache_steps[key], obs)
+        return running_parts(policy, obs.ts, measure, beta, grid, forgetting, cache_steps[key], obs, hold)
 
     return parts_for
 
 
 def _fit_at_forgetting(parts_for, tune_obs: list, cand: str, forgetting: float, sigmoid: bool,
-                       by_condition: bool) -> dict:
-    """The candidate's fit at one forgetting: beta (``boltzmann``), temperature and weight of the
-    lowest pooled tuning log loss; with ``by_condition`` also that fit's loss per condition."""
+                       by_condition: bool, hold: float = 0.0) -> dict:
+    """The candidate's fit at one forgetting and hold: beta (``boltzmann``), temperature and
+    weight of the lowest pooled tuning log loss; with ``by_condition`` also that fit's loss per
+    condition."""
     best, best_scs = None, None
     for beta in (BETAS if cand.startswith("boltzmann") else (1.0,)):
-        scs = [parts_for(w, obs, beta, forgetting) for w, obs in tune_obs]
+        scs = [parts_for(w, obs, beta, forgetting, hold) for w, obs in tune_obs]
         t, wgt, loss = fit(scs, sigmoid)
         if best is None or loss < best["tune_log_loss"]:
             best, best_scs = {"beta": beta, "temperature": t, "weight": wgt, "forgetting": forgetting,
-                              "tune_log_loss": loss}, scs
+                              "hold_below": hold, "tune_log_loss": loss}, scs
     if by_condition:
         groups: dict = {}
         for (_, obs), sc in zip(tune_obs, best_scs):
@@ -188,11 +189,13 @@ def _observed_sets(tune_all: list, scored: dict, conditions: Optional[Sequence[C
 
 
 def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_cb=None,
-          forgettings: Sequence[float] = (0.0,), conditions: Optional[Sequence[Condition]] = None) -> dict:
+          forgettings: Sequence[float] = (0.0,), conditions: Optional[Sequence[Condition]] = None,
+          holds: Sequence[float] = (0.0,)) -> dict:
     """Fit every candidate on ``tune`` ({"static": [(world, ts)], "dynamic": [...]}), score
     it on ``scored`` ({world name: (world, ts)}); the fit is shared by static and dynamic
     (one deployed setting). A GR_DRL candidate's fit also chooses its ``forgetting`` among
-    ``forgettings`` (with several, each one's own fit and cells are kept under "forgettings").
+    ``forgettings`` and its ``hold_below`` among ``holds`` (with several, each pair's own fit and
+    cells are kept under "forgettings").
 
     Args:
         conditions: observation conditions (:mod:`gr_drl_ros.evaluation.conditions`): every
@@ -209,14 +212,15 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
         parts_for = _candidate_parts(policy, cand)
         # a GR_DRL measure, alone or beside the cost baseline (``fmm+M``), has a forgetting to fit
         grdrl = cand not in REFERENCE_RECOGNIZERS and cand not in COST_CANDIDATES
-        fits = [_fit_at_forgetting(parts_for, tune_obs, cand, f, sigmoid, conditions is not None)
-                for f in (forgettings if grdrl else (0.0,))]
+        fits = [_fit_at_forgetting(parts_for, tune_obs, cand, f, sigmoid, conditions is not None, h)
+                for f in (forgettings if grdrl else (0.0,)) for h in (holds if grdrl else (0.0,))]
         best = fits[int(np.argmin([f["tune_log_loss"] for f in fits]))]  # the first of equal losses
 
         def cells_of(f: dict) -> dict:
             cells = {}
             for name, (w, obs) in scored_obs.items():
-                s = summary(parts_for(w, obs, f["beta"], f["forgetting"]), f["temperature"], f["weight"], sigmoid)
+                s = summary(parts_for(w, obs, f["beta"], f["forgetting"], f["hold_below"]), f["temperature"],
+                            f["weight"], sigmoid)
                 cells[name] = {k: s[k] for k in ("n", "online_accuracy", "accuracy_at", "log_loss_online", "top1",
                                                  "recognition_time_s", "recognised_rate")}
             return cells
@@ -231,8 +235,8 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
     return results
 
 
-def _checked_lists(args: argparse.Namespace) -> tuple[list, list, Optional[list]]:
-    """--candidates, --forgetting and --conditions (None when not given), checked.
+def _checked_lists(args: argparse.Namespace) -> tuple[list, list, Optional[list], list]:
+    """--candidates, --forgetting, --conditions (None when not given) and --hold, checked.
 
     Raises:
         ValueError: naming the flag and what is wrong.
@@ -249,13 +253,19 @@ def _checked_lists(args: argparse.Namespace) -> tuple[list, list, Optional[list]
             RecognizerConfig(forgetting=f)
     except ValueError as e:
         raise ValueError(f"--forgetting {args.forgetting}: {e}") from None
+    try:
+        holds = [float(x) for x in args.hold.split(",") if x]
+        for h in holds:
+            RecognizerConfig(hold_below=h)
+    except ValueError as e:
+        raise ValueError(f"--hold {args.hold}: {e}") from None
     conditions = None
     if args.conditions is not None:
         try:
             conditions = parse_conditions(args.conditions)
         except ValueError as e:
             raise ValueError(f"--conditions {args.conditions}: {e}") from None
-    return cands, forgettings, conditions
+    return cands, forgettings, conditions, holds
 
 
 def _print_tables(results: dict, maps: Sequence[str], conditions: Optional[Sequence[Condition]]) -> None:
@@ -304,6 +314,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="comma-separated candidates; NAME@N runs a boltzmann measure on an N x N action grid")
     ap.add_argument("--forgetting", default="0", metavar="LIST",
                     help="comma-separated forgetting values the fit of each GR_DRL candidate chooses from")
+    ap.add_argument("--hold", default="0", metavar="LIST",
+                    help="comma-separated hold_below values (m/s and rad/s; 0 = off) the fit of each GR_DRL "
+                    "candidate chooses from, with the forgetting")
     ap.add_argument("--conditions", default=None, metavar="LIST",
                     help="comma-separated observation conditions of the sweep (sampling-100, gaussian-10db-100, "
                     "poisson-10db-50, ..., or all, observability, noise): every tuning and scored trial is seen "
@@ -321,7 +334,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     if args.from_json is not None:
         return _print_from_json(args.from_json)
     try:
-        cands, forgettings, conditions = _checked_lists(args)
+        cands, forgettings, conditions, holds = _checked_lists(args)
     except ValueError as e:
         print(f"measures_study: {e}", file=sys.stderr)
         return 2
@@ -359,7 +372,7 @@ def main(argv: Optional[list[str]] = None) -> int:
         log.info("%s: %d trials, %s", name, len(ts), ts.event_counts())
     results = study(policy, tune, scored, cands,
                     lambda c, r: log.info("%s fitted %s in %.0f s", c, r["fit"], r["seconds"]), forgettings or (0.0,),
-                    conditions)
+                    conditions, holds or (0.0,))
     print(f"observed robot: {args.trajectories or args.agent}; recogniser model: {policy.path}; "
           f"tuning: {args.tune_layouts} static + {args.tune_layouts} dynamic training-family layouts x "
           f"{args.tune_trials} trials of {', '.join(args.tune_agent) if args.tune_agent else 'the same robot'}; scored: {args.trials} trials per map on {', '.join(scored)}; conditions: "

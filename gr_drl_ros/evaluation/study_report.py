@@ -25,7 +25,8 @@ def _mean(cells: dict, names: Sequence[str], key) -> float:
 
 def _fitted(f: dict) -> str:
     return f"{f['temperature']:.3g}, {f['beta']:g}, {f['weight']:g}" + \
-        (f", forgetting {f['forgetting']:g}" if f.get("forgetting") else "")
+        (f", forgetting {f['forgetting']:g}" if f.get("forgetting") else "") + \
+        (f", hold {f['hold_below']:g}" if f.get("hold_below") else "")
 
 
 def render(results: dict, scored_names: Sequence[str]) -> str:
@@ -76,7 +77,7 @@ def render_groups(results: dict, conditions: Sequence[Condition], maps: Sequence
 
 
 def render_forgettings(results: dict, conditions: Sequence[Condition], maps: Sequence[str]) -> str:
-    """One row per candidate and forgetting (its own fit at that forgetting): the tuning log loss
+    """One row per candidate and forgetting (and hold, when fitted; its own fit there): the tuning log loss
     pooled and per group, and the scored cells' means per group over every map."""
     groups = condition_groups(conditions)
     split = " / ".join(groups)
@@ -93,5 +94,7 @@ def render_forgettings(results: dict, conditions: Sequence[Condition], maps: Seq
                 for names in groups.values()])
             scored = " | ".join(" / ".join(f"{_mean(cells, _cell_names(names, maps), k):.2f}" for names in groups.values())
                                 for _, k in cols)
-            lines.append(f"| {cand} | {f['forgetting']:g} | {_fitted(f | {'forgetting': 0})} | {tuning} | {scored} |")
+            held = f", hold {f['hold_below']:g}" if f.get("hold_below") else ""
+            lines.append(f"| {cand} | {f['forgetting']:g}{held} | {_fitted(f | {'forgetting': 0, 'hold_below': 0})} "
+                         f"| {tuning} | {scored} |")
     return "\n".join(lines)

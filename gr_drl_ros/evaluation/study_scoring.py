@@ -41,6 +41,7 @@ class Observed:
     def __init__(self, ts: TrajectorySet, condition: Optional[Condition] = None, condition_index: int = 0):
         self.ts, self.condition, self.condition_index = ts, condition, condition_index
         self._masks: dict = {}
+        self._cmds: dict = {}
 
     def trial(self, i: int) -> tuple[Optional[np.ndarray], dict]:
         """(delivered mask or None for every step, observed ``poses``, ``ranges``, ``prev_cmds``,
@@ -51,6 +52,7 @@ class Observed:
                           "cmds": tr["cmd"]}
         mask, arrays = filtered_trial(tr, self.condition, self.condition_index)
         self._masks[i] = mask
+        self._cmds[i] = arrays["cmds"]
         return mask, arrays
 
     def delivered(self, i: int) -> Optional[np.ndarray]:
@@ -60,6 +62,14 @@ class Observed:
         if i not in self._masks:
             self.trial(i)
         return self._masks[i]
+
+    def cmds(self, i: int) -> np.ndarray:
+        """Trial i's observed commands (T, 2)."""
+        if self.condition is None:
+            return self.ts.trial(i)["cmd"]
+        if i not in self._cmds:
+            self.trial(i)
+        return self._cmds[i]
 
     @property
     def noisy(self) -> bool:
@@ -100,26 +110,30 @@ class TrialScores:
 
 def running_parts(policy, ts: TrajectorySet, measure: str, beta: float,
                   grid_size: int = RecognizerConfig.action_grid, forgetting: float = 0.0,
-                  step_scores: Optional[list] = None, observed: Optional[Observed] = None) -> TrialScores:
+                  step_scores: Optional[list] = None, observed: Optional[Observed] = None,
+                  hold_below: float = 0.0) -> TrialScores:
     """Running scores of a GR_DRL measure per trial, split into (action part, progress part)
     for a mixture so the weight can be fitted after scoring; ``step_scores`` (one
     :func:`score_batch` result per trial, from :func:`step_scores_of`) skips the scoring;
     ``observed`` (of ``ts``) says which steps are delivered, and scores them when
-    ``step_scores`` is not given."""
+    ``step_scores`` is not given; ``hold_below`` holds the running scores at the observed
+    commands below it (:attr:`RecognizerConfig.hold_below`)."""
     obs = observed or Observed(ts)
     scores = step_scores if step_scores is not None else step_scores_of(policy, ts, measure, beta, grid_size, obs)
     out = []
     delivered = [obs.delivered(i) for i in range(len(ts))]
-    for sc, m in zip(scores, delivered):
+    for i, (sc, m) in enumerate(zip(scores, delivered)):
+        cmds = obs.cmds(i) if hold_below else None
         if "+" in measure:
             act, prog = measure.split("+")
-            ra = posteriors_from_scores(sc[:, 0], RecognizerConfig(measure=act, forgetting=forgetting), m)[0]
-            rp = posteriors_from_scores(sc, RecognizerConfig(measure=measure, progress_weight=1.0,
-                                                             forgetting=forgetting), m)[0] - ra
+            ra = posteriors_from_scores(sc[:, 0], RecognizerConfig(measure=act, forgetting=forgetting,
+                                                                   hold_below=hold_below), m, cmds)[0]
+            rp = posteriors_from_scores(sc, RecognizerConfig(measure=measure, progress_weight=1.0, forgetting=forgetting,
+                                                             hold_below=hold_below), m, cmds)[0] - ra
             out.append(np.stack([ra, rp]))
         else:
-            out.append(posteriors_from_scores(sc, RecognizerConfig(measure=measure, forgetting=forgetting),
-                                              m)[0][None])
+            out.append(posteriors_from_scores(sc, RecognizerConfig(measure=measure, forgetting=forgetting,
+                                                                   hold_below=hold_below), m, cmds)[0][None])
     return TrialScores(ts, out, delivered)
 
 

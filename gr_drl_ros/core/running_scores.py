@@ -1,0 +1,152 @@
+"""Running scores and posteriors from per-step scores: the sums the online recogniser
+(:class:`gr_drl_ros.core.recognizer.Recognizer`) keeps one observation at a time and the
+offline path (``evaluate sweep``, ``evaluate bag``, ``measures_study``) takes over whole
+trajectories, here once so that they cannot drift apart: the floor and mixture of one
+observation's score, which observations count (delivered and not held), forgetting, and the
+softmax posterior. The rules themselves are in the module docstring of
+:mod:`gr_drl_ros.core.recognizer`. No rclpy, no torch.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import TYPE_CHECKING, Optional, Sequence
+
+import numpy as np
+
+from gr_drl_ros.core.measures import floor_scores, measure_parts
+
+if TYPE_CHECKING:
+    from gr_drl_ros.core.recognizer import RecognizerConfig
+
+
+def combine(action_part: np.ndarray, progress: np.ndarray, cfg: RecognizerConfig) -> np.ndarray:
+    """One observation's score from its action part and its value progress: the floored action
+    part, plus the progress (weighted by ``progress_weight`` in a mixture)."""
+    act_m, prog_m = measure_parts(cfg.measure)
+    x = floor_scores(action_part, cfg.floor) if act_m is not None else 0.0
+    if prog_m is None:
+        return x
+    return x + (cfg.progress_weight if act_m is not None else 1.0) * progress
+
+
+def held(cmds: np.ndarray, hold_below: float) -> np.ndarray:
+    """(T,) bool: which of the (T, 2) commands are held, both ``|v|`` and ``|omega|`` below
+    ``hold_below`` (none when it is 0); see "Holding" in the module docstring."""
+    c = np.asarray(cmds, dtype=np.float64)
+    if c.ndim != 2 or c.shape[1] != 2:
+        raise ValueError(f"commands have shape {c.shape}, expected (T, 2)")
+    return np.all(np.abs(c) < hold_below, axis=1)
+
+
+def counted_steps(T: int, cfg: RecognizerConfig, delivered: Optional[np.ndarray] = None,
+                  cmds: Optional[np.ndarray] = None) -> np.ndarray:
+    """(T,) bool: the steps that change the running scores, the delivered ones not held.
+
+    Raises:
+        ValueError: a mask or commands of the wrong shape, or ``hold_below`` > 0 without ``cmds``.
+    """
+    m = np.ones(T, bool) if delivered is None else np.asarray(delivered, bool)
+    if m.shape != (T,):
+        raise ValueError(f"delivery mask has shape {m.shape}, expected ({T},)")
+    if cfg.hold_below == 0.0:
+        return m
+    if cmds is None:
+        raise ValueError(f"hold_below={cfg.hold_below:g} needs the observed commands (cmds)")
+    h = held(cmds, cfg.hold_below)
+    if h.shape != (T,):
+        raise ValueError(f"commands for {h.size} steps, expected {T}")
+    return m & ~h
+
+
+def delivered_step_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
+                          delivered: Optional[np.ndarray] = None, cmds: Optional[np.ndarray] = None) -> np.ndarray:
+    """The score each delivered observation adds (after ``score_floor``; 0 at undelivered and
+    held steps).
+
+    Args:
+        step_scores: (T, G) or, for a progress measure, (T, 2, G) from :func:`score_batch`.
+        cfg: measure, score_floor, progress_weight and hold_below are used.
+        delivered: (T,) bool mask, None = all.
+        cmds: (T, 2) observed commands, needed when ``hold_below`` > 0.
+    Returns:
+        (T, G).
+    """
+    x = np.asarray(step_scores, dtype=np.float64)
+    progress = measure_parts(cfg.measure)[1] is not None
+    want = 3 if progress else 2
+    if x.ndim != want or (progress and x.shape[1] != 2):
+        shape = "(T, 2, G)" if progress else "(T, G)"
+        raise ValueError(f"step scores have shape {x.shape}, expected {shape} for measure '{cfg.measure}'")
+    T = x.shape[0]
+    m = counted_steps(T, cfg, delivered, cmds)
+    if not progress:
+        return np.where(m[:, None], floor_scores(x, cfg.floor), 0.0)
+    idx = np.flatnonzero(m)
+    v = x[idx, 1]
+    dv = np.zeros_like(v)
+    dv[1:] = v[1:] - v[:-1]
+    out = np.zeros((T, x.shape[2]))
+    out[idx] = combine(x[idx, 0], dv, cfg)
+    return out
+
+
+def _replace_floor(cfg: RecognizerConfig) -> RecognizerConfig:
+    """``cfg`` without its score floor."""
+    if cfg.score_floor == 0.0:
+        return cfg
+    return replace(cfg, score_floor=0.0)
+
+
+def _log_prior(prior: Optional[Sequence[float]], n_goals: int) -> np.ndarray:
+    if prior is None:
+        return np.full(n_goals, -math.log(n_goals))
+    p = np.asarray(prior, dtype=np.float64)
+    if p.shape != (n_goals,):
+        raise ValueError(f"prior has {p.size} weights for {n_goals} goals")
+    return np.log(p / p.sum())
+
+
+def softmax_posterior(scores: np.ndarray, temperature: float, log_prior: np.ndarray) -> np.ndarray:
+    """softmax(scores / temperature + log_prior) along the last axis; finite, sums to 1."""
+    # shift by the max before dividing so that huge scores / tiny temperatures cannot overflow
+    s = np.clip(np.asarray(scores, dtype=np.float64), -1e300, 1e300)
+    with np.errstate(over="ignore"):
+        z = (s - s.max(-1, keepdims=True)) / temperature + log_prior
+    z = z - z.max(-1, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(-1, keepdims=True)
+
+
+def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig, delivered: Optional[np.ndarray] = None,
+                           cmds: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+    """Running scores and posteriors over time from per-step scores (offline path).
+
+    Row t is the recogniser's state after step t: undelivered and held steps leave it
+    unchanged (the prior before the first delivered step). Equal to feeding the delivered
+    observations one by one to :meth:`Recognizer.update`.
+
+    Args:
+        step_scores: (T, G) or (T, 2, G) from :func:`score_batch`.
+        cfg: measure, temperature, prior, forgetting, score_floor, progress_weight and
+            hold_below are used.
+        delivered: (T,) bool mask (from :func:`gr_drl_ros.core.filters.delivery_mask`), None = all.
+        cmds: (T, 2) observed commands, needed when ``hold_below`` > 0.
+    Returns:
+        (running scores (T, G), posteriors (T, G)).
+    """
+    x = delivered_step_scores(step_scores, cfg, delivered, cmds)
+    T, G = x.shape
+    m = counted_steps(T, cfg, delivered, cmds)
+    if cfg.forgetting == 0.0:
+        running = np.cumsum(x, axis=0)
+    else:
+        keep = 1.0 - cfg.forgetting
+        running = np.empty_like(x)
+        acc = np.zeros(G)
+        for t in range(T):
+            if m[t]:
+                acc = keep * acc + x[t]
+            running[t] = acc
+    return running, softmax_posterior(running, cfg.temperature, _log_prior(cfg.prior, G))

@@ -89,31 +89,42 @@ def _hand_made_drive(tmp_path, steps: int, pause: slice = slice(0, 0)):
     return path, goals
 
 
+def _sweep_and_study(tmp_path, steps: int, pause: slice, config, condition: str):
+    """The hand-made drive (:func:`_hand_made_drive`) as a sweep job sees it with ``config`` under
+    ``condition`` and as the study sees it: (trajectories, the job's setup, the condition, its
+    index, the shipped policy, the study's observed set)."""
+    from gr_drl_ros import paths
+    from gr_drl_ros.core.td3 import load_policy
+    from gr_drl_ros.evaluation import measures_study as ms
+    from gr_drl_ros.evaluation.conditions import condition_from_name
+    from gr_drl_ros.evaluation.jobs import WorldSetup
+    from gr_drl_ros.evaluation.trajectories import TrajectorySet
+    from sim_bridge.world_config import load_world
+
+    path, goals = _hand_made_drive(tmp_path, steps, pause)
+    ts = TrajectorySet.load(path)
+    setup = WorldSetup("hand_made", str(path), load_world("test_map").source, str(paths.default_model()),
+                       tuple(map(tuple, goals)), (("maxutil", config),))
+    cond = condition_from_name(condition)
+    index = ms.condition_indices([cond])[0]
+    return ts, setup, cond, index, load_policy(paths.default_model()), ms.Observed(ts, cond, index)
+
+
 def test_under_a_noisy_condition_the_critic_scores_the_sweeps_noisy_observations(tmp_path):
     """A GR_DRL candidate of measures_study --conditions scores the values the sweep's filter
     delivers (same seeds), so its running scores are the sweep job's, forgetting included, and
     differ from the scores of the recorded values."""
     import numpy as np
 
-    from gr_drl_ros import paths
     from gr_drl_ros.core.recognizer import RecognizerConfig
-    from gr_drl_ros.core.td3 import load_policy
     from gr_drl_ros.evaluation import measures_study as ms
-    from gr_drl_ros.evaluation.conditions import condition_from_name
-    from gr_drl_ros.evaluation.jobs import WorldSetup, clear_worker_cache, trial_posteriors
-    from gr_drl_ros.evaluation.trajectories import TrajectorySet
+    from gr_drl_ros.evaluation.jobs import clear_worker_cache, trial_posteriors
     from sim_bridge.world_config import load_world
 
     steps = 40
-    path, goals = _hand_made_drive(tmp_path, steps)
-    ts = TrajectorySet.load(path)
-    config = RecognizerConfig(measure="maxutil", forgetting=0.7)
-    setup = WorldSetup("hand_made", str(path), load_world("test_map").source, str(paths.default_model()),
-                       tuple(map(tuple, goals)), (("maxutil", config),))
-    cond = condition_from_name("gaussian-10db-50")
-    index = ms.condition_indices([cond])[0]
-    policy = load_policy(paths.default_model())
-    observed = ms.Observed(ts, cond, index)
+    ts, setup, cond, index, policy, observed = _sweep_and_study(
+        tmp_path, steps, slice(0, 0), RecognizerConfig(measure="maxutil", forgetting=0.7, hold_below=0.0),
+        "gaussian-10db-50")
     study = ms.running_parts(policy, ts, "maxutil", 1.0, forgetting=0.7, observed=observed)
     as_recorded = ms.running_parts(policy, ts, "maxutil", 1.0, forgetting=0.7)
     clear_worker_cache()
@@ -140,24 +151,12 @@ def test_a_fitted_hold_is_the_sweeps_hold(tmp_path):
     under the same setting (the held steps leave them as they are), and differ without it."""
     import numpy as np
 
-    from gr_drl_ros import paths
     from gr_drl_ros.core.recognizer import RecognizerConfig
-    from gr_drl_ros.core.td3 import load_policy
     from gr_drl_ros.evaluation import measures_study as ms
-    from gr_drl_ros.evaluation.conditions import condition_from_name
-    from gr_drl_ros.evaluation.jobs import WorldSetup, clear_worker_cache, trial_posteriors
-    from gr_drl_ros.evaluation.trajectories import TrajectorySet
-    from sim_bridge.world_config import load_world
+    from gr_drl_ros.evaluation.jobs import clear_worker_cache, trial_posteriors
 
-    path, goals = _hand_made_drive(tmp_path, 40, slice(12, 24))
-    ts = TrajectorySet.load(path)
     config = RecognizerConfig(measure="maxutil", forgetting=0.3, hold_below=0.01)
-    setup = WorldSetup("hand_made", str(path), load_world("test_map").source, str(paths.default_model()),
-                       tuple(map(tuple, goals)), (("maxutil", config),))
-    cond = condition_from_name("sampling-30")
-    index = ms.condition_indices([cond])[0]
-    policy = load_policy(paths.default_model())
-    observed = ms.Observed(ts, cond, index)
+    ts, setup, cond, index, policy, observed = _sweep_and_study(tmp_path, 40, slice(12, 24), config, "sampling-30")
     parts_for = ms._candidate_parts(policy, "maxutil")
     held, moving = (parts_for(None, observed, 1.0, 0.3, h) for h in (0.01, 0.0))
     clear_worker_cache()

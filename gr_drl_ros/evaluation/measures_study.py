@@ -28,7 +28,9 @@ Ties are not right; recognition time censored (unrecognised trials at their end)
 table (:mod:`gr_drl_ros.evaluation.study_report`) has one row per candidate with online
 accuracy, accuracy at 50 %, censored recognition time and online log loss over the static
 maps and over the dynamic maps; under conditions, one such table for the noise-free conditions, one
-for the noisy ones and one pooled, and a table with each forgetting's own fit.
+for the noisy ones and one pooled, and a table with each forgetting's own fit. ``--forgetting`` and
+``--hold`` (:attr:`RecognizerConfig.hold_below`) list the values a GR_DRL candidate's fit chooses
+from, every pair with its own temperature.
 
 Run (background, a few minutes on two cores)::
 
@@ -235,6 +237,21 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
     return results
 
 
+def _setting_list(text: str, flag: str, field: str) -> list:
+    """The comma-separated values of ``flag``, each a valid ``RecognizerConfig.<field>``.
+
+    Raises:
+        ValueError: naming the flag and what is wrong.
+    """
+    try:
+        values = [float(x) for x in text.split(",") if x]
+        for v in values:
+            RecognizerConfig(**{field: v})
+    except ValueError as e:
+        raise ValueError(f"{flag} {text}: {e}") from None
+    return values
+
+
 def _checked_lists(args: argparse.Namespace) -> tuple[list, list, Optional[list], list]:
     """--candidates, --forgetting, --conditions (None when not given) and --hold, checked.
 
@@ -247,18 +264,8 @@ def _checked_lists(args: argparse.Namespace) -> tuple[list, list, Optional[list]
             parse_candidate(c)
         except ValueError as e:
             raise ValueError(f"--candidates: {e}") from None
-    try:
-        forgettings = [float(x) for x in args.forgetting.split(",") if x]
-        for f in forgettings:
-            RecognizerConfig(forgetting=f)
-    except ValueError as e:
-        raise ValueError(f"--forgetting {args.forgetting}: {e}") from None
-    try:
-        holds = [float(x) for x in args.hold.split(",") if x]
-        for h in holds:
-            RecognizerConfig(hold_below=h)
-    except ValueError as e:
-        raise ValueError(f"--hold {args.hold}: {e}") from None
+    forgettings = _setting_list(args.forgetting, "--forgetting", "forgetting")
+    holds = _setting_list(args.hold, "--hold", "hold_below")
     conditions = None
     if args.conditions is not None:
         try:

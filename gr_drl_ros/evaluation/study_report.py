@@ -77,8 +77,8 @@ def render_groups(results: dict, conditions: Sequence[Condition], maps: Sequence
 
 
 def render_forgettings(results: dict, conditions: Sequence[Condition], maps: Sequence[str]) -> str:
-    """One row per candidate and forgetting (and hold, when fitted; its own fit there): the tuning log loss
-    pooled and per group, and the scored cells' means per group over every map."""
+    """One row per candidate and forgetting (and hold, when fitted; its own fit there): the
+    tuning log loss pooled and per group, and the scored cells' means per group over every map."""
     groups = condition_groups(conditions)
     split = " / ".join(groups)
     cols = [("online acc", COLUMNS[0][1]), ("acc @50 %", COLUMNS[1][1]), ("online log loss", COLUMNS[3][1]),

@@ -128,8 +128,9 @@ def running_parts(policy, ts: TrajectorySet, measure: str, beta: float,
             act, prog = measure.split("+")
             ra = posteriors_from_scores(sc[:, 0], RecognizerConfig(measure=act, forgetting=forgetting,
                                                                    hold_below=hold_below), m, cmds)[0]
-            rp = posteriors_from_scores(sc, RecognizerConfig(measure=measure, progress_weight=1.0, forgetting=forgetting,
-                                                             hold_below=hold_below), m, cmds)[0] - ra
+            rp = posteriors_from_scores(sc, RecognizerConfig(measure=measure, progress_weight=1.0,
+                                                             forgetting=forgetting, hold_below=hold_below),
+                                        m, cmds)[0] - ra
             out.append(np.stack([ra, rp]))
         else:
             out.append(posteriors_from_scores(sc, RecognizerConfig(measure=measure, forgetting=forgetting,

@@ -16,6 +16,7 @@
     publish_markers: true    # publish goal_estimate/markers (for the 50 most likely goals) (live)
     # Scoring and posterior are left to the code's defaults (README.md "Parameters"); to pin them, e.g.:
     # measure: maxutil       # scoring measure: maxutil, advantage, likelihood, boltzmann, progress, progress_facing, likelihood+progress, likelihood+progress_facing, boltzmann+progress, boltzmann+progress_facing (live)
-    # temperature: 21.5      # Boltzmann temperature of the posterior (units of the measure) (1e-6 .. 1e6; live)
-    # forgetting: 0.3        # fraction of the running score forgotten per update (0 = plain sum) (0 .. 0.999; live)
+    # temperature: 26.1      # Boltzmann temperature of the posterior (units of the measure) (1e-6 .. 1e6; live)
+    # forgetting: 0.2        # fraction of the running score forgotten per update (0 = plain sum) (0 .. 0.999; live)
+    # hold_below: 0.01       # an observation whose commanded v (m/s) and omega (rad/s) are both of magnitude below this leaves the running scores as they are (0 = off) (0 .. 10; live)
     # snr_db: 50.0           # noise SNR in dB, 10 log10(Ps/Pn) (-50 .. 200; live)

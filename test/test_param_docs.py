@@ -130,7 +130,8 @@ def test_one_default_world_and_the_cores_defaults():
     assert rec["goal_ids"].default == tuple(g.name for g in world.goals)
     assert rec["goals"].default == tuple(v for g in world.goals for v in (g.x, g.y))
     r, f = RecognizerConfig(), FilterConfig()
-    for name in ("measure", "temperature", "forgetting", "sigma", "critic_head", "score_floor", "scan_denoise"):
+    for name in ("measure", "temperature", "forgetting", "sigma", "critic_head", "score_floor", "scan_denoise",
+                 "hold_below"):
         assert rec[name].default == getattr(r, name), name
     assert (rec["observability"].default, rec["filter_mode"].default, rec["noise"].default, rec["snr_db"].default) \
         == (f.observability, f.mode, f.noise, f.snr_db)

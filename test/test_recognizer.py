@@ -93,7 +93,7 @@ def test_incremental_equals_scoring_the_whole_prefix(policy, measure):
             arr = observations_to_arrays(stream[:k])
             steps = score_batch(policy, arr["ranges"], arr["poses"], arr["prev_cmds"], arr["cmds"], GOALS,
                                 measure)
-            prefix = posteriors_from_scores(steps, RecognizerConfig(measure=measure))[0][-1]
+            prefix = posteriors_from_scores(steps, RecognizerConfig(measure=measure), cmds=arr["cmds"])[0][-1]
             np.testing.assert_allclose(rec.scores, prefix, rtol=1e-5, atol=1e-4)
     assert rec.n_updates == 40 and rec.last_time == pytest.approx(3.9)
 
@@ -110,7 +110,7 @@ def test_offline_posteriors_equal_online_updates(policy, measure, forgetting, fl
     # the pre-pooled path takes sectors as they are: pool the scans the way the recogniser does
     steps = score_batch(policy, laser_sectors(cfg.denoise.apply(arr["ranges"]), policy.spec), arr["poses"], arr["prev_cmds"],
                         arr["cmds"], GOALS, measure)
-    running, post = posteriors_from_scores(steps, cfg, mask)
+    running, post = posteriors_from_scores(steps, cfg, mask, arr["cmds"])
     rec = Recognizer(policy, GOALS, cfg)
     prior = np.arange(1, 6) / 15.0
     np.testing.assert_allclose(rec.posterior, prior, atol=1e-12)
@@ -174,7 +174,7 @@ def test_held_steps_leave_scores_and_posterior_unchanged(policy):
     # online: a stop is held, a turn in place is not, and hold_below = 0 holds nothing
     stream = pausing_stream(40, seed=10)
     rec = Recognizer(policy, GOALS, RecognizerConfig(forgetting=0.3, hold_below=0.01))
-    off = Recognizer(policy, GOALS, RecognizerConfig(forgetting=0.3))
+    off = Recognizer(policy, GOALS, RecognizerConfig(forgetting=0.3, hold_below=0.0))
     for t, obs in enumerate(stream):
         before, p_before = rec.scores, rec.posterior
         p = rec.update(obs)
@@ -196,7 +196,7 @@ def test_posteriors_finite_and_normalised_even_for_extreme_scores(policy):
             p = rec.update(obs)
             assert np.all(np.isfinite(p)) and abs(p.sum() - 1.0) < 1e-12 and np.all(p >= 0)
     x = np.array([[1e300, -1e300, 0.0], [np.float64(1e308), 1e308, -1e308]])
-    _, post = posteriors_from_scores(x, RecognizerConfig(measure="likelihood", temperature=1e-3))
+    _, post = posteriors_from_scores(x, RecognizerConfig(measure="likelihood", temperature=1e-3, hold_below=0.0))
     assert np.all(np.isfinite(post)) and np.allclose(post.sum(1), 1.0)
 
 

@@ -131,7 +131,7 @@ def offline_throughput(policy, measure: str, trajectories: int = 20, steps: int 
     t0 = time.perf_counter()
     for ranges, poses, prev, cmds in data:
         s = score_batch(policy, ranges, poses, prev, cmds, goals, measure)
-        posteriors_from_scores(s, cfg)
+        posteriors_from_scores(s, cfg, cmds=cmds)
     dt = time.perf_counter() - t0
     return {"benchmark": "recognizer_offline", "measure": measure, "goals": n_goals, "scan_noise_m": noise_m,
             "observations": trajectories * steps, "obs_per_s": round(trajectories * steps / dt)}
@@ -153,7 +153,8 @@ def drive_accuracy(policy, model_path: str, n_trials: int) -> list[dict]:
                 s = score_batch(policy, tr["ranges"], tr["pose"], tr["prev_cmd"], tr["cmd"], ts.goals, measure,
                                 critic_head=head)
                 # (a progress measure's batch holds the action part and V: the step scores come from both)
-                final = delivered_step_scores(s, RecognizerConfig(measure=measure, critic_head=head)).sum(0)
+                final = delivered_step_scores(s, RecognizerConfig(measure=measure, critic_head=head),
+                                              cmds=tr["cmd"]).sum(0)
                 right.append(int(np.argmax(final) == tr["true_goal"]))
             out.append({"benchmark": "recognizer_accuracy", "world": "test_map", "measure": measure,
                         "critic_head": head, "trials": len(ts), "final_top1": round(float(np.mean(right)), 3),

@@ -25,7 +25,7 @@ observation (``forgetting`` = 0 keeps the paper's plain sum), and
 ``P(g | O) = softmax(S_g / temperature + log prior_g)``. Before any observation the posterior
 is the prior (uniform by default).
 
-Holding (``hold_below`` > 0, off by default): an observation whose command has both
+Holding (``hold_below`` > 0; 0.01 by default, 0 = off): an observation whose command has both
 ``|v| < hold_below`` (m/s) and ``|omega| < hold_below`` (rad/s) leaves the running scores as
 they are (nothing added, nothing forgotten), as an undelivered one does, so a robot standing
 still keeps the posterior its motion gave; with forgetting the scores would otherwise soon be
@@ -81,13 +81,14 @@ class RecognizerConfig:
             ``progress``, ``progress_facing`` or a mixture ``A+B`` such as
             ``boltzmann+progress_facing`` (:data:`MEASURES`); see the module docstring.
         temperature: Boltzmann temperature of the posterior, > 0, in units of the measure;
-            it changes no argmax, only how sure the posterior is. The defaults of temperature
-            and ``forgetting`` are the values fitted once for the default measure and the
-            shipped critic, on pooled tuning drivers in training-family layouts under the
+            it changes no argmax, only how sure the posterior is. The defaults of temperature,
+            ``forgetting`` and ``hold_below`` are the values fitted once for the default measure
+            and the shipped critic, on pooled tuning drivers in training-family layouts under the
             sweep's tuning conditions, sparse and noisy ones included (``measures_study
-            --tune-agent ... --conditions ...``, docs/critic_study.md "Round 4"); never on an evaluation
-            map or agent. Those of ``beta`` and ``action_grid`` are the fit of ``boltzmann``,
-            ``progress_weight``'s that of ``boltzmann+progress_facing``;
+            --tune-agent ... --conditions ... --hold ...``, docs/critic_study.md "Round 4" and
+            "Round 6"); never on an evaluation map or agent. Those of ``beta`` and
+            ``action_grid`` are the fit of ``boltzmann``, ``progress_weight``'s that of
+            ``boltzmann+progress_facing``;
             :data:`FITTED_SETTINGS` has every measure's with the plain sum, and
             :func:`fitted_config` builds them.
         prior: None (uniform) or one positive weight per goal (normalised here).
@@ -109,13 +110,13 @@ class RecognizerConfig:
             (``action_grid`` ** 2 actions over [-1, 1]^2).
         progress_weight: >= 0, weight of the progress part of a mixture ``A+B``.
         hold_below: >= 0, command magnitude (m/s and rad/s) below which an observation is
-            held (0 = off, the default); see "Holding" in the module docstring.
+            held (0 = off); see "Holding" in the module docstring.
     """
 
     measure: str = "maxutil"
-    temperature: float = 21.5
+    temperature: float = 26.1
     prior: Optional[tuple] = None
-    forgetting: float = 0.3
+    forgetting: float = 0.2
     sigma: float = 0.3
     critic_head: str = "auto"
     reorder_tolerance_s: float = 0.5
@@ -126,7 +127,7 @@ class RecognizerConfig:
     beta: float = DEFAULT_BETA
     action_grid: int = DEFAULT_ACTION_GRID
     progress_weight: float = 0.1
-    hold_below: float = 0.0
+    hold_below: float = 0.01
 
     def __post_init__(self):
         measure_parts(self.measure)  # validates the name
@@ -179,9 +180,9 @@ class RecognizerConfig:
 #: sum (forgetting 0): pooled tuning drivers in training-family layouts, the lowest online log
 #: loss (``measures_study --tune-agent ...``, docs/critic_study.md "Round 3"). The node's
 #: defaults (:class:`RecognizerConfig`) are the best fit of all, forgetting included, under the
-#: sweep's tuning conditions (sparse, outages and noise as well as clean; "Round 4"):
-#: ``maxutil`` with forgetting 0.3 and temperature 21.5. On clean trials alone 0.7 fits best,
-#: and loses the noisy ones.
+#: sweep's tuning conditions (sparse, outages and noise as well as clean; "Round 4"), with
+#: holding ("Round 6"): ``maxutil`` with forgetting 0.2, hold_below 0.01 and temperature 26.1.
+#: On clean trials alone forgetting 0.7 fits best, and loses the noisy ones.
 FITTED_SETTINGS = {
     "maxutil": {"temperature": 316.0},
     "boltzmann": {"temperature": 5.62, "beta": DEFAULT_BETA, "action_grid": DEFAULT_ACTION_GRID},
@@ -191,10 +192,10 @@ FITTED_SETTINGS = {
 
 
 def fitted_config(measure: str, **overrides) -> RecognizerConfig:
-    """``measure`` with its fitted settings and the plain sum (:data:`FITTED_SETTINGS`; the
-    defaults for a measure without an entry), then ``overrides``."""
-    return RecognizerConfig(**{"measure": measure, "forgetting": 0.0, **FITTED_SETTINGS.get(measure, {}),
-                               **overrides})
+    """``measure`` with its fitted settings, the plain sum and no holding, as they were fitted
+    (:data:`FITTED_SETTINGS`; the defaults for a measure without an entry), then ``overrides``."""
+    return RecognizerConfig(**{"measure": measure, "forgetting": 0.0, "hold_below": 0.0,
+                               **FITTED_SETTINGS.get(measure, {}), **overrides})
 
 
 def check_goals(goals, goal_ids: Optional[Sequence[str]] = None) -> tuple[np.ndarray, list[str]]:

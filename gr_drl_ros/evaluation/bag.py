@@ -2,8 +2,8 @@
 
     evaluate bag BAG [--model PT] [--measure maxutil|advantage|likelihood] [--temperature T]
                      [--forgetting F] [--sigma S] [--critic-head min|q1] [--score-floor F]
-                     [--observability P] [--mode sampling|failure] [--noise none|gaussian|...]
-                     [--snr-db DB] [--seed N] [--out DIR] [--plot] [--json]
+                     [--hold-below H] [--observability P] [--mode sampling|failure]
+                     [--noise none|gaussian|...] [--snr-db DB] [--seed N] [--out DIR] [--plot] [--json]
 
 Runs the same recogniser core (:mod:`gr_drl_ros.core.recognizer`) and filters
 (:mod:`gr_drl_ros.core.filters`) that ``recognizer_node`` runs, batched over the whole bag:
@@ -349,7 +349,7 @@ def build_parser() -> tuple:
 
 #: recognizer_node parameters that ``evaluate bag`` takes as flags of the same name
 RECOGNIZER_FLAGS = ("measure", "temperature", "forgetting", "sigma", "critic_head", "scan_denoise",
-                    "scan_median_window", "scan_noise_threshold", "score_floor")
+                    "scan_median_window", "scan_noise_threshold", "score_floor", "hold_below")
 #: recognizer_node's filter parameters and their flags here
 FILTER_FLAGS = {"observability": "--observability", "filter_mode": "--mode", "noise": "--noise",
                 "snr_db": "--snr-db", "filter_seed": "--seed"}
@@ -376,7 +376,7 @@ def main(argv: Optional[list[str]] = None) -> int:
                                            reorder_tolerance_s=args.reorder_tolerance,
                                            scan_denoise=args.scan_denoise, scan_median_window=args.scan_median_window,
                                            scan_noise_threshold=args.scan_noise_threshold,
-                                           score_floor=args.score_floor)
+                                           score_floor=args.score_floor, hold_below=args.hold_below)
         fcfg = filters.FilterConfig(observability=args.observability, mode=args.mode, noise=args.noise,
                                     snr_db=args.snr_db, seed=args.seed)
         data = read_bag_data(args.bag, args.namespace)

@@ -32,7 +32,7 @@ from gr_drl_ros.evaluation.tuning import GridLoss, fraction_indices, grid_losses
 if TYPE_CHECKING:
     from gr_drl_ros.core.baselines import CostConfig
 
-#: the GR_DRL recognisers the sweep runs: the node's default (``maxutil`` with forgetting, the
+#: the GR_DRL recognisers the sweep runs: the node's default (``maxutil`` with forgetting and hold, the
 #: best fit of all), then each measure with its fitted settings and the plain sum
 #: (:data:`gr_drl_ros.core.recognizer.FITTED_SETTINGS`): the paper's, two actor-based ones and
 #: the Boltzmann action model

@@ -60,9 +60,9 @@ SPECS = (
               "measure, here with `forgetting`; `boltzmann` = the critic's Boltzmann action model; `likelihood` = "
               "the observed action's log-density under the actor; docs/recognizer.md has the others)"),
     ParamSpec("temperature", _R.temperature, "Boltzmann temperature of the posterior (units of the measure)",
-              lo=1e-6, hi=1e6, doc="Boltzmann temperature of the posterior (units of the measure; 21.5 is fitted "
-              "once for the default measure with `forgetting` 0.3, on tuning drivers in training layouts under clean, "
-              "sparse and noisy conditions; with the "
+              lo=1e-6, hi=1e6, doc="Boltzmann temperature of the posterior (units of the measure; 26.1 is fitted "
+              "once for the default measure with `forgetting` 0.2 and `hold_below` 0.01, on tuning drivers in training "
+              "layouts under clean, sparse and noisy conditions; with the "
               "plain sum the same fit gave 316 for `maxutil`, 5.62 for `boltzmann`, 147 for `likelihood` and 82.5 "
               "for `advantage`, docs/critic_study.md; fit it to another robot with `evaluate calibrate`)"),
     # an empty default (not an unset parameter: an unset one makes rclpy's get_parameters
@@ -73,9 +73,15 @@ SPECS = (
               doc="prior over the goals"),
     ParamSpec("forgetting", _R.forgetting, "fraction of the running score forgotten per update (0 = plain sum)",
               lo=0.0, hi=0.999, doc="fraction of the running score forgotten per update; 0 = the paper's plain sum; "
-              "the default 0.3 is fitted once with the default measure and temperature, under clean, sparse and "
-              "noisy conditions (the estimate rests on the last few observations; more forgetting follows the "
-              "robot sooner and lets noise through)"),
+              "the default 0.2 is fitted once with the default measure, temperature and `hold_below`, under clean, "
+              "sparse and noisy conditions (the estimate rests on the last few observations; more forgetting follows "
+              "the robot sooner and lets noise through)"),
+    ParamSpec("hold_below", _R.hold_below, "an observation whose commanded v (m/s) and omega (rad/s) are both of "
+              "magnitude below this leaves the running scores as they are (0 = off)", lo=0.0, hi=10.0,
+              doc="an observation whose commanded v (m/s) and omega (rad/s) are both of magnitude below this is "
+              "held: the running scores stay as they are (nothing added, nothing forgotten), so a robot standing "
+              "still keeps the posterior its motion gave; turning in place is not held; 0 = off; the default is "
+              "fitted with `forgetting`, docs/critic_study.md \"Round 6\""),
     ParamSpec("sigma", _R.sigma, "action likelihood width, actor units (likelihood)", lo=1e-3, hi=10.0,
               doc="width of the action likelihood, actor units (`likelihood` only)"),
     ParamSpec("beta", _R.beta, "rationality of the boltzmann action model, per unit of Q", lo=1e-6, hi=1e6,

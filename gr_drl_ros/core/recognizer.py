@@ -25,6 +25,12 @@ observation (``forgetting`` = 0 keeps the paper's plain sum), and
 ``P(g | O) = softmax(S_g / temperature + log prior_g)``. Before any observation the posterior
 is the prior (uniform by default).
 
+Holding (``hold_below`` > 0; 0.01 by default, 0 = off): an observation whose command has both
+``|v| < hold_below`` (m/s) and ``|omega| < hold_below`` (rad/s) leaves the running scores as
+they are (nothing added, nothing forgotten), as an undelivered one does, so a robot standing
+still keeps the posterior its motion gave; with forgetting the scores would otherwise soon be
+only the critic's value of standing there. Turning in place is not held.
+
 Time: the recogniser takes observations in the order it is given them. The rules on stamps
 (an out-of-order message is skipped, time going back by more than ``reorder_tolerance_s``
 restarts, equal stamps give one observation) are applied once, before it, by
@@ -38,13 +44,15 @@ API:
   ``update(obs) -> posterior``).
 - :func:`score_batch` (offline: per-step scores of a whole trajectory, batched over time and
   goals) and :func:`posteriors_from_scores` (running scores and posteriors over time, with an
-  optional delivery mask), which together give exactly what ``update()`` gives step by step.
+  optional delivery mask and the observed commands for holding), which together give exactly
+  what ``update()`` gives step by step; the running sums both use are in
+  :mod:`gr_drl_ros.core.running_scores`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Iterable, Optional, Sequence
 
 import numpy as np
@@ -54,6 +62,10 @@ from gr_drl_ros.core.measures import (ACTION_MEASURES, CRITIC_HEADS, DEFAULT_ACT
                                       FLOORED_MEASURES, MEASURES, MIXABLE, PROGRESS_MEASURES, _q_many, action_grid, floor_scores,
                                       measure_parts, resolve_head, score_batch, score_states)
 from gr_drl_ros.core.observation import Observation
+# the running sums shared with the offline path, importable from here as before they moved
+from gr_drl_ros.core.running_scores import (_log_prior, _replace_floor, combine, counted_steps,  # noqa: F401
+                                            delivered_step_scores, held, posteriors_from_scores,
+                                            softmax_posterior)
 from gr_drl_ros.core.scan_denoise import ScanDenoise
 from gr_drl_ros.core.state import StateSpec, build_states, cmd_to_action, laser_sectors
 from gr_drl_ros.core.td3 import Policy
@@ -69,13 +81,14 @@ class RecognizerConfig:
             ``progress``, ``progress_facing`` or a mixture ``A+B`` such as
             ``boltzmann+progress_facing`` (:data:`MEASURES`); see the module docstring.
         temperature: Boltzmann temperature of the posterior, > 0, in units of the measure;
-            it changes no argmax, only how sure the posterior is. The defaults of temperature
-            and ``forgetting`` are the values fitted once for the default measure and the
-            shipped critic, on pooled tuning drivers in training-family layouts under the
+            it changes no argmax, only how sure the posterior is. The defaults of temperature,
+            ``forgetting`` and ``hold_below`` are the values fitted once for the default measure
+            and the shipped critic, on pooled tuning drivers in training-family layouts under the
             sweep's tuning conditions, sparse and noisy ones included (``measures_study
-            --tune-agent ... --conditions ...``, docs/critic_study.md "Round 4"); never on an evaluation
-            map or agent. Those of ``beta`` and ``action_grid`` are the fit of ``boltzmann``,
-            ``progress_weight``'s that of ``boltzmann+progress_facing``;
+            --tune-agent ... --conditions ... --hold ...``, docs/critic_study.md "Round 4" and
+            "Round 6"); never on an evaluation map or agent. Those of ``beta`` and
+            ``action_grid`` are the fit of ``boltzmann``, ``progress_weight``'s that of
+            ``boltzmann+progress_facing``;
             :data:`FITTED_SETTINGS` has every measure's with the plain sum, and
             :func:`fitted_config` builds them.
         prior: None (uniform) or one positive weight per goal (normalised here).
@@ -96,6 +109,8 @@ class RecognizerConfig:
         action_grid: >= 2, points per action dimension of the ``boltzmann`` normaliser
             (``action_grid`` ** 2 actions over [-1, 1]^2).
         progress_weight: >= 0, weight of the progress part of a mixture ``A+B``.
+        hold_below: >= 0, command magnitude (m/s and rad/s) below which an observation is
+            held (0 = off); see "Holding" in the module docstring.
     """
 
     measure: str = "maxutil"
@@ -112,6 +127,7 @@ class RecognizerConfig:
     beta: float = DEFAULT_BETA
     action_grid: int = DEFAULT_ACTION_GRID
     progress_weight: float = 0.1
+    hold_below: float = 0.01
 
     def __post_init__(self):
         measure_parts(self.measure)  # validates the name
@@ -132,6 +148,8 @@ class RecognizerConfig:
             raise ValueError(f"critic_head '{self.critic_head}' is not one of {', '.join(CRITIC_HEADS)}")
         if not (math.isfinite(self.reorder_tolerance_s) and self.reorder_tolerance_s >= 0):
             raise ValueError(f"reorder_tolerance_s={self.reorder_tolerance_s!r} must be >= 0")
+        if not (math.isfinite(self.hold_below) and self.hold_below >= 0):
+            raise ValueError(f"hold_below={self.hold_below!r} must be a finite number >= 0 (0 = off)")
         if not (math.isfinite(self.score_floor) and self.score_floor >= 0):
             raise ValueError(f"score_floor={self.score_floor!r} must be a finite number >= 0 (0 = off)")
         self.denoise  # validates the three scan_* fields
@@ -162,9 +180,9 @@ class RecognizerConfig:
 #: sum (forgetting 0): pooled tuning drivers in training-family layouts, the lowest online log
 #: loss (``measures_study --tune-agent ...``, docs/critic_study.md "Round 3"). The node's
 #: defaults (:class:`RecognizerConfig`) are the best fit of all, forgetting included, under the
-#: sweep's tuning conditions (sparse, outages and noise as well as clean; "Round 4"):
-#: ``maxutil`` with forgetting 0.3 and temperature 21.5. On clean trials alone 0.7 fits best,
-#: and loses the noisy ones.
+#: sweep's tuning conditions (sparse, outages and noise as well as clean; "Round 4"), with
+#: holding ("Round 6"): ``maxutil`` with forgetting 0.3, hold_below 0.01 and temperature 21.5.
+#: On clean trials alone forgetting 0.7 fits best, and loses the noisy ones.
 FITTED_SETTINGS = {
     "maxutil": {"temperature": 316.0},
     "boltzmann": {"temperature": 5.62, "beta": DEFAULT_BETA, "action_grid": DEFAULT_ACTION_GRID},
@@ -174,10 +192,10 @@ FITTED_SETTINGS = {
 
 
 def fitted_config(measure: str, **overrides) -> RecognizerConfig:
-    """``measure`` with its fitted settings and the plain sum (:data:`FITTED_SETTINGS`; the
-    defaults for a measure without an entry), then ``overrides``."""
-    return RecognizerConfig(**{"measure": measure, "forgetting": 0.0, **FITTED_SETTINGS.get(measure, {}),
-                               **overrides})
+    """``measure`` with its fitted settings, the plain sum and no holding, as they were fitted
+    (:data:`FITTED_SETTINGS`; the defaults for a measure without an entry), then ``overrides``."""
+    return RecognizerConfig(**{"measure": measure, "forgetting": 0.0, "hold_below": 0.0,
+                               **FITTED_SETTINGS.get(measure, {}), **overrides})
 
 
 def check_goals(goals, goal_ids: Optional[Sequence[str]] = None) -> tuple[np.ndarray, list[str]]:
@@ -216,75 +234,6 @@ def check_goals(goals, goal_ids: Optional[Sequence[str]] = None) -> tuple[np.nda
     return g, ids
 
 
-def combine(action_part: np.ndarray, progress: np.ndarray, cfg: RecognizerConfig) -> np.ndarray:
-    """One observation's score from its action part and its value progress: the floored action
-    part, plus the progress (weighted by ``progress_weight`` in a mixture)."""
-    act_m, prog_m = measure_parts(cfg.measure)
-    x = floor_scores(action_part, cfg.floor) if act_m is not None else 0.0
-    if prog_m is None:
-        return x
-    return x + (cfg.progress_weight if act_m is not None else 1.0) * progress
-
-
-def delivered_step_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
-                          delivered: Optional[np.ndarray] = None) -> np.ndarray:
-    """The score each delivered observation adds (after ``score_floor``; 0 at undelivered steps).
-
-    Args:
-        step_scores: (T, G) or, for a progress measure, (T, 2, G) from :func:`score_batch`.
-        cfg: measure, score_floor and progress_weight are used.
-        delivered: (T,) bool mask, None = all.
-    Returns:
-        (T, G).
-    """
-    x = np.asarray(step_scores, dtype=np.float64)
-    progress = measure_parts(cfg.measure)[1] is not None
-    want = 3 if progress else 2
-    if x.ndim != want or (progress and x.shape[1] != 2):
-        shape = "(T, 2, G)" if progress else "(T, G)"
-        raise ValueError(f"step scores have shape {x.shape}, expected {shape} for measure '{cfg.measure}'")
-    T = x.shape[0]
-    m = np.ones(T, bool) if delivered is None else np.asarray(delivered, bool)
-    if m.shape != (T,):
-        raise ValueError(f"delivery mask has shape {m.shape}, expected ({T},)")
-    if not progress:
-        return np.where(m[:, None], floor_scores(x, cfg.floor), 0.0)
-    idx = np.flatnonzero(m)
-    v = x[idx, 1]
-    dv = np.zeros_like(v)
-    dv[1:] = v[1:] - v[:-1]
-    out = np.zeros((T, x.shape[2]))
-    out[idx] = combine(x[idx, 0], dv, cfg)
-    return out
-
-
-def _replace_floor(cfg: RecognizerConfig) -> RecognizerConfig:
-    """``cfg`` without its score floor."""
-    if cfg.score_floor == 0.0:
-        return cfg
-    return replace(cfg, score_floor=0.0)
-
-
-def _log_prior(prior: Optional[Sequence[float]], n_goals: int) -> np.ndarray:
-    if prior is None:
-        return np.full(n_goals, -math.log(n_goals))
-    p = np.asarray(prior, dtype=np.float64)
-    if p.shape != (n_goals,):
-        raise ValueError(f"prior has {p.size} weights for {n_goals} goals")
-    return np.log(p / p.sum())
-
-
-def softmax_posterior(scores: np.ndarray, temperature: float, log_prior: np.ndarray) -> np.ndarray:
-    """softmax(scores / temperature + log_prior) along the last axis; finite, sums to 1."""
-    # shift by the max before dividing so that huge scores / tiny temperatures cannot overflow
-    s = np.clip(np.asarray(scores, dtype=np.float64), -1e300, 1e300)
-    with np.errstate(over="ignore"):
-        z = (s - s.max(-1, keepdims=True)) / temperature + log_prior
-    z = z - z.max(-1, keepdims=True)
-    e = np.exp(z)
-    return e / e.sum(-1, keepdims=True)
-
-
 def score_batch_with(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray,
                      cmds: np.ndarray, goals: np.ndarray, config: RecognizerConfig,
                      precision: str = "float32") -> np.ndarray:
@@ -295,49 +244,6 @@ def score_batch_with(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_
     not a recogniser setting: the node always runs float32."""
     return score_batch(policy, scans, poses, prev_cmds, cmds, goals, config.measure, config.sigma,
                        config.critic_head, config.denoise, config.beta, config.action_grid, precision)
-
-
-def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig,
-                           delivered: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
-    """Running scores and posteriors over time from per-step scores (offline path).
-
-    Row t is the recogniser's state after step t: undelivered steps leave it unchanged (the
-    prior before the first delivered step). Equal to feeding the delivered observations one by
-    one to :meth:`Recognizer.update`.
-
-    Args:
-        step_scores: (T, G) or (T, 2, G) from :func:`score_batch`.
-        cfg: measure, temperature, prior, forgetting, score_floor and progress_weight are used.
-        delivered: (T,) bool mask (from :func:`gr_drl_ros.core.filters.delivery_mask`), None = all.
-    Returns:
-        (running scores (T, G), posteriors (T, G)).
-    """
-    x = delivered_step_scores(step_scores, cfg, delivered)
-    T, G = x.shape
-    m = np.ones(T, bool) if delivered is None else np.asarray(delivered, bool)
-    if cfg.forgetting == 0.0:
-        running = np.cumsum(x, axis=0)
-    else:
-        running = _forgetting_sums(x, m, 1.0 - cfg.forgetting)
-    return running, softmax_posterior(running, cfg.temperature, _log_prior(cfg.prior, G))
-
-
-def _forgetting_sums(x: np.ndarray, delivered: np.ndarray, keep: float) -> np.ndarray:
-    """Rows of ``S <- keep * S + x_t`` over the delivered rows, each undelivered row holding the
-    last delivered one's (zeros before the first): the first-order recursion run by
-    :func:`scipy.signal.lfilter` (y_n = x_n + keep * y_(n-1), the same two operations as
-    :meth:`Recognizer.update`, bit for bit) instead of a Python step per row."""
-    from scipy.signal import lfilter
-
-    rows = np.flatnonzero(delivered)
-    out = np.zeros_like(x)
-    if not len(rows):
-        return out
-    sums = lfilter([1.0], [1.0, -keep], x[rows], axis=0)
-    last = np.cumsum(delivered) - 1  # the last delivered row at or before each row
-    seen = last >= 0
-    out[seen] = sums[last[seen]]
-    return out
 
 
 class Recognizer:
@@ -466,6 +372,13 @@ class Recognizer:
             return np.zeros(len(self._goals))
         return v - self._last_v
 
+    def _holds(self, obs: Observation) -> bool:
+        """Whether ``obs`` (validated first) is held (``hold_below``)."""
+        if self._cfg.hold_below == 0.0:
+            return False
+        obs.validate(self.spec)
+        return bool(held(np.asarray(obs.cmd, dtype=np.float64)[None], self._cfg.hold_below)[0])
+
     def step_scores(self, obs: Observation) -> np.ndarray:
         """(G,) scores of one observation for every goal (one batched pass), without updating:
         the action measure, and for a progress measure the progress since the last observation
@@ -482,10 +395,19 @@ class Recognizer:
         (out of order, time going back, equal stamps) belong to whoever orders the stream,
         :class:`gr_drl_ros.core.bookkeeping.Bookkeeper` for the node and ``evaluate bag``.
 
+        A held observation (``hold_below``) is checked and counted but not scored: the running
+        scores, and for a progress measure the value progress is measured from, stay as they
+        are, as offline at a step that is not delivered.
+
         Raises:
             ValueError: the observation cannot be scored (non-finite pose/commands, wrong beam
                 count); the recogniser is unchanged.
         """
+        if self._holds(obs):
+            self._last_step = np.zeros(len(self._goals))
+            self._n += 1
+            self._last_t = float(obs.t)
+            return self.posterior
         act, v = self._parts(obs)
         x = floor_scores(act, self._cfg.floor) if v is None else combine(act, self._progress(v), self._cfg)
         self._last_v = v

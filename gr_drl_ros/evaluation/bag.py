@@ -2,8 +2,8 @@
 
     evaluate bag BAG [--model PT] [--measure maxutil|advantage|likelihood] [--temperature T]
                      [--forgetting F] [--sigma S] [--critic-head min|q1] [--score-floor F]
-                     [--observability P] [--mode sampling|failure] [--noise none|gaussian|...]
-                     [--snr-db DB] [--seed N] [--out DIR] [--plot] [--json]
+                     [--hold-below H] [--observability P] [--mode sampling|failure]
+                     [--noise none|gaussian|...] [--snr-db DB] [--seed N] [--out DIR] [--plot] [--json]
 
 Runs the same recogniser core (:mod:`gr_drl_ros.core.recognizer`) and filters
 (:mod:`gr_drl_ros.core.filters`) that ``recognizer_node`` runs, batched over the whole bag:
@@ -151,12 +151,14 @@ def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=Tr
         goals, ids = sets[int(e)]
         # one goal set over the whole bag (the usual case): the arrays as they are, not a copy
         pick = (lambda x: x) if len(rows) == T else (lambda x: x[rows])
-        step = recognizer.score_batch_with(policy, pick(ranges), pick(poses), pick(prevs), pick(cmds), goals, rcfg,
-                                                 precision)
+        set_cmds = pick(cmds)
+        step = recognizer.score_batch_with(policy, pick(ranges), pick(poses), pick(prevs), set_cmds, goals, rcfg,
+                                           precision)
         for run_id in np.unique(run_arr[rows]):
             sel = run_arr[rows] == run_id
             run_rows = rows[sel]
-            running, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[run_rows])
+            running, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[run_rows],
+                                                              cmds=set_cmds[sel])
             if one_set:
                 matrix = np.empty((T, post.shape[1])) if matrix is None else matrix
                 matrix[run_rows] = post
@@ -359,7 +361,7 @@ def build_parser() -> tuple:
 
 #: recognizer_node parameters that ``evaluate bag`` takes as flags of the same name
 RECOGNIZER_FLAGS = ("measure", "temperature", "forgetting", "sigma", "critic_head", "scan_denoise",
-                    "scan_median_window", "scan_noise_threshold", "score_floor")
+                    "scan_median_window", "scan_noise_threshold", "score_floor", "hold_below")
 #: recognizer_node's filter parameters and their flags here
 FILTER_FLAGS = {"observability": "--observability", "filter_mode": "--mode", "noise": "--noise",
                 "snr_db": "--snr-db", "filter_seed": "--seed"}
@@ -386,7 +388,7 @@ def main(argv: Optional[list[str]] = None) -> int:
                                            reorder_tolerance_s=args.reorder_tolerance,
                                            scan_denoise=args.scan_denoise, scan_median_window=args.scan_median_window,
                                            scan_noise_threshold=args.scan_noise_threshold,
-                                           score_floor=args.score_floor)
+                                           score_floor=args.score_floor, hold_below=args.hold_below)
         fcfg = filters.FilterConfig(observability=args.observability, mode=args.mode, noise=args.noise,
                                     snr_db=args.snr_db, seed=args.seed)
         data = read_bag_data(args.bag, args.namespace)

@@ -19,4 +19,6 @@
     # temperature: 21.5      # Boltzmann temperature of the posterior (units of the measure) (1e-6 .. 1e6; live)
     # forgetting: 0.3        # fraction of the running score forgotten per update (0 = plain sum) (0 .. 0.999; live)
     # hold_below: 0.01       # an observation whose commanded v (m/s) and omega (rad/s) are both of magnitude below this leaves the running scores as they are (0 = off) (0 .. 10; live)
+    # own_actor_prior: 0.5   # prior probability that the observed robot drives with this model's own actor (0 = no own-actor check) (0 .. 0.999; live)
+    # own_actor_sigma: 0.05  # width of the own actor's command model, actor units (0.001 .. 1; live)
     # snr_db: 50.0           # noise SNR in dB, 10 log10(Ps/Pn) (-50 .. 200; live)

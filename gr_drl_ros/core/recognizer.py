@@ -31,6 +31,11 @@ they are (nothing added, nothing forgotten), as an undelivered one does, so a ro
 still keeps the posterior its motion gave; with forgetting the scores would otherwise soon be
 only the critic's value of standing there. Turning in place is not held.
 
+The own-actor check (``own_actor_prior`` > 0; 0.5 by default, 0 = off): the recogniser also
+weighs whether the observed robot drives with this model's own actor, and where it does,
+publishes the actor's exact answer instead of the measure's (:mod:`gr_drl_ros.core.own_actor`);
+for any other robot it gives way to the measure within a few observations.
+
 Time: the recogniser takes observations in the order it is given them. The rules on stamps
 (an out-of-order message is skipped, time going back by more than ``reorder_tolerance_s``
 restarts, equal stamps give one observation) are applied once, before it, by
@@ -61,6 +66,7 @@ import numpy as np
 from gr_drl_ros.core.measures import (ACTION_MEASURES, CRITIC_HEADS, DEFAULT_ACTION_GRID, DEFAULT_BETA,  # noqa: F401
                                       FLOORED_MEASURES, MEASURES, MIXABLE, PROGRESS_MEASURES, _q_many, action_grid, floor_scores,
                                       measure_parts, resolve_head, score_batch, score_states)
+from gr_drl_ros.core import own_actor
 from gr_drl_ros.core.observation import Observation
 # the running sums shared with the offline path, importable from here as before they moved
 from gr_drl_ros.core.running_scores import (_log_prior, _replace_floor, combine, counted_steps,  # noqa: F401
@@ -109,6 +115,10 @@ class RecognizerConfig:
         action_grid: >= 2, points per action dimension of the ``boltzmann`` normaliser
             (``action_grid`` ** 2 actions over [-1, 1]^2).
         progress_weight: >= 0, weight of the progress part of a mixture ``A+B``.
+        own_actor_prior: in [0, 1), prior probability that the observed robot drives with this
+            model's own actor (0 = no own-actor check); see "The own-actor check" in the
+            module docstring.
+        own_actor_sigma: > 0, width of the own actor's command model, actor units.
         hold_below: >= 0, command magnitude (m/s and rad/s) below which an observation is
             held (0 = off); see "Holding" in the module docstring.
     """
@@ -128,6 +138,8 @@ class RecognizerConfig:
     action_grid: int = DEFAULT_ACTION_GRID
     progress_weight: float = 0.1
     hold_below: float = 0.01
+    own_actor_prior: float = 0.5
+    own_actor_sigma: float = 0.05
 
     def __post_init__(self):
         measure_parts(self.measure)  # validates the name
@@ -150,6 +162,10 @@ class RecognizerConfig:
             raise ValueError(f"reorder_tolerance_s={self.reorder_tolerance_s!r} must be >= 0")
         if not (math.isfinite(self.hold_below) and self.hold_below >= 0):
             raise ValueError(f"hold_below={self.hold_below!r} must be a finite number >= 0 (0 = off)")
+        if not (math.isfinite(self.own_actor_prior) and 0.0 <= self.own_actor_prior < 1.0):
+            raise ValueError(f"own_actor_prior={self.own_actor_prior!r} must be in [0, 1) (0 = no own-actor check)")
+        if not (math.isfinite(self.own_actor_sigma) and self.own_actor_sigma > 0):
+            raise ValueError(f"own_actor_sigma={self.own_actor_sigma!r} must be a finite number > 0")
         if not (math.isfinite(self.score_floor) and self.score_floor >= 0):
             raise ValueError(f"score_floor={self.score_floor!r} must be a finite number >= 0 (0 = off)")
         self.denoise  # validates the three scan_* fields
@@ -168,7 +184,7 @@ class RecognizerConfig:
     def scoring(self) -> tuple:
         """The settings that make the per-observation scores (a change restarts the sums)."""
         return (self.measure, self.critic_head, self.sigma, self.denoise, self.floor, self.beta,
-                self.action_grid, self.progress_weight)
+                self.action_grid, self.progress_weight, self.own_actor_prior, self.own_actor_sigma)
 
     @property
     def denoise(self) -> ScanDenoise:
@@ -192,9 +208,10 @@ FITTED_SETTINGS = {
 
 
 def fitted_config(measure: str, **overrides) -> RecognizerConfig:
-    """``measure`` with its fitted settings, the plain sum and no holding, as they were fitted
-    (:data:`FITTED_SETTINGS`; the defaults for a measure without an entry), then ``overrides``."""
-    return RecognizerConfig(**{"measure": measure, "forgetting": 0.0, "hold_below": 0.0,
+    """``measure`` with its fitted settings, the plain sum, no holding and no own-actor check, as
+    they were fitted (:data:`FITTED_SETTINGS`; the defaults for a measure without an entry),
+    then ``overrides``."""
+    return RecognizerConfig(**{"measure": measure, "forgetting": 0.0, "hold_below": 0.0, "own_actor_prior": 0.0,
                                **FITTED_SETTINGS.get(measure, {}), **overrides})
 
 
@@ -246,6 +263,30 @@ def score_batch_with(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_
                        config.critic_head, config.denoise, config.beta, config.action_grid, precision)
 
 
+def own_actor_run(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray, cmds: np.ndarray,
+                  goals: np.ndarray, config: RecognizerConfig, counted: np.ndarray,
+                  precision: str = "float32") -> Optional[tuple[np.ndarray, np.ndarray]]:
+    """The own-actor check over one run (offline path; :func:`gr_drl_ros.core.own_actor.parts`):
+    (P_own (T,), P(g | own actor) (T, G)), to be mixed into the run's posteriors with
+    :func:`gr_drl_ros.core.own_actor.mix`; None with the check off. The actor runs only up to
+    the step at which the check decides. ``counted``: the steps the running scores take
+    (:func:`counted_steps`)."""
+    if config.own_actor_prior == 0.0:
+        return None
+    goals = np.asarray(goals, dtype=np.float64).reshape(-1, 2)
+    lgp = _log_prior(config.prior, len(goals))
+    counted = np.asarray(counted, bool)
+    sigma = config.own_actor_sigma
+
+    def rows(block: np.ndarray) -> np.ndarray:
+        return own_actor.log_density(score_batch(policy, scans[block], poses[block], prev_cmds[block], cmds[block],
+                                                 goals, "likelihood", sigma, denoise=config.denoise,
+                                                 precision=precision), sigma)
+
+    d = own_actor.offline_log_density(rows, len(counted), len(goals), counted, config.own_actor_prior, lgp)
+    return own_actor.parts(d, counted, config.own_actor_prior, lgp)
+
+
 class Recognizer:
     """Online goal recogniser: ``update(observation) -> posterior`` (Algorithm 2).
 
@@ -295,7 +336,13 @@ class Recognizer:
     @property
     def posterior(self) -> np.ndarray:
         """(G,) current posterior, finite, sums to 1."""
-        return softmax_posterior(self._scores, self._cfg.temperature, self._log_prior)
+        return self._own.mix(softmax_posterior(self._scores, self._cfg.temperature, self._log_prior))
+
+    @property
+    def own_actor_probability(self) -> float:
+        """P(the observed robot drives with this model's own actor) now (0 with the check off
+        or decided against; see "The own-actor check" in the module docstring)."""
+        return self._own.p_own
 
     @property
     def best(self) -> int:
@@ -327,6 +374,7 @@ class Recognizer:
             self._goals, self._ids, self._log_prior = g, ids, lp
         self._scores = np.zeros(len(self._goals))
         self._last_step = np.zeros(len(self._goals))
+        self._own = own_actor.OwnActorCheck(self._cfg.own_actor_prior, self._log_prior)
         self._n = 0
         self._last_t: Optional[float] = None
         self._last_v: Optional[np.ndarray] = None  # V of the last observation (progress measures)
@@ -347,13 +395,15 @@ class Recognizer:
         lp = _log_prior(cfg.prior, len(self._goals))
         old = self._cfg
         self._cfg, self._log_prior, self._denoise = cfg, lp, cfg.denoise
+        self._own.log_goal_prior = lp
         if cfg.scoring != old.scoring:
             self.reset()
 
     # ---- the update -----------------------------------------------------------------------
 
-    def _parts(self, obs: Observation) -> tuple[np.ndarray, Optional[np.ndarray]]:
-        """(action part (G,), V (G,) or None) of one observation (one batched pass)."""
+    def _parts(self, obs: Observation) -> tuple[np.ndarray, Optional[np.ndarray], np.ndarray, np.ndarray]:
+        """(action part (G,), V (G,) or None, the states (G, dim), the action) of one
+        observation (one batched pass)."""
         obs.validate(self.spec)
         ranges, filtered = self._denoise.apply_with_mask(np.asarray(obs.ranges, dtype=np.float64))
         self._last_filtered = bool(filtered)
@@ -364,8 +414,8 @@ class Recognizer:
         c = self._cfg
         out = score_states(self.policy, states, action, c.measure, c.sigma, c.critic_head, c.beta, c.action_grid)
         if out.ndim == 1:
-            return out, None
-        return out[0], out[1]
+            return out, None, states, action
+        return out[0], out[1], states, action
 
     def _progress(self, v: Optional[np.ndarray]) -> np.ndarray:
         if v is None or self._last_v is None:
@@ -383,7 +433,7 @@ class Recognizer:
         """(G,) scores of one observation for every goal (one batched pass), without updating:
         the action measure, and for a progress measure the progress since the last observation
         taken (0 for the first), weighted as in :func:`combine`; before ``score_floor``."""
-        act, v = self._parts(obs)
+        act, v, _, _ = self._parts(obs)
         if v is None:
             return act
         return combine(act, self._progress(v), _replace_floor(self._cfg))
@@ -408,8 +458,11 @@ class Recognizer:
             self._n += 1
             self._last_t = float(obs.t)
             return self.posterior
-        act, v = self._parts(obs)
+        act, v, states, action = self._parts(obs)
         x = floor_scores(act, self._cfg.floor) if v is None else combine(act, self._progress(v), self._cfg)
+        if self._own.active:
+            sigma = self._cfg.own_actor_sigma
+            self._own.add(own_actor.log_density(score_states(self.policy, states, action, "likelihood", sigma), sigma))
         self._last_v = v
         self._scores = (1.0 - self._cfg.forgetting) * self._scores + x
         self._last_step = x

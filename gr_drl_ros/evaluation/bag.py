@@ -126,7 +126,7 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
 
 def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=True,
               precision="float32") -> BagEvaluation:
-    from gr_drl_ros.core import recognizer
+    from gr_drl_ros.core import own_actor, recognizer
     from gr_drl_ros.core.measures import check_precision
 
     check_precision(precision)
@@ -159,6 +159,11 @@ def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=Tr
             run_rows = rows[sel]
             running, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[run_rows],
                                                               cmds=set_cmds[sel])
+            counted = recognizer.counted_steps(len(run_rows), rcfg, del_arr[run_rows], set_cmds[sel])
+            own = recognizer.own_actor_run(policy, ranges[run_rows], poses[run_rows], prevs[run_rows], cmds[run_rows],
+                                           goals, rcfg, counted, precision)
+            if own is not None:
+                post = own_actor.mix(post, *own)
             if one_set:
                 matrix = np.empty((T, post.shape[1])) if matrix is None else matrix
                 matrix[run_rows] = post
@@ -361,7 +366,8 @@ def build_parser() -> tuple:
 
 #: recognizer_node parameters that ``evaluate bag`` takes as flags of the same name
 RECOGNIZER_FLAGS = ("measure", "temperature", "forgetting", "sigma", "critic_head", "scan_denoise",
-                    "scan_median_window", "scan_noise_threshold", "score_floor", "hold_below")
+                    "scan_median_window", "scan_noise_threshold", "score_floor", "hold_below", "own_actor_prior",
+                    "own_actor_sigma")
 #: recognizer_node's filter parameters and their flags here
 FILTER_FLAGS = {"observability": "--observability", "filter_mode": "--mode", "noise": "--noise",
                 "snr_db": "--snr-db", "filter_seed": "--seed"}
@@ -388,7 +394,9 @@ def main(argv: Optional[list[str]] = None) -> int:
                                            reorder_tolerance_s=args.reorder_tolerance,
                                            scan_denoise=args.scan_denoise, scan_median_window=args.scan_median_window,
                                            scan_noise_threshold=args.scan_noise_threshold,
-                                           score_floor=args.score_floor, hold_below=args.hold_below)
+                                           score_floor=args.score_floor, hold_below=args.hold_below,
+                                           own_actor_prior=args.own_actor_prior,
+                                           own_actor_sigma=args.own_actor_sigma)
         fcfg = filters.FilterConfig(observability=args.observability, mode=args.mode, noise=args.noise,
                                     snr_db=args.snr_db, seed=args.seed)
         data = read_bag_data(args.bag, args.namespace)

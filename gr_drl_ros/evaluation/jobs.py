@@ -125,6 +125,9 @@ class TrialPosteriors:
     #: cost or reference recogniser -> (K, G) its scores of the delivered poses (a cost
     #: recogniser's cost differences, a reference's distances or heading errors)
     pose_scores: dict = field(default_factory=dict)
+    #: GR_DRL recogniser with the own-actor check -> its parts over the trial (P_own (T,),
+    #: P(g | own actor) (T, G)), mixed into the posterior at any temperature
+    own: dict = field(default_factory=dict)
 
 
 # ---- the worker's cache ------------------------------------------------------------------
@@ -213,7 +216,8 @@ def trial_posteriors(setup: WorldSetup, trial: int, condition: Condition, condit
     Args:
         scores_cache: reuse clean scores across noise-free conditions (see :func:`_clean_scores`).
     """
-    from gr_drl_ros.core.recognizer import posteriors_from_scores, score_batch_with
+    from gr_drl_ros.core import own_actor
+    from gr_drl_ros.core.recognizer import counted_steps, own_actor_run, posteriors_from_scores, score_batch_with
     from gr_drl_ros.evaluation.drivers import load_cached_policy
 
     trajectories = _trajectories(setup)
@@ -239,6 +243,12 @@ def trial_posteriors(setup: WorldSetup, trial: int, condition: Condition, condit
             if reuse:
                 scores_cache[(trial, name)] = scores
         running, posteriors = posteriors_from_scores(scores, config, delivered, noisy["cmds"])
+        own = own_actor_run(load_cached_policy(setup.model), noisy["ranges"], noisy["poses"], noisy["prev_cmds"],
+                            noisy["cmds"], trajectories.goals, config,
+                            counted_steps(len(delivered), config, delivered, noisy["cmds"]))
+        if own is not None:
+            posteriors = own_actor.mix(posteriors, *own)
+            out.own[name] = own
         out.running[name] = running
         out.posteriors[name] = (times, posteriors[delivered])
     return out
@@ -290,9 +300,18 @@ def run_tuning_job(job: TuningJob) -> dict:
                                                   at_delivered, n_goals)
             else:
                 running = res.running[r][at_step]
-                posterior_at = lambda T, running=running: softmax_posterior(running, T, uniform)  # noqa: E731
+                own = res.own.get(r)
+                own = None if own is None else (own[0][at_step], own[1][at_step])
+                posterior_at = lambda T, running=running, own=own: _mixed(softmax_posterior(running, T, uniform), own)  # noqa: E731
             totals[r] = totals[r] + grid_losses(temperature_grid(r), posterior_at, int(trajectories.true_goal[i]))
     return totals
+
+
+def _mixed(posterior: np.ndarray, own: Optional[tuple]) -> np.ndarray:
+    """A GR_DRL posterior with the own-actor check's parts mixed in (None: the check is off)."""
+    from gr_drl_ros.core import own_actor
+
+    return posterior if own is None else own_actor.mix(posterior, *own)
 
 
 def _pose_posterior_at(posterior: Callable, scores: np.ndarray, at_delivered: np.ndarray, n_goals: int):

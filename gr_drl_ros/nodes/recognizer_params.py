@@ -82,6 +82,16 @@ SPECS = (
               "held: the running scores stay as they are (nothing added, nothing forgotten), so a robot standing "
               "still keeps the posterior its motion gave; turning in place is not held; 0 = off; the default is "
               "fitted with `forgetting`, docs/critic_study.md \"Round 6\""),
+    ParamSpec("own_actor_prior", _R.own_actor_prior, "prior probability that the observed robot drives with "
+              "this model's own actor (0 = no own-actor check)", lo=0.0, hi=0.999,
+              doc="prior probability that the observed robot drives with this model's own actor: the recogniser "
+              "weighs that model (commands within `own_actor_sigma` of the actor's for the goal) against any other "
+              "robot (commands anywhere), and publishes the actor's exact answer while the evidence says it is "
+              "the actor, the measure's otherwise; for other robots it gives way within a few observations; 0 = "
+              "off; docs/recognizer.md \"The own-actor check\""),
+    ParamSpec("own_actor_sigma", _R.own_actor_sigma, "width of the own actor's command model, actor units",
+              lo=1e-3, hi=1.0, doc="width of the own actor's command model in the own-actor check, actor units "
+              "(2.5 % of each command's range by default)"),
     ParamSpec("sigma", _R.sigma, "action likelihood width, actor units (likelihood)", lo=1e-3, hi=10.0,
               doc="width of the action likelihood, actor units (`likelihood` only)"),
     ParamSpec("beta", _R.beta, "rationality of the boltzmann action model, per unit of Q", lo=1e-6, hi=1e6,

@@ -56,7 +56,7 @@ PAPER_TIME = {
 }
 
 #: how the reports name each recogniser
-LABELS = {"default": "GR_DRL default (maxutil, forgetting 0.7)", "maxutil": "GR_DRL maxutil (paper)",
+LABELS = {"maxutil": "GR_DRL maxutil (paper)",
           "advantage": "GR_DRL advantage", "likelihood": "GR_DRL likelihood", "boltzmann": "GR_DRL boltzmann",
           "cost": "cost-based, 8-conn. Dijkstra (Masters & Sardina)", "cost_fmm": "cost-based, fast marching",
           "nearest": "reference floor: nearest goal", "heading": "reference floor: goal headed at"}
@@ -76,7 +76,15 @@ def references_note(recognizers) -> str:
 
 
 def label(recognizer: str) -> str:
-    """The reports' name of a recogniser (its key when it has none)."""
+    """The reports' name of a recogniser (its key when it has none); ``default`` is named by
+    the node's default settings."""
+    if recognizer == "default":
+        from gr_drl_ros.core.recognizer import RecognizerConfig
+
+        c = RecognizerConfig()
+        parts = [c.measure] + [f"forgetting {c.forgetting:g}"] * (c.forgetting > 0) + ["hold"] * (c.hold_below > 0) \
+            + ["own-actor check"] * (c.own_actor_prior > 0)
+        return f"GR_DRL default ({', '.join(parts)})"
     return LABELS.get(recognizer, recognizer)
 
 

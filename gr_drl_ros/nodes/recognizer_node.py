@@ -161,6 +161,7 @@ class RecognizerNode(Node):
                                on_observation=self._observe, on_skip=self._skipped, on_restart=self._restarted)
         self._frame = self.params.frame_id
         self.updates = 0
+        self._own_said: Optional[str] = None  # what the own-actor check last said in this run
 
         self._skips: dict[str, int] = {}
         self._latency_s: list[float] = []
@@ -453,10 +454,30 @@ class RecognizerNode(Node):
             self._warn("score", f"observation at t={obs.t:.3f} s not scored: {e}")
             return
         self.updates += 1
+        self._note_own_actor()
         if self.rec.last_scan_filtered:
             self._warn("denoise", lambda: self._denoise_note(seen), every_s=DENOISE_NOTE_S, info=True)
         self._publish(stamp, post)
         self._latency_s.append(time.perf_counter() - started)
+
+    def _note_own_actor(self) -> None:
+        """One line when the own-actor check (``own_actor_prior``) makes up its mind in a run:
+        the observed robot drives with this model's own actor, or it does not."""
+        if self.params.recognizer.own_actor_prior == 0.0:
+            return
+        p, n = self.rec.own_actor_probability, self.rec.n_updates
+        if n <= 1:
+            self._own_said = None
+        said = self._own_said
+        if p > 0.99 and said != "own":
+            self._own_said = "own"
+            self.get_logger().info(f"own-actor check: the observed robot drives with this model's own actor "
+                                   f"(P {p:.3f} after {n} observations): publishing the actor's answer")
+        elif p == 0.0 and said != "other":
+            self._own_said = "other"
+            self.get_logger().info(f"own-actor check: the observed robot is not this model's own actor (decided "
+                                   f"after {n} observations): publishing the {self.params.recognizer.measure} "
+                                   "posterior")
 
     def _publish_diagnostics(self) -> None:
         """One DiagnosticStatus: what a user needs to see why estimates stop or look wrong."""
@@ -470,6 +491,7 @@ class RecognizerNode(Node):
                   "latency_ms_p50": f"{1e3 * latency[len(latency) // 2]:.3f}" if latency else "",
                   "latency_ms_max": f"{1e3 * latency[-1]:.3f}" if latency else "",
                   "goals": str(goals), "measure": r.measure, "temperature": f"{r.temperature:g}",
+                  "own_actor_probability": "" if self.rec is None else f"{self.rec.own_actor_probability:.3g}",
                   "scan_denoise": r.scan_denoise,
                   "scan_denoise_active": str(bool(self.rec is not None and self.rec.last_scan_filtered)).lower(),
                   "observability": f"{self.params.filter.observability:g}", "noise": self.params.filter.noise}

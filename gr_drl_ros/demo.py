@@ -270,7 +270,18 @@ def _write_outputs(state: "_DemoGraph", cfg, true_name: str, out: Path, bag_dir:
     plot(cfg, traj[:, 1:], state.scan, state.log, true_name, summary, out / "demo.png")
     print(f"demo: wrote {out / 'demo.png'}, {out / 'posteriors.csv'}"
           + (f", {bag_dir}/" if bag_dir is not None and bag_dir.exists() else "") + f", logs in {logs}/")
+    for line in _own_actor_notes(logs / "recognizer_node.log"):
+        print(f"demo: recognizer_node: {line}")
     print(summary.line(), flush=True)
+
+
+def _own_actor_notes(log: Path) -> list[str]:
+    """What the recogniser's own-actor check said, from its log (none if the log is missing)."""
+    try:
+        text = log.read_text(errors="replace")
+    except OSError:
+        return []
+    return [line[line.index("own-actor check:"):] for line in text.splitlines() if "own-actor check:" in line]
 
 
 def _start_and_follow(state: "_DemoGraph", stack: DemoStack, children: list[Child], args: DemoArgs, cfg,

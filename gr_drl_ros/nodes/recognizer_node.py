@@ -472,11 +472,11 @@ class RecognizerNode(Node):
         if p > 0.99 and said != "own":
             self._own_said = "own"
             self.get_logger().info(f"own-actor check: the observed robot drives with this model's own actor "
-                                   f"(P {p:.3f} after {n} observations): publishing the actor's answer")
+                                   f"(P {p:.3f} after {n} observation{'s' * (n != 1)}): publishing the actor's answer")
         elif p == 0.0 and said != "other":
             self._own_said = "other"
             self.get_logger().info(f"own-actor check: the observed robot is not this model's own actor (decided "
-                                   f"after {n} observations): publishing the {self.params.recognizer.measure} "
+                                   f"after {n} observation{'s' * (n != 1)}): publishing the {self.params.recognizer.measure} "
                                    "posterior")
 
     def _publish_diagnostics(self) -> None:

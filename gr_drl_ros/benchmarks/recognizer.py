@@ -65,12 +65,33 @@ def _observations(n: int, beams: int, seed: int = 0, noise_m: float = 0.0) -> li
     return out
 
 
-def update_latency(policy, n_goals: int, measure: str, updates: int, noise_m: float = 0.0) -> dict:
-    """Latency figures (ms) of ``updates`` calls of ``Recognizer.update``."""
+def _own_actor_commands(policy, obs: list[Observation], goal) -> list[Observation]:
+    """The observations with the command the actor gives for ``goal`` at each: a robot that
+    drives with the model's own actor, for which the own-actor check stays undecided."""
+    import torch
+
+    from gr_drl_ros.core.state import action_to_cmd, build_state
+
+    out = []
+    for o in obs:
+        s = build_state(np.asarray(o.ranges), np.asarray(o.pose), np.asarray(o.prev_cmd), goal, policy.spec)
+        with torch.inference_mode():
+            a = policy.actor(torch.from_numpy(s[None])).numpy()[0].astype(np.float64)
+        out.append(Observation(o.t, o.pose, o.ranges, o.prev_cmd, tuple(action_to_cmd(a, policy.spec))))
+    return out
+
+
+def update_latency(policy, n_goals: int, measure: str, updates: int, noise_m: float = 0.0,
+                   own_actor: bool = False) -> dict:
+    """Latency figures (ms) of ``updates`` calls of ``Recognizer.update``; with ``own_actor``
+    the commands are the model's own actor's, so the own-actor check runs the actor at every
+    update (for any other robot it stops after the first updates)."""
     rng = np.random.default_rng(1)
     goals = rng.uniform(-4.5, 4.5, (n_goals, 2))
     rec = Recognizer(policy, goals, RecognizerConfig(measure=measure))
     obs = _observations(updates + 50, policy.spec.beams, noise_m=noise_m)
+    if own_actor:
+        obs = _own_actor_commands(policy, obs, goals[0])
     for o in obs[:50]:
         rec.update(o)
     times = np.empty(updates)
@@ -78,7 +99,9 @@ def update_latency(policy, n_goals: int, measure: str, updates: int, noise_m: fl
         t0 = time.perf_counter()
         rec.update(o)
         times[i] = time.perf_counter() - t0
-    return _latency_row(times, n_goals, measure, noise_m)
+    if own_actor and rec.own_actor_probability < 0.5:
+        raise RuntimeError("the own-actor drive was not taken for the own actor")
+    return {**_latency_row(times, n_goals, measure, noise_m), "own_actor": own_actor}
 
 
 def _latency_row(times: np.ndarray, n_goals: int, measure: str, noise_m: float = 0.0) -> dict:
@@ -128,6 +151,8 @@ def offline_throughput(policy, measure: str, trajectories: int = 20, steps: int 
         prev = np.r_[[[0.0, 0.0]], cmds[:-1]]
         data.append((ranges, poses, prev, cmds))
     cfg = RecognizerConfig(measure=measure)
+    ranges, poses, prev, cmds = data[0]  # once untimed: the first call imports what the path needs
+    posteriors_from_scores(score_batch(policy, ranges, poses, prev, cmds, goals, measure), cfg, cmds=cmds)
     t0 = time.perf_counter()
     for ranges, poses, prev, cmds in data:
         s = score_batch(policy, ranges, poses, prev, cmds, goals, measure)
@@ -180,6 +205,7 @@ def main(argv=None) -> int:
         return 2
     results = [update_latency(policy, g, m, args.updates) for g in (5, 100) for m in MEASURES]
     results.append(update_latency(policy, 5, "likelihood", args.updates, NOISY_SCAN_M))
+    results += [update_latency(policy, g, RecognizerConfig().measure, args.updates, own_actor=True) for g in (5, 100)]
     results += [cost_update_latency(g, args.updates) for g in (5, 100)]
     results += [offline_throughput(policy, m) for m in MEASURES]
     results.append(offline_throughput(policy, "likelihood", noise_m=NOISY_SCAN_M))
@@ -193,6 +219,7 @@ def main(argv=None) -> int:
         elif r["benchmark"] == "recognizer_update":
             target = 1.0 if r["goals"] == 5 else 5.0
             noisy = f", scans with {r['scan_noise_m']:g} m noise" if r["scan_noise_m"] else ""
+            noisy += ", the robot drives with the own actor (the check runs the actor too)" if r.get("own_actor") else ""
             print(f"update {r['goals']:>3} goals {r['measure']:<10}  p50 {r['p50_ms']:.3f} ms  "
                   f"p99 {r['p99_ms']:.3f} ms  max {r['max_ms']:.3f} ms  (target p99 <= {target:g} ms){noisy}")
         elif r["benchmark"] == "recognizer_accuracy":

@@ -35,7 +35,7 @@ import math
 from typing import Optional
 
 import numpy as np
-from scipy.special import expit, logsumexp
+from scipy.special import expit
 
 #: log density of the other-robot model: commands uniform over the actor's [-1, 1]^2
 OTHER_LOG_DENSITY = -math.log(4.0)
@@ -51,8 +51,15 @@ def log_density(likelihood_scores: np.ndarray, sigma: float) -> np.ndarray:
     return np.asarray(likelihood_scores, dtype=np.float64) - math.log(2.0 * math.pi * sigma * sigma)
 
 
+def _logsumexp(x: np.ndarray) -> np.ndarray:
+    """log sum exp over the last axis, for finite x (a plain numpy form: scipy's general one
+    costs about 0.1 ms a call, a tenth of the node's update budget)."""
+    m = np.max(x, axis=-1, keepdims=True)
+    return (m + np.log(np.sum(np.exp(x - m), axis=-1, keepdims=True)))[..., 0]
+
+
 def _log_odds(cum: np.ndarray, n: np.ndarray, prior: float, log_goal_prior: np.ndarray) -> np.ndarray:
-    return math.log(prior / (1.0 - prior)) + logsumexp(cum + log_goal_prior, axis=-1) - n * OTHER_LOG_DENSITY
+    return math.log(prior / (1.0 - prior)) + _logsumexp(cum + log_goal_prior) - n * OTHER_LOG_DENSITY
 
 
 def parts(step_log_density: np.ndarray, counted: np.ndarray, prior: float,
@@ -131,6 +138,14 @@ class OwnActorCheck:
     def reset(self) -> None:
         G = len(self.log_goal_prior)
         self._cum, self._n, self._decided = np.zeros(G), 0, self.prior == 0.0
+        self._lo = None if self._decided else float(_log_odds(self._cum, np.asarray(0), self.prior,
+                                                              self.log_goal_prior))
+
+    def set_log_goal_prior(self, log_goal_prior: np.ndarray) -> None:
+        """A new prior over the goals (the sums are kept, as the measure's are)."""
+        self.log_goal_prior = np.asarray(log_goal_prior, dtype=np.float64)
+        if not self._decided:
+            self._lo = float(_log_odds(self._cum, np.asarray(self._n), self.prior, self.log_goal_prior))
 
     @property
     def active(self) -> bool:
@@ -143,7 +158,8 @@ class OwnActorCheck:
             return
         self._cum = self._cum + np.asarray(step_log_density, dtype=np.float64)
         self._n += 1
-        if _log_odds(self._cum, np.asarray(self._n), self.prior, self.log_goal_prior) < DECIDED:
+        self._lo = float(_log_odds(self._cum, np.asarray(self._n), self.prior, self.log_goal_prior))
+        if self._lo < DECIDED:
             self._decided = True
 
     @property
@@ -151,7 +167,7 @@ class OwnActorCheck:
         """P(the robot drives with the own actor) now (0 once decided, or with the check off)."""
         if self._decided:
             return 0.0
-        return float(expit(_log_odds(self._cum, np.asarray(self._n), self.prior, self.log_goal_prior)))
+        return float(expit(self._lo))
 
     def mix(self, posterior: np.ndarray) -> np.ndarray:
         """The published posterior from the measure's (G,)."""

@@ -395,7 +395,7 @@ class Recognizer:
         lp = _log_prior(cfg.prior, len(self._goals))
         old = self._cfg
         self._cfg, self._log_prior, self._denoise = cfg, lp, cfg.denoise
-        self._own.log_goal_prior = lp
+        self._own.set_log_goal_prior(lp)
         if cfg.scoring != old.scoring:
             self.reset()
 

@@ -16,6 +16,7 @@ import mmap
 import os
 import struct
 import zlib
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Optional
 
@@ -30,6 +31,7 @@ from gr_drl_ros.bags.format import (MCAP_MAGIC, OP_CHANNEL, OP_CHUNK, OP_FOOTER,
 from gr_drl_ros.bags.table import PAD, Block, MessageSink, indexed_chunk, parse_message_index
 
 log = logging.getLogger(__name__)
+CRC_MISMATCH = "chunk CRC mismatch (data damaged)"
 
 
 class McapScan:
@@ -44,7 +46,10 @@ class McapScan:
         self.truncated = False
         # a chunk read but not yet split into records: (records, byte position, message indexes
         # or None when one was unreadable); the indexes follow the chunk in the file
-        self._pending: Optional[tuple] = None  # + where the records lie in the file (None: decompressed)
+        self._pending: Optional[tuple] = None  # + where the records lie in the file (None: decompressed),
+        # + the chunk's CRC check (a Future of whether it holds, or None: none recorded)
+        self._checks: dict[int, Future] = {}  # CRC checks started ahead, by chunk position
+        self._checker: Optional[ThreadPoolExecutor] = None
         self.readable = False
         self.file: Optional[np.ndarray] = None  # the file's bytes
         self._padded = False  # whether self.file ends in PAD zero bytes past the file's
@@ -84,6 +89,14 @@ class McapScan:
             self.problems.append(f"{self.path}: not an MCAP file (bad magic {bytes(data[:8])!r})")
             return
         self.readable = True
+        self._checker = ThreadPoolExecutor(1, thread_name_prefix="mcap-crc")
+        try:
+            self._walk(data, n)
+        finally:
+            self._checker.shutdown(wait=True, cancel_futures=True)
+            self._checker, self._checks = None, {}
+
+    def _walk(self, data: memoryview, n: int) -> None:
         pos, footer = 8, False
         while pos < n:
             if n - pos < 9:
@@ -96,6 +109,8 @@ class McapScan:
                 self._index(data[body_start:body_end])
                 pos = body_end
                 continue
+            if op == OP_CHUNK and body_end <= n:
+                self._check_ahead(data[body_start:body_end], pos)  # while the previous chunk is split
             self._flush_chunk()
             if body_end > n:
                 if op == OP_CHUNK:
@@ -141,11 +156,22 @@ class McapScan:
                 raise ValueError(f"unsupported chunk compression '{compression}'")
             if len(inner) != usize:
                 raise ValueError(f"chunk size {len(inner)} != recorded {usize}")
-            if crc and zlib.crc32(inner) != crc:
-                raise ValueError("chunk CRC mismatch (data damaged)")
+            check = self._checks.pop(pos, None)
+            if check is None and crc and zlib.crc32(inner) != crc:
+                raise ValueError(CRC_MISMATCH)
             # an uncompressed chunk's records lie in the file: their offset there
             where = None if at is None else pos + 9 + at
-            self._pending = (inner, pos, [], where)
+            self._pending = (inner, pos, [], where, check)
+
+    def _check_ahead(self, body, pos: int) -> None:
+        """Start the CRC check of the uncompressed chunk at ``pos`` on the checker thread
+        (compressed chunks, and bodies that do not parse, are checked where they are read)."""
+        try:
+            compression, records, usize, crc, _ = _chunk_fields(body)
+        except Exception:  # reported where the chunk is read
+            return
+        if compression == "" and crc and len(records) == usize:
+            self._checks[pos] = self._checker.submit(lambda: zlib.crc32(records) == crc)
 
     def _apply(self, rec) -> None:
         if isinstance(rec, McapSchema):
@@ -157,17 +183,19 @@ class McapScan:
     def _index(self, body: bytes) -> None:
         """A MessageIndex record after the pending chunk (one that does not parse: the chunk's
         records are walked instead)."""
-        inner, pos, found, where = self._pending
+        inner, pos, found, where, check = self._pending
         ix = parse_message_index(body)
-        self._pending = (inner, pos, None if found is None or ix is None else found + [ix], where)
+        self._pending = (inner, pos, None if found is None or ix is None else found + [ix], where, check)
 
     def _flush_chunk(self) -> None:
         """Split the pending chunk into its records; an error there names the chunk."""
         if self._pending is None:
             return
-        inner, pos, indexes, where = self._pending
+        inner, pos, indexes, where, check = self._pending
         self._pending = None
         try:
+            if check is not None and not check.result():
+                raise ValueError(CRC_MISMATCH)
             if not self._indexed(inner, indexes, where):
                 self._records_in(inner)
         except Exception as e:  # as for any damaged record: note it, skip it, go on

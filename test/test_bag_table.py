@@ -173,3 +173,25 @@ def test_the_bulk_path_imports_without_rclpy():
                          capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1])
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "208"
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_crc_checks_on_the_second_thread_read_the_same(tmp_path, monkeypatch, case):
+    """Chunk CRCs checked ahead on the checker thread (as for files of CHECK_AHEAD_BYTES and
+    more) give the same messages, counts and problems as checked inline, a damaged chunk
+    included."""
+    path = CASES[case](tmp_path / "b")
+    inline = _read(path)
+    monkeypatch.setattr(mcap_scan, "CHECK_AHEAD_BYTES", 0)
+    started = []
+    real = mcap_scan.McapScan._check_ahead
+
+    def spy(self, body, pos):
+        started.append(self._checker is not None)
+        return real(self, body, pos)
+
+    monkeypatch.setattr(mcap_scan.McapScan, "_check_ahead", spy)
+    assert _read(path) == inline
+    assert started and all(started)
+    if case == "damaged chunk":
+        assert any("CRC mismatch" in p for p in inline[2])

@@ -32,6 +32,9 @@ from gr_drl_ros.bags.table import PAD, Block, MessageSink, indexed_chunk, parse_
 
 log = logging.getLogger(__name__)
 CRC_MISMATCH = "chunk CRC mismatch (data damaged)"
+#: files from this size on have their chunks' CRCs checked on a second thread (on the 2-core
+#: development machine a 1.7k-message bag opened in 5 ms inline and 10 ms with the thread)
+CHECK_AHEAD_BYTES = 16 << 20
 
 
 class McapScan:
@@ -89,6 +92,9 @@ class McapScan:
             self.problems.append(f"{self.path}: not an MCAP file (bad magic {bytes(data[:8])!r})")
             return
         self.readable = True
+        if n < CHECK_AHEAD_BYTES:  # a thread costs more than it saves on a small file
+            self._walk(data, n)
+            return
         self._checker = ThreadPoolExecutor(1, thread_name_prefix="mcap-crc")
         try:
             self._walk(data, n)
@@ -166,6 +172,8 @@ class McapScan:
     def _check_ahead(self, body, pos: int) -> None:
         """Start the CRC check of the uncompressed chunk at ``pos`` on the checker thread
         (compressed chunks, and bodies that do not parse, are checked where they are read)."""
+        if self._checker is None:
+            return
         try:
             compression, records, usize, crc, _ = _chunk_fields(body)
         except Exception:  # reported where the chunk is read

@@ -156,3 +156,16 @@ def test_the_checks_probability_follows_bayes_rule():
 def test_bad_check_settings_are_refused_by_name(kw, match):
     with pytest.raises(ValueError, match=match):
         RecognizerConfig(**kw)
+
+
+def test_the_node_says_each_decision_once_per_run():
+    from gr_drl_ros.nodes.recognizer_outputs import own_actor_note
+
+    said, lines = None, []
+    for p in (0.5, 0.995, 0.999, 1.0):
+        text, said = own_actor_note(p, 3, "maxutil", said)
+        lines.append(text)
+    assert lines[0] is None and "drives with this model's own actor" in lines[1] and lines[2:] == [None, None]
+    text, said = own_actor_note(0.0, 1, "maxutil", None)
+    assert "is not this model's own actor (decided after 1 observation)" in text and "maxutil" in text
+    assert own_actor_note(0.0, 2, "maxutil", said) == (None, "other")

@@ -67,7 +67,7 @@ from visualization_msgs.msg import MarkerArray
 
 from gr_drl_ros.nodes.params import declare
 from gr_drl_ros.nodes.process import run_node
-from gr_drl_ros.nodes.recognizer_outputs import best_goal, diagnostics, estimate, goal_markers
+from gr_drl_ros.nodes.recognizer_outputs import best_goal, diagnostics, estimate, goal_markers, own_actor_note
 from gr_drl_ros.nodes.recognizer_params import POSE_SOURCES, SPECS
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
@@ -461,23 +461,13 @@ class RecognizerNode(Node):
         self._latency_s.append(time.perf_counter() - started)
 
     def _note_own_actor(self) -> None:
-        """One line when the own-actor check (``own_actor_prior``) makes up its mind in a run:
-        the observed robot drives with this model's own actor, or it does not."""
-        if self.params.recognizer.own_actor_prior == 0.0:
-            return
-        p, n = self.rec.own_actor_probability, self.rec.n_updates
-        if n <= 1:
-            self._own_said = None
-        said = self._own_said
-        if p > 0.99 and said != "own":
-            self._own_said = "own"
-            self.get_logger().info(f"own-actor check: the observed robot drives with this model's own actor "
-                                   f"(P {p:.3f} after {n} observation{'s' * (n != 1)}): publishing the actor's answer")
-        elif p == 0.0 and said != "other":
-            self._own_said = "other"
-            self.get_logger().info(f"own-actor check: the observed robot is not this model's own actor (decided "
-                                   f"after {n} observation{'s' * (n != 1)}): publishing the {self.params.recognizer.measure} "
-                                   "posterior")
+        """One line when the own-actor check makes up its mind in a run (``own_actor_note``)."""
+        if self.params.recognizer.own_actor_prior > 0.0:
+            n = self.rec.n_updates
+            text, self._own_said = own_actor_note(self.rec.own_actor_probability, n, self.params.recognizer.measure,
+                                                  None if n <= 1 else self._own_said)
+            if text:
+                self.get_logger().info(text)
 
     def _publish_diagnostics(self) -> None:
         """One DiagnosticStatus: what a user needs to see why estimates stop or look wrong."""

@@ -96,3 +96,18 @@ def diagnostics(node_name: str, stamp, values: dict, goals: int, updates: int) -
     msg.header.stamp = stamp
     msg.status = [status]
     return msg
+
+
+def own_actor_note(p_own: float, n: int, measure: str, said) -> tuple:
+    """(the line to log or None, what has now been said) for the own-actor check after ``n``
+    observations of a run, given what was said in it (None, ``own`` or ``other``): a line when
+    the robot is taken for the model's own actor, and when the check decides against it."""
+    obs = f"{n} observation{'s' * (n != 1)}"
+    if p_own > 0.99 and said != "own":
+        return (f"own-actor check: the observed robot drives with this model's own actor (P {p_own:.3f} after "
+                f"{obs}): publishing the actor's answer"), "own"
+    if p_own == 0.0 and said != "other":
+        return (f"own-actor check: the observed robot is not this model's own actor (decided after {obs}): "
+                f"publishing the {measure} posterior"), "other"
+    return None, said
+

@@ -116,9 +116,17 @@ def echo_once(env: dict, topic: str, msg_type: str, timeout: float, latched: boo
             continue
         last = res.stdout + res.stderr
         if res.returncode == 0 and res.stdout.strip():
-            return yaml.safe_load(res.stdout.split("\n---")[0])
+            return yaml.safe_load(_without_lost_notes(res.stdout).split("\n---")[0])
         time.sleep(1.0)
     raise AssertionError(f"no message on {topic} in {timeout:.0f} s: {last[-2000:]}")
+
+
+def _without_lost_notes(text: str) -> str:
+    """``ros2 topic echo``'s output without its notes of lost messages ("A message was lost!!!"
+    and the tab-indented counts after it), which it prints among the messages when the machine
+    is loaded (a CI run failed to parse one)."""
+    return "\n".join(line for line in text.splitlines()
+                     if not line.startswith("\t") and not line.startswith("A message was lost"))
 
 
 def assert_posterior(est: dict, ids: list[str], frame_id: str) -> None:

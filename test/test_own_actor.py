@@ -22,8 +22,9 @@ GOALS = np.array([[3.0, 0.5], [0.5, 3.0], [-2.5, -1.0]])
 
 @pytest.fixture(scope="module")
 def policy(tmp_path_factory):
-    """A random critic and an actor that steers at the goal: omega = tanh(2 sin(bearing)),
-    v = tanh(cos(bearing)), so every goal asks for its own command."""
+    """A random critic and an actor that steers at the goal: omega = tanh(2 sin(bearing) -
+    3 previous v), v = tanh(cos(bearing)), omega also turning against the previous v, so every goal asks for
+    its own command and the command depends on the one before."""
     path = tmp_path_factory.mktemp("model") / "m.pt"
     TD3(StateSpec(), TD3Config(hidden1=32, hidden2=24), seed=7).save(path)
     p = load_policy(path)
@@ -34,16 +35,18 @@ def policy(tmp_path_factory):
             layer.bias.zero_()
         a.l1.weight[0, k + 2], a.l1.weight[1, k + 2] = 1.0, -1.0  # relu(sin), relu(-sin)
         a.l1.weight[2, k + 1], a.l1.weight[3, k + 1] = 1.0, -1.0  # relu(cos), relu(-cos)
-        for i in range(4):
+        a.l1.weight[4, k + 3] = 1.0  # relu(previous v): the command depends on the one before
+        for i in range(5):
             a.l2.weight[i, i] = 1.0
         a.l3.weight[0, 2], a.l3.weight[0, 3] = 1.0, -1.0  # v: cos
-        a.l3.weight[1, 0], a.l3.weight[1, 1] = 2.0, -2.0  # omega: 2 sin
+        a.l3.weight[1, 0], a.l3.weight[1, 1], a.l3.weight[1, 4] = 2.0, -2.0, -3.0  # omega: 2 sin - 3 previous v
     return p
 
 
-def _drive(policy, goal: int, steps: int = 40, offset=(0.0, 0.0), seed: int = 0) -> list[Observation]:
-    """A robot commanding the actor's action for ``goal`` (plus ``offset`` in actor units) at
-    every observation, along a seeded wandering path."""
+def _drive(policy, goal: int, steps: int = 40, offset=(0.0, 0.0), seed: int = 0, away: float = 0.0) -> list[Observation]:
+    """A robot commanding the actor's action for ``goal`` (plus ``offset``, and ``away``
+    towards the middle of the command square, in actor units) at every observation, along a
+    seeded wandering path."""
     rng = np.random.default_rng(seed)
     spec = policy.spec
     pose, prev = np.array([0.0, 0.0, 0.3]), np.zeros(2)
@@ -54,7 +57,7 @@ def _drive(policy, goal: int, steps: int = 40, offset=(0.0, 0.0), seed: int = 0)
         with torch.no_grad():
             s = torch.from_numpy(build_state(ranges, pose, prev, GOALS[goal], spec)[None])
             a = policy.actor(s).numpy()[0].astype(np.float64)
-        cmd = action_to_cmd(np.clip(a + offset, -1.0, 1.0), spec)
+        cmd = action_to_cmd(np.clip(a + offset - away * np.sign(a), -1.0, 1.0), spec)
         out.append(Observation(0.1 * i, tuple(pose), ranges, tuple(prev), tuple(cmd)))
         pose = pose + np.array([0.1 * math.cos(pose[2]), 0.1 * math.sin(pose[2]), 0.05 * rng.normal()])
         prev = cmd
@@ -84,18 +87,33 @@ def test_the_own_actor_is_recognised_and_gets_the_actors_answer(policy, goal):
     assert post[2].argmax() == goal  # after three observations already
 
 
-def test_another_robot_gets_the_measures_posterior_from_its_second_observation(policy):
-    obs = _drive(policy, 1, offset=(0.3, -0.2))
+def test_another_robot_gets_the_measures_posterior_from_its_third_observation(policy):
+    obs = _drive(policy, 1, away=0.3)
     with_check, rec = _online(policy, obs, RecognizerConfig())
     without, _ = _online(policy, obs, RecognizerConfig(own_actor_prior=0.0))
     assert rec.own_actor_probability == 0.0
-    np.testing.assert_allclose(with_check[0], without[0], rtol=0, atol=1e-8)  # P_own about 1e-9 after one
-    np.testing.assert_array_equal(with_check[1:], without[1:])
+    # the first observation is not weighed (its prev_cmd may be assumed): P_own is the prior
+    np.testing.assert_allclose(with_check[0], 0.5 * without[0] + 0.5 / len(GOALS), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(with_check[1], without[1], rtol=0, atol=1e-8)  # P_own about 1e-9 after one
+    np.testing.assert_array_equal(with_check[2:], without[2:])
+
+
+def test_a_drive_joined_late_is_still_the_own_actors(policy):
+    """The recogniser joins a drive under way: its first observation has prev_cmd (0, 0), not
+    the command in force; that observation is not weighed, the next ones are."""
+    obs = _drive(policy, 0, steps=30, seed=5)[10:]
+    first = obs[0]
+    obs[0] = Observation(first.t, first.pose, first.ranges, (0.0, 0.0), first.cmd)
+    # one goal: no other goal's command can stand in for the one the assumed prev_cmd spoils
+    rec = Recognizer(policy, GOALS[:1], RecognizerConfig())
+    for o in obs:
+        rec.update(o)
+    assert rec.own_actor_probability > 0.999
 
 
 def test_a_robot_close_to_the_actor_but_not_it_is_decided_against_soon(policy):
     # 0.25 actor units off the actor's commands: inside the measure's likelihood width (0.3)
-    obs = _drive(policy, 0, offset=(0.25, 0.0))
+    obs = _drive(policy, 0, away=0.25)
     _, rec = _online(policy, obs[:10], RecognizerConfig())
     assert rec.own_actor_probability == 0.0
 

@@ -17,7 +17,10 @@ P_own = sigmoid(L_t), and the posterior is P_own * P(g | a_1..t, own actor) + (1
 measure's posterior, with P(g | a_1..t, own actor) = Bayes' rule on the Gaussian (no
 temperature). So the measure's posterior is what the node publishes for any robot whose
 commands leave the actor's by more than a few sigma, and the actor's exact answer for a robot
-that drives with it. Once L_t falls below :data:`DECIDED` (-40: P_own below 4e-18) the check
+that drives with it. The first counted observation of a run is not weighed: its ``prev_cmd``
+(part of the actor's state) is not known when the recogniser joins a drive under way (the
+bookkeeper assumes (0, 0) after every restart), so the actor's command there can be wrong for
+the very robot it is. Once L_t falls below :data:`DECIDED` (-40: P_own below 4e-18) the check
 has decided for the rest of the run: P_own is 0 from then on and no actor pass is run any more,
 online and offline alike; for robots other than the actor that happens within a few
 observations. ``own_actor_prior`` 0 turns the check off.
@@ -62,6 +65,14 @@ def _log_odds(cum: np.ndarray, n: np.ndarray, prior: float, log_goal_prior: np.n
     return math.log(prior / (1.0 - prior)) + _logsumexp(cum + log_goal_prior) - n * OTHER_LOG_DENSITY
 
 
+def weighed(counted: np.ndarray) -> np.ndarray:
+    """(T,) bool: the steps the check weighs, the counted ones but the run's first."""
+    out = np.array(counted, dtype=bool)
+    first = np.flatnonzero(out)[:1]
+    out[first] = False
+    return out
+
+
 def parts(step_log_density: np.ndarray, counted: np.ndarray, prior: float,
           log_goal_prior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The check over one run (offline path).
@@ -69,7 +80,7 @@ def parts(step_log_density: np.ndarray, counted: np.ndarray, prior: float,
     Args:
         step_log_density: (T, G) :func:`log_density` of each step (rows not counted, and rows
             after the check decided, are not read).
-        counted: (T,) bool, the steps the running scores take.
+        counted: (T,) bool, the steps the check weighs (:func:`weighed`).
         prior: ``own_actor_prior`` in (0, 1).
         log_goal_prior: (G,) log prior over the goals.
     Returns:
@@ -138,6 +149,7 @@ class OwnActorCheck:
     def reset(self) -> None:
         G = len(self.log_goal_prior)
         self._cum, self._n, self._decided = np.zeros(G), 0, self.prior == 0.0
+        self._first_seen = False  # the run's first counted observation is not weighed
         self._lo = None if self._decided else float(_log_odds(self._cum, np.asarray(0), self.prior,
                                                               self.log_goal_prior))
 
@@ -149,8 +161,13 @@ class OwnActorCheck:
 
     @property
     def active(self) -> bool:
-        """Whether the next counted observation needs the actor (the check is on and undecided)."""
-        return not self._decided
+        """Whether the next counted observation needs the actor (the check is on, undecided, and
+        past the run's first counted observation); call :meth:`counted` for every counted one."""
+        return not self._decided and self._first_seen
+
+    def counted(self) -> None:
+        """A counted observation went by (the first of a run is not weighed)."""
+        self._first_seen = True
 
     def add(self, step_log_density: np.ndarray) -> None:
         """Take a counted observation's (G,) :func:`log_density`."""

@@ -283,8 +283,9 @@ def own_actor_run(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmd
                                                  goals, "likelihood", sigma, denoise=config.denoise,
                                                  precision=precision), sigma)
 
-    d = own_actor.offline_log_density(rows, len(counted), len(goals), counted, config.own_actor_prior, lgp)
-    return own_actor.parts(d, counted, config.own_actor_prior, lgp)
+    weighed = own_actor.weighed(counted)
+    d = own_actor.offline_log_density(rows, len(weighed), len(goals), weighed, config.own_actor_prior, lgp)
+    return own_actor.parts(d, weighed, config.own_actor_prior, lgp)
 
 
 class Recognizer:
@@ -463,6 +464,7 @@ class Recognizer:
         if self._own.active:
             sigma = self._cfg.own_actor_sigma
             self._own.add(own_actor.log_density(score_states(self.policy, states, action, "likelihood", sigma), sigma))
+        self._own.counted()
         self._last_v = v
         self._scores = (1.0 - self._cfg.forgetting) * self._scores + x
         self._last_step = x

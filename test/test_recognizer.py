@@ -103,8 +103,9 @@ def test_incremental_equals_scoring_the_whole_prefix(policy, measure):
 @pytest.mark.parametrize("mode", ["sampling", "failure"])
 def test_offline_posteriors_equal_online_updates(policy, measure, forgetting, floor, mode):
     stream = random_stream(60, seed=3)
+    # the running sums alone: the own-actor check's equality is test_own_actor's
     cfg = RecognizerConfig(measure=measure, forgetting=forgetting, temperature=2.0, prior=(1, 2, 3, 4, 5),
-                           score_floor=floor)
+                           score_floor=floor, own_actor_prior=0.0)
     mask = delivery_mask(len(stream), FilterConfig(observability=0.4, mode=mode, outage_steps=5, seed=1))
     arr = observations_to_arrays(stream)
     # the pre-pooled path takes sectors as they are: pool the scans the way the recogniser does
@@ -139,7 +140,7 @@ def pausing_stream(T: int, seed: int):
 @pytest.mark.parametrize("mode", ["sampling", "failure"])
 def test_offline_hold_equals_online_hold(policy, measure, mode):
     stream = pausing_stream(50, seed=9)
-    cfg = RecognizerConfig(measure=measure, forgetting=0.3, temperature=2.0, hold_below=0.01)
+    cfg = RecognizerConfig(measure=measure, forgetting=0.3, temperature=2.0, hold_below=0.01, own_actor_prior=0.0)
     mask = delivery_mask(len(stream), FilterConfig(observability=0.7, mode=mode, outage_steps=3, seed=2))
     arr = observations_to_arrays(stream)
     steps = score_batch(policy, laser_sectors(cfg.denoise.apply(arr["ranges"]), policy.spec), arr["poses"],

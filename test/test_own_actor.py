@@ -12,8 +12,7 @@ import pytest
 import torch
 
 from gr_drl_ros.core import own_actor
-from gr_drl_ros.core.recognizer import (Observation, Recognizer, RecognizerConfig, counted_steps, own_actor_run,
-                                        posteriors_from_scores, score_batch)
+from gr_drl_ros.core.recognizer import Observation, Recognizer, RecognizerConfig, checked_posteriors, score_batch
 from gr_drl_ros.core.state import StateSpec, action_to_cmd, build_state
 from gr_drl_ros.core.td3 import TD3, TD3Config, load_policy
 
@@ -73,10 +72,7 @@ def _offline(policy, obs, cfg, delivered=None):
     arr = {k: np.array([getattr(o, k) for o in obs], dtype=np.float64) for k in ("pose", "prev_cmd", "cmd")}
     ranges = np.stack([o.ranges for o in obs])
     step = score_batch(policy, ranges, arr["pose"], arr["prev_cmd"], arr["cmd"], GOALS, cfg.measure)
-    _, post = posteriors_from_scores(step, cfg, delivered, arr["cmd"])
-    counted = counted_steps(len(obs), cfg, delivered, arr["cmd"])
-    own = own_actor_run(policy, ranges, arr["pose"], arr["prev_cmd"], arr["cmd"], GOALS, cfg, counted)
-    return post if own is None else own_actor.mix(post, *own)
+    return checked_posteriors(policy, step, ranges, arr["pose"], arr["prev_cmd"], arr["cmd"], GOALS, cfg, delivered)[1]
 
 
 @pytest.mark.parametrize("goal", [0, 1, 2])

@@ -73,6 +73,14 @@ def weighed(counted: np.ndarray) -> np.ndarray:
     return out
 
 
+def _goal_posterior(cum: np.ndarray, log_goal_prior: np.ndarray) -> np.ndarray:
+    """P(g | the commands so far, own actor): Bayes' rule on the summed log densities, over the
+    last axis."""
+    z = cum + log_goal_prior
+    p = np.exp(z - z.max(axis=-1, keepdims=True))
+    return p / p.sum(axis=-1, keepdims=True)
+
+
 def parts(step_log_density: np.ndarray, counted: np.ndarray, prior: float,
           log_goal_prior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The check over one run (offline path).
@@ -95,9 +103,7 @@ def parts(step_log_density: np.ndarray, counted: np.ndarray, prior: float,
     below = np.flatnonzero(np.asarray(counted, bool) & (lo < DECIDED))
     if len(below):
         w[below[0]:] = 0.0
-    z = cum + log_goal_prior
-    p = np.exp(z - z.max(axis=-1, keepdims=True))
-    return w, p / p.sum(axis=-1, keepdims=True)
+    return w, _goal_posterior(cum, log_goal_prior)
 
 
 def mix(posterior: np.ndarray, p_own: np.ndarray, goal_posterior_own: np.ndarray) -> np.ndarray:
@@ -191,6 +197,4 @@ class OwnActorCheck:
         w = self.p_own
         if w == 0.0:
             return posterior
-        z = self._cum + self.log_goal_prior
-        p = np.exp(z - z.max())
-        return (1.0 - w) * posterior + w * (p / p.sum())
+        return (1.0 - w) * posterior + w * _goal_posterior(self._cum, self.log_goal_prior)

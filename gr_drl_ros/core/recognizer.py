@@ -288,6 +288,21 @@ def own_actor_run(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmd
     return own_actor.parts(d, weighed, config.own_actor_prior, lgp)
 
 
+def checked_posteriors(policy: Policy, step_scores: np.ndarray, scans: np.ndarray, poses: np.ndarray,
+                       prev_cmds: np.ndarray, cmds: np.ndarray, goals: np.ndarray, config: RecognizerConfig,
+                       delivered: Optional[np.ndarray] = None, precision: str = "float32") -> tuple:
+    """The offline posteriors of one run as the node publishes them: :func:`posteriors_from_scores`
+    of its step scores, with the own-actor check (:func:`own_actor_run`) mixed in.
+
+    Returns:
+        (running scores (T, G), posteriors (T, G), the check's parts or None with it off).
+    """
+    running, post = posteriors_from_scores(step_scores, config, delivered, cmds)
+    own = own_actor_run(policy, scans, poses, prev_cmds, cmds, goals, config,
+                        counted_steps(len(post), config, delivered, cmds), precision)
+    return running, post if own is None else own_actor.mix(post, *own), own
+
+
 class Recognizer:
     """Online goal recogniser: ``update(observation) -> posterior`` (Algorithm 2).
 

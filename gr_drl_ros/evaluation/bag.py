@@ -126,7 +126,7 @@ def evaluate_data(data: BagData, policy, rcfg, fcfg=None, world_goals: Optional[
 
 def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=True,
               precision="float32") -> BagEvaluation:
-    from gr_drl_ros.core import own_actor, recognizer
+    from gr_drl_ros.core import recognizer
     from gr_drl_ros.core.measures import check_precision
 
     check_precision(precision)
@@ -151,19 +151,14 @@ def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=Tr
         goals, ids = sets[int(e)]
         # one goal set over the whole bag (the usual case): the arrays as they are, not a copy
         pick = (lambda x: x) if len(rows) == T else (lambda x: x[rows])
-        set_cmds = pick(cmds)
-        step = recognizer.score_batch_with(policy, pick(ranges), pick(poses), pick(prevs), set_cmds, goals, rcfg,
+        step = recognizer.score_batch_with(policy, pick(ranges), pick(poses), pick(prevs), pick(cmds), goals, rcfg,
                                            precision)
         for run_id in np.unique(run_arr[rows]):
             sel = run_arr[rows] == run_id
             run_rows = rows[sel]
-            running, post = recognizer.posteriors_from_scores(step[sel], rcfg, delivered=del_arr[run_rows],
-                                                              cmds=set_cmds[sel])
-            counted = recognizer.counted_steps(len(run_rows), rcfg, del_arr[run_rows], set_cmds[sel])
-            own = recognizer.own_actor_run(policy, ranges[run_rows], poses[run_rows], prevs[run_rows], cmds[run_rows],
-                                           goals, rcfg, counted, precision)
-            if own is not None:
-                post = own_actor.mix(post, *own)
+            running, post, _ = recognizer.checked_posteriors(policy, step[sel], ranges[run_rows], poses[run_rows],
+                                                             prevs[run_rows], cmds[run_rows], goals, rcfg,
+                                                             del_arr[run_rows], precision)
             if one_set:
                 matrix = np.empty((T, post.shape[1])) if matrix is None else matrix
                 matrix[run_rows] = post

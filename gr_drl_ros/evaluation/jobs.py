@@ -216,8 +216,7 @@ def trial_posteriors(setup: WorldSetup, trial: int, condition: Condition, condit
     Args:
         scores_cache: reuse clean scores across noise-free conditions (see :func:`_clean_scores`).
     """
-    from gr_drl_ros.core import own_actor
-    from gr_drl_ros.core.recognizer import counted_steps, own_actor_run, posteriors_from_scores, score_batch_with
+    from gr_drl_ros.core.recognizer import checked_posteriors, score_batch_with
     from gr_drl_ros.evaluation.drivers import load_cached_policy
 
     trajectories = _trajectories(setup)
@@ -242,12 +241,10 @@ def trial_posteriors(setup: WorldSetup, trial: int, condition: Condition, condit
                                       noisy["prev_cmds"], noisy["cmds"], trajectories.goals, config)
             if reuse:
                 scores_cache[(trial, name)] = scores
-        running, posteriors = posteriors_from_scores(scores, config, delivered, noisy["cmds"])
-        own = own_actor_run(load_cached_policy(setup.model), noisy["ranges"], noisy["poses"], noisy["prev_cmds"],
-                            noisy["cmds"], trajectories.goals, config,
-                            counted_steps(len(delivered), config, delivered, noisy["cmds"]))
+        running, posteriors, own = checked_posteriors(load_cached_policy(setup.model), scores, noisy["ranges"],
+                                                      noisy["poses"], noisy["prev_cmds"], noisy["cmds"],
+                                                      trajectories.goals, config, delivered)
         if own is not None:
-            posteriors = own_actor.mix(posteriors, *own)
             out.own[name] = own
         out.running[name] = running
         out.posteriors[name] = (times, posteriors[delivered])

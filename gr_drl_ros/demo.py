@@ -352,6 +352,7 @@ class _DemoGraph:
 
     def __init__(self, ctx, cfg, true_name: str):
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped
         from nav_msgs.msg import Odometry
         from rclpy.executors import SingleThreadedExecutor
@@ -360,6 +361,7 @@ class _DemoGraph:
 
         from gr_drl_ros.nodes import qos
         from gr_drl_ros.nodes.conversions import odom_pose, scan_ranges, stamp_to_sec
+        from gr_drl_ros.nodes.recognizer_inputs import matched_inputs
 
         self.node = rclpy.create_node("demo", context=ctx)
         self.ex = SingleThreadedExecutor(context=ctx)
@@ -398,6 +400,13 @@ class _DemoGraph:
         def on_true_name(m: String) -> None:
             self.published_goal = m.data
 
+        def on_diagnostics(m: DiagnosticArray) -> None:
+            for status in m.status:
+                if status.name.endswith("recognizer_node: goal recognition"):
+                    self.recognizer_matched = matched_inputs(status.values)
+
+        self.recognizer_matched: Optional[dict] = None  #: {input topic: matched publishers}, diagnostics
+        self.node.create_subscription(DiagnosticArray, qos.DIAGNOSTICS, on_diagnostics, qos.RELIABLE_QOS)
         self.node.create_subscription(JointState, qos.GOAL_ESTIMATE, on_estimate, qos.RELIABLE_QOS)
         self.node.create_subscription(Odometry, qos.ODOM, on_odom, qos.RELIABLE_QOS)
         self.node.create_subscription(LaserScan, qos.SCAN, on_scan, qos.SENSOR_QOS)
@@ -427,7 +436,10 @@ class _DemoGraph:
 
     def wait_ready(self, specs: Sequence[NodeSpec], children: list[Child], timeout: float) -> None:
         """Until every node of the stack is subscribed to every topic it needs, the simulator
-        publishes the scan and the recogniser's ``goal_estimate`` publisher is seen."""
+        publishes the scan, the recogniser's ``goal_estimate`` publisher is seen and the
+        recogniser's diagnostics say each of its sensor and command inputs has matched a
+        publisher (the graph lists endpoints before the middleware has matched them; a
+        simulation started then drives the first seconds past the recogniser)."""
         from gr_drl_ros.nodes import qos
 
         deadline = time.time() + timeout
@@ -441,9 +453,16 @@ class _DemoGraph:
                 missing.append("sim_node: publishing scan")
             if self.node.count_publishers(qos.GOAL_ESTIMATE) == 0:
                 missing.append("recognizer_node: publishing goal_estimate")
+            missing += self._unmatched_inputs()
             if not missing:
                 return
         raise RuntimeError(f"nodes not up after {timeout:g} s: {', '.join(missing)}")
+
+    def _unmatched_inputs(self) -> list[str]:
+        if self.recognizer_matched is None:
+            return ["recognizer_node: diagnostics"]
+        return [f"recognizer_node: a publisher matched on {topic}" for topic, n in self.recognizer_matched.items()
+                if n == 0 and topic != "candidate_goals"]
 
     def set_sim_rate(self, rate: float, children: list[Child]) -> None:
         """Unpause the simulator: set its real_time_factor parameter."""

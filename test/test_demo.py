@@ -75,6 +75,9 @@ def test_demo_end_to_end(tmp_path):
     assert np.all(np.isfinite(p)) and np.all(p >= 0)
     np.testing.assert_allclose(p.sum(1), 1.0, atol=1e-5)
     assert np.all(np.diff(t) >= -1e-9)  # observation times in order
+    # the simulation starts only once the recogniser's inputs are matched: it hears the drive
+    # from its first control steps (before that wait it sometimes joined 1-4 s in)
+    assert t[0] < 1.0, msg
     assert all(row["true"] == "G3" for row in rows)
     # best is the argmax of the full-precision posterior; the CSV rounds to 6 decimals, so a
     # near-tie (early, nearly uniform estimates) may round to equal values: best is one of them

@@ -528,7 +528,8 @@ def test_full_graph_final_argmax_is_the_true_goal(ros):
 
 def test_latest_estimate_is_latched_and_diagnostics_say_what_happened(ros, model_path):
     """A subscriber that starts after the last estimate still reads it (goal_estimate/latest),
-    and /diagnostics carries the update rate, latency, goal set size, denoising and skips."""
+    and /diagnostics carries the update rate, latency, goal set size, denoising, skips and the
+    publishers each input subscription has matched."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     node = start_node(ros, model_path)
@@ -557,6 +558,14 @@ def test_latest_estimate_is_latched_and_diagnostics_say_what_happened(ros, model
     assert f["measure"] == RecognizerConfig().measure  # the node's default, as the diagnostics report it
     assert f["scan_denoise_active"] in ("true", "false") and int(f["skipped_cmd"]) >= 1
     assert "latency_ms_max" in f and diags[-1].status[0].name.endswith("goal recognition")
+    # one matched publisher per input: the observer's (the middleware's count, not the graph's)
+    assert {k: v for k, v in f.items() if k.startswith("publishers_matched_")} == {
+        "publishers_matched_odom": "1", "publishers_matched_scan": "1", "publishers_matched_cmd_vel": "1",
+        "publishers_matched_candidate_goals": "1"}, f
+    second = late_node.create_publisher(LaserScan, qos.SCAN, qos.SENSOR_QOS)
+    assert obs.spin_until(lambda: fields().get("publishers_matched_scan") == "2", 10.0), fields()
+    late_node.destroy_publisher(second)
+    assert obs.spin_until(lambda: fields().get("publishers_matched_scan") == "1", 10.0), fields()
     assert node.alive()
 
 

@@ -35,7 +35,9 @@ Outputs, one per delivered observation (filters drop some):
 
 About once a second (wall time) ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) says how
 the recogniser is doing: updates per second, processing latency, the goal set size, whether
-laser denoising is active, and how many inputs were skipped, by reason.
+laser denoising is active, how many inputs were skipped, by reason, and how many publishers
+each input subscription has matched (``publishers_matched_odom`` ...: 0 means nothing sent
+there arrives yet).
 
 All computing is in :mod:`gr_drl_ros.core.bookkeeping`, :mod:`gr_drl_ros.core.recognizer` and
 :mod:`gr_drl_ros.core.filters`; this file
@@ -67,6 +69,7 @@ from visualization_msgs.msg import MarkerArray
 
 from gr_drl_ros.nodes.params import declare
 from gr_drl_ros.nodes.process import run_node
+from gr_drl_ros.nodes.recognizer_inputs import matched_counts, subscribe_inputs
 from gr_drl_ros.nodes.recognizer_outputs import best_goal, diagnostics, estimate, goal_markers, own_actor_note
 from gr_drl_ros.nodes.recognizer_params import POSE_SOURCES, SPECS
 from gr_drl_ros import paths
@@ -175,27 +178,10 @@ class RecognizerNode(Node):
         self.base_frame = str(self.get_parameter("base_frame").value)
         if self.pose_source not in POSE_SOURCES:
             raise ValueError(f"pose_source '{self.pose_source}' is not one of {', '.join(POSE_SOURCES)}")
-        if self.pose_source == "tf":
-            if self.params.action_source != "cmd_vel":
-                raise ValueError("pose_source 'tf' needs action_source 'cmd_vel' (a transform carries no twist)")
-            try:
-                from tf2_msgs.msg import TFMessage
-            except ImportError:
-                raise ValueError("pose_source 'tf' needs the tf2_msgs package (tools/build_tf2_msgs.sh "
-                                 "builds it into a venv)") from None
-            self.create_subscription(TFMessage, qos.TF, self._on_tf, qos.TF_QOS)
-        else:
-            self.create_subscription(Odometry, qos.ODOM, self._on_odom, qos.RELIABLE_QOS)
-        self.create_subscription(LaserScan, qos.SCAN, self._on_scan, qos.SENSOR_QOS)
         self.stamped_cmd = bool(self.get_parameter("enable_stamped_cmd_vel").value)
-        if self.params.action_source == "cmd_vel":
-            if self.stamped_cmd:
-                self.create_subscription(TwistStamped, qos.CMD_VEL, self._on_cmd_stamped, qos.RELIABLE_QOS)
-            else:
-                self.create_subscription(Twist, qos.CMD_VEL, self._on_cmd, qos.RELIABLE_QOS)
+        self._inputs = subscribe_inputs(self, self.pose_source, self.params.action_source, self.stamped_cmd)
         # diagnostics pace themselves by wall time: a paused or replayed clock must not hide them
         self.create_timer(DIAGNOSTICS_S, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.create_subscription(PoseArray, qos.CANDIDATE_GOALS, self._on_goals, qos.LATCHED_QOS)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
 
@@ -485,6 +471,7 @@ class RecognizerNode(Node):
                   "scan_denoise": r.scan_denoise,
                   "scan_denoise_active": str(bool(self.rec is not None and self.rec.last_scan_filtered)).lower(),
                   "observability": f"{self.params.filter.observability:g}", "noise": self.params.filter.noise}
+        values.update(matched_counts(self._inputs))
         values.update({f"skipped_{re.sub(r'[^a-z0-9]+', '_', k.lower()).strip('_')}": str(n)
                        for k, n in sorted(self._skips.items())})
         self.diag_pub.publish(diagnostics(self.get_fully_qualified_name(), self.get_clock().now().to_msg(),

@@ -82,13 +82,16 @@ def _own_actor_commands(policy, obs: list[Observation], goal) -> list[Observatio
 
 
 def update_latency(policy, n_goals: int, measure: str, updates: int, noise_m: float = 0.0,
-                   own_actor: bool = False) -> dict:
+                   own_actor: bool = False, small_batch: bool = True) -> dict:
     """Latency figures (ms) of ``updates`` calls of ``Recognizer.update``; with ``own_actor``
     the commands are the model's own actor's, so the own-actor check runs the actor at every
-    update (for any other robot it stops after the first updates)."""
+    update (for any other robot it stops after the first updates). ``small_batch`` False: the
+    networks run through torch, as before :mod:`gr_drl_ros.core.small_batch` (for the ratio)."""
     rng = np.random.default_rng(1)
     goals = rng.uniform(-4.5, 4.5, (n_goals, 2))
     rec = Recognizer(policy, goals, RecognizerConfig(measure=measure))
+    if not small_batch:
+        rec._nets = None
     obs = _observations(updates + 50, policy.spec.beams, noise_m=noise_m)
     if own_actor:
         obs = _own_actor_commands(policy, obs, goals[0])
@@ -101,7 +104,8 @@ def update_latency(policy, n_goals: int, measure: str, updates: int, noise_m: fl
         times[i] = time.perf_counter() - t0
     if own_actor and rec.own_actor_probability < 0.5:
         raise RuntimeError("the own-actor drive was not taken for the own actor")
-    return {**_latency_row(times, n_goals, measure, noise_m), "own_actor": own_actor}
+    return {**_latency_row(times, n_goals, measure, noise_m), "own_actor": own_actor,
+            "small_batch": rec._nets is not None}
 
 
 def _latency_row(times: np.ndarray, n_goals: int, measure: str, noise_m: float = 0.0) -> dict:
@@ -205,7 +209,10 @@ def main(argv=None) -> int:
         return 2
     results = [update_latency(policy, g, m, args.updates) for g in (5, 100) for m in MEASURES]
     results.append(update_latency(policy, 5, "likelihood", args.updates, NOISY_SCAN_M))
-    results += [update_latency(policy, g, RecognizerConfig().measure, args.updates, own_actor=True) for g in (5, 100)]
+    default = RecognizerConfig().measure
+    results += [update_latency(policy, g, default, args.updates, own_actor=True) for g in (5, 100)]
+    results += [update_latency(policy, g, default, args.updates, own_actor=own, small_batch=False)
+                for g in (5, 100) for own in (False, True)]
     results += [cost_update_latency(g, args.updates) for g in (5, 100)]
     results += [offline_throughput(policy, m) for m in MEASURES]
     results.append(offline_throughput(policy, "likelihood", noise_m=NOISY_SCAN_M))
@@ -220,6 +227,7 @@ def main(argv=None) -> int:
             target = 1.0 if r["goals"] == 5 else 5.0
             noisy = f", scans with {r['scan_noise_m']:g} m noise" if r["scan_noise_m"] else ""
             noisy += ", the robot drives with the own actor (the check runs the actor too)" if r.get("own_actor") else ""
+            noisy += ", networks through torch (not the small-batch numpy passes)" if not r.get("small_batch", True) else ""
             print(f"update {r['goals']:>3} goals {r['measure']:<10}  p50 {r['p50_ms']:.3f} ms  "
                   f"p99 {r['p99_ms']:.3f} ms  max {r['max_ms']:.3f} ms  (target p99 <= {target:g} ms){noisy}")
         elif r["benchmark"] == "recognizer_accuracy":

@@ -73,6 +73,7 @@ from gr_drl_ros.core.running_scores import (_log_prior, _replace_floor, combine,
                                             delivered_step_scores, held, posteriors_from_scores,
                                             softmax_posterior)
 from gr_drl_ros.core.scan_denoise import ScanDenoise
+from gr_drl_ros.core.small_batch import MEASURES as SMALL_BATCH_MEASURES, SmallBatchNets, likelihood_scores
 from gr_drl_ros.core.state import StateSpec, build_states, cmd_to_action, laser_sectors
 from gr_drl_ros.core.td3 import Policy
 
@@ -322,6 +323,7 @@ class Recognizer:
         self._cfg = cfg
         self._denoise = cfg.denoise  # built once, not per observation
         self._last_filtered = False
+        self._nets = SmallBatchNets(policy) if SmallBatchNets.fits(policy) else None  # numpy passes
         self.reset(goals, goal_ids)
 
     # ---- state ----------------------------------------------------------------------------
@@ -417,9 +419,11 @@ class Recognizer:
 
     # ---- the update -----------------------------------------------------------------------
 
-    def _parts(self, obs: Observation) -> tuple[np.ndarray, Optional[np.ndarray], np.ndarray, np.ndarray]:
-        """(action part (G,), V (G,) or None, the states (G, dim), the action) of one
-        observation (one batched pass)."""
+    def _parts(self, obs: Observation) -> tuple:
+        """(action part (G,), V (G,) or None, the states (G, dim), the action, the actor's
+        actions (G, 2) where the pass computed them for the own-actor check, else None) of one
+        observation (one batched pass; numpy's for the measures of
+        :mod:`gr_drl_ros.core.small_batch`)."""
         obs.validate(self.spec)
         ranges, filtered = self._denoise.apply_with_mask(np.asarray(obs.ranges, dtype=np.float64))
         self._last_filtered = bool(filtered)
@@ -428,10 +432,14 @@ class Recognizer:
                               np.asarray(obs.prev_cmd, dtype=np.float64), self._goals, self.spec)
         action = cmd_to_action(np.asarray(obs.cmd, dtype=np.float64), self.spec)
         c = self._cfg
+        if self._nets is not None and c.measure in SMALL_BATCH_MEASURES:
+            act, mu = self._nets.scores(states, action, c.measure, c.sigma, resolve_head(c.measure, c.critic_head),
+                                        self._own.active)
+            return act, None, states, action, mu
         out = score_states(self.policy, states, action, c.measure, c.sigma, c.critic_head, c.beta, c.action_grid)
         if out.ndim == 1:
-            return out, None, states, action
-        return out[0], out[1], states, action
+            return out, None, states, action, None
+        return out[0], out[1], states, action, None
 
     def _progress(self, v: Optional[np.ndarray]) -> np.ndarray:
         if v is None or self._last_v is None:
@@ -449,7 +457,7 @@ class Recognizer:
         """(G,) scores of one observation for every goal (one batched pass), without updating:
         the action measure, and for a progress measure the progress since the last observation
         taken (0 for the first), weighted as in :func:`combine`; before ``score_floor``."""
-        act, v, _, _ = self._parts(obs)
+        act, v, _, _, _ = self._parts(obs)
         if v is None:
             return act
         return combine(act, self._progress(v), _replace_floor(self._cfg))
@@ -474,11 +482,13 @@ class Recognizer:
             self._n += 1
             self._last_t = float(obs.t)
             return self.posterior
-        act, v, states, action = self._parts(obs)
+        act, v, states, action, mu = self._parts(obs)
         x = floor_scores(act, self._cfg.floor) if v is None else combine(act, self._progress(v), self._cfg)
         if self._own.active:
             sigma = self._cfg.own_actor_sigma
-            self._own.add(own_actor.log_density(score_states(self.policy, states, action, "likelihood", sigma), sigma))
+            lik = score_states(self.policy, states, action, "likelihood", sigma) if mu is None else \
+                likelihood_scores(action, mu, sigma)
+            self._own.add(own_actor.log_density(lik, sigma))
         self._own.counted()
         self._last_v = v
         self._scores = (1.0 - self._cfg.forgetting) * self._scores + x

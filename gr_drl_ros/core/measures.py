@@ -66,6 +66,7 @@ from typing import Optional
 import numpy as np
 import torch
 
+from gr_drl_ros.core.rows import Rows
 from gr_drl_ros.core.scan_denoise import ScanDenoise
 from gr_drl_ros.core.state import StateSpec, build_states, cmd_to_action, laser_sectors
 from gr_drl_ros.core.td3 import Policy
@@ -379,7 +380,8 @@ def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds:
 
     Args:
         policy: the loaded model.
-        scans: (T, beams) ranges, or (T, sectors) laser sectors already pooled (from
+        scans: (T, beams) ranges (an array, or :class:`gr_drl_ros.core.rows.Rows` of one:
+            gathered block by block), or (T, sectors) laser sectors already pooled (from
             :func:`laser_sectors`; these are not denoised).
         poses: (T, 3) x, y, yaw.
         prev_cmds: (T, 2) command in force before each step (SI).
@@ -397,7 +399,7 @@ def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds:
     """
     spec = policy.spec
     check_precision(precision)
-    scans = np.asarray(scans)
+    scans = scans if isinstance(scans, Rows) else np.asarray(scans)  # Rows: gathered block by block
     if scans.ndim != 2:
         raise ValueError(f"scans have shape {scans.shape}, expected (T, {spec.sectors}) or (T, {spec.beams})")
     pooled = scans.shape[1] == spec.sectors and spec.sectors != spec.beams

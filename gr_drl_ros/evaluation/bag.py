@@ -38,6 +38,7 @@ import numpy as np
 
 from gr_drl_ros.bags import io as bag_io
 from gr_drl_ros.core.bookkeeping import NS_PER_S
+from gr_drl_ros.core.rows import rows_of, take
 from gr_drl_ros.evaluation.bag_feed import feed, no_gc_pauses, run_bookkeeping  # noqa: F401
 # reading the bag is bag_data's; its names are imported from here by the tests and the sweep
 from gr_drl_ros.evaluation.bag_data import (KIND_CMD, KIND_GOALS, KIND_ODOM, KIND_SCAN, REQUIRED,  # noqa: F401
@@ -149,16 +150,19 @@ def _evaluate(data: BagData, policy, rcfg, fcfg, world_goals, world_ids, bulk=Tr
     for e in np.unique(set_arr):
         rows = np.flatnonzero(set_arr == e)
         goals, ids = sets[int(e)]
-        # one goal set over the whole bag (the usual case): the arrays as they are, not a copy
-        pick = (lambda x: x) if len(rows) == T else (lambda x: x[rows])
-        step = recognizer.score_batch_with(policy, pick(ranges), pick(poses), pick(prevs), pick(cmds), goals, rcfg,
-                                           precision)
+        # one goal set over the whole bag (the usual case): the arrays as they are, not a copy;
+        # the laser rows are never copied whole (core/rows.py)
+        pick = (lambda x: x) if len(rows) == T else (lambda x: take(x, rows))
+        step = recognizer.score_batch_with(policy, rows_of(ranges, rows), pick(poses), pick(prevs), pick(cmds),
+                                           goals, rcfg, precision)
         for run_id in np.unique(run_arr[rows]):
             sel = run_arr[rows] == run_id
             run_rows = rows[sel]
-            running, post, _ = recognizer.checked_posteriors(policy, step[sel], ranges[run_rows], poses[run_rows],
-                                                             prevs[run_rows], cmds[run_rows], goals, rcfg,
-                                                             del_arr[run_rows], precision)
+            # views where the run's rows are consecutive (the usual bag)
+            at = lambda x: take(x, run_rows)  # noqa: E731
+            running, post, _ = recognizer.checked_posteriors(policy, take(step, np.flatnonzero(sel)),
+                                                             rows_of(ranges, run_rows), at(poses), at(prevs),
+                                                             at(cmds), goals, rcfg, at(del_arr), precision)
             if one_set:
                 matrix = np.empty((T, post.shape[1])) if matrix is None else matrix
                 matrix[run_rows] = post

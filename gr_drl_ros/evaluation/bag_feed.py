@@ -19,6 +19,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from gr_drl_ros.core.bookkeeping import NS_PER_S, Bookkeeper, bulk_observations
+from gr_drl_ros.core.rows import rows_of
 from gr_drl_ros.evaluation.bag_data import KIND_CMD, KIND_GOALS, KIND_ODOM, KIND_SCAN, BagData
 from gr_drl_ros.nodes.topics import CANDIDATE_GOALS, ODOM, SCAN
 
@@ -237,8 +238,9 @@ def _bulk(data: BagData, spec, rcfg, world_goals, world_ids) -> Optional[tuple[F
         out.skip(kind, text)
     keep = ~early
     n = int(keep.sum())
-    return Fed(got.stamp[keep], data.odom_poses[odom_rows[keep]], scans[scan_rows[keep]], got.prev[keep],
+    return Fed(got.stamp[keep], data.odom_poses[odom_rows[keep]], rows_of(scans, scan_rows[keep]), got.prev[keep],
                got.cmd[keep], (base + got.restarts - 1)[keep], set_of[keep], np.ones(n, bool), out.skipped), sets
+
 
 
 def feed(data: BagData, spec, rcfg, fcfg=None, world_goals: Optional[np.ndarray] = None,

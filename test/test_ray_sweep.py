@@ -40,6 +40,32 @@ def test_a_local_ray_instance_gives_the_process_pools_results(tmp_path):
     assert set(rayed["results"]["test_map"]["gaussian-10db-50"]) == {"default", "boltzmann", "cost", "heading"}
 
 
+def test_two_ray_nodes_share_the_jobs_and_give_the_same_results(tmp_path):
+    """A cluster of two Ray nodes (two raylets of one CPU each, both on this machine's loopback:
+    the nearest to several machines a test can get here), reached by its address as a remote
+    cluster would be: the jobs spread over both nodes, and the results are the pool's."""
+    if os.environ.get("CI") != "true":
+        pytest.importorskip("ray", reason="--ray needs the 'ray' package (requirements.txt installs it)")
+    from ray.cluster_utils import Cluster
+
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    node = {"num_cpus": 1, "node_ip_address": "127.0.0.1", "include_dashboard": False}
+    cluster = Cluster(initialize_head=True, head_node_args=node, enable_token_auth=False)
+    try:
+        cluster.add_node(**node)
+        cluster.wait_for_nodes()
+        rayed, ray_files = _sweep(tmp_path, "cluster", "--ray", cluster.address)
+    finally:
+        cluster.shutdown()
+    pooled, pooled_files = _sweep(tmp_path, "pool", "--workers", "2")
+    assert rayed["ray"]["nodes"] == 2, rayed["ray"]
+    jobs = rayed["ray"]["jobs_by_node"]
+    assert len(jobs) == 2 and all(n > 0 for n in jobs.values()), jobs  # both nodes ran jobs
+    assert ray_files == pooled_files and len(ray_files) == 2
+    assert rayed["temperature_tuning"]["result"] == pooled["temperature_tuning"]["result"]
+    assert rayed["results"] == pooled["results"]
+
+
 def test_addresses_are_checked_before_ray_is_asked():
     from gr_drl_ros.evaluation.ray_pool import RayClusterError, check_address, reachable
 

@@ -38,19 +38,19 @@ class RayClusterError(RuntimeError):
 
 
 def _run_job(fn: Callable, job):
-    """One job on a Ray worker: one torch thread per worker process, then ``fn(job)``; a missing
-    file names the node it was missing on."""
+    """One job on a Ray worker: one torch thread per worker process, then ``fn(job)``; returns
+    (the node's id, the result). A missing file names the node it was missing on."""
     global _THREADS_SET
+    import ray
+
     if not _THREADS_SET:
         from gr_drl_ros.evaluation.trajectories import init_worker
 
         init_worker()
         _THREADS_SET = True
     try:
-        return fn(job)
+        return ray.get_runtime_context().get_node_id(), fn(job)
     except FileNotFoundError as e:
-        import ray
-
         node = ray.util.get_node_ip_address()
         raise FileNotFoundError(f"on Ray node {node}: {e} (every node needs the checkout and the --cache "
                                 "directory at the same path, e.g. on a shared file system)") from e
@@ -92,6 +92,24 @@ def reachable(address: str, timeout: float = 5.0) -> None:
                            "'ray start --head' or use --ray local") from None
 
 
+LOOPBACK = ("127.0.0.1", "localhost", "::1", "[::1]")
+
+
+def _keep_loopback(ray, address: str) -> None:
+    """Connect to a loopback ``address`` on loopback. Ray replaces 127.0.0.1 in an address with
+    the machine's own address before it connects (``services.resolve_ip_for_localhost``), and
+    a cluster started on loopback (``ray start --head --node-ip-address 127.0.0.1``) does not
+    answer there: the driver then waits for it without end. Ray keeps loopback addresses where
+    it runs without clusters (``ray_constants.ENABLE_RAY_CLUSTER``, off on macOS and Windows),
+    so for a loopback address that switch is turned off in this process: the driver takes
+    127.0.0.1 for its own node, as the nodes of such a cluster do."""
+    host = address.removeprefix("ray://").rpartition(":")[0]
+    if host in LOOPBACK:
+        from ray._private import ray_constants
+
+        ray_constants.ENABLE_RAY_CLUSTER = False
+
+
 class RayPool:
     """The part of :class:`multiprocessing.pool.Pool` the sweep uses, on Ray tasks.
 
@@ -114,6 +132,7 @@ class RayPool:
         self._ray = ray
         if address != LOCAL:
             reachable(address)
+            _keep_loopback(ray, address)
         kwargs = {"include_dashboard": False, "log_to_driver": False}
         try:
             if address == LOCAL:
@@ -125,14 +144,30 @@ class RayPool:
             raise RayClusterError(f"--ray {address}: cannot start or reach a Ray cluster: {e}") from e
         self.address = address
         self._task = ray.remote(num_cpus=1)(_run_job)
+        #: jobs finished per Ray node id, in the order the nodes first answered
+        self.jobs_by_node: dict[str, int] = {}
+        #: the cluster's nodes alive when the pool started (id -> address)
+        self.nodes = {n["NodeID"]: n.get("NodeManagerAddress", "") for n in ray.nodes() if n.get("Alive")}
 
     def _submit(self, fn: Callable, jobs: Iterable) -> list:
         return [self._task.remote(fn, job) for job in jobs]
 
+    def _get(self, ref):
+        node, result = self._ray.get(ref)
+        self.jobs_by_node[node] = self.jobs_by_node.get(node, 0) + 1
+        return result
+
+    def summary(self) -> str:
+        """One line: how many jobs ran on how many of the cluster's nodes."""
+        n, used = sum(self.jobs_by_node.values()), len(self.jobs_by_node)
+        per = ", ".join(f"{node[:8]}: {k}" for node, k in self.jobs_by_node.items())
+        return (f"ray: {n} job{'s' * (n != 1)} on {used} of the cluster's {len(self.nodes)} "
+                f"node{'s' * (len(self.nodes) != 1)} ({per})")
+
     def imap(self, fn: Callable, jobs: Iterable, chunksize: int = 1) -> Iterator:
         """``fn(job)`` for every job, all submitted now, yielded in job order."""
         refs = self._submit(fn, jobs)
-        return (self._ray.get(ref) for ref in refs)
+        return (self._get(ref) for ref in refs)
 
     def imap_unordered(self, fn: Callable, jobs: Iterable, chunksize: int = 1) -> Iterator:
         """``fn(job)`` for every job, all submitted now, yielded as they finish."""
@@ -142,7 +177,7 @@ class RayPool:
             pending = refs
             while pending:
                 done, pending = self._ray.wait(pending, num_returns=1)
-                yield self._ray.get(done[0])
+                yield self._get(done[0])
 
         return finished()
 

@@ -412,6 +412,9 @@ def run_sweep(options: SweepOptions) -> dict:
         results, curves = run_conditions(pool, setups, options.conditions, options.recognizers, options)
     recognizers = {r: setups[0].describe(r) for r in options.recognizers}
     doc = sweep_document(options, worlds, trajectories, model, agent, recognizers, tuned, results, curves, started)
+    if options.ray:  # where the jobs ran (not a result: the results do not depend on it)
+        doc["ray"] = {"address": options.ray, "nodes": len(pool.nodes), "jobs_by_node": dict(pool.jobs_by_node)}
+        print(pool.summary())
     (out / "sweep.json").write_text(json.dumps(doc, indent=1))
     write_reports(doc, out, options.plots, wrote=[out / "sweep.json"])
     print(f"wall time {doc['wall_time_s']} s")

@@ -569,6 +569,30 @@ def test_latest_estimate_is_latched_and_diagnostics_say_what_happened(ros, model
     assert node.alive()
 
 
+def test_an_input_without_a_matching_publisher_is_named_with_the_likely_cause(ros, model_path):
+    """Stamped commands for a plain-Twist subscription, and no scan at all: after a few seconds
+    the node warns about each, naming the topic and what to change, and keeps running."""
+    from geometry_msgs.msg import TwistStamped
+
+    node = start_node(ros, model_path)
+    n = rclpy.create_node("wrong_inputs", context=ros.context)
+    n.create_publisher(Odometry, qos.ODOM, qos.RELIABLE_QOS)
+    n.create_publisher(TwistStamped, qos.CMD_VEL, qos.RELIABLE_QOS)  # the node expects Twist
+    ex = SingleThreadedExecutor(context=ros.context)
+    ex.add_node(n)
+    want = ("'/cmd_vel' has 1 publisher (geometry_msgs/msg/TwistStamped) but none matched this subscription "
+            "(geometry_msgs/msg/Twist)", "set the parameter enable_stamped_cmd_vel to true",
+            "no publisher on '/scan'", "remap it with --ros-args -r scan:=THE_TOPIC")
+    deadline = time.time() + 30
+    while not all(w in node.output() for w in want) and time.time() < deadline:
+        ex.spin_once(timeout_sec=0.1)
+    out = node.output()
+    assert all(w in out for w in want), out[-3000:]
+    assert "'/odom'" not in out  # matched: nothing to say about it
+    assert node.alive()
+    ex.shutdown()
+
+
 def test_stamped_commands_pair_by_their_stamp(ros, model_path):
     """enable_stamped_cmd_vel: a TwistStamped command gives the estimate of its own stamp."""
     from geometry_msgs.msg import TwistStamped

@@ -9,6 +9,8 @@ recogniser hears it, and a user can see which input is not connected.
 
 from __future__ import annotations
 
+import time
+
 from geometry_msgs.msg import PoseArray, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import LaserScan
@@ -63,3 +65,50 @@ def matched_inputs(values) -> dict:
             except ValueError:
                 pass
     return out
+
+
+#: seconds (wall time) an input may go without a matched publisher before the node says so
+UNMATCHED_WARN_S = 5.0
+
+
+class InputWatch:
+    """Says which sensor or command input has had no matched publisher for
+    :data:`UNMATCHED_WARN_S` seconds, and why that may be: nothing publishes the topic (a
+    remapping is missing), or something does but does not match (another message type, such as
+    a ``TwistStamped`` ``cmd_vel`` for a ``Twist`` subscription, or an incompatible QoS). The
+    goal set topic is left out: goals may come from parameters."""
+
+    def __init__(self, node, subs: dict, clock=time.monotonic):
+        self.node, self.clock = node, clock
+        self.subs = {t: s for t, s in subs.items() if t != qos.CANDIDATE_GOALS}
+        now = clock()
+        self.since = {t: now for t in self.subs}  #: since when each input has had no match
+
+    def problems(self) -> list[tuple[str, str]]:
+        """(topic, text) for each input unmatched for at least :data:`UNMATCHED_WARN_S` s."""
+        now, out = self.clock(), []
+        for topic, sub in self.subs.items():
+            if sub.get_publisher_count() > 0:
+                self.since[topic] = now
+                continue
+            waited = now - self.since[topic]
+            if waited >= UNMATCHED_WARN_S:
+                out.append((topic, self._why(topic, sub, waited)))
+        return out
+
+    def _why(self, topic: str, sub, waited: float) -> str:
+        name = self.node.resolve_topic_name(topic)
+        mine = sub.msg_type.__module__.split(".")[0] + "/msg/" + sub.msg_type.__name__
+        listed = self.node.get_publishers_info_by_topic(name)
+        if not listed:
+            return (f"no publisher on '{name}' for {waited:.0f} s: no estimates without it (is the robot's "
+                    f"topic named otherwise? remap it with --ros-args -r {topic}:=THE_TOPIC)")
+        types = sorted({i.topic_type for i in listed})
+        hint = ""
+        if topic == qos.CMD_VEL and mine.endswith("/Twist") and any(t.endswith("/TwistStamped") for t in types):
+            hint = "; set the parameter enable_stamped_cmd_vel to true for stamped commands"
+        elif topic == qos.CMD_VEL and mine.endswith("/TwistStamped") and any(t.endswith("/Twist") for t in types):
+            hint = "; set the parameter enable_stamped_cmd_vel to false for plain Twist commands"
+        return (f"'{name}' has {len(listed)} publisher{'s' * (len(listed) != 1)} ({', '.join(types)}) but none "
+                f"matched this subscription ({mine}) for {waited:.0f} s: another message type or an "
+                f"incompatible QoS{hint}")

@@ -69,7 +69,7 @@ from visualization_msgs.msg import MarkerArray
 
 from gr_drl_ros.nodes.params import declare
 from gr_drl_ros.nodes.process import run_node
-from gr_drl_ros.nodes.recognizer_inputs import matched_counts, subscribe_inputs
+from gr_drl_ros.nodes.recognizer_inputs import InputWatch, matched_counts, subscribe_inputs
 from gr_drl_ros.nodes.recognizer_outputs import best_goal, diagnostics, estimate, goal_markers, own_actor_note
 from gr_drl_ros.nodes.recognizer_params import POSE_SOURCES, SPECS
 from gr_drl_ros import paths
@@ -88,6 +88,8 @@ DENOISE_NOTE_S = 30.0
 #: the fields of a transform that must be finite
 TF_FINITE_FIELDS = tuple(f"transform.{part}" for part in ("translation.x", "translation.y", "translation.z", "rotation.x",
                                                           "rotation.y", "rotation.z", "rotation.w"))
+#: seconds (wall time) between two warnings about one input without a matched publisher
+UNMATCHED_NOTE_S = 30.0
 #: seconds (wall time) between two /diagnostics messages
 DIAGNOSTICS_S = 1.0
 
@@ -180,6 +182,7 @@ class RecognizerNode(Node):
             raise ValueError(f"pose_source '{self.pose_source}' is not one of {', '.join(POSE_SOURCES)}")
         self.stamped_cmd = bool(self.get_parameter("enable_stamped_cmd_vel").value)
         self._inputs = subscribe_inputs(self, self.pose_source, self.params.action_source, self.stamped_cmd)
+        self._watch = InputWatch(self, self._inputs)
         # diagnostics pace themselves by wall time: a paused or replayed clock must not hide them
         self.create_timer(DIAGNOSTICS_S, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.add_on_set_parameters_callback(self._validate)
@@ -472,6 +475,8 @@ class RecognizerNode(Node):
                   "scan_denoise_active": str(bool(self.rec is not None and self.rec.last_scan_filtered)).lower(),
                   "observability": f"{self.params.filter.observability:g}", "noise": self.params.filter.noise}
         values.update(matched_counts(self._inputs))
+        for topic, text in self._watch.problems():
+            self._warn(f"unmatched {topic}", text, every_s=UNMATCHED_NOTE_S)
         values.update({f"skipped_{re.sub(r'[^a-z0-9]+', '_', k.lower()).strip('_')}": str(n)
                        for k, n in sorted(self._skips.items())})
         self.diag_pub.publish(diagnostics(self.get_fully_qualified_name(), self.get_clock().now().to_msg(),

@@ -173,16 +173,18 @@ def _no_return(r: np.ndarray, rmin, rmax) -> np.ndarray:
 
 
 def _scan_rows(buf: np.ndarray, starts: np.ndarray, count: int, rmin: np.ndarray, rmax: np.ndarray) -> np.ndarray:
-    """(N, count) ranges as float64 from the little-endian float32 readings at byte offsets
-    ``starts`` of a uint8 buffer, readings outside [rmin, rmax] of their row (float32) or
-    non-finite as inf (:func:`_no_return`), block by block, so that a block stays in the cache.
+    """(N, count) ranges as float32 (the messages' own type: no value changes, and half the
+    memory of float64, which the scoring converts to block by block) from the little-endian
+    float32 readings at byte offsets ``starts`` of a uint8 buffer, readings outside [rmin,
+    rmax] of their row (float32) or non-finite as inf (:func:`_no_return`), block by block,
+    so that a block stays in the cache.
 
     Each row's bytes are one slice copy (a per-row copy is 2x faster than a gather with one
     index per reading at 360 beams, ``benchmark offline``). A reading is kept where
     ``fmax(rmin, -FLT_MAX) <= r <= fmin(rmax, FLT_MAX)``: the same test as "finite and not
     below rmin and not above rmax" for every r, rmin and rmax, NaN and infinities included
     (a NaN bound rejects nothing, as a comparison with NaN is false), in two comparisons."""
-    out = np.empty((len(starts), count))
+    out = np.empty((len(starts), count), np.float32)
     block = 1024
     nb = 4 * count
     tmp = np.empty((block, count), np.float32)
@@ -207,7 +209,7 @@ def _scan_rows(buf: np.ndarray, starts: np.ndarray, count: int, rmin: np.ndarray
 
 
 def decode_scans(datas, with_ok: bool = False):
-    """sensor_msgs/LaserScan -> (stamps (N,) integer ns, ranges as float64, readings outside
+    """sensor_msgs/LaserScan -> (stamps (N,) integer ns, ranges as float32, readings outside
     [range_min, range_max] or non-finite as inf), and with ``with_ok`` (N,) whether
     ``range_min`` and ``range_max`` are finite. The ranges are one (N, beams) array when every
     scan has the same beam count, else a list of (beams,) arrays. ``datas`` as for
@@ -241,7 +243,7 @@ def decode_scans(datas, with_ok: bool = False):
                 ranges[i] = r[k]
     for i in np.flatnonzero(~fast).tolist():
         m = bag_io.deserialize(datas[i], "sensor_msgs/msg/LaserScan")
-        ranges[i] = _no_return(np.asarray(m.ranges, dtype=np.float64), m.range_min, m.range_max)
+        ranges[i] = _no_return(np.asarray(m.ranges, dtype=np.float32), m.range_min, m.range_max)
         t[i] = _stamp_of(m)
         ok_fields[i] = math.isfinite(m.range_min) and math.isfinite(m.range_max)
     return (t, ranges, ok_fields) if with_ok else (t, ranges)

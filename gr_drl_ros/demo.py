@@ -459,10 +459,12 @@ class _DemoGraph:
         raise RuntimeError(f"nodes not up after {timeout:g} s: {', '.join(missing)}")
 
     def _unmatched_inputs(self) -> list[str]:
+        from gr_drl_ros.nodes.recognizer_inputs import unmatched_required
+
         if self.recognizer_matched is None:
             return ["recognizer_node: diagnostics"]
-        return [f"recognizer_node: a publisher matched on {topic}" for topic, n in self.recognizer_matched.items()
-                if n == 0 and topic != "candidate_goals"]
+        return [f"recognizer_node: a publisher matched on {topic}"
+                for topic in unmatched_required(self.recognizer_matched)]
 
     def set_sim_rate(self, rate: float, children: list[Child]) -> None:
         """Unpause the simulator: set its real_time_factor parameter."""

@@ -1,11 +1,11 @@
 """Rows of an array, taken without copying them all at once.
 
-A bag's laser rows are most of its data: 100,000 observations are 144 MB of float64 ranges.
-Pairing picks the scan row of every observation; copying those rows into a new array cost
-about 1 s on the development machine (fresh memory: a third of the whole bag-to-posteriors
-path), while the scoring reads them block by block anyway. :class:`Rows` stands for
-``base[index]`` and gathers a block only when it is sliced; :func:`take` composes indexes
-instead of copying. Anything that wants a plain array (``np.asarray``) still gets one.
+A bag's laser rows are most of its data. Pairing picks the scan row of every observation;
+copying those rows into a new array was, after the networks, the largest cost of the
+bag-to-posteriors path (fresh memory), while the scoring reads them block by block anyway.
+:class:`Rows` stands for ``base[index]`` and gathers a block only when it is indexed;
+:func:`rows_of` composes indexes instead of copying. Anything that wants a plain array
+(``np.asarray``) still gets one.
 """
 
 from __future__ import annotations
@@ -45,15 +45,23 @@ class Rows:
         return a if dtype is None else a.astype(dtype, copy=False)
 
 
+def _as_slice(rows: np.ndarray):
+    """The slice ``rows`` is when it is a non-empty run of consecutive row numbers, else None."""
+    rows = np.asarray(rows)
+    if rows.size and rows[-1] - rows[0] == rows.size - 1 and (rows.size == 1 or bool(np.all(np.diff(rows) == 1))):
+        return slice(int(rows[0]), int(rows[-1]) + 1)
+    return None
+
+
 def consecutive(rows: np.ndarray) -> bool:
     """Whether ``rows`` is a non-empty run of consecutive row numbers."""
-    rows = np.asarray(rows)
-    return bool(rows.size) and rows[-1] - rows[0] == rows.size - 1 and (rows.size == 1 or bool(np.all(np.diff(rows) == 1)))
+    return _as_slice(rows) is not None
 
 
 def take(a: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """``a[rows]``: a view for consecutive rows, else a copy (for the small per-step arrays)."""
-    return a[int(rows[0]):int(rows[-1]) + 1] if consecutive(rows) else a[rows]
+    run = _as_slice(rows)
+    return a[rows] if run is None else a[run]
 
 
 def rows_of(a, rows: np.ndarray):
@@ -62,4 +70,5 @@ def rows_of(a, rows: np.ndarray):
     rows = np.asarray(rows)
     if isinstance(a, Rows):
         return Rows(a.base, a.index[rows])
-    return a[int(rows[0]):int(rows[-1]) + 1] if consecutive(rows) else Rows(a, rows)
+    run = _as_slice(rows)
+    return Rows(a, rows) if run is None else a[run]

@@ -19,6 +19,8 @@ from gr_drl_ros.nodes import qos
 
 #: key prefix of the matched-publisher counts in the recogniser's diagnostics
 MATCHED_PREFIX = "publishers_matched_"
+#: inputs the recogniser can do without: goals may come from parameters
+OPTIONAL_INPUTS = (qos.CANDIDATE_GOALS,)
 
 
 def subscribe_inputs(node, pose_source: str, action_source: str, stamped_cmd: bool) -> dict:
@@ -67,6 +69,13 @@ def matched_inputs(values) -> dict:
     return out
 
 
+def unmatched_required(matched: dict) -> list[str]:
+    """The required inputs (not :data:`OPTIONAL_INPUTS`) of a :func:`matched_inputs` dict that
+    have no matched publisher."""
+    optional = {matched_key(t)[len(MATCHED_PREFIX):] for t in OPTIONAL_INPUTS}
+    return [topic for topic, n in matched.items() if n == 0 and topic not in optional]
+
+
 #: seconds (wall time) an input may go without a matched publisher before the node says so
 UNMATCHED_WARN_S = 5.0
 
@@ -80,7 +89,7 @@ class InputWatch:
 
     def __init__(self, node, subs: dict, clock=time.monotonic):
         self.node, self.clock = node, clock
-        self.subs = {t: s for t, s in subs.items() if t != qos.CANDIDATE_GOALS}
+        self.subs = {t: s for t, s in subs.items() if t not in OPTIONAL_INPUTS}
         now = clock()
         self.since = {t: now for t in self.subs}  #: since when each input has had no match
 

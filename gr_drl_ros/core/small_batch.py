@@ -3,10 +3,10 @@
 One live update scores a handful of goal-relative states (one row per candidate goal). At
 that size what costs is not the arithmetic but the calls: through torch, the default
 ``maxutil`` (both critic heads) and the own-actor check's actor pass take about a dozen module
-calls and two trips through :func:`gr_drl_ros.core.measures.score_states`, about 0.3 ms on the
-2-core development machine, against about 0.07 ms for the same arithmetic here: the first
+calls and two trips through :func:`gr_drl_ros.core.measures.score_states`. Here the first
 layers of every network needed are one stacked matrix product, the second layers one batched
-product, then the output layers (``benchmark recognizer`` prints the update times).
+product, then the output layers. ``benchmark recognizer`` prints the update times of both
+paths side by side.
 
 The values are the torch path's to float32 rounding (``test/test_small_batch.py`` compares
 them); the offline path stays in torch, where rows are many and bfloat16 is an option.
@@ -31,7 +31,7 @@ def _np(t) -> np.ndarray:
 
 
 def _c(a: np.ndarray) -> np.ndarray:
-    """C order: BLAS on a transposed (Fortran-order) weight is about 5x slower at this size."""
+    """C order: BLAS is slower on a transposed (Fortran-order) weight at this size."""
     return np.ascontiguousarray(a)
 
 

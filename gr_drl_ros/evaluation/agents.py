@@ -264,30 +264,18 @@ def success_report(specs: Sequence[str], worlds: Sequence[str], trials: int, see
     of the balanced shuffle :func:`gr_drl_ros.evaluation.trajectories.balanced_goals`
     (``trials`` goals, seeded by ``seed``), as :func:`~gr_drl_ros.evaluation.trajectories.generate`
     draws them, the same for every agent."""
-    import multiprocessing as mp
+    from gr_drl_ros.evaluation.trajectories import each_result
 
     for s in specs:  # fail on a bad spec before starting anything
         parse_agent_spec(s, self_model or "x")
     jobs = [_ReportJob(s, self_model, w, i, trials, seed, max_steps) for s in specs for w in worlds for i in range(trials)]
     out: dict = {s: {w: {"goal": 0, "collision": 0, "timeout": 0, "durations": []} for w in worlds} for s in specs}
-    if workers > 1:
-        from gr_drl_ros.evaluation.trajectories import init_worker
-
-        pool = mp.get_context("spawn").Pool(workers, initializer=init_worker)
-        it = pool.imap_unordered(_report_job, jobs, chunksize=2)
-    else:
-        pool, it = None, map(_report_job, jobs)
-    try:
-        for spec, w, event, dur in it:
-            cell = out[spec][w]
-            cell[event] += 1
-            cell["durations"].append(dur)
-            if progress:
-                progress(1)
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
+    for spec, w, event, dur in each_result(_report_job, jobs, workers, chunksize=2):
+        cell = out[spec][w]
+        cell[event] += 1
+        cell["durations"].append(dur)
+        if progress:
+            progress(1)
     for s in specs:
         for w in worlds:
             c = out[s][w]

@@ -7,6 +7,8 @@
     evaluate report SWEEP_JSON [--out DIR] [--no-plots]   tables, summary and plots again from a sweep's JSON
     evaluate bag BAG ...        offline recognition of a recorded bag (:mod:`gr_drl_ros.evaluation.bag`)
     evaluate calibrate BAG ...  fit the temperature to recorded bags (:mod:`gr_drl_ros.evaluation.calibrate`)
+    evaluate bound [--agent SPEC ...]   the informed observer's bound on the matrix's metrics
+                                (:mod:`gr_drl_ros.evaluation.bound`)
 
 This module parses the command line and dispatches; the sweep is
 :mod:`gr_drl_ros.evaluation.sweep` (its stages: :mod:`~gr_drl_ros.evaluation.conditions`,
@@ -81,6 +83,8 @@ def build_parser() -> tuple:
     sub.add_parser("bag", help="offline recognition over a recorded bag (see 'evaluate bag -h')", add_help=False)
     sub.add_parser("calibrate", help="fit the temperature to recorded bags of the observed robot "
                    "(see 'evaluate calibrate -h')", add_help=False)
+    sub.add_parser("bound", help="how early and how surely any recogniser could be right: an observer that "
+                   "knows the robot (see 'evaluate bound -h')", add_help=False)
     return p, flags
 
 
@@ -127,6 +131,10 @@ def main(argv: Optional[list[str]] = None) -> int:
         from gr_drl_ros.evaluation import calibrate
 
         return calibrate.main(argv[1:])
+    if argv and argv[0] == "bound":
+        from gr_drl_ros.evaluation import bound
+
+        return bound.main(argv[1:])
     parser, flags = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")

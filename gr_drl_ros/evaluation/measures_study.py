@@ -73,7 +73,8 @@ EVAL_WORLDS = ("eval_rooms", "eval_corridor", "eval_clutter",
 #: the candidates of the table: recogniser measures, then the map-based ones, then the floors
 CANDIDATES = ("likelihood", "advantage", "maxutil", "boltzmann", "progress", "progress_facing",
               "likelihood+progress", "likelihood+progress_facing", "boltzmann+progress_facing",
-              "fmm", "fmm+progress_facing", "fmm+maxutil", "dijkstra8") + tuple(REFERENCE_RECOGNIZERS)
+              "fmm", "fmm+progress_facing", "fmm+maxutil", "dijkstra8", "maxutil+heading",
+              "maxutil+nearest") + tuple(REFERENCE_RECOGNIZERS)
 BETAS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
 #: the cost baselines alone (their planner by name); ``fmm+M`` puts a GR_DRL measure beside one
 COST_CANDIDATES = ("fmm", "dijkstra8")
@@ -136,6 +137,7 @@ def _candidate_parts(policy, cand: str):
     the per-step scores cached per observed set and beta (a forgetting or hold only re-sums them)."""
     cache_prog: dict = {}
     cache_steps: dict = {}
+    cache_ref: dict = {}
 
     def parts_for(world, obs: Observed, beta: float, forgetting: float = 0.0, hold: float = 0.0) -> TrialScores:
         if cand in COST_CANDIDATES:
@@ -148,6 +150,15 @@ def _candidate_parts(policy, cand: str):
                 cache_prog[key] = running_parts(policy, obs.ts, cand.split("+", 1)[1], 1.0, forgetting=forgetting,
                                                 observed=obs, hold_below=hold)
             return cost_parts(world, obs.ts, cache_prog[key], observed=obs)
+        base, _, ref = cand.rpartition("+")
+        if ref in REFERENCE_RECOGNIZERS:  # a GR_DRL measure's running score beside a floor's pose cost
+            if id(obs) not in cache_ref:
+                cache_ref[id(obs)] = reference_parts(obs.ts, ref, obs)
+                cache_steps[(id(obs), base)] = step_scores_of(policy, obs.ts, base, 1.0, observed=obs)
+            run = running_parts(policy, obs.ts, base, 1.0, forgetting=forgetting,
+                                step_scores=cache_steps[(id(obs), base)], observed=obs, hold_below=hold)
+            return TrialScores(obs.ts, [np.concatenate([a, b]) for a, b in zip(run.parts, cache_ref[id(obs)].parts)],
+                               run.delivered)
         measure, grid = parse_candidate(cand)
         key = (id(obs), beta)
         if key not in cache_steps:

@@ -121,6 +121,24 @@ def init_worker(threads: int = 1) -> None:
     torch.set_num_threads(threads)
 
 
+def each_result(fn: Callable, jobs: Sequence, workers: int = 1, pool=None, chunksize: int = 1):
+    """``fn`` over ``jobs``, results in the order they finish: on ``pool`` when given, else in
+    this process (``workers`` 1) or on that many spawned processes (torch and pybullet are not
+    fork-friendly; :func:`init_worker`), closed when the iteration ends."""
+    if pool is not None:
+        yield from pool.imap_unordered(fn, jobs, chunksize=chunksize)
+        return
+    if workers <= 1:
+        yield from map(fn, jobs)
+        return
+    own = mp.get_context("spawn").Pool(workers, initializer=init_worker)
+    try:
+        yield from own.imap_unordered(fn, jobs, chunksize=chunksize)
+    finally:
+        own.close()
+        own.join()
+
+
 def _world(cfg: WorldConfig):
     from sim_bridge.world import World
 
@@ -190,23 +208,10 @@ def generate(world_cfg: WorldConfig, goals: Sequence[Goal], agent: Agent | str, 
     jobs = [RolloutJob(world_cfg, agent, i, goals[int(true_goals[i])], seed0 + i, max_steps) for i in range(n_trials)]
     workers = max(1, min(workers or os.cpu_count() or 1, n_trials))
     results: dict[int, dict] = {}
-    if pool is not None:
-        it = pool.imap_unordered(_rollout_job, jobs, chunksize=1)
-    elif workers == 1:
-        it = map(_rollout_job, jobs)
-    else:
-        # spawn: torch and pybullet are not fork-friendly
-        own = mp.get_context("spawn").Pool(workers, initializer=init_worker)
-        it = own.imap_unordered(_rollout_job, jobs, chunksize=1)
-    try:
-        for i, r in it:
-            results[i] = r
-            if progress:
-                progress(1)
-    finally:
-        if pool is None and workers > 1:
-            own.close()
-            own.join()
+    for i, r in each_result(_rollout_job, jobs, workers, pool):
+        results[i] = r
+        if progress:
+            progress(1)
     rollouts = [results[i] for i in range(n_trials)]
     lengths = np.array([len(r["pose"]) for r in rollouts])
     offsets = np.concatenate([[0], np.cumsum(lengths)])

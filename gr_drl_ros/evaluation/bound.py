@@ -1,0 +1,257 @@
+"""The informed observer's bound: how early and how surely *any* recogniser could be right
+(``evaluate bound``; issue 14, "where a target is out of reach, report what limits it").
+
+An observer that knows the observed robot completely (its program and parameters, the world,
+the trial's seed) can do no better than drive the robot, in simulation, from the trial's start
+towards every candidate goal, and keep the goals whose drives match what it has seen so far.
+While the drives towards two goals are the same, nothing observed can tell those goals apart.
+So, at a step where k goals still match, the best it can do is:
+
+- name one of them, and be right with probability 1/k;
+- give each of them 1/k, a log loss of log k.
+
+No recogniser that sees only the same observations can do better on average over the trials:
+with a uniform prior the informed observer's posterior is the Bayes posterior. The bound
+applies to the metrics of the matrix:
+
+- online accuracy (mean over 10 %, ..., 100 % of each drive);
+- accuracy at 50 %;
+- online log loss;
+- the time from which it is sure (k = 1), censored at the end of the drive.
+
+**Which steps match.** Each step compares pose (x, y, yaw) and command (v, omega) with the
+same step of the drive towards the other goal. With the default tolerances of 0, a match means
+equal to the bit. A drive that ended earlier (its goal reached) stops matching at its end.
+Non-zero tolerances (``--tol-xy`` metres, ``--tol-yaw`` radians, ``--tol-cmd`` m/s and rad/s)
+give a coarser observer, one that cannot see differences below them. That observer is a
+description of the geometry, not a bound.
+
+**What it means per robot.**
+
+- For a grid planner the drives towards two goals are the same to the bit until the paths
+  part: the paths from one start are branches of one shortest-path tree, and the follower's
+  lookahead sees the same points. The bound then measures the layout's ambiguity for that robot.
+- A policy or a controller that steers by the goal's bearing from the first step on commands
+  differently for every goal at once, so at tolerance 0 its bound is near 1. An observer that
+  knew that controller exactly could read the goal from the first command, which is what the own-actor
+  check does for the recogniser's own policy (docs/recognizer.md).
+
+The trials are the matrix's: trial ``i`` has seed ``seed0 + i`` and the true goal of
+:func:`gr_drl_ros.evaluation.trajectories.balanced_goals`, so the drive towards the true goal is
+the matrix's trial (``evaluate sweep --trials N --seed S``). Rolling out every goal costs
+G times the matrix's rollouts. Nothing here is fitted; no recogniser is involved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from gr_drl_ros.core.metrics import FRACTIONS
+from gr_drl_ros.evaluation.trajectories import RolloutJob, _rollout_job, balanced_goals, each_result
+from gr_drl_ros.evaluation.tuning import fraction_indices
+
+#: the default maps: the held-out layouts of the matrix's headline (``eval_*``, static and dynamic)
+EVAL_MAPS = ("eval_clutter", "eval_corridor", "eval_rooms",
+             "eval_clutter_dynamic", "eval_corridor_dynamic", "eval_rooms_dynamic")
+
+
+def matching(true: dict, other: dict, tol_xy: float = 0.0, tol_yaw: float = 0.0, tol_cmd: float = 0.0) -> np.ndarray:
+    """(T,) bool: at which steps of the true drive the drive towards another goal still matches
+    it, at every step so far (see the module docstring); ``true`` and ``other`` are rollouts
+    (``pose`` (T, 3) and ``cmd`` (T, 2) arrays)."""
+    tp, tc = np.asarray(true["pose"], float), np.asarray(true["cmd"], float)
+    T = len(tp)
+    n = min(T, len(other["pose"]))
+    op, oc = np.asarray(other["pose"], float)[:n], np.asarray(other["cmd"], float)[:n]
+    dyaw = np.abs(np.remainder(op[:, 2] - tp[:n, 2] + math.pi, 2 * math.pi) - math.pi)
+    same = ((np.hypot(*(op[:, :2] - tp[:n, :2]).T) <= tol_xy) & (dyaw <= tol_yaw)
+            & np.all(np.abs(oc - tc[:n]) <= tol_cmd, axis=1))
+    out = np.zeros(T, bool)
+    out[:n] = np.logical_and.accumulate(same)
+    return out
+
+
+def trial_bound(k: np.ndarray, dt: float) -> dict:
+    """The informed observer's figures for one trial from ``k`` (T,), the goals matching at each
+    step (the true one included): accuracy (1/k) and log loss (log k) at each of
+    :data:`FRACTIONS`, and the time from which it is sure (the first step with k = 1; the
+    drive's duration when never)."""
+    k = np.asarray(k, float)
+    T = len(k)
+    duration = T * dt
+    idx = fraction_indices(np.arange(T) * dt, duration).clip(0)
+    sure = np.flatnonzero(k == 1)
+    return {"accuracy": 1.0 / k[idx], "log_loss": np.log(k[idx]),
+            "sure_s": float(sure[0] * dt) if sure.size else duration, "sure": bool(sure.size)}
+
+
+def summarise(trials: Sequence[dict]) -> dict:
+    """Means over trials: ``online_accuracy``, ``accuracy_at_50``, ``log_loss_online``,
+    ``sure_s`` (censored), ``sure_rate``, and ``accuracy_vs_fraction``."""
+    acc = np.array([t["accuracy"] for t in trials])
+    half = FRACTIONS.index(0.5)
+    return {"n": len(trials), "online_accuracy": float(acc.mean()), "accuracy_at_50": float(acc[:, half].mean()),
+            "log_loss_online": float(np.mean([t["log_loss"] for t in trials])),
+            "sure_s": float(np.mean([t["sure_s"] for t in trials])),
+            "sure_rate": float(np.mean([t["sure"] for t in trials])),
+            "accuracy_vs_fraction": [float(a) for a in acc.mean(0)]}
+
+
+def rollouts(world_cfg, agent, n_trials: int, seed0: int, max_steps: int, workers: int = 1,
+             progress: Optional[Callable[[int], None]] = None) -> tuple[np.ndarray, list]:
+    """(true goals (N,), rollouts[i][g]: trial i driven towards goal g) for one world."""
+    goals = list(world_cfg.goals)
+    G = len(goals)
+    true = balanced_goals(n_trials, G, seed0)
+    jobs = [RolloutJob(world_cfg, agent, i * G + g, goals[g], seed0 + i, max_steps)
+            for i in range(n_trials) for g in range(G)]
+    out: dict = {}
+    for index, r in each_result(_rollout_job, jobs, min(workers, len(jobs))):
+        out[index] = r
+        if progress:
+            progress(1)
+    return true, [[out[i * G + g] for g in range(G)] for i in range(n_trials)]
+
+
+def world_bound(world_cfg, agent, n_trials: int, seed0: int = 0, max_steps: int = 500, workers: int = 1,
+                tols: tuple = (0.0, 0.0, 0.0), progress=None) -> dict:
+    """The summary (:func:`summarise`) of one agent on one world, with ``reached``: the fraction
+    of true drives that reached their goal."""
+    from gr_drl_ros.evaluation.drivers import EVENTS
+
+    true, drives = rollouts(world_cfg, agent, n_trials, seed0, max_steps, workers, progress)
+    trials = []
+    for g_true, per_goal in zip(true, drives):
+        t = per_goal[int(g_true)]
+        k = np.sum([matching(t, d, *tols) if g != g_true else np.ones(len(t["pose"]), bool)
+                    for g, d in enumerate(per_goal)], axis=0)
+        trials.append(trial_bound(k, world_cfg.dt))
+    out = summarise(trials)
+    out["reached"] = float(np.mean([per_goal[int(g)]["event"] == EVENTS.index("goal")
+                                    for g, per_goal in zip(true, drives)]))
+    return out
+
+
+def render(results: dict) -> str:
+    """A markdown table, one row per agent and map."""
+    lines = ["| agent | map | online acc (bound) | acc @50 % (bound) | online log loss (bound) | sure from s "
+             "(censored, rate) | reached |", "|---|---|---|---|---|---|---|"]
+    for agent, maps in results.items():
+        for name, s in maps.items():
+            lines.append(f"| {agent} | {name} | {s['online_accuracy']:.2f} | {s['accuracy_at_50']:.2f} | "
+                         f"{s['log_loss_online']:.2f} | {s['sure_s']:.1f} ({s['sure_rate']:.2f}) | {s['reached']:.2f} |")
+    for agent, maps in results.items():
+        for variant in ("static", "dynamic"):
+            cells = [s for n, s in maps.items() if n.endswith("_dynamic") == (variant == "dynamic")]
+            if cells:
+                lines.append(f"| {agent} | mean, {variant} | {np.mean([c['online_accuracy'] for c in cells]):.2f} | "
+                             f"{np.mean([c['accuracy_at_50'] for c in cells]):.2f} | "
+                             f"{np.mean([c['log_loss_online'] for c in cells]):.2f} | "
+                             f"{np.mean([c['sure_s'] for c in cells]):.1f} | |")
+    return "\n".join(lines)
+
+
+def render_beside(results: dict, matrix: dict, recognizers: Sequence[str] = ("default", "cost_fmm")) -> str:
+    """A markdown table of the bound beside the recognisers of a matrix (``matrix.json`` of
+    ``evaluate sweep --agent ...``, the same trials), mean over the maps of each variant:
+    online accuracy, accuracy at 50 % and online log loss, each as bound / recogniser ...; the
+    agents and maps the matrix lacks are left out."""
+    cols = [("online acc", "online_accuracy"), ("acc @50 %", "accuracy_at_50"), ("log loss", "log_loss_online")]
+    head = " | ".join(f"{label}: bound / {' / '.join(f'`{r}`' for r in recognizers)}" for label, _ in cols)
+    lines = [f"| agent | maps | {head} |", "|---|---|" + "---|" * len(cols)]
+    for agent, maps in results.items():
+        for variant in ("static", "dynamic"):
+            names = [n for n in maps if n.endswith("_dynamic") == (variant == "dynamic")
+                     and all(n in matrix["cells"].get(r, {}).get(agent, {}) for r in recognizers)]
+            if not names:
+                continue
+            parts = []
+            for label, key in cols:
+                vals = [np.mean([maps[n][key] for n in names])]
+                vals += [np.mean([matrix["cells"][r][agent][n][label] for n in names]) for r in recognizers]
+                parts.append(" / ".join(f"{v:.2f}" for v in vals))
+            lines.append(f"| {agent} | {len(names)} {variant} | " + " | ".join(parts) + " |")
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="evaluate bound", description=__doc__.splitlines()[0])
+    ap.add_argument("--agent", action="append", default=None, metavar="SPEC",
+                    help="observed robot, an agent of the zoo (repeatable; default: planner)")
+    ap.add_argument("--world", default=",".join(EVAL_MAPS), help="comma-separated maps (default: the eval_* maps)")
+    ap.add_argument("--trials", type=int, default=20, help="trials per map (the matrix's 20)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of trial 0 (the matrix's 0)")
+    ap.add_argument("--max-steps", type=int, default=500)
+    ap.add_argument("--tol-xy", type=float, default=0.0, help="metres within which two positions look the same")
+    ap.add_argument("--tol-yaw", type=float, default=0.0, help="radians within which two headings look the same")
+    ap.add_argument("--tol-cmd", type=float, default=0.0, help="m/s and rad/s within which two commands look the same")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="rollout processes")
+    ap.add_argument("--model", default=None, help="the checkpoint the agent 'self' drives with (default: shipped)")
+    ap.add_argument("--matrix", type=Path, default=None,
+                    help="a matrix.json of the same trials (evaluate sweep --agent ...): print the bound beside "
+                    "its default recogniser and fast-marching baseline")
+    ap.add_argument("--json", type=Path, default=None, help="also write the results as JSON here")
+    return ap
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    from gr_drl_ros import paths
+    from gr_drl_ros.evaluation.agents import ZooAgent
+    from sim_bridge.world_config import WorldConfigError, load_world
+
+    tols = (args.tol_xy, args.tol_yaw, args.tol_cmd)
+    matrix = None
+    if args.matrix is not None:
+        try:
+            matrix = json.loads(args.matrix.read_text())
+            matrix["cells"]
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            print(f"evaluate bound: --matrix {args.matrix}: not a matrix.json ({e})", file=sys.stderr)
+            return 2
+    if args.trials < 1 or min(tols) < 0 or not all(math.isfinite(x) for x in tols):
+        print("evaluate bound: --trials must be >= 1 and the tolerances finite numbers >= 0", file=sys.stderr)
+        return 2
+    model = str(paths.resolve(args.model or paths.default_model()))
+    try:
+        agents = [ZooAgent(spec, model) for spec in (args.agent or ["planner"])]
+        for a in agents:
+            a.identity()
+        worlds = [load_world(n) for n in args.world.split(",") if n]
+    except (ValueError, FileNotFoundError, WorldConfigError) as e:
+        print(f"evaluate bound: {e}", file=sys.stderr)
+        return 2
+    from tqdm import tqdm
+
+    total = sum(args.trials * len(w.goals) for w in worlds) * len(agents)
+    results: dict = {}
+    t0 = time.perf_counter()
+    with tqdm(total=total, desc="rollouts (every trial towards every goal)", file=sys.stderr) as bar:
+        for a in agents:
+            results[a.spec] = {w.name: world_bound(w, a, args.trials, args.seed, args.max_steps, args.workers,
+                                                   tols, bar.update) for w in worlds}
+    print(f"informed observer's bound: {args.trials} trials per map from seed {args.seed}, tolerances "
+          f"xy {args.tol_xy:g} m, yaw {args.tol_yaw:g} rad, cmd {args.tol_cmd:g}; {time.perf_counter() - t0:.0f} s")
+    print(render(results))
+    if matrix is not None:
+        print()
+        print(f"beside {args.matrix} (the same trials; mean over the maps):")
+        print(render_beside(results, matrix))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results},
+                                        indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

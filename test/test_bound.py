@@ -60,11 +60,30 @@ def test_trial_bound_is_one_over_k_and_log_k_at_the_fractions():
     np.testing.assert_allclose(b["accuracy"], 1.0 / k[idx])
     np.testing.assert_allclose(b["log_loss"], np.log(k[idx]))
     assert b["sure"] and b["sure_s"] == pytest.approx(3.5)
+    right = np.array([False] * 4 + [True] * 6)  # the shortest matching drive is the true one from step 4 on
+    np.testing.assert_allclose(bound.trial_bound(k, 0.5, right)["accuracy_first"], right[idx].astype(float))
     never = bound.trial_bound(np.full(4, 2), 0.5)
     assert not never["sure"] and never["sure_s"] == pytest.approx(2.0)
     s = bound.summarise([b, never])
     assert s["online_accuracy"] == pytest.approx((np.mean(1.0 / k[idx]) + 0.5) / 2)
     assert s["sure_rate"] == 0.5 and s["n"] == 2
+    assert "online_accuracy_first" not in s  # only where every trial has the rule
+
+
+def test_trial_figures_count_the_matching_goals_and_name_the_shortest_drive():
+    true = _drive(10)
+    shorter = _drive(6)
+    shorter["pose"][4:, 1] = 0.05  # parts from the true drive at step 4, and ends sooner
+    other = _drive(10, yaw=0.3)  # parts at once
+    f = bound.trial_figures(1, [shorter, true, other], 0.5)
+    idx = [min(int(np.floor(x * 10 + 1e-9)), 9) for x in FRACTIONS]
+    k = np.array([2] * 4 + [1] * 6)
+    np.testing.assert_allclose(f["accuracy"], 1.0 / k[idx])
+    # while the shorter drive still matches, the rule names it (wrong); after it parts, the truth
+    np.testing.assert_allclose(f["accuracy_first"], (np.arange(10) >= 4)[idx].astype(float))
+    assert f["sure_s"] == pytest.approx(2.0)
+    # the shortest matching drive is the true one: right from the start
+    assert bound.trial_figures(0, [shorter, true, other], 0.5)["accuracy_first"].min() == 1.0
 
 
 def test_planner_bound_on_the_corridor_map():
@@ -85,6 +104,7 @@ def test_planner_bound_on_the_corridor_map():
     assert s["accuracy_vs_fraction"][-1] == 1.0  # at the goal every other drive has parted
 
 
+
 def test_cli_refuses_bad_input(capsys):
     assert bound.main(["--trials", "0"]) == 2
     assert "--trials" in capsys.readouterr().err
@@ -97,12 +117,13 @@ def test_the_bound_beside_a_matrix_takes_the_same_agents_and_maps(tmp_path, caps
     cell = {"online accuracy": 0, "online acc": 0.5, "acc @50 %": 0.4, "log loss": 0.9}
     matrix = {"cells": {r: {"planner": {"m1": cell, "m1_dynamic": dict(cell, **{"online acc": 0.3})}}
                         for r in ("default", "cost_fmm")}}
-    s = {"online_accuracy": 0.8, "accuracy_at_50": 0.7, "log_loss_online": 0.2}
+    s = {"online_accuracy": 0.8, "accuracy_at_50": 0.7, "log_loss_online": 0.2, "online_accuracy_first": 0.85,
+         "accuracy_at_50_first": 0.75}
     results = {"planner": {"m1": s, "m1_dynamic": s, "m2": s}, "dwa": {"m1": s}}
     table = bound.render_beside(results, matrix).splitlines()
     assert len(table) == 4  # header, rule, planner static (m1 only: m2 is not in the matrix), planner dynamic
-    assert "| planner | 1 static | 0.80 / 0.50 / 0.50 | 0.70 / 0.40 / 0.40 | 0.20 / 0.90 / 0.90 |" in table
-    assert "| planner | 1 dynamic | 0.80 / 0.30 / 0.30 |" in table[3]
+    assert "| planner | 1 static | 0.80 / 0.85 / 0.50 / 0.50 | 0.70 / 0.75 / 0.40 / 0.40 | 0.20 / 0.90 / 0.90 |" in table
+    assert "| planner | 1 dynamic | 0.80 / 0.85 / 0.30 / 0.30 |" in table[3]
     bad = tmp_path / "matrix.json"
     bad.write_text("{}")
     assert bound.main(["--matrix", str(bad), "--trials", "1"]) == 2

@@ -1,38 +1,46 @@
-"""The informed observer's bound: how early and how surely *any* recogniser could be right
-(``evaluate bound``; issue 14, "where a target is out of reach, report what limits it").
+"""The informed observer: how early and how surely an observer that knows the robot can be right.
+
+``evaluate bound``; issue 14 asks, where a target is out of reach, to report what limits it.
 
 An observer that knows the observed robot completely (its program and parameters, the world,
 the trial's seed) can do no better than drive the robot, in simulation, from the trial's start
 towards every candidate goal, and keep the goals whose drives match what it has seen so far.
 While the drives towards two goals are the same, nothing observed can tell those goals apart.
-So, at a step where k goals still match, the best it can do is:
+At a step where k goals still match:
 
-- name one of them, and be right with probability 1/k;
-- give each of them 1/k, a log loss of log k.
+- **1/k.** With a uniform prior the posterior is 1/k on each of them. Naming one of them is
+  right with probability 1/k, and the log loss is log k. At any time chosen without knowing the
+  goal, no recogniser that sees the same observations does better on average: this is the
+  bound for such a time.
+- **The shortest drive.** The matrix reads each drive at fractions of *its own* length (10 %,
+  ..., 100 %), and the goal sets the length. A rule that names, among the goals it cannot tell
+  apart, the one whose drive would be shortest (the goal reached first on the shared way) is
+  then right through the whole ambiguity whenever that goal is the truth. It does better than
+  1/k on these metrics without knowing more. Its accuracy is reported beside 1/k.
 
-No recogniser that sees only the same observations can do better on average over the trials:
-with a uniform prior the informed observer's posterior is the Bayes posterior. The bound
-applies to the metrics of the matrix:
+Neither is a proof about every rule. A rule fitted to the metric's reading times could score
+higher still on the fraction-based metrics without seeing more; that says nothing about
+recognition and is not reported. The figures cover:
 
 - online accuracy (mean over 10 %, ..., 100 % of each drive);
 - accuracy at 50 %;
-- online log loss;
-- the time from which it is sure (k = 1), censored at the end of the drive.
+- online log loss (log k);
+- the time from which the observer is sure (k = 1), censored at the end of the drive.
 
 **Which steps match.** Each step compares pose (x, y, yaw) and command (v, omega) with the
 same step of the drive towards the other goal. With the default tolerances of 0, a match means
 equal to the bit. A drive that ended earlier (its goal reached) stops matching at its end.
 Non-zero tolerances (``--tol-xy`` metres, ``--tol-yaw`` radians, ``--tol-cmd`` m/s and rad/s)
 give a coarser observer, one that cannot see differences below them. That observer is a
-description of the geometry, not a bound.
+description of the geometry.
 
 **What it means per robot.**
 
 - For a grid planner the drives towards two goals are the same to the bit until the paths
   part: the paths from one start are branches of one shortest-path tree, and the follower's
-  lookahead sees the same points. The bound then measures the layout's ambiguity for that robot.
+  lookahead sees the same points. The figures then measure the layout's ambiguity for that robot.
 - A policy or a controller that steers by the goal's bearing from the first step on commands
-  differently for every goal at once, so at tolerance 0 its bound is near 1. An observer that
+  differently for every goal at once, so at tolerance 0 its figures are near 1. An observer that
   knew that controller exactly could read the goal from the first command, which is what the own-actor
   check does for the recogniser's own policy (docs/recognizer.md).
 
@@ -80,30 +88,41 @@ def matching(true: dict, other: dict, tol_xy: float = 0.0, tol_yaw: float = 0.0,
     return out
 
 
-def trial_bound(k: np.ndarray, dt: float) -> dict:
+def trial_bound(k: np.ndarray, dt: float, first_right: Optional[np.ndarray] = None) -> dict:
     """The informed observer's figures for one trial from ``k`` (T,), the goals matching at each
     step (the true one included): accuracy (1/k) and log loss (log k) at each of
     :data:`FRACTIONS`, and the time from which it is sure (the first step with k = 1; the
-    drive's duration when never)."""
+    drive's duration when never). With ``first_right`` (T,) bool, whether the matching goal whose
+    drive is shortest is the true one, also that rule's accuracy (``accuracy_first``)."""
     k = np.asarray(k, float)
     T = len(k)
     duration = T * dt
     idx = fraction_indices(np.arange(T) * dt, duration).clip(0)
     sure = np.flatnonzero(k == 1)
-    return {"accuracy": 1.0 / k[idx], "log_loss": np.log(k[idx]),
-            "sure_s": float(sure[0] * dt) if sure.size else duration, "sure": bool(sure.size)}
+    out = {"accuracy": 1.0 / k[idx], "log_loss": np.log(k[idx]),
+           "sure_s": float(sure[0] * dt) if sure.size else duration, "sure": bool(sure.size)}
+    if first_right is not None:
+        out["accuracy_first"] = np.asarray(first_right, float)[idx]
+    return out
 
 
 def summarise(trials: Sequence[dict]) -> dict:
     """Means over trials: ``online_accuracy``, ``accuracy_at_50``, ``log_loss_online``,
-    ``sure_s`` (censored), ``sure_rate``, and ``accuracy_vs_fraction``."""
-    acc = np.array([t["accuracy"] for t in trials])
+    ``sure_s`` (censored), ``sure_rate``, ``accuracy_vs_fraction``, and where the trials have
+    it the shortest-drive rule's ``online_accuracy_first``, ``accuracy_at_50_first`` and
+    ``accuracy_vs_fraction_first``."""
     half = FRACTIONS.index(0.5)
-    return {"n": len(trials), "online_accuracy": float(acc.mean()), "accuracy_at_50": float(acc[:, half].mean()),
-            "log_loss_online": float(np.mean([t["log_loss"] for t in trials])),
-            "sure_s": float(np.mean([t["sure_s"] for t in trials])),
-            "sure_rate": float(np.mean([t["sure"] for t in trials])),
-            "accuracy_vs_fraction": [float(a) for a in acc.mean(0)]}
+    acc = np.array([t["accuracy"] for t in trials])
+    out = {"n": len(trials), "online_accuracy": float(acc.mean()), "accuracy_at_50": float(acc[:, half].mean()),
+           "log_loss_online": float(np.mean([t["log_loss"] for t in trials])),
+           "sure_s": float(np.mean([t["sure_s"] for t in trials])),
+           "sure_rate": float(np.mean([t["sure"] for t in trials])),
+           "accuracy_vs_fraction": [float(a) for a in acc.mean(0)]}
+    if all("accuracy_first" in t for t in trials):
+        first = np.array([t["accuracy_first"] for t in trials])
+        out.update(online_accuracy_first=float(first.mean()), accuracy_at_50_first=float(first[:, half].mean()),
+                   accuracy_vs_fraction_first=[float(a) for a in first.mean(0)])
+    return out
 
 
 def rollouts(world_cfg, agent, n_trials: int, seed0: int, max_steps: int, workers: int = 1,
@@ -122,19 +141,28 @@ def rollouts(world_cfg, agent, n_trials: int, seed0: int, max_steps: int, worker
     return true, [[out[i * G + g] for g in range(G)] for i in range(n_trials)]
 
 
+def trial_figures(g_true: int, per_goal: Sequence[dict], dt: float, tols: tuple = (0.0, 0.0, 0.0)) -> dict:
+    """:func:`trial_bound` of one trial from its drives towards every goal (``per_goal[g_true]``
+    is the trial itself), with the shortest-drive rule: at each step, the matching goal whose
+    drive is shortest."""
+    t = per_goal[g_true]
+    match = np.array([matching(t, d, *tols) if g != g_true else np.ones(len(t["pose"]), bool)
+                      for g, d in enumerate(per_goal)])
+    lengths = np.array([len(d["pose"]) for d in per_goal], float)
+    first = np.argmin(np.where(match, lengths[:, None], np.inf), axis=0)
+    return trial_bound(match.sum(0), dt, first == g_true)
+
+
 def world_bound(world_cfg, agent, n_trials: int, seed0: int = 0, max_steps: int = 500, workers: int = 1,
                 tols: tuple = (0.0, 0.0, 0.0), progress=None) -> dict:
-    """The summary (:func:`summarise`) of one agent on one world, with ``reached``: the fraction
-    of true drives that reached their goal."""
+    """The summary (:func:`summarise`) of one agent on one world, with the shortest-drive rule
+    (the module docstring) and ``reached``: the fraction of true drives that reached their goal."""
     from gr_drl_ros.evaluation.drivers import EVENTS
 
     true, drives = rollouts(world_cfg, agent, n_trials, seed0, max_steps, workers, progress)
     trials = []
     for g_true, per_goal in zip(true, drives):
-        t = per_goal[int(g_true)]
-        k = np.sum([matching(t, d, *tols) if g != g_true else np.ones(len(t["pose"]), bool)
-                    for g, d in enumerate(per_goal)], axis=0)
-        trials.append(trial_bound(k, world_cfg.dt))
+        trials.append(trial_figures(int(g_true), per_goal, world_cfg.dt, tols))
     out = summarise(trials)
     out["reached"] = float(np.mean([per_goal[int(g)]["event"] == EVENTS.index("goal")
                                     for g, per_goal in zip(true, drives)]))
@@ -142,31 +170,38 @@ def world_bound(world_cfg, agent, n_trials: int, seed0: int = 0, max_steps: int 
 
 
 def render(results: dict) -> str:
-    """A markdown table, one row per agent and map."""
-    lines = ["| agent | map | online acc (bound) | acc @50 % (bound) | online log loss (bound) | sure from s "
-             "(censored, rate) | reached |", "|---|---|---|---|---|---|---|"]
+    """A markdown table, one row per agent and map, and the means per variant."""
+    lines = ["| agent | map | online acc: 1/k / shortest drive | acc @50 %: 1/k / shortest drive | online log loss "
+             "(log k) | sure from s (censored, rate) | reached |", "|---|---|---|---|---|---|---|"]
+
+    def row(agent: str, name: str, cells: list) -> str:
+        def m(key: str) -> float:
+            return float(np.mean([c.get(key, np.nan) for c in cells]))
+
+        sure = f"{m('sure_s'):.1f} ({m('sure_rate'):.2f})"
+        reached = f"{m('reached'):.2f}" if len(cells) == 1 else ""
+        return (f"| {agent} | {name} | {m('online_accuracy'):.2f} / {m('online_accuracy_first'):.2f} | "
+                f"{m('accuracy_at_50'):.2f} / {m('accuracy_at_50_first'):.2f} | {m('log_loss_online'):.2f} | "
+                f"{sure} | {reached} |")
+
     for agent, maps in results.items():
-        for name, s in maps.items():
-            lines.append(f"| {agent} | {name} | {s['online_accuracy']:.2f} | {s['accuracy_at_50']:.2f} | "
-                         f"{s['log_loss_online']:.2f} | {s['sure_s']:.1f} ({s['sure_rate']:.2f}) | {s['reached']:.2f} |")
+        lines += [row(agent, name, [s]) for name, s in maps.items()]
     for agent, maps in results.items():
         for variant in ("static", "dynamic"):
             cells = [s for n, s in maps.items() if n.endswith("_dynamic") == (variant == "dynamic")]
             if cells:
-                lines.append(f"| {agent} | mean, {variant} | {np.mean([c['online_accuracy'] for c in cells]):.2f} | "
-                             f"{np.mean([c['accuracy_at_50'] for c in cells]):.2f} | "
-                             f"{np.mean([c['log_loss_online'] for c in cells]):.2f} | "
-                             f"{np.mean([c['sure_s'] for c in cells]):.1f} | |")
+                lines.append(row(agent, f"mean, {variant}", cells))
     return "\n".join(lines)
 
 
 def render_beside(results: dict, matrix: dict, recognizers: Sequence[str] = ("default", "cost_fmm")) -> str:
-    """A markdown table of the bound beside the recognisers of a matrix (``matrix.json`` of
-    ``evaluate sweep --agent ...``, the same trials), mean over the maps of each variant:
-    online accuracy, accuracy at 50 % and online log loss, each as bound / recogniser ...; the
-    agents and maps the matrix lacks are left out."""
+    """A markdown table of the informed observer beside the recognisers of a matrix
+    (``matrix.json`` of ``evaluate sweep --agent ...``, the same trials), mean over the maps of
+    each variant: online accuracy and accuracy at 50 % as 1/k / shortest drive / recogniser ...,
+    online log loss as log k / recogniser ...; the agents and maps the matrix lacks are left out."""
     cols = [("online acc", "online_accuracy"), ("acc @50 %", "accuracy_at_50"), ("log loss", "log_loss_online")]
-    head = " | ".join(f"{label}: bound / {' / '.join(f'`{r}`' for r in recognizers)}" for label, _ in cols)
+    head = " | ".join(f"{label}: {'log k' if key == 'log_loss_online' else '1/k / shortest drive'} / "
+                      f"{' / '.join(f'`{r}`' for r in recognizers)}" for label, key in cols)
     lines = [f"| agent | maps | {head} |", "|---|---|" + "---|" * len(cols)]
     for agent, maps in results.items():
         for variant in ("static", "dynamic"):
@@ -177,10 +212,54 @@ def render_beside(results: dict, matrix: dict, recognizers: Sequence[str] = ("de
             parts = []
             for label, key in cols:
                 vals = [np.mean([maps[n][key] for n in names])]
+                if key != "log_loss_online":
+                    vals.append(np.mean([maps[n].get(key + "_first", np.nan) for n in names]))
                 vals += [np.mean([matrix["cells"][r][agent][n][label] for n in names]) for r in recognizers]
                 parts.append(" / ".join(f"{v:.2f}" for v in vals))
             lines.append(f"| {agent} | {len(names)} {variant} | " + " | ".join(parts) + " |")
     return "\n".join(lines)
+
+
+#: the recognisers drawn beside the informed observer in ``--plot``
+PLOTTED = (("default", "the default (critic, no map)"), ("cost_fmm", "fast-marching baseline (map)"),
+           ("heading", "floor: goal headed at"))
+
+
+def plot_beside(results: dict, matrix_dir: Path, out: Path) -> Path:
+    """A PNG of accuracy against the fraction of the drive seen, one panel per agent, mean over
+    the maps: the informed observer beside :data:`PLOTTED` of the matrix's per-agent ``sweep.json`` in
+    ``matrix_dir`` (the same trials, full observability)."""
+    from gr_drl_ros.evaluation.matrix import agent_slug
+    from gr_drl_ros.evaluation.plots import _pyplot
+
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(results), figsize=(3.6 * len(results), 3.4), sharey=True, squeeze=False)
+    x = 100 * np.asarray(FRACTIONS)
+    for ax, (agent, maps) in zip(axes[0], results.items()):
+        ax.plot(x, np.mean([m["accuracy_vs_fraction"] for m in maps.values()], axis=0), "k-", lw=2.2,
+                label="an observer that knows the robot: 1/k")
+        if all("accuracy_vs_fraction_first" in m for m in maps.values()):
+            ax.plot(x, np.mean([m["accuracy_vs_fraction_first"] for m in maps.values()], axis=0), "k--", lw=1.4,
+                    label="the same, naming the shortest drive")
+        sweep = matrix_dir / agent_slug(agent) / "sweep.json"
+        if sweep.is_file():
+            res = json.loads(sweep.read_text())["results"]
+            for (rec, label), style in zip(PLOTTED, ("C0-", "C1--", "C2:")):
+                curves = [res[n]["sampling-100"][rec]["accuracy_vs_fraction"] for n in maps
+                          if rec in res.get(n, {}).get("sampling-100", {})]
+                if curves:
+                    ax.plot(x, np.mean(curves, axis=0), style, label=label)
+        ax.set_title(f"{agent.split('/')[-1]} ({len(maps)} maps)", fontsize=9)
+        ax.set_xlabel("% of the drive seen")
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("accuracy (a tie is not right)")
+    axes[0][0].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -197,8 +276,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="rollout processes")
     ap.add_argument("--model", default=None, help="the checkpoint the agent 'self' drives with (default: shipped)")
     ap.add_argument("--matrix", type=Path, default=None,
-                    help="a matrix.json of the same trials (evaluate sweep --agent ...): print the bound beside "
+                    help="a matrix.json of the same trials (evaluate sweep --agent ...): print the informed observer beside "
                     "its default recogniser and fast-marching baseline")
+    ap.add_argument("--plot", type=Path, default=None,
+                    help="write a PNG of accuracy against the fraction of the drive seen here (with --matrix: "
+                    "beside the matrix's recognisers)")
     ap.add_argument("--json", type=Path, default=None, help="also write the results as JSON here")
     return ap
 
@@ -239,13 +321,15 @@ def main(argv: Optional[list[str]] = None) -> int:
         for a in agents:
             results[a.spec] = {w.name: world_bound(w, a, args.trials, args.seed, args.max_steps, args.workers,
                                                    tols, bar.update) for w in worlds}
-    print(f"informed observer's bound: {args.trials} trials per map from seed {args.seed}, tolerances "
+    print(f"the informed observer: {args.trials} trials per map from seed {args.seed}, tolerances "
           f"xy {args.tol_xy:g} m, yaw {args.tol_yaw:g} rad, cmd {args.tol_cmd:g}; {time.perf_counter() - t0:.0f} s")
     print(render(results))
     if matrix is not None:
         print()
         print(f"beside {args.matrix} (the same trials; mean over the maps):")
         print(render_beside(results, matrix))
+    if args.plot is not None:
+        print(f"wrote {plot_beside(results, args.matrix.parent if args.matrix else Path('.'), args.plot)}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results},

@@ -7,7 +7,7 @@
     evaluate report SWEEP_JSON [--out DIR] [--no-plots]   tables, summary and plots again from a sweep's JSON
     evaluate bag BAG ...        offline recognition of a recorded bag (:mod:`gr_drl_ros.evaluation.bag`)
     evaluate calibrate BAG ...  fit the temperature to recorded bags (:mod:`gr_drl_ros.evaluation.calibrate`)
-    evaluate bound [--agent SPEC ...]   the informed observer's bound on the matrix's metrics
+    evaluate bound [--agent SPEC ...]   what an observer that knows the robot can know, on the matrix's metrics
                                 (:mod:`gr_drl_ros.evaluation.bound`)
 
 This module parses the command line and dispatches; the sweep is
@@ -83,8 +83,8 @@ def build_parser() -> tuple:
     sub.add_parser("bag", help="offline recognition over a recorded bag (see 'evaluate bag -h')", add_help=False)
     sub.add_parser("calibrate", help="fit the temperature to recorded bags of the observed robot "
                    "(see 'evaluate calibrate -h')", add_help=False)
-    sub.add_parser("bound", help="how early and how surely any recogniser could be right: an observer that "
-                   "knows the robot (see 'evaluate bound -h')", add_help=False)
+    sub.add_parser("bound", help="how early and how surely an observer that knows the robot can be right "
+                   "(see 'evaluate bound -h')", add_help=False)
     return p, flags
 
 

@@ -59,6 +59,7 @@ from gr_drl_ros.evaluation.study_report import render, render_forgettings, rende
 # the study's scoring and layouts, importable from here as before the split
 from gr_drl_ros.evaluation.study_scoring import (COST_WEIGHTS, TEMPERATURES,  # noqa: F401
                                                  WEIGHTS, Observed, TrialScores, condition_indices, cost_parts,
+                                                 geodesic_heading_parts,
                                                  fit, mean_log_loss, online_log_loss, posterior, reference_parts,
                                                  running_parts, step_scores_of, summary)
 from gr_drl_ros.evaluation.trajectories import TrajectorySet, load_or_generate
@@ -74,7 +75,7 @@ EVAL_WORLDS = ("eval_rooms", "eval_corridor", "eval_clutter",
 CANDIDATES = ("likelihood", "advantage", "maxutil", "boltzmann", "progress", "progress_facing",
               "likelihood+progress", "likelihood+progress_facing", "boltzmann+progress_facing",
               "fmm", "fmm+progress_facing", "fmm+maxutil", "dijkstra8", "maxutil+heading",
-              "maxutil+nearest") + tuple(REFERENCE_RECOGNIZERS)
+              "maxutil+nearest", "geoheading", "maxutil+geoheading") + tuple(REFERENCE_RECOGNIZERS)
 BETAS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
 #: the cost baselines alone (their planner by name); ``fmm+M`` puts a GR_DRL measure beside one
 COST_CANDIDATES = ("fmm", "dijkstra8")
@@ -144,6 +145,17 @@ def _candidate_parts(policy, cand: str):
             return cost_parts(world, obs.ts, planner=cand, observed=obs)
         if cand in REFERENCE_RECOGNIZERS:
             return reference_parts(obs.ts, cand, obs)
+        if cand.endswith("geoheading"):  # the heading against each goal's path direction (a map)
+            if id(obs) not in cache_ref:
+                cache_ref[id(obs)] = geodesic_heading_parts(world, obs.ts, obs)
+            if cand == "geoheading":
+                return cache_ref[id(obs)]
+            if (id(obs), "maxutil") not in cache_steps:
+                cache_steps[(id(obs), "maxutil")] = step_scores_of(policy, obs.ts, "maxutil", 1.0, observed=obs)
+            run = running_parts(policy, obs.ts, "maxutil", 1.0, forgetting=forgetting,
+                                step_scores=cache_steps[(id(obs), "maxutil")], observed=obs, hold_below=hold)
+            return TrialScores(obs.ts, [np.concatenate([a, b]) for a, b in zip(run.parts, cache_ref[id(obs)].parts)],
+                               run.delivered)
         if cand.startswith("fmm+"):  # the cost baseline beside a GR_DRL measure's running score
             key = (id(obs), forgetting, hold)
             if key not in cache_prog:

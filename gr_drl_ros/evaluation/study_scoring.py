@@ -174,6 +174,25 @@ def cost_parts(world: WorldConfig, ts: TrajectorySet, progress: Optional[TrialSc
     return TrialScores(ts, out, masks)
 
 
+def geodesic_heading_parts(world: WorldConfig, ts: TrajectorySet, observed: Optional[Observed] = None) -> TrialScores:
+    """The heading error against each goal's *path* direction (the steepest descent of the
+    fast-marching cost-to-go at the pose; a map is needed) per trial, negated so that higher is
+    better, of the delivered observed poses: ``heading`` with the map's way round obstacles
+    instead of the straight line."""
+    rec = CostRecognizer(world, ts.goals, CostConfig(planner="fmm"))
+    h = rec.grid.resolution
+
+    def errors(poses: np.ndarray) -> np.ndarray:
+        xy = np.asarray(poses, dtype=float)[:, :2]
+        dx = rec.cost_to_goals(xy + [h, 0.0]) - rec.cost_to_goals(xy - [h, 0.0])
+        dy = rec.cost_to_goals(xy + [0.0, h]) - rec.cost_to_goals(xy - [0.0, h])
+        way = np.arctan2(-np.nan_to_num(dy, posinf=0.0, neginf=0.0), -np.nan_to_num(dx, posinf=0.0, neginf=0.0))
+        return -np.abs(np.remainder(way - np.asarray(poses, dtype=float)[:, 2:3] + np.pi, 2 * np.pi) - np.pi)
+
+    parts, masks = _pose_parts(ts, observed, errors)
+    return TrialScores(ts, [c[None] for c in parts], masks)
+
+
 def reference_parts(ts: TrajectorySet, name: str, observed: Optional[Observed] = None) -> TrialScores:
     """A reference recogniser's costs of every pose per trial (negated, so that like a running
     score higher is better): the study's posterior of them over a temperature is the

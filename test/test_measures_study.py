@@ -177,3 +177,37 @@ def test_a_bad_hold_is_refused_naming_it(capsys):
     assert main(["--hold", "0,-0.1", "--candidates", "maxutil"]) == 2
     err = capsys.readouterr().err
     assert "--hold 0,-0.1" in err and "hold_below" in err
+
+
+def test_pose_terms_beside_the_critic_are_the_floors_costs(tmp_path):
+    """``maxutil+heading`` / ``maxutil+nearest``: part 0 is the default measure's running score,
+    part 1 the floor's negated pose cost; ``geoheading`` (against the fast-marching path
+    direction) is the plain heading error where the way to a goal is the straight line, and
+    stays near it off the line in open space."""
+    import numpy as np
+
+    from gr_drl_ros import paths
+    from gr_drl_ros.core.td3 import load_policy
+    from gr_drl_ros.evaluation import measures_study as ms
+    from gr_drl_ros.evaluation.trajectories import TrajectorySet
+    from sim_bridge.world_config import load_world
+
+    path, goals = _hand_made_drive(tmp_path, 20)
+    ts, world = TrajectorySet.load(path), load_world("test_map")
+    policy = load_policy(paths.default_model())
+    obs = ms.Observed(ts)
+    plain = ms.running_parts(policy, ts, "maxutil", 1.0, forgetting=0.3)
+    for floor in ("heading", "nearest"):
+        both = ms._candidate_parts(policy, f"maxutil+{floor}")(world, obs, 1.0, 0.3)
+        ref = ms.reference_parts(ts, floor, obs)
+        for i in range(len(ts)):
+            assert both.parts[i].shape == (2, 20, 3)
+            np.testing.assert_allclose(both.parts[i][0], plain.parts[i][0])
+            np.testing.assert_allclose(both.parts[i][1], ref.parts[i][0])
+    x = ts.trial(0)["pose"][:, 0]
+    np.testing.assert_allclose(ms.reference_parts(ts, "nearest").parts[0][0][:, 0], -(goals[0, 0] - x))
+    geo = ms._candidate_parts(policy, "geoheading")(world, obs, 1.0).parts[0][0]
+    heading = ms.reference_parts(ts, "heading").parts[0][0]
+    assert np.all(np.abs(geo[:, 0]) < 0.05)  # goal A straight ahead along free floor
+    np.testing.assert_allclose(geo[:, 1:], heading[:, 1:], atol=0.15)
+    assert np.all(geo[:, 2] < geo[:, 1])  # C, straight up, is further off the heading than B

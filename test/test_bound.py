@@ -114,15 +114,16 @@ def test_cli_refuses_bad_input(capsys):
 
 
 def test_the_bound_beside_a_matrix_takes_the_same_agents_and_maps(tmp_path, capsys):
-    cell = {"online accuracy": 0, "online acc": 0.5, "acc @50 %": 0.4, "log loss": 0.9}
+    cell = {"online accuracy": 0, "online acc": 0.5, "acc @50 %": 0.4, "log loss": 0.9, "recognition s": 6.0}
     matrix = {"cells": {r: {"planner": {"m1": cell, "m1_dynamic": dict(cell, **{"online acc": 0.3})}}
                         for r in ("default", "cost_fmm")}}
     s = {"online_accuracy": 0.8, "accuracy_at_50": 0.7, "log_loss_online": 0.2, "online_accuracy_first": 0.85,
-         "accuracy_at_50_first": 0.75}
+         "accuracy_at_50_first": 0.75, "sure_s": 4.25}
     results = {"planner": {"m1": s, "m1_dynamic": s, "m2": s}, "dwa": {"m1": s}}
     table = bound.render_beside(results, matrix).splitlines()
     assert len(table) == 4  # header, rule, planner static (m1 only: m2 is not in the matrix), planner dynamic
-    assert "| planner | 1 static | 0.80 / 0.85 / 0.50 / 0.50 | 0.70 / 0.75 / 0.40 / 0.40 | 0.20 / 0.90 / 0.90 |" in table
+    assert ("| planner | 1 static | 0.80 / 0.85 / 0.50 / 0.50 | 0.70 / 0.75 / 0.40 / 0.40 | 0.20 / 0.90 / 0.90 | "
+            "4.2 / 6.0 / 6.0 |") in table
     assert "| planner | 1 dynamic | 0.80 / 0.85 / 0.30 / 0.30 |" in table[3]
     bad = tmp_path / "matrix.json"
     bad.write_text("{}")

@@ -198,10 +198,13 @@ def render_beside(results: dict, matrix: dict, recognizers: Sequence[str] = ("de
     """A markdown table of the informed observer beside the recognisers of a matrix
     (``matrix.json`` of ``evaluate sweep --agent ...``, the same trials), mean over the maps of
     each variant: online accuracy and accuracy at 50 % as 1/k / shortest drive / recogniser ...,
-    online log loss as log k / recogniser ...; the agents and maps the matrix lacks are left out."""
-    cols = [("online acc", "online_accuracy"), ("acc @50 %", "accuracy_at_50"), ("log loss", "log_loss_online")]
-    head = " | ".join(f"{label}: {'log k' if key == 'log_loss_online' else '1/k / shortest drive'} / "
-                      f"{' / '.join(f'`{r}`' for r in recognizers)}" for label, key in cols)
+    online log loss as log k / recogniser ..., and the time from which the observer is sure
+    beside each recogniser's recognition time; the agents and maps the matrix lacks are left out."""
+    cols = [("online acc", "online_accuracy"), ("acc @50 %", "accuracy_at_50"), ("log loss", "log_loss_online"),
+            ("recognition s", "sure_s")]
+    first = {"online_accuracy": "1/k / shortest drive", "accuracy_at_50": "1/k / shortest drive",
+             "log_loss_online": "log k", "sure_s": "sure from"}
+    head = " | ".join(f"{label}: {first[key]} / {' / '.join(f'`{r}`' for r in recognizers)}" for label, key in cols)
     lines = [f"| agent | maps | {head} |", "|---|---|" + "---|" * len(cols)]
     for agent, maps in results.items():
         for variant in ("static", "dynamic"):
@@ -212,10 +215,10 @@ def render_beside(results: dict, matrix: dict, recognizers: Sequence[str] = ("de
             parts = []
             for label, key in cols:
                 vals = [np.mean([maps[n][key] for n in names])]
-                if key != "log_loss_online":
+                if key in ("online_accuracy", "accuracy_at_50"):
                     vals.append(np.mean([maps[n].get(key + "_first", np.nan) for n in names]))
                 vals += [np.mean([matrix["cells"][r][agent][n][label] for n in names]) for r in recognizers]
-                parts.append(" / ".join(f"{v:.2f}" for v in vals))
+                parts.append(" / ".join(f"{v:.{1 if key == 'sure_s' else 2}f}" for v in vals))
             lines.append(f"| {agent} | {len(names)} {variant} | " + " | ".join(parts) + " |")
     return "\n".join(lines)
 

@@ -46,12 +46,15 @@ def test_forward_is_torch_to_float32_rounding(request, which, goals):
         tmu = policy.actor(torch.from_numpy(s))
     np.testing.assert_allclose(q1, t1[:, 0].numpy(), rtol=1e-5, atol=1e-4)
     np.testing.assert_allclose(q2, t2[:, 0].numpy(), rtol=1e-5, atol=1e-4)
-    np.testing.assert_allclose(mu, tmu.numpy(), rtol=0, atol=1e-6)
-    # any subset and order of heads gives the same values
+    # tanh outputs in [-1, 1]: a few float32 ulps of the 256-term sums of three layers
+    np.testing.assert_allclose(mu, tmu.numpy(), rtol=0, atol=1e-5)
+    # any subset and order of heads gives the same values, to float32 rounding: BLAS picks its
+    # kernel (and its order of summation) by the shape of the stacked weights and by the CPU
+    # (AVX2 and AVX-512 machines round differently)
     (only_q2,) = nets.forward(s, a, ("q2",))
-    np.testing.assert_array_equal(only_q2, q2)
+    np.testing.assert_allclose(only_q2, q2, rtol=1e-6, atol=1e-6)
     (only_mu,) = nets.forward(s, a, ("actor",))
-    np.testing.assert_allclose(only_mu, mu, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(only_mu, mu, rtol=0, atol=1e-5)
 
 
 @pytest.mark.parametrize("measure,head", [("maxutil", "min"), ("maxutil", "q1"), ("likelihood", "q1")])

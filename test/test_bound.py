@@ -129,3 +129,22 @@ def test_the_bound_beside_a_matrix_takes_the_same_agents_and_maps(tmp_path, caps
     bad.write_text("{}")
     assert bound.main(["--matrix", str(bad), "--trials", "1"]) == 2
     assert "not a matrix.json" in capsys.readouterr().err
+
+
+def test_fraction_curves_put_the_observer_beside_the_matrix_sweeps(tmp_path):
+    import json
+
+    n = len(FRACTIONS)
+    maps = {m: {"accuracy_vs_fraction": [0.5] * n, "accuracy_vs_fraction_first": [0.75] * n} for m in ("m1", "m2")}
+    sweep = {m: {"sampling-100": {r: {"accuracy_vs_fraction": [v] * n}
+                                  for r, v in (("default", 0.25 if m == "m1" else 0.75), ("cost_fmm", 0.1))}}
+             for m in ("m1", "m2")}
+    (tmp_path / "planner").mkdir()
+    (tmp_path / "planner" / "sweep.json").write_text(json.dumps({"results": sweep}))
+    curves = bound.fraction_curves({"planner": maps}, tmp_path)["planner"]
+    assert list(curves) == ["1/k", "shortest drive", "default", "cost_fmm"]  # no heading in this matrix
+    np.testing.assert_allclose(curves["default"], 0.5)  # mean over the two maps
+    table = bound.render_fractions({"planner": curves}).splitlines()
+    assert table[2] == "| planner | 1/k | " + " | ".join(["0.50"] * n) + " |"
+    png = bound.plot_beside({"planner": maps}, tmp_path, tmp_path / "out" / "bound.png")
+    assert png.is_file() and png.stat().st_size > 1000

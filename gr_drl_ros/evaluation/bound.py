@@ -223,6 +223,38 @@ def render_beside(results: dict, matrix: dict, recognizers: Sequence[str] = ("de
     return "\n".join(lines)
 
 
+def fraction_curves(results: dict, matrix_dir: Path) -> dict:
+    """{agent: {label: accuracy at each of :data:`FRACTIONS`}}, mean over the maps: the informed
+    observer's two answers and :data:`PLOTTED` from the matrix's per-agent ``sweep.json`` in
+    ``matrix_dir`` where it has them (full observability, the same trials)."""
+    from gr_drl_ros.evaluation.matrix import agent_slug
+
+    out: dict = {}
+    for agent, maps in results.items():
+        curves = {"1/k": np.mean([m["accuracy_vs_fraction"] for m in maps.values()], axis=0)}
+        if all("accuracy_vs_fraction_first" in m for m in maps.values()):
+            curves["shortest drive"] = np.mean([m["accuracy_vs_fraction_first"] for m in maps.values()], axis=0)
+        sweep = matrix_dir / agent_slug(agent) / "sweep.json"
+        res = json.loads(sweep.read_text())["results"] if sweep.is_file() else {}
+        for rec, _ in PLOTTED:
+            rows = [res[n]["sampling-100"][rec]["accuracy_vs_fraction"] for n in maps
+                    if rec in res.get(n, {}).get("sampling-100", {})]
+            if len(rows) == len(maps):
+                curves[rec] = np.mean(rows, axis=0)
+        out[agent] = curves
+    return out
+
+
+def render_fractions(curves: dict) -> str:
+    """A markdown table of :func:`fraction_curves`: one row per agent and curve."""
+    head = " | ".join(f"{round(100 * f)} %" for f in FRACTIONS)
+    lines = [f"| agent | accuracy at | {head} |", "|---|---|" + "---|" * len(FRACTIONS)]
+    for agent, by_label in curves.items():
+        for label, c in by_label.items():
+            lines.append(f"| {agent} | {label} | " + " | ".join(f"{v:.2f}" for v in c) + " |")
+    return "\n".join(lines)
+
+
 #: the recognisers drawn beside the informed observer in ``--plot``
 PLOTTED = (("default", "the default (critic, no map)"), ("cost_fmm", "fast-marching baseline (map)"),
            ("heading", "floor: goal headed at"))
@@ -232,27 +264,19 @@ def plot_beside(results: dict, matrix_dir: Path, out: Path) -> Path:
     """A PNG of accuracy against the fraction of the drive seen, one panel per agent, mean over
     the maps: the informed observer beside :data:`PLOTTED` of the matrix's per-agent ``sweep.json`` in
     ``matrix_dir`` (the same trials, full observability)."""
-    from gr_drl_ros.evaluation.matrix import agent_slug
     from gr_drl_ros.evaluation.plots import _pyplot
 
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(results), figsize=(3.6 * len(results), 3.4), sharey=True, squeeze=False)
     x = 100 * np.asarray(FRACTIONS)
-    for ax, (agent, maps) in zip(axes[0], results.items()):
-        ax.plot(x, np.mean([m["accuracy_vs_fraction"] for m in maps.values()], axis=0), "k-", lw=2.2,
-                label="an observer that knows the robot: 1/k")
-        if all("accuracy_vs_fraction_first" in m for m in maps.values()):
-            ax.plot(x, np.mean([m["accuracy_vs_fraction_first"] for m in maps.values()], axis=0), "k--", lw=1.4,
-                    label="the same, naming the shortest drive")
-        sweep = matrix_dir / agent_slug(agent) / "sweep.json"
-        if sweep.is_file():
-            res = json.loads(sweep.read_text())["results"]
-            for (rec, label), style in zip(PLOTTED, ("C0-", "C1--", "C2:")):
-                curves = [res[n]["sampling-100"][rec]["accuracy_vs_fraction"] for n in maps
-                          if rec in res.get(n, {}).get("sampling-100", {})]
-                if curves:
-                    ax.plot(x, np.mean(curves, axis=0), style, label=label)
-        ax.set_title(f"{agent.split('/')[-1]} ({len(maps)} maps)", fontsize=9)
+    styles = {"1/k": ("k-", "an observer that knows the robot: 1/k", 2.2),
+              "shortest drive": ("k--", "the same, naming the shortest drive", 1.4)}
+    styles.update({rec: (st, label, 1.5) for (rec, label), st in zip(PLOTTED, ("C0-", "C1--", "C2:"))})
+    for ax, (agent, curves) in zip(axes[0], fraction_curves(results, matrix_dir).items()):
+        for key, c in curves.items():
+            style, label, lw = styles[key]
+            ax.plot(x, c, style, lw=lw, label=label)
+        ax.set_title(f"{agent.split('/')[-1]} ({len(results[agent])} maps)", fontsize=9)
         ax.set_xlabel("% of the drive seen")
         ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
@@ -331,6 +355,9 @@ def main(argv: Optional[list[str]] = None) -> int:
         print()
         print(f"beside {args.matrix} (the same trials; mean over the maps):")
         print(render_beside(results, matrix))
+        print()
+        print("accuracy against the fraction of each drive seen (mean over the maps):")
+        print(render_fractions(fraction_curves(results, args.matrix.parent)))
     if args.plot is not None:
         print(f"wrote {plot_beside(results, args.matrix.parent if args.matrix else Path('.'), args.plot)}")
     if args.json:

@@ -66,10 +66,11 @@ import numpy as np
 from gr_drl_ros.core.metrics import FRACTIONS
 from gr_drl_ros.evaluation.trajectories import RolloutJob, _rollout_job, balanced_goals, each_result
 from gr_drl_ros.evaluation.tuning import fraction_indices
+from sim_bridge.world_config import evaluation_maps
 
-#: the default maps: the held-out layouts of the matrix's headline (``eval_*``, static and dynamic)
-EVAL_MAPS = ("eval_clutter", "eval_corridor", "eval_rooms",
-             "eval_clutter_dynamic", "eval_corridor_dynamic", "eval_rooms_dynamic")
+#: the default maps: the held-out layouts of the matrix's headline (``eval_*``, static, then dynamic)
+EVAL_MAPS = tuple(m for m in evaluation_maps() if m.startswith("eval_"))
+EVAL_MAPS += tuple(f"{m}_dynamic" for m in EVAL_MAPS)
 
 
 def matching(true: dict, other: dict, tol_xy: float = 0.0, tol_yaw: float = 0.0, tol_cmd: float = 0.0) -> np.ndarray:
@@ -223,10 +224,10 @@ def render_beside(results: dict, matrix: dict, recognizers: Sequence[str] = ("de
     return "\n".join(lines)
 
 
-def fraction_curves(results: dict, matrix_dir: Path) -> dict:
+def fraction_curves(results: dict, matrix_dir: Optional[Path]) -> dict:
     """{agent: {label: accuracy at each of :data:`FRACTIONS`}}, mean over the maps: the informed
     observer's two answers and :data:`PLOTTED` from the matrix's per-agent ``sweep.json`` in
-    ``matrix_dir`` where it has them (full observability, the same trials)."""
+    ``matrix_dir`` where it has them (full observability, the same trials; none without it)."""
     from gr_drl_ros.evaluation.matrix import agent_slug
 
     out: dict = {}
@@ -234,8 +235,8 @@ def fraction_curves(results: dict, matrix_dir: Path) -> dict:
         curves = {"1/k": np.mean([m["accuracy_vs_fraction"] for m in maps.values()], axis=0)}
         if all("accuracy_vs_fraction_first" in m for m in maps.values()):
             curves["shortest drive"] = np.mean([m["accuracy_vs_fraction_first"] for m in maps.values()], axis=0)
-        sweep = matrix_dir / agent_slug(agent) / "sweep.json"
-        res = json.loads(sweep.read_text())["results"] if sweep.is_file() else {}
+        sweep = matrix_dir / agent_slug(agent) / "sweep.json" if matrix_dir is not None else None
+        res = json.loads(sweep.read_text())["results"] if sweep is not None and sweep.is_file() else {}
         for rec, _ in PLOTTED:
             rows = [res[n]["sampling-100"][rec]["accuracy_vs_fraction"] for n in maps
                     if rec in res.get(n, {}).get("sampling-100", {})]
@@ -260,7 +261,7 @@ PLOTTED = (("default", "the default (critic, no map)"), ("cost_fmm", "fast-march
            ("heading", "floor: goal headed at"))
 
 
-def plot_beside(results: dict, matrix_dir: Path, out: Path) -> Path:
+def plot_beside(results: dict, matrix_dir: Optional[Path], out: Path) -> Path:
     """A PNG of accuracy against the fraction of the drive seen, one panel per agent, mean over
     the maps: the informed observer beside :data:`PLOTTED` of the matrix's per-agent ``sweep.json`` in
     ``matrix_dir`` (the same trials, full observability)."""
@@ -359,7 +360,7 @@ def main(argv: Optional[list[str]] = None) -> int:
         print("accuracy against the fraction of each drive seen (mean over the maps):")
         print(render_fractions(fraction_curves(results, args.matrix.parent)))
     if args.plot is not None:
-        print(f"wrote {plot_beside(results, args.matrix.parent if args.matrix else Path('.'), args.plot)}")
+        print(f"wrote {plot_beside(results, args.matrix.parent if args.matrix else None, args.plot)}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results},

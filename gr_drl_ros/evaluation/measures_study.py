@@ -79,6 +79,10 @@ CANDIDATES = ("likelihood", "advantage", "maxutil", "boltzmann", "progress", "pr
 BETAS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
 #: the cost baselines alone (their planner by name); ``fmm+M`` puts a GR_DRL measure beside one
 COST_CANDIDATES = ("fmm", "dijkstra8")
+#: costs of the latest pose alone (no running score, nothing to forget): the reference floors and
+#: ``geoheading`` (the heading against each goal's fast-marching path direction; a map); ``M+T``
+#: puts a GR_DRL measure's running score beside one
+POSE_TERMS = tuple(REFERENCE_RECOGNIZERS) + ("geoheading",)
 
 
 # ---- candidates ---------------------------------------------------------------------------
@@ -138,38 +142,33 @@ def _candidate_parts(policy, cand: str):
     the per-step scores cached per observed set and beta (a forgetting or hold only re-sums them)."""
     cache_prog: dict = {}
     cache_steps: dict = {}
-    cache_ref: dict = {}
+    cache_pose: dict = {}
+
+    def pose_part(world, obs: Observed) -> TrialScores:
+        if id(obs) not in cache_pose:
+            name = cand.rpartition("+")[2]
+            cache_pose[id(obs)] = (geodesic_heading_parts(world, obs.ts, obs) if name == "geoheading"
+                                   else reference_parts(obs.ts, name, obs))
+        return cache_pose[id(obs)]
 
     def parts_for(world, obs: Observed, beta: float, forgetting: float = 0.0, hold: float = 0.0) -> TrialScores:
         if cand in COST_CANDIDATES:
             return cost_parts(world, obs.ts, planner=cand, observed=obs)
-        if cand in REFERENCE_RECOGNIZERS:
-            return reference_parts(obs.ts, cand, obs)
-        if cand.endswith("geoheading"):  # the heading against each goal's path direction (a map)
-            if id(obs) not in cache_ref:
-                cache_ref[id(obs)] = geodesic_heading_parts(world, obs.ts, obs)
-            if cand == "geoheading":
-                return cache_ref[id(obs)]
-            if (id(obs), "maxutil") not in cache_steps:
-                cache_steps[(id(obs), "maxutil")] = step_scores_of(policy, obs.ts, "maxutil", 1.0, observed=obs)
-            run = running_parts(policy, obs.ts, "maxutil", 1.0, forgetting=forgetting,
-                                step_scores=cache_steps[(id(obs), "maxutil")], observed=obs, hold_below=hold)
-            return TrialScores(obs.ts, [np.concatenate([a, b]) for a, b in zip(run.parts, cache_ref[id(obs)].parts)],
-                               run.delivered)
+        if cand in POSE_TERMS:
+            return pose_part(world, obs)
         if cand.startswith("fmm+"):  # the cost baseline beside a GR_DRL measure's running score
             key = (id(obs), forgetting, hold)
             if key not in cache_prog:
                 cache_prog[key] = running_parts(policy, obs.ts, cand.split("+", 1)[1], 1.0, forgetting=forgetting,
                                                 observed=obs, hold_below=hold)
             return cost_parts(world, obs.ts, cache_prog[key], observed=obs)
-        base, _, ref = cand.rpartition("+")
-        if ref in REFERENCE_RECOGNIZERS:  # a GR_DRL measure's running score beside a floor's pose cost
-            if id(obs) not in cache_ref:
-                cache_ref[id(obs)] = reference_parts(obs.ts, ref, obs)
+        base, _, term = cand.rpartition("+")
+        if term in POSE_TERMS:  # a GR_DRL measure's running score beside a pose term
+            if (id(obs), base) not in cache_steps:
                 cache_steps[(id(obs), base)] = step_scores_of(policy, obs.ts, base, 1.0, observed=obs)
             run = running_parts(policy, obs.ts, base, 1.0, forgetting=forgetting,
                                 step_scores=cache_steps[(id(obs), base)], observed=obs, hold_below=hold)
-            return TrialScores(obs.ts, [np.concatenate([a, b]) for a, b in zip(run.parts, cache_ref[id(obs)].parts)],
+            return TrialScores(obs.ts, [np.concatenate([a, b]) for a, b in zip(run.parts, pose_part(world, obs).parts)],
                                run.delivered)
         measure, grid = parse_candidate(cand)
         key = (id(obs), beta)
@@ -236,7 +235,7 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
         sigmoid = cand.startswith(COST_CANDIDATES)
         parts_for = _candidate_parts(policy, cand)
         # a GR_DRL measure, alone or beside the cost baseline (``fmm+M``), has a forgetting to fit
-        grdrl = cand not in REFERENCE_RECOGNIZERS and cand not in COST_CANDIDATES
+        grdrl = cand not in POSE_TERMS and cand not in COST_CANDIDATES
         fits = [_fit_at_forgetting(parts_for, tune_obs, cand, f, sigmoid, conditions is not None, h)
                 for f in (forgettings if grdrl else (0.0,)) for h in (holds if grdrl else (0.0,))]
         best = fits[int(np.argmin([f["tune_log_loss"] for f in fits]))]  # the first of equal losses

@@ -180,8 +180,8 @@ def test_progress_sums_to_the_value_change_whatever_is_delivered():
     assert steps.shape == (20, 2, len(GOALS))
     mask = np.zeros(20, bool)
     mask[[2, 3, 9, 15]] = True
-    running, _ = posteriors_from_scores(steps, RecognizerConfig(measure="progress", forgetting=0.0), mask,
-                                        arr["cmds"])
+    running, _ = posteriors_from_scores(steps, RecognizerConfig(measure="progress", forgetting=0.0,
+                                                                distance_weight=0.0), mask, arr["cmds"])
     want = [q_known(stream[15].pose, g) - q_known(stream[2].pose, g) for g in GOALS]
     np.testing.assert_allclose(running[-1], want, rtol=1e-4, atol=1e-4)
     np.testing.assert_allclose(running[:2], 0.0)  # the prior before the first delivered step

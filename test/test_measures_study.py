@@ -20,14 +20,16 @@ def test_the_default_tuning_layouts_build(dynamic):
 
 
 def test_the_default_beats_the_cost_baseline_on_planner_drives(tmp_path):
-    """A regression guard, not the benchmark: the node's default measure and settings
-    (RecognizerConfig(), map-free) against the fast-marching cost baseline (with the map) on
-    eight seeded planner drives in each of two held-out layouts, by online accuracy (which no
-    temperature changes). The full comparison is docs/critic_study.md, "Round 2"."""
+    """A regression guard, not the benchmark: the node's default recogniser (RecognizerConfig(),
+    map-free, through the offline path the sweep runs: forgetting, hold, distance term and
+    own-actor check) against the fast-marching cost baseline (with the map) on eight seeded
+    planner drives in each of two held-out layouts, by online accuracy (which no temperature
+    changes). The full comparison is docs/results/matrix (the README's command)."""
     import torch
 
     from gr_drl_ros import paths
-    from gr_drl_ros.core.recognizer import RecognizerConfig
+    from gr_drl_ros.core.metrics import Trace, summarise
+    from gr_drl_ros.core.recognizer import RecognizerConfig, checked_posteriors, score_batch_with
     from gr_drl_ros.core.td3 import load_policy
     from gr_drl_ros.evaluation import measures_study as ms
     from gr_drl_ros.evaluation.agents import ZooAgent
@@ -40,8 +42,13 @@ def test_the_default_beats_the_cost_baseline_on_planner_drives(tmp_path):
         world = load_world(name)
         ts = ms.trajectory_sets(ZooAgent("planner", str(policy.path)), None, [world], 8, 0, tmp_path)[0]
         assert ts.event_counts().get("goal", 0) == 8  # the planner reaches every goal
-        ours.append(ms.summary(ms.running_parts(policy, ts, cfg.measure, cfg.beta), cfg.temperature,
-                               cfg.progress_weight, False)["online_accuracy"])
+        traces = []
+        for i in range(len(ts)):
+            tr = ts.trial(i)
+            run = (tr["ranges"], tr["pose"], tr["prev_cmd"], tr["cmd"])
+            post = checked_posteriors(policy, score_batch_with(policy, *run, ts.goals, cfg), *run, ts.goals, cfg)[1]
+            traces.append(Trace(tr["t"], post, tr["true_goal"], tr["duration"]))
+        ours.append(summarise(traces)["online_accuracy"])
         baseline.append(ms.summary(ms.cost_parts(world, ts), 1.0, 1.0, True)["online_accuracy"])
     assert sum(ours) > sum(baseline), (ours, baseline)
 
@@ -123,7 +130,8 @@ def test_under_a_noisy_condition_the_critic_scores_the_sweeps_noisy_observations
 
     steps = 40
     ts, setup, cond, index, policy, observed = _sweep_and_study(
-        tmp_path, steps, slice(0, 0), RecognizerConfig(measure="maxutil", forgetting=0.7, hold_below=0.0),
+        tmp_path, steps, slice(0, 0), RecognizerConfig(measure="maxutil", forgetting=0.7, hold_below=0.0,
+                                                    distance_weight=0.0),
         "gaussian-10db-50")
     study = ms.running_parts(policy, ts, "maxutil", 1.0, forgetting=0.7, observed=observed)
     as_recorded = ms.running_parts(policy, ts, "maxutil", 1.0, forgetting=0.7)
@@ -155,7 +163,7 @@ def test_a_fitted_hold_is_the_sweeps_hold(tmp_path):
     from gr_drl_ros.evaluation import measures_study as ms
     from gr_drl_ros.evaluation.jobs import clear_worker_cache, trial_posteriors
 
-    config = RecognizerConfig(measure="maxutil", forgetting=0.3, hold_below=0.01)
+    config = RecognizerConfig(measure="maxutil", forgetting=0.3, hold_below=0.01, distance_weight=0.0)
     ts, setup, cond, index, policy, observed = _sweep_and_study(tmp_path, 40, slice(12, 24), config, "sampling-30")
     parts_for = ms._candidate_parts(policy, "maxutil")
     held, moving = (parts_for(None, observed, 1.0, 0.3, h) for h in (0.01, 0.0))

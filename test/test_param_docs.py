@@ -131,7 +131,7 @@ def test_one_default_world_and_the_cores_defaults():
     assert rec["goals"].default == tuple(v for g in world.goals for v in (g.x, g.y))
     r, f = RecognizerConfig(), FilterConfig()
     for name in ("measure", "temperature", "forgetting", "sigma", "critic_head", "score_floor", "scan_denoise",
-                 "hold_below"):
+                 "hold_below", "distance_weight"):
         assert rec[name].default == getattr(r, name), name
     assert (rec["observability"].default, rec["filter_mode"].default, rec["noise"].default, rec["snr_db"].default) \
         == (f.observability, f.mode, f.noise, f.snr_db)

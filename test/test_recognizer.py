@@ -15,8 +15,9 @@ import torch
 from gr_drl_ros import paths
 from gr_drl_ros.core.filters import FilterConfig, delivery_mask
 from gr_drl_ros.training.nav_env import NavEnv
-from gr_drl_ros.core.recognizer import (MEASURES, Observation, Recognizer, RecognizerConfig, floor_scores,
-                                        observations_to_arrays, posteriors_from_scores, score_batch)
+from gr_drl_ros.core.recognizer import (MEASURES, Observation, Recognizer, RecognizerConfig, distance_term,
+                                        floor_scores, goal_distances, observations_to_arrays,
+                                        posteriors_from_scores, score_batch)
 from gr_drl_ros.core.scan_denoise import ScanDenoise
 from gr_drl_ros.core.state import StateSpec, build_states, cmd_to_action, laser_sectors
 from gr_drl_ros.core.td3 import TD3, TD3Config, load_policy
@@ -93,7 +94,8 @@ def test_incremental_equals_scoring_the_whole_prefix(policy, measure):
             arr = observations_to_arrays(stream[:k])
             steps = score_batch(policy, arr["ranges"], arr["poses"], arr["prev_cmds"], arr["cmds"], GOALS,
                                 measure)
-            prefix = posteriors_from_scores(steps, RecognizerConfig(measure=measure), cmds=arr["cmds"])[0][-1]
+            prefix = posteriors_from_scores(steps, RecognizerConfig(measure=measure), cmds=arr["cmds"],
+                                            distances=goal_distances(arr["poses"], GOALS))[0][-1]
             np.testing.assert_allclose(rec.scores, prefix, rtol=1e-5, atol=1e-4)
     assert rec.n_updates == 40 and rec.last_time == pytest.approx(3.9)
 
@@ -111,7 +113,8 @@ def test_offline_posteriors_equal_online_updates(policy, measure, forgetting, fl
     # the pre-pooled path takes sectors as they are: pool the scans the way the recogniser does
     steps = score_batch(policy, laser_sectors(cfg.denoise.apply(arr["ranges"]), policy.spec), arr["poses"], arr["prev_cmds"],
                         arr["cmds"], GOALS, measure)
-    running, post = posteriors_from_scores(steps, cfg, mask, arr["cmds"])
+    dist = goal_distances(arr["poses"], GOALS)
+    running, post = posteriors_from_scores(steps, cfg, mask, arr["cmds"], dist)
     rec = Recognizer(policy, GOALS, cfg)
     prior = np.arange(1, 6) / 15.0
     np.testing.assert_allclose(rec.posterior, prior, atol=1e-12)
@@ -145,7 +148,8 @@ def test_offline_hold_equals_online_hold(policy, measure, mode):
     arr = observations_to_arrays(stream)
     steps = score_batch(policy, laser_sectors(cfg.denoise.apply(arr["ranges"]), policy.spec), arr["poses"],
                         arr["prev_cmds"], arr["cmds"], GOALS, measure)
-    running, post = posteriors_from_scores(steps, cfg, mask, arr["cmds"])
+    dist = goal_distances(arr["poses"], GOALS)
+    running, post = posteriors_from_scores(steps, cfg, mask, arr["cmds"], dist)
     rec = Recognizer(policy, GOALS, cfg)
     for t, obs in enumerate(stream):
         if mask[t]:
@@ -154,14 +158,15 @@ def test_offline_hold_equals_online_hold(policy, measure, mode):
         np.testing.assert_allclose(rec.posterior, post[t], rtol=1e-4, atol=1e-6)
     assert rec.n_updates == int(mask.sum())  # held observations are taken, only not scored
     # without hold the pause changes the scores
-    assert not np.allclose(posteriors_from_scores(steps, replace(cfg, hold_below=0.0), mask)[0], running)
+    assert not np.allclose(posteriors_from_scores(steps, replace(cfg, hold_below=0.0), mask, distances=dist)[0],
+                           running)
 
 
 def test_held_steps_leave_scores_and_posterior_unchanged(policy):
     # offline, a known answer: forgetting 0.5, step 2 held, step 3 (turning in place) is not
     x = np.array([[1.0, 0.0], [2.0, 0.0], [5.0, 5.0], [3.0, 0.0]])
     cmds = np.array([[0.2, 0.1], [0.3, 0.0], [0.005, -0.005], [0.0, 0.4]])
-    cfg = RecognizerConfig(forgetting=0.5, temperature=1.0, hold_below=0.01)
+    cfg = RecognizerConfig(forgetting=0.5, temperature=1.0, hold_below=0.01, distance_weight=0.0)
     running, post = posteriors_from_scores(x, cfg, cmds=cmds)
     np.testing.assert_allclose(running[:, 0], [1.0, 2.5, 2.5, 4.25])
     np.testing.assert_allclose(running[:, 1], 0.0)
@@ -172,10 +177,11 @@ def test_held_steps_leave_scores_and_posterior_unchanged(policy):
         posteriors_from_scores(x, cfg)
     with pytest.raises(ValueError, match="commands for 3 steps"):
         posteriors_from_scores(x, cfg, cmds=cmds[:3])
-    # online: a stop is held, a turn in place is not, and hold_below = 0 holds nothing
+    # online: a stop is held, a turn in place is not, and hold_below = 0 holds nothing (the
+    # stream's poses jump during the pause: without the distance term, which follows the pose)
     stream = pausing_stream(40, seed=10)
-    rec = Recognizer(policy, GOALS, RecognizerConfig(forgetting=0.3, hold_below=0.01))
-    off = Recognizer(policy, GOALS, RecognizerConfig(forgetting=0.3, hold_below=0.0))
+    rec = Recognizer(policy, GOALS, RecognizerConfig(forgetting=0.3, hold_below=0.01, distance_weight=0.0))
+    off = Recognizer(policy, GOALS, RecognizerConfig(forgetting=0.3, hold_below=0.0, distance_weight=0.0))
     for t, obs in enumerate(stream):
         before, p_before = rec.scores, rec.posterior
         p = rec.update(obs)
@@ -190,6 +196,44 @@ def test_held_steps_leave_scores_and_posterior_unchanged(policy):
     assert rec.n_updates == 40 and rec.last_time == pytest.approx(3.9)
 
 
+def test_distance_term_known_answer_offline_and_online(policy):
+    # offline: no scores, two goals; the term is the distance at the last delivered step
+    goals = np.array([[0.0, 0.0], [3.0, 4.0]])
+    poses = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [3.0, 4.0, 0.0]])
+    cfg = RecognizerConfig(temperature=1.0, distance_weight=0.5, hold_below=0.0)
+    dist = goal_distances(poses, goals)
+    np.testing.assert_allclose(dist, [[0.0, 5.0], [3.0, 4.0], [5.0, 0.0]])
+    running, post = posteriors_from_scores(np.zeros((3, 2)), cfg, np.array([False, True, False]), distances=dist)
+    np.testing.assert_array_equal(running, 0.0)  # the sums; the term is the posterior's
+    np.testing.assert_allclose(distance_term(dist, cfg, 3, 2, np.array([False, True, False])),
+                               [[0.0, 0.0], [1.5, 2.0], [1.5, 2.0]])
+    np.testing.assert_allclose(post[1], [1 / (1 + np.exp(-0.5)), 1 / (1 + np.exp(0.5))])
+    np.testing.assert_allclose(post[2], post[1])
+    np.testing.assert_allclose(post[0], [0.5, 0.5])
+    with pytest.raises(ValueError, match="needs the observed poses' goal distances"):
+        posteriors_from_scores(np.zeros((3, 2)), cfg)
+    with pytest.raises(ValueError, match=r"goal distances have shape \(2, 2\), expected \(3, 2\)"):
+        posteriors_from_scores(np.zeros((3, 2)), cfg, distances=dist[:2])
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="distance_weight"):
+            RecognizerConfig(distance_weight=bad)
+    # online: the same running sums, and the posterior their softmax less the weight times the
+    # last observation's distances (a held one's too)
+    stream = pausing_stream(30, seed=11)
+    with_d = Recognizer(policy, GOALS, RecognizerConfig(distance_weight=10.0, own_actor_prior=0.0))
+    without = Recognizer(policy, GOALS, RecognizerConfig(distance_weight=0.0, own_actor_prior=0.0))
+    np.testing.assert_array_equal(with_d.scores, 0.0)
+    for obs in stream:
+        p = with_d.update(obs)
+        without.update(obs)
+        d = np.hypot(*(GOALS - np.asarray(obs.pose[:2])).T)
+        np.testing.assert_array_equal(with_d.scores, without.scores)
+        z = (without.scores - 10.0 * d) / with_d.cfg.temperature
+        np.testing.assert_allclose(p, np.exp(z - z.max()) / np.exp(z - z.max()).sum(), rtol=1e-9)
+    with_d.configure(replace(with_d.cfg, distance_weight=0.0))  # a posterior setting: the sums stay
+    np.testing.assert_allclose(with_d.posterior, without.posterior)
+
+
 def test_posteriors_finite_and_normalised_even_for_extreme_scores(policy):
     for measure in MEASURES:
         rec = Recognizer(policy, GOALS, RecognizerConfig(measure=measure, temperature=1e-6))
@@ -197,7 +241,8 @@ def test_posteriors_finite_and_normalised_even_for_extreme_scores(policy):
             p = rec.update(obs)
             assert np.all(np.isfinite(p)) and abs(p.sum() - 1.0) < 1e-12 and np.all(p >= 0)
     x = np.array([[1e300, -1e300, 0.0], [np.float64(1e308), 1e308, -1e308]])
-    _, post = posteriors_from_scores(x, RecognizerConfig(measure="likelihood", temperature=1e-3, hold_below=0.0))
+    _, post = posteriors_from_scores(x, RecognizerConfig(measure="likelihood", temperature=1e-3, hold_below=0.0,
+                                                         distance_weight=0.0))
     assert np.all(np.isfinite(post)) and np.allclose(post.sum(1), 1.0)
 
 

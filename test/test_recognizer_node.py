@@ -323,7 +323,8 @@ def test_live_parameters_are_validated_and_take_effect(ros, model_path):
     for bad, word in (({"measure": "kl"}, "measure"), ({"observability": 0.0}, "observability"),
                       ({"noise": "pink"}, "noise"), ({"prior": [1.0, 2.0]}, "prior"), ({"prior": "heavy"}, "prior"),
                       ({"goals": [1.0, 2.0, 1.0]}, "pairs"), ({"goal_ids": ["a", "b"]}, "goal ids"),
-                      ({"filter_mode": "burst"}, "mode"), ({"score_floor": -1.0}, "score_floor")):
+                      ({"filter_mode": "burst"}, "mode"), ({"score_floor": -1.0}, "score_floor"),
+                      ({"distance_weight": -1.0}, "distance_weight")):
         res = set_params(**bad)
         assert not res[0].successful and word in res[0].reason, (bad, res[0].reason)
     res = set_params(model="/tmp/other.pt")
@@ -335,9 +336,11 @@ def test_live_parameters_are_validated_and_take_effect(ros, model_path):
     assert len(fut.result().values) == len(names)
     assert set_params(prior=[1.0, 1.0, 1.0, 1.0, 2.0])[0].successful
     assert set_params(prior=[])[0].successful  # back to uniform
-    assert set_params(measure="likelihood", sigma=0.5, temperature=2.0, score_floor=3.0)[0].successful
+    assert set_params(measure="likelihood", sigma=0.5, temperature=2.0, score_floor=3.0,
+                      distance_weight=3.0)[0].successful
     model = NodeModel(load_policy(model_path), TEST_GOALS, TEST_IDS,
-                      RecognizerConfig(measure="likelihood", sigma=0.5, temperature=2.0, score_floor=3.0))
+                      RecognizerConfig(measure="likelihood", sigma=0.5, temperature=2.0, score_floor=3.0,
+                                       distance_weight=3.0))
     # a new measure restarts the scores, not the robot; the first step goes back in time from
     # the priming step, which restarts the robot's stream too (prev_cmd (0, 0))
     for t, pose, ranges, cmd in stream(4, seed=4):

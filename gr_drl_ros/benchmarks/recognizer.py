@@ -30,7 +30,8 @@ import numpy as np
 
 from gr_drl_ros import paths
 from gr_drl_ros.core.recognizer import (MEASURES, Observation, Recognizer, RecognizerConfig,
-                                   delivered_step_scores, posteriors_from_scores, score_batch)
+                                   delivered_step_scores, goal_distances, posteriors_from_scores,
+                                   score_batch)
 from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
 
@@ -156,11 +157,12 @@ def offline_throughput(policy, measure: str, trajectories: int = 20, steps: int 
         data.append((ranges, poses, prev, cmds))
     cfg = RecognizerConfig(measure=measure)
     ranges, poses, prev, cmds = data[0]  # once untimed: the first call imports what the path needs
-    posteriors_from_scores(score_batch(policy, ranges, poses, prev, cmds, goals, measure), cfg, cmds=cmds)
+    posteriors_from_scores(score_batch(policy, ranges, poses, prev, cmds, goals, measure), cfg, cmds=cmds,
+                           distances=goal_distances(poses, goals))
     t0 = time.perf_counter()
     for ranges, poses, prev, cmds in data:
         s = score_batch(policy, ranges, poses, prev, cmds, goals, measure)
-        posteriors_from_scores(s, cfg, cmds=cmds)
+        posteriors_from_scores(s, cfg, cmds=cmds, distances=goal_distances(poses, goals))
     dt = time.perf_counter() - t0
     return {"benchmark": "recognizer_offline", "measure": measure, "goals": n_goals, "scan_noise_m": noise_m,
             "observations": trajectories * steps, "obs_per_s": round(trajectories * steps / dt)}

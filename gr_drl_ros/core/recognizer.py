@@ -22,8 +22,9 @@ sectors (docs/results.md).
 
 Running score and posterior: ``S_g <- (1 - forgetting) * S_g + score_g`` at every delivered
 observation (``forgetting`` = 0 keeps the paper's plain sum), and
-``P(g | O) = softmax(S_g / temperature + log prior_g)``. Before any observation the posterior
-is the prior (uniform by default).
+``P(g | O) = softmax((S_g - distance_weight * d_g) / temperature + log prior_g)``, d_g the
+distance (m) from the last delivered observation's position to goal g (0 = off). Before any
+observation the posterior is the prior (uniform by default).
 
 Holding (``hold_below`` > 0; 0.01 by default, 0 = off): an observation whose command has both
 ``|v| < hold_below`` (m/s) and ``|omega| < hold_below`` (rad/s) leaves the running scores as
@@ -47,11 +48,9 @@ API:
 
 - :class:`Observation`, :class:`RecognizerConfig`, :class:`Recognizer` (online:
   ``update(obs) -> posterior``).
-- :func:`score_batch` (offline: per-step scores of a whole trajectory, batched over time and
-  goals) and :func:`posteriors_from_scores` (running scores and posteriors over time, with an
-  optional delivery mask and the observed commands for holding), which together give exactly
-  what ``update()`` gives step by step; the running sums both use are in
-  :mod:`gr_drl_ros.core.running_scores`.
+- :func:`score_batch` (offline: per-step scores of a trajectory, batched over time and goals)
+  and :func:`posteriors_from_scores` (running scores and posteriors over time), which together
+  give exactly what ``update()`` gives step by step (:mod:`gr_drl_ros.core.running_scores`).
 """
 
 from __future__ import annotations
@@ -70,8 +69,8 @@ from gr_drl_ros.core import own_actor
 from gr_drl_ros.core.observation import Observation
 # the running sums shared with the offline path, importable from here as before they moved
 from gr_drl_ros.core.running_scores import (_log_prior, _replace_floor, combine, counted_steps,  # noqa: F401
-                                            delivered_step_scores, held, posteriors_from_scores,
-                                            softmax_posterior)
+                                            delivered_step_scores, distance_term, goal_distances, held,
+                                            posteriors_from_scores, softmax_posterior)
 from gr_drl_ros.core.scan_denoise import ScanDenoise
 from gr_drl_ros.core.small_batch import MEASURES as SMALL_BATCH_MEASURES, SmallBatchNets, likelihood_scores
 from gr_drl_ros.core.state import StateSpec, build_states, cmd_to_action, laser_sectors
@@ -122,6 +121,8 @@ class RecognizerConfig:
         own_actor_sigma: > 0, width of the own actor's command model, actor units.
         hold_below: >= 0, command magnitude (m/s and rad/s) below which an observation is
             held (0 = off); see "Holding" in the module docstring.
+        distance_weight: >= 0, measure units per metre of distance to a goal taken off its
+            running score in the posterior (0 = off; docs/critic_study.md "Round 9").
     """
 
     measure: str = "maxutil"
@@ -141,6 +142,7 @@ class RecognizerConfig:
     hold_below: float = 0.01
     own_actor_prior: float = 0.5
     own_actor_sigma: float = 0.05
+    distance_weight: float = 10.0
 
     def __post_init__(self):
         measure_parts(self.measure)  # validates the name
@@ -161,8 +163,9 @@ class RecognizerConfig:
             raise ValueError(f"critic_head '{self.critic_head}' is not one of {', '.join(CRITIC_HEADS)}")
         if not (math.isfinite(self.reorder_tolerance_s) and self.reorder_tolerance_s >= 0):
             raise ValueError(f"reorder_tolerance_s={self.reorder_tolerance_s!r} must be >= 0")
-        if not (math.isfinite(self.hold_below) and self.hold_below >= 0):
-            raise ValueError(f"hold_below={self.hold_below!r} must be a finite number >= 0 (0 = off)")
+        for name in ("hold_below", "distance_weight"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ValueError(f"{name}={getattr(self, name)!r} must be a finite number >= 0 (0 = off)")
         if not (math.isfinite(self.own_actor_prior) and 0.0 <= self.own_actor_prior < 1.0):
             raise ValueError(f"own_actor_prior={self.own_actor_prior!r} must be in [0, 1) (0 = no own-actor check)")
         if not (math.isfinite(self.own_actor_sigma) and self.own_actor_sigma > 0):
@@ -198,7 +201,7 @@ class RecognizerConfig:
 #: loss (``measures_study --tune-agent ...``, docs/critic_study.md "Round 3"). The node's
 #: defaults (:class:`RecognizerConfig`) are the best fit of all, forgetting included, under the
 #: sweep's tuning conditions (sparse, outages and noise as well as clean; "Round 4"), with
-#: holding ("Round 6"): ``maxutil`` with forgetting 0.3, hold_below 0.01 and temperature 21.5.
+#: holding ("Round 6"): ``maxutil``, forgetting 0.3, hold_below 0.01, temperature 21.5, distance_weight 10 ("Round 9").
 #: On clean trials alone forgetting 0.7 fits best, and loses the noisy ones.
 FITTED_SETTINGS = {
     "maxutil": {"temperature": 316.0},
@@ -209,11 +212,11 @@ FITTED_SETTINGS = {
 
 
 def fitted_config(measure: str, **overrides) -> RecognizerConfig:
-    """``measure`` with its fitted settings, the plain sum, no holding and no own-actor check, as
+    """``measure`` with its fitted settings, the plain sum, no holding, distance term or own-actor check, as
     they were fitted (:data:`FITTED_SETTINGS`; the defaults for a measure without an entry),
     then ``overrides``."""
     return RecognizerConfig(**{"measure": measure, "forgetting": 0.0, "hold_below": 0.0, "own_actor_prior": 0.0,
-                               **FITTED_SETTINGS.get(measure, {}), **overrides})
+                               "distance_weight": 0.0, **FITTED_SETTINGS.get(measure, {}), **overrides})
 
 
 def check_goals(goals, goal_ids: Optional[Sequence[str]] = None) -> tuple[np.ndarray, list[str]]:
@@ -293,12 +296,14 @@ def checked_posteriors(policy: Policy, step_scores: np.ndarray, scans: np.ndarra
                        prev_cmds: np.ndarray, cmds: np.ndarray, goals: np.ndarray, config: RecognizerConfig,
                        delivered: Optional[np.ndarray] = None, precision: str = "float32") -> tuple:
     """The offline posteriors of one run as the node publishes them: :func:`posteriors_from_scores`
-    of its step scores, with the own-actor check (:func:`own_actor_run`) mixed in.
+    of its step scores (the distance term of ``poses``), with the own-actor check mixed in.
 
     Returns:
-        (running scores (T, G), posteriors (T, G), the check's parts or None with it off).
+        (running scores less the distance term (T, G), posteriors (T, G), the check's parts or None).
     """
-    running, post = posteriors_from_scores(step_scores, config, delivered, cmds)
+    dist = goal_distances(poses, goals) if config.distance_weight > 0 else None
+    running, post = posteriors_from_scores(step_scores, config, delivered, cmds, dist)
+    running = running - distance_term(dist, config, *running.shape, delivered)
     own = own_actor_run(policy, scans, poses, prev_cmds, cmds, goals, config,
                         counted_steps(len(post), config, delivered, cmds), precision)
     return running, post if own is None else own_actor.mix(post, *own), own
@@ -354,7 +359,8 @@ class Recognizer:
     @property
     def posterior(self) -> np.ndarray:
         """(G,) current posterior, finite, sums to 1."""
-        return self._own.mix(softmax_posterior(self._scores, self._cfg.temperature, self._log_prior))
+        logits = self._scores - self._cfg.distance_weight * self._dist
+        return self._own.mix(softmax_posterior(logits, self._cfg.temperature, self._log_prior))
 
     @property
     def own_actor_probability(self) -> float:
@@ -391,6 +397,7 @@ class Recognizer:
             lp = _log_prior(self._cfg.prior, len(g))
             self._goals, self._ids, self._log_prior = g, ids, lp
         self._scores = np.zeros(len(self._goals))
+        self._dist = np.zeros(len(self._goals))  # goal distances at the last observation taken
         self._last_step = np.zeros(len(self._goals))
         self._own = own_actor.OwnActorCheck(self._cfg.own_actor_prior, self._log_prior)
         self._n = 0
@@ -478,6 +485,7 @@ class Recognizer:
                 count); the recogniser is unchanged.
         """
         if self._holds(obs):
+            self._dist = goal_distances(np.asarray(obs.pose, dtype=np.float64)[None], self._goals)[0]
             self._last_step = np.zeros(len(self._goals))
             self._n += 1
             self._last_t = float(obs.t)
@@ -492,6 +500,7 @@ class Recognizer:
         self._own.counted()
         self._last_v = v
         self._scores = (1.0 - self._cfg.forgetting) * self._scores + x
+        self._dist = goal_distances(np.asarray(obs.pose, dtype=np.float64)[None], self._goals)[0]
         self._last_step = x
         self._n += 1
         self._last_t = float(obs.t)

@@ -119,22 +119,60 @@ def softmax_posterior(scores: np.ndarray, temperature: float, log_prior: np.ndar
     return e / e.sum(-1, keepdims=True)
 
 
+def goal_distances(poses: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """(T, G) straight-line distances (m) from each of the (T, >= 2) poses' positions to the
+    (G, 2) goals: the distance term's input (``distance_weight``)."""
+    p = np.asarray(poses, dtype=np.float64)
+    g = np.asarray(goals, dtype=np.float64).reshape(-1, 2)
+    return np.hypot(p[:, None, 0] - g[None, :, 0], p[:, None, 1] - g[None, :, 1])
+
+
+def distance_term(distances: Optional[np.ndarray], cfg: RecognizerConfig, T: int, G: int,
+                  delivered: Optional[np.ndarray] = None) -> np.ndarray:
+    """(T, G) what the distance term takes from the running scores at each step:
+    ``distance_weight`` times the distances at the last delivered observation (held ones
+    included; zeros before the first), so that an undelivered step changes nothing.
+
+    Raises:
+        ValueError: ``distance_weight`` > 0 without ``distances``, or distances of the wrong shape.
+    """
+    if cfg.distance_weight == 0.0:
+        return np.zeros((T, G))
+    if distances is None:
+        raise ValueError(f"distance_weight={cfg.distance_weight:g} needs the observed poses' goal distances")
+    d = np.asarray(distances, dtype=np.float64)
+    if d.shape != (T, G):
+        raise ValueError(f"goal distances have shape {d.shape}, expected ({T}, {G})")
+    if delivered is None:
+        return cfg.distance_weight * d
+    m = np.asarray(delivered, bool)
+    last = np.cumsum(m) - 1  # the last delivered row at or before each row
+    out = np.zeros((T, G))
+    rows = np.flatnonzero(m)
+    out[last >= 0] = d[rows[last[last >= 0]]]
+    return cfg.distance_weight * out
+
+
 def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig, delivered: Optional[np.ndarray] = None,
-                           cmds: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+                           cmds: Optional[np.ndarray] = None,
+                           distances: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
     """Running scores and posteriors over time from per-step scores (offline path).
 
-    Row t is the recogniser's state after step t: undelivered and held steps leave it
+    Row t is the recogniser's state after step t: undelivered and held steps leave the sums
     unchanged (the prior before the first delivered step). Equal to feeding the delivered
     observations one by one to :meth:`Recognizer.update`.
 
     Args:
         step_scores: (T, G) or (T, 2, G) from :func:`score_batch`.
-        cfg: measure, temperature, prior, forgetting, score_floor, progress_weight and
-            hold_below are used.
+        cfg: measure, temperature, prior, forgetting, score_floor, progress_weight,
+            hold_below and distance_weight are used.
         delivered: (T,) bool mask (from :func:`gr_drl_ros.core.filters.delivery_mask`), None = all.
         cmds: (T, 2) observed commands, needed when ``hold_below`` > 0.
+        distances: (T, G) :func:`goal_distances` of the observed poses, needed when
+            ``distance_weight`` > 0.
     Returns:
-        (running scores (T, G), posteriors (T, G)).
+        (running scores (T, G), posteriors (T, G): the softmax of the running scores less the
+        distance term, :func:`distance_term`).
     """
     x = delivered_step_scores(step_scores, cfg, delivered, cmds)
     T, G = x.shape
@@ -143,7 +181,8 @@ def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig, deliv
         running = np.cumsum(x, axis=0)
     else:
         running = _forgetting_sums(x, m, 1.0 - cfg.forgetting)
-    return running, softmax_posterior(running, cfg.temperature, _log_prior(cfg.prior, G))
+    logits = running if cfg.distance_weight == 0.0 else running - distance_term(distances, cfg, T, G, delivered)
+    return running, softmax_posterior(logits, cfg.temperature, _log_prior(cfg.prior, G))
 
 
 def _forgetting_sums(x: np.ndarray, counted: np.ndarray, keep: float) -> np.ndarray:

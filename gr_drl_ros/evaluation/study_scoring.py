@@ -6,6 +6,7 @@ re-softmax; the tuning objective and its fit; the metrics of a fitted candidate.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Optional, Sequence
 
 import numpy as np
@@ -108,6 +109,11 @@ class TrialScores:
                      for i in range(len(ts))]
 
 
+def _plain(measure: str, forgetting: float, hold_below: float) -> RecognizerConfig:
+    """The running sums of ``measure`` alone: no distance term (a study fits pose terms itself)."""
+    return RecognizerConfig(measure=measure, forgetting=forgetting, hold_below=hold_below, distance_weight=0.0)
+
+
 def running_parts(policy, ts: TrajectorySet, measure: str, beta: float,
                   grid_size: int = RecognizerConfig.action_grid, forgetting: float = 0.0,
                   step_scores: Optional[list] = None, observed: Optional[Observed] = None,
@@ -126,15 +132,12 @@ def running_parts(policy, ts: TrajectorySet, measure: str, beta: float,
         cmds = obs.cmds(i) if hold_below else None
         if "+" in measure:
             act, prog = measure.split("+")
-            ra = posteriors_from_scores(sc[:, 0], RecognizerConfig(measure=act, forgetting=forgetting,
-                                                                   hold_below=hold_below), m, cmds)[0]
-            rp = posteriors_from_scores(sc, RecognizerConfig(measure=measure, progress_weight=1.0,
-                                                             forgetting=forgetting, hold_below=hold_below),
+            ra = posteriors_from_scores(sc[:, 0], _plain(act, forgetting, hold_below), m, cmds)[0]
+            rp = posteriors_from_scores(sc, replace(_plain(measure, forgetting, hold_below), progress_weight=1.0),
                                         m, cmds)[0] - ra
             out.append(np.stack([ra, rp]))
         else:
-            out.append(posteriors_from_scores(sc, RecognizerConfig(measure=measure, forgetting=forgetting,
-                                                                   hold_below=hold_below), m, cmds)[0][None])
+            out.append(posteriors_from_scores(sc, _plain(measure, forgetting, hold_below), m, cmds)[0][None])
     return TrialScores(ts, out, delivered)
 
 

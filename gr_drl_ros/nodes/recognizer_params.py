@@ -61,8 +61,8 @@ SPECS = (
               "the observed action's log-density under the actor; docs/recognizer.md has the others)"),
     ParamSpec("temperature", _R.temperature, "Boltzmann temperature of the posterior (units of the measure)",
               lo=1e-6, hi=1e6, doc="Boltzmann temperature of the posterior (units of the measure; 21.5 is fitted "
-              "once for the default measure with `forgetting` 0.3 and `hold_below` 0.01, on tuning drivers in training "
-              "layouts under clean, sparse and noisy conditions; with the "
+              "once for the default measure with `forgetting` 0.3, `hold_below` 0.01 and `distance_weight` 10, on "
+              "tuning drivers in training layouts under clean, sparse and noisy conditions; with the "
               "plain sum the same fit gave 316 for `maxutil`, 5.62 for `boltzmann`, 147 for `likelihood` and 82.5 "
               "for `advantage`, docs/critic_study.md; fit it to another robot with `evaluate calibrate`)"),
     # an empty default (not an unset parameter: an unset one makes rclpy's get_parameters
@@ -82,6 +82,12 @@ SPECS = (
               "held: the running scores stay as they are (nothing added, nothing forgotten), so a robot standing "
               "still keeps the posterior its motion gave; turning in place is not held; 0 = off; the default is "
               "fitted with `forgetting`, docs/critic_study.md \"Round 6\""),
+    ParamSpec("distance_weight", _R.distance_weight, "measure units per metre of straight-line distance to a goal "
+              "taken off its running score in the posterior (0 = off)", lo=0.0, hi=1e6,
+              doc="measure units per metre of the straight-line distance from the last observed position to each "
+              "goal, taken off the goal's running score before the posterior's softmax: nearer goals are a little "
+              "more likely; 0 = off; the default 10 is fitted once with the default measure and temperature on the "
+              "tuning drivers, docs/critic_study.md \"Round 9\""),
     ParamSpec("own_actor_prior", _R.own_actor_prior, "prior probability that the observed robot drives with "
               "this model's own actor (0 = no own-actor check)", lo=0.0, hi=0.999,
               doc="prior probability that the observed robot drives with this model's own actor: the recogniser "

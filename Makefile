@@ -53,8 +53,11 @@ ros2cli: $(STAMP)
 	  echo "ros2cli: no ROS 2 command line tools (no sourced ROS 2 install, no $(SHARED)/ros2cli): the tests that need ros2, launch or colcon will be skipped"; \
 	fi
 
+# the observed robot of `make demo`: an agent of the evaluation's zoo (planner, dwa, teleop), a
+# robot the recogniser was not trained as; DEMO_AGENT= drives with the recogniser's own policy
+DEMO_AGENT ?= planner
 demo: venv
-	@$(VENV)/bin/demo $(DEMO_ARGS)
+	@$(VENV)/bin/demo $(if $(DEMO_AGENT),--agent $(DEMO_AGENT)) $(DEMO_ARGS)
 
 test: venv ros2cli
 	@mkdir -p $(ROS_LOG_DIR)

@@ -1,7 +1,7 @@
 """``demo``: the live demo (the README's main job, ``make demo``).
 
     demo [--world test_map_dynamic] [--goal G3] [--seed 0] [--rate 2.0] [--out out/demo]
-         [--no-record] [--timeout 120] [--model PATH] [--agent-model PATH] [--domain-id N]
+         [--no-record] [--timeout 120] [--model PATH] [--agent-model PATH | --agent planner] [--domain-id N]
          [--noise gaussian --snr-db 10] [--observability 0.3] [--filter-mode failure]
          [--temperature T] [--score-floor F] [--forgetting F]
 
@@ -27,7 +27,9 @@ recogniser then sees what a degraded observer would, live; the robot and the bag
 affected (the bag records the clean topics and the recogniser's estimates).
 ``--agent-model`` makes the navigator drive with another checkpoint than the recogniser's
 (``--model``): the observed robot is then not the recogniser's own policy, as with any real
-robot it watches; ``--temperature``/``--score-floor``/``--forgetting`` set those recogniser parameters (e.g.
+robot it watches; ``--agent planner`` (or ``dwa``, ``teleop``, with ``:key=value,...``) makes it
+drive with an agent of the evaluation's zoo instead, a grid planner, a local planner or a person
+with a joystick (the navigator's ``agent`` parameter); ``--temperature``/``--score-floor``/``--forgetting`` set those recogniser parameters (e.g.
 from ``evaluate calibrate`` on bags of that robot).
 
 The nodes and their settings come from :class:`gr_drl_ros.nodes.stack.DemoStack`, the same
@@ -101,6 +103,7 @@ class DemoArgs:
     observability: float = 1.0
     filter_mode: str = "sampling"
     agent_model: Optional[str] = None
+    agent: Optional[str] = None
     temperature: Optional[float] = None
     score_floor: Optional[float] = None
     forgetting: Optional[float] = None
@@ -123,7 +126,8 @@ class DemoArgs:
 
         return DemoStack(world=self.world, true_goal=true_name, candidate_goals=goals_of(cfg.goals),
                          seed=self.seed, real_time_factor=PAUSED_RTF, model=self.model or "",
-                         agent_model=self.agent_model or "", goal_tolerance=cfg.goal_tolerance,
+                         agent_model=self.agent_model or "", agent=self.agent or "",
+                         goal_tolerance=cfg.goal_tolerance,
                          recognizer=self.recognizer_parameters(), record=record, bag=str(bag_dir),
                          record_topics=tuple(DEFAULT_TOPICS))
 
@@ -152,6 +156,8 @@ def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
     ap.add_argument("--model", default=None, help="TD3 checkpoint for navigator and recogniser (default: shipped)")
     ap.add_argument("--agent-model", default=None, help="TD3 checkpoint the navigator drives with instead "
                     "(the recogniser keeps --model): an observed robot that is not the recogniser's policy")
+    ap.add_argument("--agent", default=None, help="drive with an agent of the evaluation's zoo instead of a "
+                    "policy: planner, dwa or teleop, with optional :key=value,... (docs/evaluation.md)")
     # the recogniser's settings: recognizer_node's parameters, so the same defaults and refusals
     flags = Flags(ap)
     flags.add(SPEC["temperature"], default=None, help="the recogniser's temperature (default: its own)")
@@ -175,9 +181,18 @@ def parse_args(argv: Optional[Sequence[str]]) -> DemoArgs:
         ap.error(f"--seed must be >= 0, got {a.seed}")
     if a.domain_id is not None and not 0 <= a.domain_id <= 232:
         ap.error(f"--domain-id must be in 0..232, got {a.domain_id}")
+    if a.agent is not None:
+        from gr_drl_ros.evaluation.zoo_navigator import check_navigator_agent
+
+        if a.agent_model:
+            ap.error("--agent and --agent-model both say what the robot drives with: give one")
+        try:
+            check_navigator_agent(a.agent)
+        except ValueError as e:
+            ap.error(f"--agent: {e}")
     return DemoArgs(a.world, a.goal, a.seed, a.rate, Path(a.out), not a.no_record, a.timeout, a.model, a.domain_id,
-                    a.noise, a.snr_db, a.observability, a.filter_mode, a.agent_model, a.temperature, a.score_floor,
-                    a.forgetting)
+                    a.noise, a.snr_db, a.observability, a.filter_mode, a.agent_model, a.agent, a.temperature,
+                    a.score_floor, a.forgetting)
 
 
 def _world_and_goal(args: DemoArgs):
@@ -220,9 +235,9 @@ def _announce(args: DemoArgs, cfg, true_name: str, domain: int) -> None:
     print(f"demo: world {cfg.name}, true goal {true_name} ({true_goal.x:.1f}, {true_goal.y:.1f}), seed {args.seed}, "
           f"x{args.rate:g} real time, ROS_DOMAIN_ID={domain}, output {args.out}/", flush=True)
     print(f"demo: {args.observer()}", flush=True)
-    if args.agent_model:
-        print(f"demo: the robot drives with {args.agent_model}, the recogniser scores with "
-              f"{args.model or 'the shipped model'}", flush=True)
+    if args.agent_model or args.agent:
+        print(f"demo: the robot drives with {args.agent_model or 'the zoo agent ' + args.agent}, the recogniser "
+              f"scores with {args.model or 'the shipped model'}", flush=True)
 
 
 def _follow(state: "_DemoGraph", children: list[Child], args: DemoArgs, cfg, true_name: str) -> None:

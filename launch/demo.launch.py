@@ -2,7 +2,7 @@
 
     ros2 launch gr_drl_ros demo.launch.py [true_goal:=G3] [world:=test_map_dynamic]
         [candidate_goals:="G1 G2 G3 G4 G5"] [namespace:=robot1] [record:=true] [bag:=out/demo_bag]
-        [use_sim_time:=true] [real_time_factor:=1.0] [seed:=0] [model:=models/gr_drl_td3.pt]
+        [use_sim_time:=true] [real_time_factor:=1.0] [seed:=0] [model:=models/gr_drl_td3.pt] [agent:=planner]
         [sim_params_file:=...] [navigator_params_file:=...] [recognizer_params_file:=...]
         [record_params_file:=...]
 
@@ -84,6 +84,8 @@ ARGUMENTS = (
      "for simulator, navigator and recogniser, as Nav2's parameter of that name"),
     ("seed", "0", "simulator seed (start pose and moving obstacles)"),
     ("model", "", "TD3 checkpoint for navigator and recogniser ('' = the shipped model)"),
+    ("agent", "", "the navigator drives with this agent of the evaluation's zoo instead of the model: "
+     "planner, dwa or teleop, with optional :key=value,... ('' = the model)"),
     ("record", "false", "also run record_bag on the demo's topics"),
     ("bag", "", "bag directory record_bag creates (must not exist; '' = rosbag2_<date>_<time> "
      "in the working directory)"),
@@ -124,6 +126,7 @@ def demo_stack(context) -> DemoStack:
     return DemoStack(world=world, true_goal=LaunchConfiguration("true_goal").perform(context),
                      candidate_goals=candidates, seed=_num(context, "seed", int),
                      real_time_factor=_num(context, "real_time_factor"), model=_text(context, "model"),
+                     agent=_text(context, "agent"),
                      record=_flag(context, "record"), bag=_text(context, "bag"),
                      record_use_sim_time=True, use_sim_time=sim_time,
                      clock_topic=_text(context, "clock_topic"), frame_prefix=_text(context, "frame_prefix"),

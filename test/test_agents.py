@@ -277,3 +277,47 @@ def test_planner_replans_round_what_the_laser_shows_on_its_path():
         assert gap(old) < 0.1 and gap(new) > agent.params.inflation - 0.05
     finally:
         w.close()
+
+
+@pytest.mark.parametrize("spec", ["planner", "dwa", "teleop:wrong_turn_prob=1.0,pause_rate=0.2"])
+def test_the_navigators_zoo_agent_drives_as_the_evaluation_does(dynamic_world, spec):
+    """navigator_node's brain for ``agent:=SPEC`` (ZooNavigator, the world file as its map) gives
+    the evaluation's commands to the bit on the same poses and scans, and stops at the goal."""
+    from gr_drl_ros.core.navigator import NavGoal
+    from gr_drl_ros.evaluation.zoo_navigator import ZooNavigator
+
+    w, goal, seed = dynamic_world, dynamic_world.cfg.goals[1], 5
+    ref = A.run_trial(A.make_agent(spec), w, goal, seed, 600)
+    assert A.EVENTS[ref["event"]] == "goal"
+    nav = ZooNavigator(spec, w.cfg, w.cfg.goal_tolerance, seed=seed)
+    nav.set_goal(NavGoal(goal.name, goal.x, goal.y))
+    w.reset(goal=goal, seed=seed)
+    cmds = []
+    for _ in range(600):
+        cmd = nav.step(w.pose, w.scan())
+        if cmd.reached:
+            break
+        cmds.append((cmd.v, cmd.omega))
+        w.step(cmd.v, cmd.omega)
+    np.testing.assert_array_equal(np.asarray(cmds), ref["cmd"])
+    assert nav.reached and nav.step(w.pose, w.scan()).v == 0.0  # sticky until a new goal
+
+
+def test_the_navigator_refuses_agents_it_cannot_drive_with():
+    from gr_drl_ros.core.navigator import BadInput, NavGoal
+    from gr_drl_ros.evaluation.zoo_navigator import ZooNavigator
+
+    cfg = parse_world(SIMPLE)
+    for spec, text in (("self", "leave agent empty"), ("td3:models/x.pt", "leave agent empty"),
+                       ("nosuch", "unknown agent"), ("planner:speed=fast", "not a valid float"),
+                       ("dwa:colour=red", "has no parameter")):
+        with pytest.raises(ValueError, match=text):
+            ZooNavigator(spec, cfg)
+    nav = ZooNavigator("planner", cfg)
+    with pytest.raises(RuntimeError, match="no goal"):
+        nav.step((0.0, 0.0, 0.0), np.full(cfg.laser.beams, 5.0))
+    nav.set_goal(NavGoal("A", 2.2, 0.3))
+    with pytest.raises(BadInput, match="ranges"):
+        nav.step((0.0, 0.0, 0.0), np.full(3, 5.0))
+    with pytest.raises(BadInput, match="pose"):
+        nav.step((math.nan, 0.0, 0.0), np.full(cfg.laser.beams, 5.0))

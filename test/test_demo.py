@@ -137,8 +137,28 @@ def test_demo_with_another_agent_driving(tmp_path):
     assert "measure maxutil, temperature 12.5, forgetting 0.5;" in rec, rec[-2000:]
 
 
+def test_demo_with_a_grid_planner_driving(tmp_path):
+    """--agent planner: the navigator drives with the evaluation's grid planner (no policy
+    loaded), the recogniser decides it is not its own actor, and the drive is recognised."""
+    out = tmp_path / "planner"
+    r = _run_demo(tmp_path, "--out", str(out), "--goal", "G2", "--seed", "3", "--timeout", "60", "--no-record",
+                  "--agent", "planner")
+    msg = f"stdout:\n{r.stdout}\nstderr:\n{r.stderr}"
+    assert r.returncode == 0, msg
+    assert "the robot drives with the zoo agent planner" in r.stdout, msg
+    assert "summary: true goal G2 (reached" in r.stdout.splitlines()[-1], msg
+    nav = (out / "logs" / "navigator_node.log").read_text()
+    rec = (out / "logs" / "recognizer_node.log").read_text()
+    assert "agent planner (seed 0)" in nav and "model " not in nav, nav[-2000:]
+    assert "is not this model's own actor" in rec, rec[-2000:]
+
+
 def test_demo_rejects_bad_filter_settings(tmp_path):
     r = _run_demo(tmp_path, "--out", str(tmp_path / "d"), "--observability", "1.5", timeout=120)
     assert r.returncode == 2 and "demo: error: --observability: got 1.5; allowed: a finite number in (0, 1]" in r.stderr
     r = _run_demo(tmp_path, "--out", str(tmp_path / "d"), "--score-floor", "-1", timeout=120)
     assert r.returncode == 2 and "demo: error: --score-floor: got -1.0; allowed: a finite number in [0, 1e6]" in r.stderr
+    r = _run_demo(tmp_path, "--out", str(tmp_path / "d"), "--agent", "self", timeout=120)
+    assert r.returncode == 2 and "--agent: agent 'self': the navigator drives with one of planner" in r.stderr
+    r = _run_demo(tmp_path, "--out", str(tmp_path / "d"), "--agent", "dwa", "--agent-model", "x.pt", timeout=120)
+    assert r.returncode == 2 and "--agent and --agent-model both say" in r.stderr

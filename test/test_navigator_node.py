@@ -308,7 +308,31 @@ def test_goal_sent_on_the_topic_mid_run_is_followed(ros):
         w.node.destroy_node()
 
 
+def test_a_zoo_agent_drives_sim_node_to_the_goal_round_a_moving_obstacle_map(ros):
+    """``agent:=planner``: the evaluation's grid planner drives the simulated robot over DDS,
+    planning on the world file's map, to its goal, and stops there."""
+    sim = ros.start("sim_node", "--ros-args", "-p", "world:=test_map_dynamic", "-p", "seed:=3",
+                    "-p", "real_time_factor:=3.0")
+    nav = ros.start("navigator_node", "--ros-args", "-p", "world:=test_map_dynamic", "-p", "goal_name:=G2",
+                    "-p", "agent:=planner:speed=0.45", "-p", "use_sim_time:=true")
+    w = Watcher(ros)
+    g2 = TEST_MAP.goal_by_name("G2")
+    try:
+        assert nav.wait_for_output("agent planner:speed=0.45 (seed 0)", 60.0), nav.output()
+        ok = w.spin_until(lambda: w.dist(g2) < TEST_MAP.goal_tolerance, 150.0)
+        assert ok, f"robot at {w.pose}, {w.dist(g2):.2f} m from G2\n{nav.output()}\n{sim.output()}"
+        assert nav.wait_for_output("goal G2 reached", 30.0), nav.output()
+        assert w.true_goal_name == "G2"
+        assert "model " not in nav.output()  # no TD3 model was loaded
+    finally:
+        w.node.destroy_node()
+    assert nav.alive() and sim.alive()
+
+
 @pytest.mark.parametrize("args, expect", [
+    (["-p", "world:=test_map", "-p", "agent:=self"], "the navigator drives with one of planner, dwa, teleop"),
+    (["-p", "world:=test_map", "-p", "agent:=planner:speed=fast"], "speed='fast' is not a valid float"),
+    (["-p", "world:=''", "-p", "agent:=dwa"], "agent 'dwa' needs the 'world' parameter"),
     (["-p", "goal_tolerance:=9.0"], "bad parameter: Invalid parameter value (9.0)"),
     (["-p", "goal_x:=4", "-p", "goal_y:=1"], "bad parameter: Trying to set parameter 'goal_x' to '4'"),
     (["-p", "world:=''", "-p", "goal_name:=G2"], "goal_name 'G2' needs the 'world' parameter"),

@@ -46,6 +46,9 @@ def test_the_demo_stack():
     assert nodes["record_bag"].parameters["use_sim_time"] is False  # wall-time polls
     assert set(nodes["recognizer_node"].subscribes) == {"odom", "scan", "cmd_vel"}
     assert "record_bag" not in {n.name for n in DemoStack().nodes()}
+    nav = {n.name: n for n in DemoStack(agent="teleop:speed=0.4").nodes()}["navigator_node"].parameters
+    assert nav["agent"] == "teleop:speed=0.4" and "model" not in nav
+    assert "agent" not in {n.name: n for n in DemoStack().nodes()}["navigator_node"].parameters
 
 
 def test_frame_prefix_and_clock_reach_every_node():
@@ -85,12 +88,12 @@ def _demo_launch_context(**arguments):
 def test_the_launch_arguments_fill_in_the_demo_stack():
     module, context = _demo_launch_context(true_goal="G2", candidate_goals="G1, G3", seed="4", record="true",
                                            bag="out/b", frame_prefix="robot1/", clock_topic="clock",
-                                           enable_stamped_cmd_vel="true", model="m.pt")
+                                           enable_stamped_cmd_vel="true", model="m.pt", agent="dwa")
     stack = module.demo_stack(context)
     # no world given: the one default world of every executable
     assert stack == DemoStack(world=DEFAULT_WORLD, true_goal="G2",
                               candidate_goals=goals_of(load_world(DEFAULT_WORLD).goals, ["G1", "G3"]), seed=4,
-                              real_time_factor=1.0, model="m.pt", record=True, bag="out/b",
+                              real_time_factor=1.0, model="m.pt", agent="dwa", record=True, bag="out/b",
                               record_use_sim_time=True, use_sim_time=True, clock_topic="clock",
                               frame_prefix="robot1/", stamped_cmd_vel=True)
     nodes = {n.name: n for n in stack.nodes()}

@@ -1,4 +1,7 @@
-"""``navigator_node``: the observed agent. Drives the robot to its goal with the TD3 actor.
+"""``navigator_node``: the observed agent. Drives the robot to its goal with the TD3 actor, or
+with ``agent`` set, with an agent of the evaluation's zoo (``planner``, ``dwa``, ``teleop``:
+:class:`gr_drl_ros.evaluation.zoo_navigator.ZooNavigator`, planning on the ``world`` file's map),
+a robot the recogniser was not trained as.
 
 Subscribes ``odom`` (nav_msgs/Odometry, reliable) and ``scan`` (sensor_msgs/LaserScan,
 sensor-data QoS); once per scan (= once per control step of ``sim_node``) it pairs the scan
@@ -62,6 +65,8 @@ class NavigatorParams:
     goal_tolerance: float
     frame_id: str
     enable_stamped_cmd_vel: bool = False
+    agent: str = ""
+    agent_seed: int = 0
 
 
 class NavigatorNode(Node):
@@ -85,15 +90,16 @@ class NavigatorNode(Node):
         problem = self._check(self.params)
         if problem:
             raise ValueError(problem)
-        import torch
+        if self.params.agent:
+            from gr_drl_ros.evaluation.zoo_navigator import ZooNavigator
 
-        torch.set_num_threads(1)  # one small MLP per step; threads only contend with the sim
-        try:
-            model_path = paths.resolve(self.params.model)
-        except FileNotFoundError as e:
-            raise ModelLoadError(f"model file not found: {e}") from None
-        policy = load_for(model_path, world_spec)
-        self.nav = Navigator(policy, self.params.goal_tolerance)
+            self.nav = ZooNavigator(self.params.agent, self.world_cfg, self.params.goal_tolerance,
+                                    self.params.agent_seed)
+            driver = f"agent {self.params.agent} (seed {self.params.agent_seed})"
+        else:
+            self.nav = self._td3_navigator(world_spec)
+            p = self.nav.policy
+            driver = f"model {p.path} (state dim {p.spec.dim}, {p.spec.beams} beams)"
 
         self._odom: Optional[tuple[int, tuple[float, float, float]]] = None  # (stamp ns, pose)
         self._base_frame = ""  # child_frame_id of the latest odometry: the frame of a TwistStamped
@@ -112,13 +118,21 @@ class NavigatorNode(Node):
         self.add_post_set_parameters_callback(self._apply)
 
         goal = self._goal_from_params(self.params)
-        self.get_logger().info(f"model {policy.path} (state dim {policy.spec.dim}, "
-                               f"{policy.spec.beams} beams); world {self.params.world or '<none>'}; "
-                               f"cmd_vel {cmd_type.__name__}")
+        self.get_logger().info(f"{driver}; world {self.params.world or '<none>'}; cmd_vel {cmd_type.__name__}")
         if goal is not None:
             self._set_goal(goal, "parameters")
         else:
             self.get_logger().info(f"no goal yet: set goal_name/goal_x+goal_y or publish on '{qos.NAV_GOAL}'")
+
+    def _td3_navigator(self, world_spec) -> Navigator:
+        import torch
+
+        torch.set_num_threads(1)  # one small MLP per step; threads only contend with the sim
+        try:
+            model_path = paths.resolve(self.params.model)
+        except FileNotFoundError as e:
+            raise ModelLoadError(f"model file not found: {e}") from None
+        return Navigator(load_for(model_path, world_spec), self.params.goal_tolerance)
 
     # ---- parameters ---------------------------------------------------------------------------
 
@@ -134,10 +148,20 @@ class NavigatorNode(Node):
                                goal_name=str(vals["goal_name"]), goal_x=float(vals["goal_x"]),
                                goal_y=float(vals["goal_y"]), goal_tolerance=float(vals["goal_tolerance"]),
                                frame_id=str(vals["frame_id"]),
-                               enable_stamped_cmd_vel=bool(vals["enable_stamped_cmd_vel"]))
+                               enable_stamped_cmd_vel=bool(vals["enable_stamped_cmd_vel"]),
+                               agent=str(vals["agent"]).strip(), agent_seed=int(vals["agent_seed"]))
 
     def _check(self, p: NavigatorParams) -> Optional[str]:
         """The reason ``p`` is invalid, or None."""
+        if p.agent:
+            from gr_drl_ros.evaluation.zoo_navigator import check_navigator_agent
+
+            if self.world_cfg is None:
+                return f"agent '{p.agent}' needs the 'world' parameter (the map it plans on)"
+            try:
+                check_navigator_agent(p.agent)
+            except ValueError as e:
+                return str(e)
         if p.goal_name:
             if self.world_cfg is None:
                 return f"goal_name '{p.goal_name}' needs the 'world' parameter to look it up"

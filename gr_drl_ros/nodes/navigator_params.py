@@ -20,6 +20,14 @@ SPECS = (
               doc_range="world name or path, `''` = none",
               doc="names the goals for `goal_name`; checks the model fits its robot and laser (the default is "
               "`sim_node`'s; `''` for a robot that is not simulated)"),
+    ParamSpec("agent", "", "drive with a zoo agent instead of the TD3 model: planner, dwa or teleop, with "
+              "optional :key=value,... ('' = the model)", read_only=True,
+              doc_range="`''`, or `planner`, `dwa`, `teleop` with optional `:key=value,...`",
+              doc="drive with an agent of the evaluation's zoo instead of the TD3 `model` (a grid planner with a "
+              "pure-pursuit follower, a DWB-like local planner, a person with a joystick; docs/evaluation.md): an "
+              "observed robot the recogniser was not trained as; it plans on the `world` file's map"),
+    ParamSpec("agent_seed", 0, "seed of the zoo agent's habits (teleop's pauses and wrong turns)", lo=0,
+              hi=2**31 - 1, read_only=True),
     ParamSpec("goal_name", "", "goal id in the world file (e.g. G3); '' = use goal_x/goal_y",
               doc_range="a goal id of `world`, or `''`", doc="the goal; `''` = `goal_x`/`goal_y` or the `goal` topic"),
     ParamSpec("goal_x", math.nan, "goal x in the odometry frame (NaN = none)", nan=True,

@@ -91,6 +91,8 @@ class DemoStack:
         real_time_factor: the simulator's pace at start (the demo starts it paused).
         model: checkpoint of the recogniser ('' = shipped).
         agent_model: checkpoint the navigator drives with ('' = ``model``).
+        agent: a zoo agent the navigator drives with instead of a policy (``planner``, ``dwa``,
+            ``teleop``, with ``:key=value,...``; '' = the policy).
         goal_tolerance: the navigator's arrival distance (None = its default).
         recognizer: further recogniser parameters (filters, temperature, ...).
         record: whether ``record_bag`` runs; ``bag`` is its output directory ('' = its default).
@@ -113,6 +115,7 @@ class DemoStack:
     real_time_factor: float = 1.0
     model: str = ""
     agent_model: str = ""
+    agent: str = ""
     goal_tolerance: Optional[float] = None
     recognizer: dict = field(default_factory=dict)
     record: bool = False
@@ -168,6 +171,8 @@ class DemoStack:
             params["goal_tolerance"] = float(self.goal_tolerance)
         if self.agent_model or self.model:
             params["model"] = self.agent_model or self.model
+        if self.agent:
+            params["agent"] = self.agent
         return NodeSpec("navigator_node", "navigator_node", params, self._remappings,
                         subscribes=(topics.ODOM, topics.SCAN), params_file="navigator.yaml")
 

@@ -463,9 +463,8 @@ class World:
     # ---- stepping -------------------------------------------------------------------------
 
     def clamp_command(self, v: float, omega: float) -> tuple[float, float]:
-        """Clamp a command to the robot's limits (forward only, as the policy drives)."""
-        r = self.cfg.robot
-        return min(max(v, 0.0), r.v_max), min(max(omega, -r.omega_max), r.omega_max)
+        """Clamp a command to the robot's limits (:meth:`RobotSpec.clamp`)."""
+        return self.cfg.robot.clamp(v, omega)
 
     def step(self, v: float, omega: float) -> StepResult:
         """Advance one control period with the command (v, omega), clamped to the limits."""

@@ -48,6 +48,10 @@ class RobotSpec:
     v_max: float = 0.5  #: forward speed limit in m/s (no reversing, as in the paper)
     omega_max: float = 1.0  #: turn-rate limit in rad/s
 
+    def clamp(self, v: float, omega: float) -> tuple[float, float]:
+        """A command clamped to the limits (forward only, as the policy drives)."""
+        return min(max(v, 0.0), self.v_max), min(max(omega, -self.omega_max), self.omega_max)
+
 
 @dataclass(frozen=True)
 class LaserSpec:

@@ -70,7 +70,7 @@ from gr_drl_ros.core.observation import Observation
 # the running sums shared with the offline path, importable from here as before they moved
 from gr_drl_ros.core.running_scores import (_log_prior, _replace_floor, combine, counted_steps,  # noqa: F401
                                             delivered_step_scores, distance_term, goal_distances, held,
-                                            posteriors_from_scores, softmax_posterior)
+                                            posteriors_from_scores, running_and_logits, softmax_posterior)
 from gr_drl_ros.core.scan_denoise import ScanDenoise
 from gr_drl_ros.core.small_batch import MEASURES as SMALL_BATCH_MEASURES, SmallBatchNets, likelihood_scores
 from gr_drl_ros.core.state import StateSpec, build_states, cmd_to_action, laser_sectors
@@ -302,8 +302,8 @@ def checked_posteriors(policy: Policy, step_scores: np.ndarray, scans: np.ndarra
         (running scores less the distance term (T, G), posteriors (T, G), the check's parts or None).
     """
     dist = goal_distances(poses, goals) if config.distance_weight > 0 else None
-    running, post = posteriors_from_scores(step_scores, config, delivered, cmds, dist)
-    running = running - distance_term(dist, config, *running.shape, delivered)
+    _, running = running_and_logits(step_scores, config, delivered, cmds, dist)
+    post = softmax_posterior(running, config.temperature, _log_prior(config.prior, running.shape[1]))
     own = own_actor_run(policy, scans, poses, prev_cmds, cmds, goals, config,
                         counted_steps(len(post), config, delivered, cmds), precision)
     return running, post if own is None else own_actor.mix(post, *own), own

@@ -146,11 +146,7 @@ def distance_term(distances: Optional[np.ndarray], cfg: RecognizerConfig, T: int
     if delivered is None:
         return cfg.distance_weight * d
     m = np.asarray(delivered, bool)
-    last = np.cumsum(m) - 1  # the last delivered row at or before each row
-    out = np.zeros((T, G))
-    rows = np.flatnonzero(m)
-    out[last >= 0] = d[rows[last[last >= 0]]]
-    return cfg.distance_weight * out
+    return cfg.distance_weight * carried(d[m], m)
 
 
 def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig, delivered: Optional[np.ndarray] = None,
@@ -174,6 +170,15 @@ def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig, deliv
         (running scores (T, G), posteriors (T, G): the softmax of the running scores less the
         distance term, :func:`distance_term`).
     """
+    running, logits = running_and_logits(step_scores, cfg, delivered, cmds, distances)
+    return running, softmax_posterior(logits, cfg.temperature, _log_prior(cfg.prior, running.shape[1]))
+
+
+def running_and_logits(step_scores: np.ndarray, cfg: RecognizerConfig, delivered: Optional[np.ndarray] = None,
+                       cmds: Optional[np.ndarray] = None,
+                       distances: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+    """(running scores (T, G), the running scores less the distance term (T, G): what the
+    posterior is the softmax of); the arguments of :func:`posteriors_from_scores`."""
     x = delivered_step_scores(step_scores, cfg, delivered, cmds)
     T, G = x.shape
     m = counted_steps(T, cfg, delivered, cmds)
@@ -181,8 +186,9 @@ def posteriors_from_scores(step_scores: np.ndarray, cfg: RecognizerConfig, deliv
         running = np.cumsum(x, axis=0)
     else:
         running = _forgetting_sums(x, m, 1.0 - cfg.forgetting)
-    logits = running if cfg.distance_weight == 0.0 else running - distance_term(distances, cfg, T, G, delivered)
-    return running, softmax_posterior(logits, cfg.temperature, _log_prior(cfg.prior, G))
+    if cfg.distance_weight == 0.0:
+        return running, running
+    return running, running - distance_term(distances, cfg, T, G, delivered)
 
 
 def _forgetting_sums(x: np.ndarray, counted: np.ndarray, keep: float) -> np.ndarray:
@@ -194,11 +200,17 @@ def _forgetting_sums(x: np.ndarray, counted: np.ndarray, keep: float) -> np.ndar
     from scipy.signal import lfilter
 
     rows = np.flatnonzero(counted)
-    out = np.zeros_like(x)
     if not len(rows):
-        return out
-    sums = lfilter([1.0], [1.0, -keep], x[rows], axis=0)
-    last = np.cumsum(counted) - 1  # the last counted row at or before each row
-    seen = last >= 0
-    out[seen] = sums[last[seen]]
+        return np.zeros_like(x)
+    return carried(lfilter([1.0], [1.0, -keep], x[rows], axis=0), counted)
+
+
+def carried(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(T, ...) rows of ``values`` (one per True of the (T,) ``mask``), each row of the mask's
+    False steps holding the last True one's (zeros before the first): what a recogniser holds
+    over steps it does not take."""
+    m = np.asarray(mask, bool)
+    at = np.cumsum(m) - 1  # the last True row at or before each row
+    out = np.zeros((len(m),) + np.shape(values)[1:])
+    out[at >= 0] = values[at[at >= 0]]
     return out

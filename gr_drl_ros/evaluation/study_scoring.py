@@ -14,6 +14,7 @@ import numpy as np
 from gr_drl_ros.core import metrics
 from gr_drl_ros.core.baselines import CostConfig, CostRecognizer
 from gr_drl_ros.core.recognizer import RecognizerConfig, posteriors_from_scores, score_batch
+from gr_drl_ros.core.running_scores import carried
 from gr_drl_ros.core.reference import REFERENCE_RECOGNIZERS
 from gr_drl_ros.evaluation.conditions import Condition, standard_conditions
 from gr_drl_ros.evaluation.jobs import filtered_trial
@@ -89,12 +90,7 @@ def _carried(values: np.ndarray, delivered: Optional[np.ndarray]) -> np.ndarray:
     """Per-step rows of what a recogniser of the delivered observations says: ``values`` (one row
     per delivered step) carried over the undelivered steps, zeros (a uniform posterior) before
     the first."""
-    if delivered is None:
-        return values
-    at = np.cumsum(delivered) - 1
-    out = np.zeros((len(delivered),) + values.shape[1:])
-    out[at >= 0] = values[at[at >= 0]]
-    return out
+    return values if delivered is None else carried(values, delivered)
 
 
 class TrialScores:

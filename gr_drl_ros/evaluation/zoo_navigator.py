@@ -52,9 +52,8 @@ class MapView:
         return beam_angles(self.cfg.laser)
 
     def clamp_command(self, v: float, omega: float) -> tuple[float, float]:
-        """The simulator's clamp (:meth:`sim_bridge.world.World.clamp_command`)."""
-        r = self.cfg.robot
-        return min(max(v, 0.0), r.v_max), min(max(omega, -r.omega_max), r.omega_max)
+        """The simulator's clamp (:meth:`sim_bridge.world_config.RobotSpec.clamp`)."""
+        return self.cfg.robot.clamp(v, omega)
 
 
 def check_navigator_agent(spec: str) -> None:

@@ -371,15 +371,21 @@ def test_stamped_commands_carry_the_stamp_of_the_scan_they_answer(ros):
     scans: set[int] = set()
     node.create_subscription(TwistStamped, qos.CMD_VEL, cmds.append, qos.RELIABLE_QOS)
     node.create_subscription(LaserScan, qos.SCAN, lambda m: scans.add(stamp_to_ns(m.header.stamp)), qos.SENSOR_QOS)
+    # the commands since the probe hears the scans (its scan subscription may be matched after
+    # the navigator's, on a loaded machine after the first commands)
+    def since_first_scan() -> list[int]:
+        return [t for t in (stamp_to_ns(c.header.stamp) for c in cmds) if scans and t >= min(scans)]
+
     try:
-        ok = spin_until(node, lambda: sum(c.twist.linear.x > 0.05 for c in cmds) >= 20, 150.0, executor=ex)
-        assert ok, f"{len(cmds)} stamped commands\n{nav.output()[-2000:]}\n{sim.output()[-2000:]}"
+        ok = spin_until(node, lambda: sum(c.twist.linear.x > 0.05 for c in cmds) >= 20
+                        and len(since_first_scan()) >= 20, 150.0, executor=ex)
+        assert ok, f"{len(cmds)} stamped commands, {len(scans)} scans\n{nav.output()[-2000:]}\n{sim.output()[-2000:]}"
         assert "cmd_vel TwistStamped" in nav.output() and "cmd_vel TwistStamped" in sim.output()
         cmd_ns = [stamp_to_ns(c.header.stamp) for c in cmds]
         assert all(c.header.frame_id == "base_link" for c in cmds), {c.header.frame_id for c in cmds}
         # (the probe's best-effort scan subscription may miss a scan the navigator got)
-        seen = [t for t in cmd_ns if t in scans]
-        assert len(seen) >= 0.8 * len(cmd_ns), (len(seen), len(cmd_ns))
+        seen = [t for t in since_first_scan() if t in scans]
+        assert len(seen) >= 0.8 * len(since_first_scan()), (len(seen), len(since_first_scan()))
         assert all(t % 100_000_000 == 0 for t in cmd_ns), "a command stamp off the 0.1 s step grid"
         assert cmd_ns == sorted(cmd_ns) and len(set(cmd_ns)) == len(cmd_ns), "one command per observation"
     finally:

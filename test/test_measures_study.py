@@ -219,3 +219,49 @@ def test_pose_terms_beside_the_critic_are_the_floors_costs(tmp_path):
     assert np.all(np.abs(geo[:, 0]) < 0.05)  # goal A straight ahead along free floor
     np.testing.assert_allclose(geo[:, 1:], heading[:, 1:], atol=0.15)
     assert np.all(geo[:, 2] < geo[:, 1])  # C, straight up, is further off the heading than B
+
+
+def _scores(margins_and_truths):
+    """Hand-made study scores: one two-goal trial of 10 steps per (margin, true goal), its
+    running score ``margin`` for goal 0 at every step, read at every step."""
+    import numpy as np
+    from types import SimpleNamespace
+
+    from gr_drl_ros.evaluation.study_scoring import TrialScores
+
+    sc = object.__new__(TrialScores)
+    sc.parts = [np.broadcast_to([[m, 0.0]], (1, 10, 2)).astype(float) for m, _ in margins_and_truths]
+    sc.rows = [np.arange(10)] * len(sc.parts)
+    sc.ts = SimpleNamespace(true_goal=np.array([g for _, g in margins_and_truths]))
+    return sc
+
+
+def test_the_fit_mixes_in_the_prior_only_where_the_measure_is_surely_wrong():
+    """A fit over ``prior_mix`` keeps 0 when no trial is confidently wrong, and takes a mix,
+    at a lower loss than any temperature alone, when one is; the loss at a mix is the mixed
+    posterior's."""
+    import numpy as np
+
+    from gr_drl_ros.evaluation import study_scoring as ss
+
+    mixes = (0.0, 0.05, 0.2)
+    right = _scores([(20.0, 0)] * 8 + [(2.0, 0)] * 2)
+    t, w, loss, mix = ss.fit([right], False, mixes)
+    assert mix == 0.0 and w == 1.0
+    wrong = _scores([(20.0, 0)] * 8 + [(2.0, 0)] * 2 + [(20.0, 1)])
+    t0, _, loss0, mix0 = ss.fit([wrong], False, (0.0,))
+    t1, _, loss1, mix1 = ss.fit([wrong], False, mixes)
+    assert mix0 == 0.0 and mix1 > 0.0 and loss1 < loss0 - 0.01
+    p = ss.posterior(wrong.parts[10], t1, 1.0, False, mix1)[:, 1]
+    assert np.all(p >= mix1 / 2)
+    expected = np.mean([-np.log(ss.posterior(parts, t1, 1.0, False, mix1)[:, int(g)])
+                        for parts, g in zip(wrong.parts, wrong.ts.true_goal)])
+    np.testing.assert_allclose(ss.mean_log_loss([wrong], t1, 1.0, False, mix1), expected, rtol=1e-12)
+
+
+def test_a_bad_prior_mix_is_refused_naming_it(capsys):
+    from gr_drl_ros.evaluation.measures_study import main
+
+    assert main(["--prior-mix", "0,1", "--candidates", "maxutil"]) == 2
+    err = capsys.readouterr().err
+    assert "--prior-mix 0,1" in err and "[0, 1)" in err

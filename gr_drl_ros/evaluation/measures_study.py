@@ -180,22 +180,23 @@ def _candidate_parts(policy, cand: str):
 
 
 def _fit_at_forgetting(parts_for, tune_obs: list, cand: str, forgetting: float, sigmoid: bool,
-                       by_condition: bool, hold: float = 0.0) -> dict:
-    """The candidate's fit at one forgetting and hold: beta (``boltzmann``), temperature and
-    weight of the lowest pooled tuning log loss; with ``by_condition`` also that fit's loss per
-    condition."""
+                       by_condition: bool, hold: float = 0.0, prior_mixes: Sequence[float] = (0.0,)) -> dict:
+    """The candidate's fit at one forgetting and hold: beta (``boltzmann``), temperature,
+    weight and prior mix (among ``prior_mixes``) of the lowest pooled tuning log loss; with
+    ``by_condition`` also that fit's loss per condition."""
     best, best_scs = None, None
     for beta in (BETAS if cand.startswith("boltzmann") else (1.0,)):
         scs = [parts_for(w, obs, beta, forgetting, hold) for w, obs in tune_obs]
-        t, wgt, loss = fit(scs, sigmoid)
+        t, wgt, loss, mix = fit(scs, sigmoid, prior_mixes)
         if best is None or loss < best["tune_log_loss"]:
             best, best_scs = {"beta": beta, "temperature": t, "weight": wgt, "forgetting": forgetting,
-                              "hold_below": hold, "tune_log_loss": loss}, scs
+                              "hold_below": hold, "prior_mix": mix, "tune_log_loss": loss}, scs
     if by_condition:
         groups: dict = {}
         for (_, obs), sc in zip(tune_obs, best_scs):
             groups.setdefault(obs.condition.name, []).append(sc)
-        best["tune_log_loss_by_condition"] = {name: mean_log_loss(scs, best["temperature"], best["weight"], sigmoid)
+        best["tune_log_loss_by_condition"] = {name: mean_log_loss(scs, best["temperature"], best["weight"], sigmoid,
+                                                                  best["prior_mix"])
                                               for name, scs in groups.items()}
     return best
 
@@ -214,12 +215,14 @@ def _observed_sets(tune_all: list, scored: dict, conditions: Optional[Sequence[C
 
 def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_cb=None,
           forgettings: Sequence[float] = (0.0,), conditions: Optional[Sequence[Condition]] = None,
-          holds: Sequence[float] = (0.0,)) -> dict:
+          holds: Sequence[float] = (0.0,), prior_mixes: Sequence[float] = (0.0,)) -> dict:
     """Fit every candidate on ``tune`` ({"static": [(world, ts)], "dynamic": [...]}), score
     it on ``scored`` ({world name: (world, ts)}); the fit is shared by static and dynamic
     (one deployed setting). A GR_DRL candidate's fit also chooses its ``forgetting`` among
     ``forgettings`` and its ``hold_below`` among ``holds`` (with several, each pair's own fit and
-    cells are kept under "forgettings").
+    cells are kept under "forgettings"), and every candidate's fit its prior mix among
+    ``prior_mixes`` (the weight of the uniform prior mixed into the posterior, a floor on every
+    goal's probability; docs/critic_study.md "Round 10").
 
     Args:
         conditions: observation conditions (:mod:`gr_drl_ros.evaluation.conditions`): every
@@ -236,7 +239,7 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
         parts_for = _candidate_parts(policy, cand)
         # a GR_DRL measure, alone or beside the cost baseline (``fmm+M``), has a forgetting to fit
         grdrl = cand not in POSE_TERMS and cand not in COST_CANDIDATES
-        fits = [_fit_at_forgetting(parts_for, tune_obs, cand, f, sigmoid, conditions is not None, h)
+        fits = [_fit_at_forgetting(parts_for, tune_obs, cand, f, sigmoid, conditions is not None, h, prior_mixes)
                 for f in (forgettings if grdrl else (0.0,)) for h in (holds if grdrl else (0.0,))]
         best = fits[int(np.argmin([f["tune_log_loss"] for f in fits]))]  # the first of equal losses
 
@@ -244,7 +247,7 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
             cells = {}
             for name, (w, obs) in scored_obs.items():
                 s = summary(parts_for(w, obs, f["beta"], f["forgetting"], f["hold_below"]), f["temperature"],
-                            f["weight"], sigmoid)
+                            f["weight"], sigmoid, f["prior_mix"])
                 cells[name] = {k: s[k] for k in ("n", "online_accuracy", "accuracy_at", "log_loss_online", "top1",
                                                  "recognition_time_s", "recognised_rate")}
             return cells
@@ -274,8 +277,8 @@ def _setting_list(text: str, flag: str, field: str) -> list:
     return values
 
 
-def _checked_lists(args: argparse.Namespace) -> tuple[list, list, Optional[list], list]:
-    """--candidates, --forgetting, --conditions (None when not given) and --hold, checked.
+def _checked_lists(args: argparse.Namespace) -> tuple[list, list, Optional[list], list, list]:
+    """--candidates, --forgetting, --conditions (None when not given), --hold and --prior-mix, checked.
 
     Raises:
         ValueError: naming the flag and what is wrong.
@@ -288,13 +291,20 @@ def _checked_lists(args: argparse.Namespace) -> tuple[list, list, Optional[list]
             raise ValueError(f"--candidates: {e}") from None
     forgettings = _setting_list(args.forgetting, "--forgetting", "forgetting")
     holds = _setting_list(args.hold, "--hold", "hold_below")
+    try:
+        mixes = [float(x) for x in args.prior_mix.split(",") if x]
+    except ValueError as e:
+        raise ValueError(f"--prior-mix {args.prior_mix}: {e}") from None
+    bad = [m for m in mixes if not 0.0 <= m < 1.0]  # NaN fails the test too
+    if bad:
+        raise ValueError(f"--prior-mix {args.prior_mix}: a prior mix is in [0, 1), not {bad[0]!r}")
     conditions = None
     if args.conditions is not None:
         try:
             conditions = parse_conditions(args.conditions)
         except ValueError as e:
             raise ValueError(f"--conditions {args.conditions}: {e}") from None
-    return cands, forgettings, conditions, holds
+    return cands, forgettings, conditions, holds, mixes
 
 
 def _print_tables(results: dict, maps: Sequence[str], conditions: Optional[Sequence[Condition]]) -> None:
@@ -350,6 +360,10 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--hold", default="0", metavar="LIST",
                     help="comma-separated hold_below values (m/s and rad/s; 0 = off) the fit of each GR_DRL "
                     "candidate chooses from, with the forgetting")
+    ap.add_argument("--prior-mix", default="0", metavar="LIST",
+                    help="comma-separated weights in [0, 1) of the uniform prior mixed into the posterior "
+                    "(a floor of weight/goals on every goal's probability; 0 = off) the fit of every candidate "
+                    "chooses from, each with its own temperature")
     ap.add_argument("--conditions", default=None, metavar="LIST",
                     help="comma-separated observation conditions of the sweep (sampling-100, gaussian-10db-100, "
                     "poisson-10db-50, ..., or all, observability, noise): every tuning and scored trial is seen "
@@ -367,7 +381,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     if args.from_json is not None:
         return _print_from_json(args.from_json)
     try:
-        cands, forgettings, conditions, holds = _checked_lists(args)
+        cands, forgettings, conditions, holds, mixes = _checked_lists(args)
     except ValueError as e:
         print(f"measures_study: {e}", file=sys.stderr)
         return 2
@@ -405,7 +419,7 @@ def main(argv: Optional[list[str]] = None) -> int:
         log.info("%s: %d trials, %s", name, len(ts), ts.event_counts())
     results = study(policy, tune, scored, cands,
                     lambda c, r: log.info("%s fitted %s in %.0f s", c, r["fit"], r["seconds"]), forgettings or (0.0,),
-                    conditions, holds or (0.0,))
+                    conditions, holds or (0.0,), mixes or (0.0,))
     print(f"observed robot: {args.trajectories or args.agent}; recogniser model: {policy.path}; "
           f"tuning: {args.tune_layouts} static + {args.tune_layouts} dynamic "
           f"{'procedural-family' if args.tune_family else 'train.yaml arena'} layouts x "

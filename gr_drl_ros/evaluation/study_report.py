@@ -26,7 +26,8 @@ def _mean(cells: dict, names: Sequence[str], key) -> float:
 def _fitted(f: dict) -> str:
     return f"{f['temperature']:.3g}, {f['beta']:g}, {f['weight']:g}" + \
         (f", forgetting {f['forgetting']:g}" if f.get("forgetting") else "") + \
-        (f", hold {f['hold_below']:g}" if f.get("hold_below") else "")
+        (f", hold {f['hold_below']:g}" if f.get("hold_below") else "") + \
+        (f", prior mix {f['prior_mix']:g}" if f.get("prior_mix") else "")
 
 
 def render(results: dict, scored_names: Sequence[str]) -> str:

@@ -201,9 +201,10 @@ def reference_parts(ts: TrajectorySet, name: str, observed: Optional[Observed] =
     return TrialScores(ts, [c[None] for c in costs], masks)
 
 
-def posterior(parts: np.ndarray, temperature: float, weight: float, sigmoid: bool) -> np.ndarray:
+def posterior(parts: np.ndarray, temperature: float, weight: float, sigmoid: bool, prior_mix: float = 0.0) -> np.ndarray:
     """(T, G) posteriors from running parts: part 0 over the temperature (as a Boltzmann
-    sigmoid of the cost difference for the cost baseline), plus ``weight`` times part 1."""
+    sigmoid of the cost difference for the cost baseline), plus ``weight`` times part 1; with
+    ``prior_mix`` of the uniform prior mixed in (a floor of prior_mix / G on every goal)."""
     z = parts[0] / temperature
     if sigmoid:
         z = -np.logaddexp(0.0, -z)
@@ -211,15 +212,23 @@ def posterior(parts: np.ndarray, temperature: float, weight: float, sigmoid: boo
         z = z + weight * parts[1]
     z = z - z.max(-1, keepdims=True)
     e = np.exp(z)
-    return e / e.sum(-1, keepdims=True)
+    p = e / e.sum(-1, keepdims=True)
+    return p if prior_mix == 0.0 else (1.0 - prior_mix) * p + prior_mix / p.shape[-1]
 
 
-def online_log_loss(sc: TrialScores, temperature: float, weight: float, sigmoid: bool) -> float:
+def online_log_losses(sc: TrialScores, temperature: float, weight: float, sigmoid: bool,
+                      prior_mixes: Sequence[float] = (0.0,)) -> np.ndarray:
+    """The online log loss at each of ``prior_mixes`` (one softmax for all of them)."""
     losses = []
     for i, parts in enumerate(sc.parts):
-        p = posterior(parts[:, sc.rows[i]], temperature, weight, sigmoid)
-        losses.append(-np.log(np.clip(p[:, int(sc.ts.true_goal[i])], 1e-12, 1.0)))
-    return float(np.mean(losses))
+        p = posterior(parts[:, sc.rows[i]], temperature, weight, sigmoid)[:, int(sc.ts.true_goal[i])]
+        g = parts.shape[-1]
+        losses.append([-np.log(np.clip((1.0 - m) * p + m / g, 1e-12, 1.0)) for m in prior_mixes])
+    return np.mean(np.concatenate(losses, axis=-1), axis=-1) if losses else np.zeros(len(prior_mixes))
+
+
+def online_log_loss(sc: TrialScores, temperature: float, weight: float, sigmoid: bool, prior_mix: float = 0.0) -> float:
+    return float(online_log_losses(sc, temperature, weight, sigmoid, (prior_mix,))[0])
 
 
 def _posterior_weight(sc: TrialScores, temperature: float, weight: float, sigmoid: bool) -> float:
@@ -228,25 +237,34 @@ def _posterior_weight(sc: TrialScores, temperature: float, weight: float, sigmoi
     return weight / temperature if sc.parts[0].shape[0] > 1 and not sigmoid else weight
 
 
-def mean_log_loss(scs: Sequence[TrialScores], temperature: float, weight: float, sigmoid: bool) -> float:
+def mean_log_loss(scs: Sequence[TrialScores], temperature: float, weight: float, sigmoid: bool,
+                  prior_mix: float = 0.0) -> float:
     """The tuning objective: the online log loss averaged over the sets (a fitted ``weight``)."""
-    return float(np.mean([online_log_loss(s, temperature, _posterior_weight(s, temperature, weight, sigmoid),
-                                          sigmoid) for s in scs]))
+    return float(mean_log_losses(scs, temperature, weight, sigmoid, (prior_mix,))[0])
 
 
-def fit(scs: Sequence[TrialScores], sigmoid: bool) -> tuple[float, float, float]:
-    """(temperature, weight, online log loss) minimising the pooled tuning online log loss."""
+def mean_log_losses(scs: Sequence[TrialScores], temperature: float, weight: float, sigmoid: bool,
+                    prior_mixes: Sequence[float]) -> np.ndarray:
+    """:func:`mean_log_loss` at each of ``prior_mixes``."""
+    return np.mean([online_log_losses(s, temperature, _posterior_weight(s, temperature, weight, sigmoid), sigmoid,
+                                      prior_mixes) for s in scs], axis=0)
+
+
+def fit(scs: Sequence[TrialScores], sigmoid: bool, prior_mixes: Sequence[float] = (0.0,)) -> tuple:
+    """(temperature, weight, online log loss, prior_mix) minimising the pooled tuning online log
+    loss (the first of equal losses)."""
     two = scs[0].parts[0].shape[0] > 1
-    best = (float("inf"), 1.0, 1.0)
+    best = (float("inf"), 1.0, 1.0, 0.0)
     for w in ((COST_WEIGHTS if sigmoid else WEIGHTS) if two else (1.0,)):
         for t in TEMPERATURES:
-            loss = mean_log_loss(scs, t, w, sigmoid)
-            if loss < best[0]:
-                best = (loss, float(t), float(w))
-    return best[1], best[2], best[0]
+            losses = mean_log_losses(scs, t, w, sigmoid, prior_mixes)
+            k = int(np.argmin(losses))
+            if losses[k] < best[0]:
+                best = (float(losses[k]), float(t), float(w), float(prior_mixes[k]))
+    return best[1], best[2], best[0], best[3]
 
 
-def summary(sc: TrialScores, temperature: float, weight: float, sigmoid: bool) -> dict:
+def summary(sc: TrialScores, temperature: float, weight: float, sigmoid: bool, prior_mix: float = 0.0) -> dict:
     """The metrics of the posteriors after each delivered observation (every step without a
     condition)."""
     traces = []
@@ -254,6 +272,6 @@ def summary(sc: TrialScores, temperature: float, weight: float, sigmoid: bool) -
     for i, parts in enumerate(sc.parts):
         tr = sc.ts.trial(i)
         m = sc.delivered[i] if sc.delivered[i] is not None else slice(None)
-        traces.append(metrics.Trace(tr["t"][m], posterior(parts[:, m], temperature, w, sigmoid), tr["true_goal"],
-                                    tr["duration"]))
+        traces.append(metrics.Trace(tr["t"][m], posterior(parts[:, m], temperature, w, sigmoid, prior_mix),
+                                    tr["true_goal"], tr["duration"]))
     return metrics.summarise(traces)

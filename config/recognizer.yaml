@@ -13,7 +13,7 @@
     filter_mode: sampling    # how observations go missing: sampling, failure (live)
     noise: none              # observation noise: none, gaussian, laplace, poisson (live)
     filter_seed: 0           # seed of the filters (0 .. 2^31-1; live)
-    publish_markers: true    # publish goal_estimate/markers (for the 50 most likely goals) (live)
+    publish_markers: true    # publish goal_estimate/markers (for the 50 most likely goals) while something subscribes to it (live)
     # Scoring and posterior are left to the code's defaults (README.md "Parameters"); to pin them, e.g.:
     # measure: maxutil       # scoring measure: maxutil, advantage, likelihood, boltzmann, progress, progress_facing, likelihood+progress, likelihood+progress_facing, boltzmann+progress, boltzmann+progress_facing (live)
     # temperature: 21.5      # Boltzmann temperature of the posterior (units of the measure) (1e-6 .. 1e6; live)

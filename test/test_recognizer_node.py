@@ -702,3 +702,32 @@ def test_a_bad_start_up_parameter_is_one_line_and_exit_2(ros, model_path, execut
     out = node.output()
     assert not node.alive() and node.proc.returncode == 2, out[-1500:]
     assert "Traceback" not in out and param.split(":=")[0] in out, out[-1500:]
+
+
+def test_cached_goal_markers_are_the_markers_built_anew():
+    """``GoalMarkers`` builds its messages once per goal set and changes only stamp, size,
+    colour and text: every array it gives equals one built from nothing, with few goals and
+    with more than are shown (the top ones change from estimate to estimate)."""
+    from std_msgs.msg import Header
+
+    from gr_drl_ros.nodes.recognizer_outputs import GoalMarkers, goal_markers
+    from gr_drl_ros.nodes.recognizer_params import MAX_MARKER_GOALS
+
+    rng = np.random.default_rng(7)
+    for n in (3, MAX_MARKER_GOALS + 7):
+        goals, ids = rng.uniform(-5, 5, (n, 2)), [f"goal{i}" for i in range(n)]
+        cached = GoalMarkers(goals, ids)
+        for k in range(6):
+            header = Header(frame_id="odom")
+            header.stamp.sec, header.stamp.nanosec = k, 1000 * k
+            post = rng.dirichlet(np.ones(n))
+            got, fresh = cached.array(header, post, k == 0), goal_markers(header, goals, ids, post, k == 0)
+            assert got == fresh, (n, k)
+            assert len(got.markers) == 2 * min(n, MAX_MARKER_GOALS) + (k == 0 or n > MAX_MARKER_GOALS)
+            best = int(np.argmax(post))
+            assert f"goal{best} {post[best]:.2f}" in [m.text for m in got.markers]
+            sphere = next(m for m in got.markers if m.ns == "goal_estimate" and m.id == best)
+            assert sphere.header == header and sphere.type == sphere.SPHERE and sphere.action == sphere.ADD
+            assert (sphere.pose.position.x, sphere.pose.position.y) == tuple(goals[best])
+            assert sphere.scale.x == pytest.approx(0.2 + 0.6 * post[best])
+            assert (sphere.color.r, sphere.color.b) == pytest.approx((post[best], 1.0 - post[best]))

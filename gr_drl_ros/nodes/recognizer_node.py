@@ -70,7 +70,7 @@ from visualization_msgs.msg import MarkerArray
 from gr_drl_ros.nodes.params import declare
 from gr_drl_ros.nodes.process import run_node
 from gr_drl_ros.nodes.recognizer_inputs import InputWatch, matched_counts, subscribe_inputs
-from gr_drl_ros.nodes.recognizer_outputs import best_goal, diagnostics, estimate, goal_markers, own_actor_note
+from gr_drl_ros.nodes.recognizer_outputs import GoalMarkers, best_goal, diagnostics, estimate, own_actor_note
 from gr_drl_ros.nodes.recognizer_params import POSE_SOURCES, SPECS
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
@@ -161,6 +161,7 @@ class RecognizerNode(Node):
 
         self.rec: Optional[Recognizer] = None
         self.filter = ObservationFilter(self.params.filter)
+        self._markers: Optional[GoalMarkers] = None  # those of the goal set installed, built when first needed
         self._markers_reset = True
         self.book = Bookkeeper(self.spec, _tolerance_ns(self.params.recognizer), self.params.action_source,
                                on_observation=self._observe, on_skip=self._skipped, on_restart=self._restarted)
@@ -343,7 +344,7 @@ class RecognizerNode(Node):
         except ValueError as e:
             self._warn("goals " + _kind(e), f"candidate goals from {source} refused: {e}")
             return False
-        self._markers_reset = True
+        self._markers, self._markers_reset = None, True
         self.get_logger().info(f"{len(g)} candidate goals from {source}: "
                                + ", ".join(f"{i} ({x:.2f}, {y:.2f})" for i, (x, y) in zip(self.rec.goal_ids, g)))
         return True
@@ -495,8 +496,11 @@ class RecognizerNode(Node):
         self.est_pub.publish(msg)
         self.latest_pub.publish(msg)
         self.best_pub.publish(best_goal(msg.header, rec.goals, post))
-        if self.params.publish_markers:
-            self.marker_pub.publish(goal_markers(msg.header, rec.goals, rec.goal_ids, post, self._markers_reset))
+        # markers only for someone who listens (RViz): building and sending them cost as much as the update
+        if self.params.publish_markers and self.marker_pub.get_subscription_count() > 0:
+            if self._markers is None:
+                self._markers = GoalMarkers(rec.goals, rec.goal_ids)
+            self.marker_pub.publish(self._markers.array(msg.header, post, self._markers_reset))
             self._markers_reset = False
 
 

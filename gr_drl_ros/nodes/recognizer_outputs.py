@@ -39,46 +39,67 @@ def best_goal(header, goals: np.ndarray, post: np.ndarray) -> PoseStamped:
     return best
 
 
-def _sphere(header, i: int, x: float, y: float, p: float) -> Marker:
+def _sphere(i: int, x: float, y: float) -> Marker:
     s = Marker()
-    s.header, s.ns, s.id, s.type, s.action = header, "goal_estimate", i, Marker.SPHERE, Marker.ADD
+    s.ns, s.id, s.type, s.action = "goal_estimate", i, Marker.SPHERE, Marker.ADD
     s.pose.position.x, s.pose.position.y, s.pose.position.z = float(x), float(y), 0.2
     s.pose.orientation.w = 1.0
-    s.scale.x = s.scale.y = s.scale.z = 0.2 + 0.6 * p
-    s.color.r, s.color.g, s.color.b, s.color.a = p, 0.3, 1.0 - p, 0.4 + 0.6 * p
     return s
 
 
-def _label(header, i: int, x: float, y: float, text: str) -> Marker:
+def _label(i: int, x: float, y: float) -> Marker:
     txt = Marker()
-    txt.header, txt.ns, txt.id, txt.type, txt.action = header, "goal_estimate_text", i, \
-        Marker.TEXT_VIEW_FACING, Marker.ADD
+    txt.ns, txt.id, txt.type, txt.action = "goal_estimate_text", i, Marker.TEXT_VIEW_FACING, Marker.ADD
     txt.pose.position.x, txt.pose.position.y, txt.pose.position.z = float(x), float(y), 0.8
     txt.pose.orientation.w = 1.0
     txt.scale.z = 0.3
     txt.color.r = txt.color.g = txt.color.b = txt.color.a = 1.0
-    txt.text = text
     return txt
 
 
+class GoalMarkers:
+    """The goal markers of one goal set: a sphere and a label for each of the
+    :data:`MAX_MARKER_GOALS` most likely goals (marker id = goal index), sized and coloured by
+    the posterior. The messages are built once per goal set and only their stamp, size, colour
+    and text change per estimate: building ten ``Marker`` messages anew took about as long as
+    the recogniser's update (``recognizer_node`` publishes the array after the estimate).
+
+    Args:
+        goals: (G, 2) goal positions.
+        ids: G goal ids.
+    """
+
+    def __init__(self, goals: np.ndarray, ids):
+        self.goals, self.ids = np.asarray(goals, dtype=np.float64), list(ids)
+        self._spheres = [_sphere(i, x, y) for i, (x, y) in enumerate(self.goals)]
+        self._labels = [_label(i, x, y) for i, (x, y) in enumerate(self.goals)]
+        self._clear = Marker()
+        self._clear.action = Marker.DELETEALL
+
+    def array(self, header, post: np.ndarray, clear_first: bool) -> MarkerArray:
+        """The markers of one estimate. The array starts by deleting the previous markers when
+        ``clear_first`` (a new goal set) or when there are more goals than shown, so goals that
+        dropped out of the top disappear."""
+        arr = MarkerArray()
+        many = len(self.goals) > MAX_MARKER_GOALS
+        if clear_first or many:
+            self._clear.header = header
+            arr.markers.append(self._clear)
+        shown = np.argsort(-post, kind="stable")[:MAX_MARKER_GOALS] if many else range(len(self.goals))
+        for i in shown:
+            i, p = int(i), float(post[i])
+            s, txt = self._spheres[i], self._labels[i]
+            s.header = txt.header = header
+            s.scale.x = s.scale.y = s.scale.z = 0.2 + 0.6 * p
+            s.color.r, s.color.g, s.color.b, s.color.a = p, 0.3, 1.0 - p, 0.4 + 0.6 * p
+            txt.text = f"{self.ids[i]} {p:.2f}"
+            arr.markers += [s, txt]
+        return arr
+
+
 def goal_markers(header, goals: np.ndarray, ids, post: np.ndarray, clear_first: bool) -> MarkerArray:
-    """A sphere and a label for each of the :data:`MAX_MARKER_GOALS` most likely goals
-    (marker id = goal index). The array starts by deleting the previous markers when
-    ``clear_first`` (a new goal set) or when there are more goals than that, so goals that
-    dropped out of the top disappear."""
-    arr = MarkerArray()
-    many = len(goals) > MAX_MARKER_GOALS
-    if clear_first or many:
-        clear = Marker()
-        clear.header = header
-        clear.action = Marker.DELETEALL
-        arr.markers.append(clear)
-    shown = np.argsort(-post, kind="stable")[:MAX_MARKER_GOALS] if many else range(len(goals))
-    for i in shown:
-        i = int(i)
-        (x, y), p = goals[i], float(post[i])
-        arr.markers += [_sphere(header, i, x, y, p), _label(header, i, x, y, f"{ids[i]} {p:.2f}")]
-    return arr
+    """:meth:`GoalMarkers.array` of a goal set used once."""
+    return GoalMarkers(goals, ids).array(header, post, clear_first)
 
 
 def diagnostics(node_name: str, stamp, values: dict, goals: int, updates: int) -> DiagnosticArray:

@@ -139,8 +139,10 @@ SPECS = (
               choices=CHANNELS, doc="channels that get noise"),
     ParamSpec("outage_steps", _F.outage_steps, "mean outage length in observations (failure mode)", lo=1.0, hi=1e6,
               doc="mean outage length in observations (`failure`)"),
-    ParamSpec("publish_markers", True, f"publish goal_estimate/markers (for the {MAX_MARKER_GOALS} most likely goals)",
-              doc=f"publish `goal_estimate/markers` (for the {MAX_MARKER_GOALS} most likely goals)"),
+    ParamSpec("publish_markers", True, f"publish goal_estimate/markers (for the {MAX_MARKER_GOALS} most likely goals) "
+              "while something subscribes to it",
+              doc=f"publish `goal_estimate/markers` (for the {MAX_MARKER_GOALS} most likely goals); they are built and "
+              "sent only while something subscribes (RViz, a recorder)"),
     ParamSpec("max_goals", 1000, "largest candidate goal set accepted (parameter or topic); larger sets are refused "
               "with a warning", lo=1, hi=1_000_000),
     ParamSpec("enable_stamped_cmd_vel", False, "cmd_vel is geometry_msgs/TwistStamped (as Nav2 publishes it with the "

@@ -72,6 +72,32 @@ def test_benchmark_e2e_load_curve_prints_a_row_per_rate(ros):
             assert 0 < r["p50_ms"] <= r["p99_ms"] <= r["max_ms"], r
 
 
+def test_benchmark_e2e_echo_times_the_ros_path_alone(ros):
+    """``benchmark e2e --echo`` (a few steps): the relay answers every step with an estimate of
+    that step's stamp, so a latency row comes back with nothing lost."""
+    p = subprocess.run([sys.executable, "-m", "gr_drl_ros.benchmarks.cli", "e2e", "--echo", "--steps", "20",
+                        "--domain-id", str(ros.domain_id), "--json"],
+                       capture_output=True, text=True, timeout=240, cwd=SOURCE_ROOT,
+                       env={**ros.env, "PYTHONPATH": str(SOURCE_ROOT)})
+    assert p.returncode == 0, p.stdout + p.stderr
+    rows = [json.loads(line) for line in p.stdout.splitlines() if line.startswith("{")]
+    assert len(rows) == 1 and rows[0]["measure"] == "echo (no recogniser)" and rows[0]["model"] is None, rows
+    assert rows[0]["steps"] == 20 and rows[0]["lost"] == 0 and 0 < rows[0]["p50_ms"] <= rows[0]["p99_ms"], rows
+
+
+def test_benchmark_recognizer_prepared_and_idle_rows():
+    """``benchmark recognizer --idle-ms``: every update row says its pause, and the default's
+    prepared rows are there (their preparation was used at every timed update, or the command
+    fails); a bad pause is refused."""
+    rows = [r for r in _run("recognizer", "--updates", "5", "--idle-ms", "2") if r["benchmark"] == "recognizer_update"]
+    assert rows and all(r["idle_ms"] == 2.0 for r in rows if r["measure"] != "cost_fmm")
+    assert {r["goals"] for r in rows if r.get("prepared")} == {5, 100}
+    p = subprocess.run([sys.executable, "-m", "gr_drl_ros.benchmarks.cli", "recognizer", "--idle-ms", "-1"],
+                       capture_output=True, text=True, timeout=60, cwd=SOURCE_ROOT,
+                       env={**os.environ, "PYTHONPATH": str(SOURCE_ROOT)})
+    assert p.returncode == 2 and "--idle-ms" in p.stderr, p.stderr
+
+
 def test_benchmark_e2e_refuses_bad_load_curve_flags():
     for flags in (["--rates", "50,nan"], ["--rates", "0"], ["--rates", "x"], ["--duration", "inf"],
                   ["--duration", "-1"], ["--domain-id", "233"], ["--steps", "0"]):

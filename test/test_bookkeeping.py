@@ -289,3 +289,24 @@ def test_after_time_goes_back_a_command_waits_for_the_scan_of_its_new_stamp():
     feed(log, step_events(3, "ocs", t_ns=0))  # the command before its scan, just after a restart
     assert log.stamps[-1] == 0 and float(log.out[-1][1].ranges[0]) == ranges(3)[0]
     assert log.skips == [] and len(log.restarts) == 1
+
+
+def test_the_next_state_is_the_state_the_next_command_is_scored_in():
+    """``next_state``: once odometry and scan of one stamp are in and nothing waits, the pose,
+    scan and previous command the next plain command's observation will have; else None."""
+    log = Log()
+    b = log.book
+    assert b.next_state() is None
+    for k in range(1, 4):
+        b.odometry(k * 100 * MS, pose(k))
+        assert b.next_state() is None  # the scan of this step is not in yet
+        b.scan(k * 100 * MS, ranges(k))
+        nxt = b.next_state()
+        b.command(*cmd(k))
+        obs = log.out[-1][1]
+        assert nxt[0] == obs.pose and nxt[1] is obs.ranges and tuple(nxt[2]) == tuple(obs.prev_cmd)
+    b.odometry(400 * MS, pose(4))
+    b.command(*cmd(4))  # before its scan: it waits
+    b.scan(350 * MS, ranges(4))
+    assert b._pending and b.next_state() is None
+    assert Log("odom_twist").book.next_state() is None

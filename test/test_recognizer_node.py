@@ -558,6 +558,9 @@ def test_latest_estimate_is_latched_and_diagnostics_say_what_happened(ros, model
     assert obs.spin_until(lambda: "skipped_cmd" in fields(), 10.0), (fields(), node.output()[-1500:])
     f = fields()
     assert f["goals"] == "5" and int(f["updates_total"]) >= len(obs.est) == 4
+    # the steps after the first (a restart, which drops what was prepared) were prepared ahead
+    # from their odometry and scan, before their command came
+    assert int(f["updates_prepared"]) >= 3, f
     assert f["measure"] == RecognizerConfig().measure  # the node's default, as the diagnostics report it
     assert f["scan_denoise_active"] in ("true", "false") and int(f["skipped_cmd"]) >= 1
     assert "latency_ms_max" in f and diags[-1].status[0].name.endswith("goal recognition")

@@ -126,3 +126,33 @@ def test_recogniser_updates_match_the_torch_path(shipped, measure):
         np.testing.assert_allclose(fast.scores, slow.scores, rtol=1e-5, atol=1e-3)
         assert fast.own_actor_probability == pytest.approx(slow.own_actor_probability, rel=1e-5, abs=1e-9)
     assert fast.own_actor_probability > 0.99  # taken for the own actor: the actor ran at every update
+
+
+@pytest.mark.parametrize("measure, own", [("maxutil", 0.5), ("maxutil", 0.0), ("likelihood", 0.5)])
+def test_an_update_prepared_ahead_is_the_update_to_the_bit(shipped, measure, own):
+    """``Recognizer.prepare`` with a step's pose, scan and previous command (before its
+    command is known), then ``update``: the same posteriors, scores and own-actor probability to
+    the bit as without; a preparation for another state, or one made before ``configure``, is
+    not used."""
+    goals = [[2.0, 1.0], [-1.5, 2.5], [0.5, -3.0], [3.0, -1.0]]
+    cfg = RecognizerConfig(measure=measure, own_actor_prior=own)
+    ahead, plain = Recognizer(shipped, goals, cfg), Recognizer(shipped, goals, cfg)
+    stream = _stream(shipped, 30, goals[1])
+    for k, o in enumerate(stream):
+        if k % 5 == 3:  # prepared for a pose this step does not have
+            assert ahead.prepare((o.pose[0] + 0.1, o.pose[1], o.pose[2]), o.ranges, o.prev_cmd)
+        elif k % 5 != 4:
+            assert ahead.prepare(o.pose, o.ranges, o.prev_cmd)
+        np.testing.assert_array_equal(ahead.update(o), plain.update(o))
+        np.testing.assert_array_equal(ahead.scores, plain.scores)
+        assert ahead.own_actor_probability == plain.own_actor_probability
+    assert ahead.prepared_updates == 18  # 3 of every 5 steps
+    o = stream[0]
+    assert ahead.prepare(o.pose, o.ranges, o.prev_cmd)
+    ahead.configure(RecognizerConfig(measure=measure, own_actor_prior=own, temperature=3.0))
+    ahead.update(o)
+    assert ahead.prepared_updates == 18
+    # measures the small-batch passes do not run, and observations that cannot be scored, are not prepared
+    assert not Recognizer(shipped, goals, RecognizerConfig(measure="advantage")).prepare(o.pose, o.ranges, o.prev_cmd)
+    assert not ahead.prepare((math.nan, 0.0, 0.0), o.ranges, o.prev_cmd)
+    assert not ahead.prepare(o.pose, o.ranges[:-1], o.prev_cmd)

@@ -18,7 +18,11 @@ Two figures:
   The feeder is one Python thread that publishes and receives: at high rates its own delay
   is part of the figures, and ``sent_hz`` says whether it kept the rate.
 
-    benchmark e2e [--model PATH] [--steps N] [--goals G] [--measure M] [--domain-id ID] [--json]
+``--echo`` puts :mod:`gr_drl_ros.benchmarks.echo_node` in the node's place: the same inputs and
+output with no recogniser in between, so the figures are those of the ROS 2 path itself on the
+machine (what a recogniser cannot go below), to set beside the node's in one run.
+
+    benchmark e2e [--model PATH] [--steps N] [--goals G] [--measure M] [--echo] [--domain-id ID] [--json]
     benchmark e2e --load-curve [--rates 50,100,200,500,1000] [--duration S] [...] [--json]
 """
 
@@ -107,15 +111,18 @@ def _domain_id(text: str) -> int:
 # ---- the node process and /proc ---------------------------------------------------------------
 
 @contextlib.contextmanager
-def recognizer_process(model: str, n_goals: int, measure: str, log_path: Path) -> Iterator[subprocess.Popen]:
+def recognizer_process(model: str, n_goals: int, measure: str, log_path: Path,
+                       echo: bool = False) -> Iterator[subprocess.Popen]:
     """``recognizer_node`` as its own process group in the current environment's domain, with
-    ``n_goals`` seeded random goals; stopped with SIGINT (SIGKILL after 10 s) on exit."""
+    ``n_goals`` seeded random goals (``echo``: :mod:`gr_drl_ros.benchmarks.echo_node` instead);
+    stopped with SIGINT (SIGKILL after 10 s) on exit."""
     goals = np.random.default_rng(0).uniform(-4.5, 4.5, (n_goals, 2))
     flat = "[" + ",".join(f"{v:.4f}" for v in goals.ravel()) + "]"
     ids = "[" + ",".join(f"'g{i}'" for i in range(n_goals)) + "]"
     exe = Path(sys.executable).parent / "recognizer_node"
-    cmd = [str(exe), "--ros-args", "-p", f"model:={model}", "-p", f"goals:={flat}", "-p", f"goal_ids:={ids}",
-           "-p", f"measure:={measure}", "-p", "publish_markers:=true"]
+    cmd = [sys.executable, "-m", "gr_drl_ros.benchmarks.echo_node", str(n_goals)] if echo else \
+        [str(exe), "--ros-args", "-p", f"model:={model}", "-p", f"goals:={flat}", "-p", f"goal_ids:={ids}",
+         "-p", f"measure:={measure}", "-p", "publish_markers:=true"]
     with open(log_path, "wb") as log:
         proc = subprocess.Popen(cmd, env=dict(os.environ), stdout=log, stderr=subprocess.STDOUT,
                                 start_new_session=True, preexec_fn=default_signal_handling)
@@ -323,6 +330,8 @@ def main(argv=None) -> int:
     ap.add_argument("--goals", type=_positive_int, default=5, help="candidate goals")
     ap.add_argument("--measure", default=None,
                     help="the node's measure (default: the node's default, RecognizerConfig.measure)")
+    ap.add_argument("--echo", action="store_true",
+                    help="time a relay with the node's inputs and output and no recogniser (the ROS 2 path alone)")
     ap.add_argument("--load-curve", action="store_true", help="steps at fixed rates instead of one at a time")
     ap.add_argument("--rates", type=_rates, default=LOAD_RATES_HZ,
                     help=f"load curve rates in Hz, comma-separated (default {','.join(map(str, LOAD_RATES_HZ))})")
@@ -347,7 +356,7 @@ def main(argv=None) -> int:
                        "ROS_LOG_DIR": str(log_dir)})
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     try:
-        with recognizer_process(model, args.goals, args.measure, log_path) as proc:
+        with recognizer_process(model, args.goals, args.measure, log_path, args.echo) as proc:
             feeder = Feeder(domain)
             try:
                 stamp = warm_up(feeder, proc, 0)
@@ -369,19 +378,21 @@ def main(argv=None) -> int:
         if lock is not None:
             lock.unlink(missing_ok=True)
     if rows is None:
-        print(f"benchmark e2e: no estimates from recognizer_node (log: {log_path})")
+        print(f"benchmark e2e: no estimates from {'echo_node' if args.echo else 'recognizer_node'} (log: {log_path})")
         return 1
     if args.load_curve and len(rows) < len(args.rates):
-        print(f"benchmark e2e: recognizer_node exited (code {proc.returncode}) during the load curve, after "
+        print(f"benchmark e2e: {'echo_node' if args.echo else 'recognizer_node'} exited (code {proc.returncode}) "
+              f"during the load curve, after "
               f"{len(rows)} of {len(args.rates)} rates (log: {log_path})")
         return 1
+    what = "echo (no recogniser)" if args.echo else args.measure
     for r in rows:
-        r.update({"goals": args.goals, "measure": args.measure, "model": model, "domain_id": domain})
+        r.update({"goals": args.goals, "measure": what, "model": None if args.echo else model, "domain_id": domain})
     if args.json:
         for r in rows:
             print(json.dumps(r))
     elif args.load_curve:
-        print(f"e2e load curve, {args.goals} goals, {args.measure}, {args.duration:g} s per rate "
+        print(f"e2e load curve, {args.goals} goals, {what}, {args.duration:g} s per rate "
               "(target: all delivered, p99 <= 5 ms up to 200 Hz; bounded latency and flat RSS beyond)")
         print(_table(rows))
     else:
@@ -389,7 +400,7 @@ def main(argv=None) -> int:
         if r["steps"] == 0:
             print(f"benchmark e2e: every timed estimate lost ({r['lost']}; log: {log_path})")
             return 1
-        print(f"e2e cmd_vel -> goal_estimate, {args.goals} goals, {args.measure}: p50 {r['p50_ms']:.3f} ms  "
+        print(f"e2e cmd_vel -> goal_estimate, {args.goals} goals, {what}: p50 {r['p50_ms']:.3f} ms  "
               f"p99 {r['p99_ms']:.3f} ms  max {r['max_ms']:.3f} ms over {r['steps']} steps "
               f"(lost {r['lost']}; target p99 <= 5 ms)")
     return 0

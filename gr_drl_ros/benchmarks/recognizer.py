@@ -17,7 +17,15 @@
   argmax is the true goal, per measure and critic head. (Not a speed figure, but the one that
   chose the defaults; the evaluator's tables are the full picture.)
 
-    benchmark recognizer [--model PATH] [--updates N] [--accuracy N] [--json]
+- The default prepared ahead: ``Recognizer.prepare`` with each step's pose, scan and previous
+  command before its update, as ``recognizer_node`` does when odometry and scan are in; only
+  the update, which then has the command's part left, is timed.
+- ``--idle-ms MS``: a pause of MS before every timed update, as between the steps of a control
+  loop (a 10 Hz robot pauses about 100 ms); on a machine whose cores slow down or lose their
+  caches while idle, the time that counts for a robot (few ``--updates`` then: each case
+  takes updates x MS).
+
+    benchmark recognizer [--model PATH] [--updates N] [--idle-ms MS] [--accuracy N] [--json]
 """
 
 from __future__ import annotations
@@ -83,11 +91,14 @@ def _own_actor_commands(policy, obs: list[Observation], goal) -> list[Observatio
 
 
 def update_latency(policy, n_goals: int, measure: str, updates: int, noise_m: float = 0.0,
-                   own_actor: bool = False, small_batch: bool = True) -> dict:
+                   own_actor: bool = False, small_batch: bool = True, idle_s: float = 0.0,
+                   prepared: bool = False) -> dict:
     """Latency figures (ms) of ``updates`` calls of ``Recognizer.update``; with ``own_actor``
     the commands are the model's own actor's, so the own-actor check runs the actor at every
     update (for any other robot it stops after the first updates). ``small_batch`` False: the
-    networks run through torch, as before :mod:`gr_drl_ros.core.small_batch` (for the ratio)."""
+    networks run through torch, as before :mod:`gr_drl_ros.core.small_batch` (for the ratio).
+    ``idle_s``: a pause before every timed update; ``prepared``: ``Recognizer.prepare`` of each
+    step's state before it (and before the pause), untimed."""
     rng = np.random.default_rng(1)
     goals = rng.uniform(-4.5, 4.5, (n_goals, 2))
     rec = Recognizer(policy, goals, RecognizerConfig(measure=measure))
@@ -100,13 +111,19 @@ def update_latency(policy, n_goals: int, measure: str, updates: int, noise_m: fl
         rec.update(o)
     times = np.empty(updates)
     for i, o in enumerate(obs[50:]):
+        if prepared and not rec.prepare(o.pose, o.ranges, o.prev_cmd):
+            raise RuntimeError(f"measure {measure}: nothing to prepare")
+        if idle_s:
+            time.sleep(idle_s)
         t0 = time.perf_counter()
         rec.update(o)
         times[i] = time.perf_counter() - t0
     if own_actor and rec.own_actor_probability < 0.5:
         raise RuntimeError("the own-actor drive was not taken for the own actor")
+    if prepared and rec.prepared_updates < updates:
+        raise RuntimeError(f"{updates - rec.prepared_updates} prepared updates did not use what was prepared")
     return {**_latency_row(times, n_goals, measure, noise_m), "own_actor": own_actor,
-            "small_batch": rec._nets is not None}
+            "small_batch": rec._nets is not None, "idle_ms": idle_s * 1e3, "prepared": prepared}
 
 
 def _latency_row(times: np.ndarray, n_goals: int, measure: str, noise_m: float = 0.0) -> dict:
@@ -197,10 +214,16 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="benchmark recognizer", description=__doc__.splitlines()[0])
     ap.add_argument("--model", default=None, help="checkpoint (default: the shipped model)")
     ap.add_argument("--updates", type=int, default=2000, help="timed updates per case")
+    ap.add_argument("--idle-ms", type=float, default=0.0, metavar="MS",
+                    help="pause before every timed update (a control loop's idle time between steps; 0 = back to back)")
     ap.add_argument("--accuracy", type=int, default=0, metavar="N",
                     help="also the final-argmax accuracy over N test-map drives (0 = skip)")
     ap.add_argument("--json", action="store_true", help="one JSON line per result")
     args = ap.parse_args(argv)
+    if not (np.isfinite(args.idle_ms) and 0.0 <= args.idle_ms <= 10_000.0):
+        ap.error(f"--idle-ms {args.idle_ms:g} must be in [0, 10000]")
+    if args.updates < 1:
+        ap.error(f"--updates {args.updates} must be >= 1")
     import torch
 
     torch.set_num_threads(1)
@@ -209,11 +232,13 @@ def main(argv=None) -> int:
     except (FileNotFoundError, ModelLoadError) as e:
         print(f"benchmark recognizer: {e}")
         return 2
-    results = [update_latency(policy, g, m, args.updates) for g in (5, 100) for m in MEASURES]
-    results.append(update_latency(policy, 5, "likelihood", args.updates, NOISY_SCAN_M))
+    idle = args.idle_ms / 1e3
+    results = [update_latency(policy, g, m, args.updates, idle_s=idle) for g in (5, 100) for m in MEASURES]
+    results.append(update_latency(policy, 5, "likelihood", args.updates, NOISY_SCAN_M, idle_s=idle))
     default = RecognizerConfig().measure
-    results += [update_latency(policy, g, default, args.updates, own_actor=True) for g in (5, 100)]
-    results += [update_latency(policy, g, default, args.updates, own_actor=own, small_batch=False)
+    results += [update_latency(policy, g, default, args.updates, prepared=True, idle_s=idle) for g in (5, 100)]
+    results += [update_latency(policy, g, default, args.updates, own_actor=True, idle_s=idle) for g in (5, 100)]
+    results += [update_latency(policy, g, default, args.updates, own_actor=own, small_batch=False, idle_s=idle)
                 for g in (5, 100) for own in (False, True)]
     results += [cost_update_latency(g, args.updates) for g in (5, 100)]
     results += [offline_throughput(policy, m) for m in MEASURES]
@@ -230,6 +255,8 @@ def main(argv=None) -> int:
             noisy = f", scans with {r['scan_noise_m']:g} m noise" if r["scan_noise_m"] else ""
             noisy += ", the robot drives with the own actor (the check runs the actor too)" if r.get("own_actor") else ""
             noisy += ", networks through torch (not the small-batch numpy passes)" if not r.get("small_batch", True) else ""
+            noisy += ", its state part prepared ahead (only the rest timed)" if r.get("prepared") else ""
+            noisy += f", {r['idle_ms']:g} ms idle before each" if r.get("idle_ms") else ""
             print(f"update {r['goals']:>3} goals {r['measure']:<10}  p50 {r['p50_ms']:.3f} ms  "
                   f"p99 {r['p99_ms']:.3f} ms  max {r['max_ms']:.3f} ms  (target p99 <= {target:g} ms){noisy}")
         elif r["benchmark"] == "recognizer_accuracy":

@@ -175,6 +175,15 @@ class Bookkeeper:
         """Stamp of the last observation given out; None at the start and after a restart."""
         return self._last_ns
 
+    def next_state(self) -> Optional[tuple]:
+        """(pose, ranges, previous command) that the next plain command will be scored in, when
+        that is already known (``cmd_vel``, nothing waiting, and the latest odometry and scan of
+        one stamp: the usual step), else None; see :meth:`gr_drl_ros.core.recognizer.Recognizer.prepare`."""
+        if self.action_source != "cmd_vel" or self._pending or not self._odoms or not self._scans:
+            return None
+        odom, scan = self._odoms[-1], self._scans[-1]
+        return (odom[1], scan[1], self._prev_cmd) if odom[0] == scan[0] else None
+
     # ---- inputs ---------------------------------------------------------------------------
 
     def odometry(self, stamp: int, pose: Sequence[float], twist: Sequence[float] = (0.0, 0.0)) -> None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
 
@@ -46,3 +47,16 @@ class Observation:
         if r.ndim != 1 or r.shape[0] != spec.beams:
             raise ValueError(f"observation scan has {r.size} beams (shape {r.shape}), "
                              f"the model expects {spec.beams}")
+
+
+def observations_to_arrays(observations: Iterable[Observation]) -> dict:
+    """Stack observations into the arrays :func:`score_batch` takes (``t``, ``ranges``,
+    ``poses``, ``prev_cmds``, ``cmds``)."""
+    obs = list(observations)
+    return {
+        "t": np.array([o.t for o in obs], dtype=np.float64),
+        "ranges": np.stack([np.asarray(o.ranges, dtype=np.float64) for o in obs]),
+        "poses": np.array([o.pose for o in obs], dtype=np.float64),
+        "prev_cmds": np.array([o.prev_cmd for o in obs], dtype=np.float64),
+        "cmds": np.array([o.cmd for o in obs], dtype=np.float64),
+    }

@@ -66,7 +66,7 @@ from gr_drl_ros.core.measures import (ACTION_MEASURES, CRITIC_HEADS, DEFAULT_ACT
                                       FLOORED_MEASURES, MEASURES, MIXABLE, PROGRESS_MEASURES, _q_many, action_grid, floor_scores,
                                       measure_parts, resolve_head, score_batch, score_states)
 from gr_drl_ros.core import own_actor
-from gr_drl_ros.core.observation import Observation
+from gr_drl_ros.core.observation import Observation, observations_to_arrays  # noqa: F401
 # the running sums shared with the offline path, importable from here as before they moved
 from gr_drl_ros.core.running_scores import (_log_prior, _replace_floor, combine, counted_steps,  # noqa: F401
                                             delivered_step_scores, distance_term, goal_distances, held,
@@ -75,6 +75,8 @@ from gr_drl_ros.core.scan_denoise import ScanDenoise
 from gr_drl_ros.core.small_batch import MEASURES as SMALL_BATCH_MEASURES, SmallBatchNets, likelihood_scores
 from gr_drl_ros.core.state import StateSpec, build_states, cmd_to_action, laser_sectors
 from gr_drl_ros.core.td3 import Policy
+# the offline runs of a whole trajectory, importable from here as before they moved
+from gr_drl_ros.core.offline_run import checked_posteriors, own_actor_run, score_batch_with  # noqa: F401,E402
 
 
 @dataclass(frozen=True)
@@ -255,60 +257,6 @@ def check_goals(goals, goal_ids: Optional[Sequence[str]] = None) -> tuple[np.nda
     return g, ids
 
 
-def score_batch_with(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray,
-                     cmds: np.ndarray, goals: np.ndarray, config: RecognizerConfig,
-                     precision: str = "float32") -> np.ndarray:
-    """:func:`score_batch` with every scoring setting of ``config`` (measure, sigma, critic head,
-    scan denoising, beta, action grid): the one way the offline paths (``evaluate sweep``,
-    ``evaluate bag``) score, so that a setting the node takes cannot be left out of them.
-    ``precision`` is how the networks run (:func:`gr_drl_ros.core.measures.score_states`),
-    not a recogniser setting: the node always runs float32."""
-    return score_batch(policy, scans, poses, prev_cmds, cmds, goals, config.measure, config.sigma,
-                       config.critic_head, config.denoise, config.beta, config.action_grid, precision)
-
-
-def own_actor_run(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray, cmds: np.ndarray,
-                  goals: np.ndarray, config: RecognizerConfig, counted: np.ndarray,
-                  precision: str = "float32") -> Optional[tuple[np.ndarray, np.ndarray]]:
-    """The own-actor check over one run (offline path; :func:`gr_drl_ros.core.own_actor.parts`):
-    (P_own (T,), P(g | own actor) (T, G)), to be mixed into the run's posteriors with
-    :func:`gr_drl_ros.core.own_actor.mix`; None with the check off. The actor runs only up to
-    the step at which the check decides. ``counted``: the steps the running scores take
-    (:func:`counted_steps`)."""
-    if config.own_actor_prior == 0.0:
-        return None
-    goals = np.asarray(goals, dtype=np.float64).reshape(-1, 2)
-    lgp = _log_prior(config.prior, len(goals))
-    counted = np.asarray(counted, bool)
-    sigma = config.own_actor_sigma
-
-    def rows(block: np.ndarray) -> np.ndarray:
-        return own_actor.log_density(score_batch(policy, scans[block], poses[block], prev_cmds[block], cmds[block],
-                                                 goals, "likelihood", sigma, denoise=config.denoise,
-                                                 precision=precision), sigma)
-
-    weighed = own_actor.weighed(counted)
-    d = own_actor.offline_log_density(rows, len(weighed), len(goals), weighed, config.own_actor_prior, lgp)
-    return own_actor.parts(d, weighed, config.own_actor_prior, lgp)
-
-
-def checked_posteriors(policy: Policy, step_scores: np.ndarray, scans: np.ndarray, poses: np.ndarray,
-                       prev_cmds: np.ndarray, cmds: np.ndarray, goals: np.ndarray, config: RecognizerConfig,
-                       delivered: Optional[np.ndarray] = None, precision: str = "float32") -> tuple:
-    """The offline posteriors of one run as the node publishes them: :func:`posteriors_from_scores`
-    of its step scores (the distance term of ``poses``), with the own-actor check mixed in.
-
-    Returns:
-        (running scores less the distance term (T, G), posteriors (T, G), the check's parts or None).
-    """
-    dist = goal_distances(poses, goals) if config.distance_weight > 0 else None
-    _, running = running_and_logits(step_scores, config, delivered, cmds, dist)
-    post = softmax_posterior(running, config.temperature, _log_prior(config.prior, running.shape[1]))
-    own = own_actor_run(policy, scans, poses, prev_cmds, cmds, goals, config,
-                        counted_steps(len(post), config, delivered, cmds), precision)
-    return running, post if own is None else own_actor.mix(post, *own), own
-
-
 class Recognizer:
     """Online goal recogniser: ``update(observation) -> posterior`` (Algorithm 2).
 
@@ -400,9 +348,10 @@ class Recognizer:
         self._dist = np.zeros(len(self._goals))  # goal distances at the last observation taken
         self._last_step = np.zeros(len(self._goals))
         self._own = own_actor.OwnActorCheck(self._cfg.own_actor_prior, self._log_prior)
-        self._n = 0
+        self._n = self._n_prepared = 0
         self._last_t: Optional[float] = None
         self._last_v: Optional[np.ndarray] = None  # V of the last observation (progress measures)
+        self._prepared: Optional[tuple] = None  # see prepare()
 
     def set_goals(self, goals, goal_ids: Optional[Sequence[str]] = None) -> bool:
         """Install a goal set; resets only if it differs from the current one. Returns whether it did."""
@@ -421,10 +370,51 @@ class Recognizer:
         old = self._cfg
         self._cfg, self._log_prior, self._denoise = cfg, lp, cfg.denoise
         self._own.set_log_goal_prior(lp)
+        self._prepared = None
         if cfg.scoring != old.scoring:
             self.reset()
 
     # ---- the update -----------------------------------------------------------------------
+
+    def prepare(self, pose, ranges, prev_cmd) -> bool:
+        """Do ahead the part of the next update that its command does not enter (a node calls
+        this when odometry and scan of a step are in, before the command): the scan's
+        denoising and sectors, the states, and for the measures of
+        :mod:`gr_drl_ros.core.small_batch` the networks up to where the action enters. An
+        update whose pose, scan and previous command are these then takes it from there,
+        with the same result to the bit; any other update ignores it. Returns whether it was
+        done (not for the other measures, nor for an observation that cannot be scored)."""
+        c = self._cfg
+        if self._nets is None or c.measure not in SMALL_BATCH_MEASURES:
+            return False
+        obs = Observation(0.0, tuple(pose), ranges, tuple(prev_cmd), (0.0, 0.0))
+        try:
+            obs.validate(self.spec)
+        except ValueError:
+            return False
+        ranges_f, filtered = self._denoise.apply_with_mask(np.asarray(obs.ranges, dtype=np.float64))
+        states = build_states(laser_sectors(ranges_f, self.spec), np.asarray(obs.pose, dtype=np.float64),
+                              np.asarray(obs.prev_cmd, dtype=np.float64), self._goals, self.spec)
+        heads = self._nets.heads(c.measure, resolve_head(c.measure, c.critic_head), self._own.active)
+        z = self._nets.state_pass(states, heads)
+        self._prepared = (obs, bool(filtered), states, heads, self._nets.version(), z)
+        return True
+
+    @property
+    def prepared_updates(self) -> int:
+        """Updates since the last reset that took their first part from :meth:`prepare`."""
+        return self._n_prepared
+
+    def _take_prepared(self, obs: Observation, heads: tuple) -> Optional[tuple]:
+        """(filtered, states, state pass) of :meth:`prepare` if it was for ``obs``'s state with
+        these heads and weights, else None."""
+        p, self._prepared = self._prepared, None
+        if p is None or p[3] != heads or p[4] != self._nets.version():
+            return None
+        o = p[0]
+        same = o.pose == tuple(obs.pose) and o.prev_cmd == tuple(obs.prev_cmd) and \
+            (o.ranges is obs.ranges or np.array_equal(np.asarray(o.ranges), np.asarray(obs.ranges)))
+        return (p[1], p[2], p[5]) if same else None
 
     def _parts(self, obs: Observation) -> tuple:
         """(action part (G,), V (G,) or None, the states (G, dim), the action, the actor's
@@ -432,16 +422,23 @@ class Recognizer:
         observation (one batched pass; numpy's for the measures of
         :mod:`gr_drl_ros.core.small_batch`)."""
         obs.validate(self.spec)
+        c = self._cfg
+        action = cmd_to_action(np.asarray(obs.cmd, dtype=np.float64), self.spec)
+        small = self._nets is not None and c.measure in SMALL_BATCH_MEASURES
+        head = resolve_head(c.measure, c.critic_head)
+        ahead = self._take_prepared(obs, self._nets.heads(c.measure, head, self._own.active)) if small else None
+        if ahead is not None:
+            self._last_filtered, states, z = ahead
+            self._n_prepared += 1
+            act, mu = self._nets.scores(states, action, c.measure, c.sigma, head, self._own.active, z)
+            return act, None, states, action, mu
         ranges, filtered = self._denoise.apply_with_mask(np.asarray(obs.ranges, dtype=np.float64))
         self._last_filtered = bool(filtered)
         sectors = laser_sectors(ranges, self.spec)
         states = build_states(sectors, np.asarray(obs.pose, dtype=np.float64),
                               np.asarray(obs.prev_cmd, dtype=np.float64), self._goals, self.spec)
-        action = cmd_to_action(np.asarray(obs.cmd, dtype=np.float64), self.spec)
-        c = self._cfg
-        if self._nets is not None and c.measure in SMALL_BATCH_MEASURES:
-            act, mu = self._nets.scores(states, action, c.measure, c.sigma, resolve_head(c.measure, c.critic_head),
-                                        self._own.active)
+        if small:
+            act, mu = self._nets.scores(states, action, c.measure, c.sigma, head, self._own.active)
             return act, None, states, action, mu
         out = score_states(self.policy, states, action, c.measure, c.sigma, c.critic_head, c.beta, c.action_grid)
         if out.ndim == 1:
@@ -506,15 +503,3 @@ class Recognizer:
         self._last_t = float(obs.t)
         return self.posterior
 
-
-def observations_to_arrays(observations: Iterable[Observation]) -> dict:
-    """Stack observations into the arrays :func:`score_batch` takes (``t``, ``ranges``,
-    ``poses``, ``prev_cmds``, ``cmds``)."""
-    obs = list(observations)
-    return {
-        "t": np.array([o.t for o in obs], dtype=np.float64),
-        "ranges": np.stack([np.asarray(o.ranges, dtype=np.float64) for o in obs]),
-        "poses": np.array([o.pose for o in obs], dtype=np.float64),
-        "prev_cmds": np.array([o.prev_cmd for o in obs], dtype=np.float64),
-        "cmds": np.array([o.cmd for o in obs], dtype=np.float64),
-    }

@@ -75,16 +75,37 @@ class SmallBatchNets:
             self._stacks[heads] = hit
         return hit
 
-    def forward(self, states: np.ndarray, action: np.ndarray, heads: tuple) -> list[np.ndarray]:
-        """For (G, dim) states and one action (2,) taken in all of them: Q of each critic head
-        in ``heads`` at that action (G,) and, for ``actor``, mu(s) (G, 2), in ``heads``' order."""
-        h1, w1, b1, w2, b2, w_act, outs = self._stack(heads)
+    def version(self) -> tuple:
+        """The weights' version (parameter version counters): a state pass of another
+        version is stale."""
+        return tuple(p._version for p in self._params)
+
+    @staticmethod
+    def heads(measure: str, head: str, actor: bool) -> tuple:
+        """The networks :meth:`scores` runs for ``measure`` with the critic ``head`` (``q1`` or
+        ``min``, resolved) and, with ``actor``, the own-actor check's actor."""
+        if measure not in MEASURES:
+            raise ValueError(f"measure '{measure}' is not one of {', '.join(MEASURES)} (the small-batch path)")
+        critics = () if measure == "likelihood" else ("q1", "q2") if head == "min" else ("q1",)
+        return critics + (("actor",) if actor or measure == "likelihood" else ())
+
+    def state_pass(self, states: np.ndarray, heads: tuple) -> np.ndarray:
+        """The part of :meth:`forward` that the action does not enter: each head's second layer
+        before the action and the ReLU, (len(heads), G, H2), for (G, dim) states."""
+        h1, w1, b1, w2, b2, _, _ = self._stack(heads)
         s = np.asarray(states, dtype=np.float32)
         h = s @ w1
         h += b1
         np.maximum(h, 0.0, out=h)
         z = np.matmul(h.reshape(len(s), len(heads), h1).transpose(1, 0, 2), w2)
         z += b2
+        return z
+
+    def finish(self, z: np.ndarray, action: np.ndarray, heads: tuple) -> list[np.ndarray]:
+        """The rest of :meth:`forward` from a :meth:`state_pass` (left as it is): the action,
+        the ReLU and the output layers."""
+        _, _, _, _, _, w_act, outs = self._stack(heads)
+        z = z.copy()
         critics = len(w_act)
         if critics:
             z[:critics] += (np.asarray(action, dtype=np.float32) @ w_act)[:, None, :]
@@ -95,20 +116,24 @@ class SmallBatchNets:
             res.append(y[:, 0] if k < critics else np.tanh(y))
         return res
 
+    def forward(self, states: np.ndarray, action: np.ndarray, heads: tuple) -> list[np.ndarray]:
+        """For (G, dim) states and one action (2,) taken in all of them: Q of each critic head
+        in ``heads`` at that action (G,) and, for ``actor``, mu(s) (G, 2), in ``heads``' order."""
+        return self.finish(self.state_pass(states, heads), action, heads)
+
     def scores(self, states: np.ndarray, action: np.ndarray, measure: str, sigma: float, head: str,
-               actor: bool) -> tuple[np.ndarray, Optional[np.ndarray]]:
+               actor: bool, z: Optional[np.ndarray] = None) -> tuple[np.ndarray, Optional[np.ndarray]]:
         """(the ``measure``'s scores (G,) float64, mu(s) (G, 2) or None): ``maxutil`` with the
         critic ``head`` (``q1`` or ``min``, resolved), or ``likelihood`` at ``sigma``; mu is
-        computed in the same pass when ``actor`` (the own-actor check) or the measure needs it."""
-        if measure not in MEASURES:
-            raise ValueError(f"measure '{measure}' is not one of {', '.join(MEASURES)} (the small-batch path)")
-        critics = () if measure == "likelihood" else ("q1", "q2") if head == "min" else ("q1",)
-        want_mu = actor or measure == "likelihood"
-        out = self.forward(states, action, critics + (("actor",) if want_mu else ()))
+        computed in the same pass when ``actor`` (the own-actor check) or the measure needs it.
+        ``z``: the :meth:`state_pass` of ``states`` for these heads, done ahead."""
+        heads = self.heads(measure, head, actor)
+        out = self.finish(self.state_pass(states, heads) if z is None else z, action, heads)
+        want_mu = heads[-1] == "actor"
         mu = out[-1] if want_mu else None
         if measure == "likelihood":
             return likelihood_scores(action, mu, sigma), mu
-        q = out[0] if len(critics) == 1 else np.minimum(out[0], out[1])
+        q = out[0] if heads[1:2] != ("q2",) else np.minimum(out[0], out[1])
         return q.astype(np.float64), mu
 
 

@@ -70,7 +70,8 @@ from visualization_msgs.msg import MarkerArray
 from gr_drl_ros.nodes.params import declare
 from gr_drl_ros.nodes.process import run_node
 from gr_drl_ros.nodes.recognizer_inputs import InputWatch, matched_counts, subscribe_inputs
-from gr_drl_ros.nodes.recognizer_outputs import GoalMarkers, best_goal, diagnostics, estimate, own_actor_note
+from gr_drl_ros.nodes.recognizer_outputs import (GoalMarkers, best_goal, denoise_note, diagnostics, estimate,
+                                               own_actor_note, skip_values, status_values)
 from gr_drl_ros.nodes.recognizer_params import POSE_SOURCES, SPECS
 from gr_drl_ros import paths
 from gr_drl_ros.nodes import qos
@@ -79,7 +80,6 @@ from gr_drl_ros.nodes.conversions import (first_non_finite, odom_pose, odom_prob
 from gr_drl_ros.core.bookkeeping import ACTION_SOURCES, NS_PER_S, Bookkeeper, stamp_ns
 from gr_drl_ros.core.filters import FilterConfig, ObservationFilter
 from gr_drl_ros.core.recognizer import Observation, Recognizer, RecognizerConfig, check_goals
-from gr_drl_ros.core.scan_denoise import estimate_noise
 from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
 WARN_S = 2.0
@@ -167,6 +167,7 @@ class RecognizerNode(Node):
                                on_observation=self._observe, on_skip=self._skipped, on_restart=self._restarted)
         self._frame = self.params.frame_id
         self.updates = 0
+        self.prepared = 0  # updates that took their first part from Recognizer.prepare
         self._own_said: Optional[str] = None  # what the own-actor check last said in this run
 
         self._skips: dict[str, int] = {}
@@ -384,6 +385,7 @@ class RecognizerNode(Node):
             self._frame = msg.header.frame_id
         st = msg.header.stamp
         self.book.odometry(stamp_ns(st.sec, st.nanosec), odom_pose(msg), (tw.linear.x, tw.angular.z))
+        self._prepare_next()
 
     def _on_tf(self, msg) -> None:
         """The robot pose from a transform ``frame_id -> base_frame`` (frames compared without
@@ -402,6 +404,7 @@ class RecognizerNode(Node):
                 continue
             st = tf.header.stamp
             self.book.odometry(stamp_ns(st.sec, st.nanosec), (p.x, p.y, quaternion_to_yaw(q.x, q.y, q.z, q.w)))
+            self._prepare_next()
 
     def _on_scan(self, msg: LaserScan) -> None:
         bad = scan_problem(msg)
@@ -410,6 +413,16 @@ class RecognizerNode(Node):
             return
         st = msg.header.stamp
         self.book.scan(stamp_ns(st.sec, st.nanosec), scan_ranges(msg))
+        self._prepare_next()
+
+    def _prepare_next(self) -> None:
+        """With odometry and scan of a step in, do the part of its update that the command
+        does not enter (:meth:`Recognizer.prepare`), so that the estimate follows the command
+        sooner; not under a filter that changes what the recogniser sees."""
+        if self.rec is not None and self.params.filter.passthrough:
+            nxt = self.book.next_state()
+            if nxt is not None:
+                self.rec.prepare(*nxt)
 
     def _on_cmd(self, msg: Twist) -> None:
         self.book.command(float(msg.linear.x), float(msg.angular.z))
@@ -438,15 +451,18 @@ class RecognizerNode(Node):
         seen = obs if self.params.filter.passthrough else self.filter.apply(obs)
         if seen is None:
             return
+        prepared_before = self.rec.prepared_updates
         try:
             post = self.rec.update(seen)
         except ValueError as e:
             self._warn("score", f"observation at t={obs.t:.3f} s not scored: {e}")
             return
         self.updates += 1
+        self.prepared += self.rec.prepared_updates > prepared_before
         self._note_own_actor()
         if self.rec.last_scan_filtered:
-            self._warn("denoise", lambda: self._denoise_note(seen), every_s=DENOISE_NOTE_S, info=True)
+            self._warn("denoise", lambda: denoise_note(seen, self.params.recognizer), every_s=DENOISE_NOTE_S,
+                       info=True)
         self._publish(stamp, post)
         self._latency_s.append(time.perf_counter() - started)
 
@@ -465,30 +481,15 @@ class RecognizerNode(Node):
         self._latency_s = []
         updates = self.updates - self._updates_reported
         self._updates_reported = self.updates
-        r = self.params.recognizer
         goals = 0 if self.rec is None else len(self.rec.goal_ids)
-        values = {"updates_per_s": f"{updates / DIAGNOSTICS_S:.1f}", "updates_total": str(self.updates),
-                  "latency_ms_p50": f"{1e3 * latency[len(latency) // 2]:.3f}" if latency else "",
-                  "latency_ms_max": f"{1e3 * latency[-1]:.3f}" if latency else "",
-                  "goals": str(goals), "measure": r.measure, "temperature": f"{r.temperature:g}",
-                  "own_actor_probability": "" if self.rec is None else f"{self.rec.own_actor_probability:.3g}",
-                  "scan_denoise": r.scan_denoise,
-                  "scan_denoise_active": str(bool(self.rec is not None and self.rec.last_scan_filtered)).lower(),
-                  "observability": f"{self.params.filter.observability:g}", "noise": self.params.filter.noise}
+        values = status_values(updates / DIAGNOSTICS_S, self.updates, self.prepared, latency, self.rec,
+                               self.params.recognizer, self.params.filter)
         values.update(matched_counts(self._inputs))
         for topic, text in self._watch.problems():
             self._warn(f"unmatched {topic}", text, every_s=UNMATCHED_NOTE_S)
-        values.update({f"skipped_{re.sub(r'[^a-z0-9]+', '_', k.lower()).strip('_')}": str(n)
-                       for k, n in sorted(self._skips.items())})
+        values.update(skip_values(self._skips))
         self.diag_pub.publish(diagnostics(self.get_fully_qualified_name(), self.get_clock().now().to_msg(),
                                           values, goals, updates))
-
-    def _denoise_note(self, seen: Observation) -> str:
-        r = self.params.recognizer
-        noise = float(estimate_noise(np.asarray(seen.ranges, dtype=np.float64)))
-        return (f"laser scan at t={seen.t:.3f} s looks noisy (about {noise:.2f} m per beam, "
-                f"scan_noise_threshold {r.scan_noise_threshold:g} m): median over {r.scan_median_window} "
-                f"beams before pooling (scan_denoise: {r.scan_denoise})")
 
     def _publish(self, stamp: int, post: np.ndarray) -> None:
         rec = self.rec

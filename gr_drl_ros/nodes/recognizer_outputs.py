@@ -5,6 +5,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
@@ -12,6 +14,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from gr_drl_ros.core.bookkeeping import split_ns
+from gr_drl_ros.core.scan_denoise import estimate_noise
 from gr_drl_ros.nodes.recognizer_params import MAX_MARKER_GOALS
 
 
@@ -117,6 +120,35 @@ def diagnostics(node_name: str, stamp, values: dict, goals: int, updates: int) -
     msg.header.stamp = stamp
     msg.status = [status]
     return msg
+
+
+def status_values(rate: float, total: int, prepared: int, latency: list, rec, r, f) -> dict:
+    """The recogniser's key-values of the ``/diagnostics`` status: the update rate (per s), the
+    updates so far and how many of them were prepared ahead, the sorted ``latency`` (s) of the
+    last period, the recogniser ``rec`` (None before a goal set), its settings ``r`` and the
+    observation filter's ``f``."""
+    return {"updates_per_s": f"{rate:.1f}", "updates_total": str(total), "updates_prepared": str(prepared),
+            "latency_ms_p50": f"{1e3 * latency[len(latency) // 2]:.3f}" if latency else "",
+            "latency_ms_max": f"{1e3 * latency[-1]:.3f}" if latency else "",
+            "goals": str(0 if rec is None else len(rec.goal_ids)), "measure": r.measure,
+            "temperature": f"{r.temperature:g}",
+            "own_actor_probability": "" if rec is None else f"{rec.own_actor_probability:.3g}",
+            "scan_denoise": r.scan_denoise,
+            "scan_denoise_active": str(bool(rec is not None and rec.last_scan_filtered)).lower(),
+            "observability": f"{f.observability:g}", "noise": f.noise}
+
+
+def skip_values(skips: dict) -> dict:
+    """``skipped_<reason>``: the inputs skipped so far by reason, the reason made a key."""
+    return {f"skipped_{re.sub(r'[^a-z0-9]+', '_', k.lower()).strip('_')}": str(n) for k, n in sorted(skips.items())}
+
+
+def denoise_note(seen, r) -> str:
+    """The line that says the observation ``seen``'s scan looked noisy and was filtered (settings ``r``)."""
+    noise = float(estimate_noise(np.asarray(seen.ranges, dtype=np.float64)))
+    return (f"laser scan at t={seen.t:.3f} s looks noisy (about {noise:.2f} m per beam, "
+            f"scan_noise_threshold {r.scan_noise_threshold:g} m): median over {r.scan_median_window} "
+            f"beams before pooling (scan_denoise: {r.scan_denoise})")
 
 
 def own_actor_note(p_own: float, n: int, measure: str, said) -> tuple:

@@ -277,6 +277,7 @@ class Recognizer:
         self._denoise = cfg.denoise  # built once, not per observation
         self._last_filtered = False
         self._nets = SmallBatchNets(policy) if SmallBatchNets.fits(policy) else None  # numpy passes
+        self._n_prepared = 0
         self.reset(goals, goal_ids)
 
     # ---- state ----------------------------------------------------------------------------
@@ -348,7 +349,7 @@ class Recognizer:
         self._dist = np.zeros(len(self._goals))  # goal distances at the last observation taken
         self._last_step = np.zeros(len(self._goals))
         self._own = own_actor.OwnActorCheck(self._cfg.own_actor_prior, self._log_prior)
-        self._n = self._n_prepared = 0
+        self._n = 0
         self._last_t: Optional[float] = None
         self._last_v: Optional[np.ndarray] = None  # V of the last observation (progress measures)
         self._prepared: Optional[tuple] = None  # see prepare()
@@ -392,18 +393,24 @@ class Recognizer:
             obs.validate(self.spec)
         except ValueError:
             return False
-        ranges_f, filtered = self._denoise.apply_with_mask(np.asarray(obs.ranges, dtype=np.float64))
-        states = build_states(laser_sectors(ranges_f, self.spec), np.asarray(obs.pose, dtype=np.float64),
-                              np.asarray(obs.prev_cmd, dtype=np.float64), self._goals, self.spec)
+        filtered, states = self._states(obs)
         heads = self._nets.heads(c.measure, resolve_head(c.measure, c.critic_head), self._own.active)
         z = self._nets.state_pass(states, heads)
-        self._prepared = (obs, bool(filtered), states, heads, self._nets.version(), z)
+        self._prepared = (obs, filtered, states, heads, self._nets.version(), z)
         return True
 
     @property
     def prepared_updates(self) -> int:
-        """Updates since the last reset that took their first part from :meth:`prepare`."""
+        """Updates since this recogniser was made that took their first part from :meth:`prepare`."""
         return self._n_prepared
+
+    def _states(self, obs: Observation) -> tuple:
+        """(whether the scan was median-filtered, the (G, dim) goal-relative states) of ``obs``'s
+        pose, scan and previous command."""
+        ranges, filtered = self._denoise.apply_with_mask(np.asarray(obs.ranges, dtype=np.float64))
+        states = build_states(laser_sectors(ranges, self.spec), np.asarray(obs.pose, dtype=np.float64),
+                              np.asarray(obs.prev_cmd, dtype=np.float64), self._goals, self.spec)
+        return bool(filtered), states
 
     def _take_prepared(self, obs: Observation, heads: tuple) -> Optional[tuple]:
         """(filtered, states, state pass) of :meth:`prepare` if it was for ``obs``'s state with
@@ -432,11 +439,7 @@ class Recognizer:
             self._n_prepared += 1
             act, mu = self._nets.scores(states, action, c.measure, c.sigma, head, self._own.active, z)
             return act, None, states, action, mu
-        ranges, filtered = self._denoise.apply_with_mask(np.asarray(obs.ranges, dtype=np.float64))
-        self._last_filtered = bool(filtered)
-        sectors = laser_sectors(ranges, self.spec)
-        states = build_states(sectors, np.asarray(obs.pose, dtype=np.float64),
-                              np.asarray(obs.prev_cmd, dtype=np.float64), self._goals, self.spec)
+        self._last_filtered, states = self._states(obs)
         if small:
             act, mu = self._nets.scores(states, action, c.measure, c.sigma, head, self._own.active)
             return act, None, states, action, mu

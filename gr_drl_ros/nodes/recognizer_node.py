@@ -167,7 +167,6 @@ class RecognizerNode(Node):
                                on_observation=self._observe, on_skip=self._skipped, on_restart=self._restarted)
         self._frame = self.params.frame_id
         self.updates = 0
-        self.prepared = 0  # updates that took their first part from Recognizer.prepare
         self._own_said: Optional[str] = None  # what the own-actor check last said in this run
 
         self._skips: dict[str, int] = {}
@@ -451,14 +450,12 @@ class RecognizerNode(Node):
         seen = obs if self.params.filter.passthrough else self.filter.apply(obs)
         if seen is None:
             return
-        prepared_before = self.rec.prepared_updates
         try:
             post = self.rec.update(seen)
         except ValueError as e:
             self._warn("score", f"observation at t={obs.t:.3f} s not scored: {e}")
             return
         self.updates += 1
-        self.prepared += self.rec.prepared_updates > prepared_before
         self._note_own_actor()
         if self.rec.last_scan_filtered:
             self._warn("denoise", lambda: denoise_note(seen, self.params.recognizer), every_s=DENOISE_NOTE_S,
@@ -482,8 +479,8 @@ class RecognizerNode(Node):
         updates = self.updates - self._updates_reported
         self._updates_reported = self.updates
         goals = 0 if self.rec is None else len(self.rec.goal_ids)
-        values = status_values(updates / DIAGNOSTICS_S, self.updates, self.prepared, latency, self.rec,
-                               self.params.recognizer, self.params.filter)
+        values = status_values(updates / DIAGNOSTICS_S, self.updates, latency, self.rec, self.params.recognizer,
+                               self.params.filter)
         values.update(matched_counts(self._inputs))
         for topic, text in self._watch.problems():
             self._warn(f"unmatched {topic}", text, every_s=UNMATCHED_NOTE_S)

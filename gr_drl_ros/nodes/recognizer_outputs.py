@@ -122,12 +122,13 @@ def diagnostics(node_name: str, stamp, values: dict, goals: int, updates: int) -
     return msg
 
 
-def status_values(rate: float, total: int, prepared: int, latency: list, rec, r, f) -> dict:
+def status_values(rate: float, total: int, latency: list, rec, r, f) -> dict:
     """The recogniser's key-values of the ``/diagnostics`` status: the update rate (per s), the
-    updates so far and how many of them were prepared ahead, the sorted ``latency`` (s) of the
-    last period, the recogniser ``rec`` (None before a goal set), its settings ``r`` and the
+    updates so far, the sorted ``latency`` (s) of the last period, the recogniser ``rec`` (None
+    before a goal set; how many of its updates were prepared ahead), its settings ``r`` and the
     observation filter's ``f``."""
-    return {"updates_per_s": f"{rate:.1f}", "updates_total": str(total), "updates_prepared": str(prepared),
+    return {"updates_per_s": f"{rate:.1f}", "updates_total": str(total),
+            "updates_prepared": str(0 if rec is None else rec.prepared_updates),
             "latency_ms_p50": f"{1e3 * latency[len(latency) // 2]:.3f}" if latency else "",
             "latency_ms_max": f"{1e3 * latency[-1]:.3f}" if latency else "",
             "goals": str(0 if rec is None else len(rec.goal_ids)), "measure": r.measure,

@@ -398,7 +398,8 @@ SHIPPED_BAGS = {"static_G3": "G3", "static_G1": "G1", "dynamic_G5": "G5", "dynam
 #: the recogniser settings the live node ran with when the shipped bags were recorded
 #: (bags/README.md); the recorded goal_estimate holds the posteriors of these settings
 RECORDED_WITH = dict(measure="maxutil", critic_head="q1", temperature=1.0, sigma=0.3, forgetting=0.0,
-                     reorder_tolerance_s=0.5, hold_below=0.0, own_actor_prior=0.0, distance_weight=0.0)
+                     reorder_tolerance_s=0.5, hold_below=0.0, own_actor_prior=0.0, distance_weight=0.0,
+                     advantage_weight=0.0)
 #: the model they were recorded with: the shipped policy before its critic refit (same actor)
 RECORDED_MODEL = REPO / "models" / "legacy" / "gr_drl_td3_preprotocol.pt"
 

@@ -74,6 +74,28 @@ def test_the_handmade_critic_is_the_known_function():
     np.testing.assert_allclose(q2[:, 0].numpy(), want, rtol=1e-5)
 
 
+@pytest.mark.parametrize("weight", [0.0, 0.7, 4.0])
+def test_maxutil_with_the_advantage_is_the_known_q_plus_the_known_advantage(weight):
+    """On the hand-made critic the actor answers a = (0, 0), so Q1's advantage is GAMMA a_v: each
+    score is Q(s, a) + weight GAMMA a_v, summed over the observations (forgetting 0)."""
+    pol = handmade()
+    stream = [obs(0.1 * k, (0.3 * k, 0.1 * k, 0.2 - 0.1 * k), (0.1 + 0.05 * k, 0.3)) for k in range(6)]
+    cfg = RecognizerConfig(measure="maxutil", forgetting=0.0, hold_below=0.0, distance_weight=0.0,
+                           own_actor_prior=0.0, advantage_weight=weight)
+    rec = Recognizer(pol, GOALS, cfg)
+    for o in stream:
+        rec.update(o)
+    a_v = [float(cmd_to_action(np.array(o.cmd), SPEC)[0]) for o in stream]
+    want = [sum(q_known(o.pose, g, av) + weight * GAMMA * av for o, av in zip(stream, a_v)) for g in GOALS]
+    np.testing.assert_allclose(rec.scores, want, rtol=1e-5, atol=1e-4)
+    # other measures ignore it; a negative or non-finite weight is refused
+    assert RecognizerConfig(measure="likelihood", advantage_weight=weight).advantage == 0.0
+    assert cfg.advantage == weight
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match="advantage_weight"):
+            RecognizerConfig(advantage_weight=bad)
+
+
 def test_action_grid_covers_the_actor_square():
     g = action_grid(11)
     assert g.shape == (121, 2) and g.dtype == np.float32

@@ -131,7 +131,7 @@ def test_under_a_noisy_condition_the_critic_scores_the_sweeps_noisy_observations
     steps = 40
     ts, setup, cond, index, policy, observed = _sweep_and_study(
         tmp_path, steps, slice(0, 0), RecognizerConfig(measure="maxutil", forgetting=0.7, hold_below=0.0,
-                                                    distance_weight=0.0),
+                                                    distance_weight=0.0, advantage_weight=0.0),
         "gaussian-10db-50")
     study = ms.running_parts(policy, ts, "maxutil", 1.0, forgetting=0.7, observed=observed)
     as_recorded = ms.running_parts(policy, ts, "maxutil", 1.0, forgetting=0.7)
@@ -163,7 +163,8 @@ def test_a_fitted_hold_is_the_sweeps_hold(tmp_path):
     from gr_drl_ros.evaluation import measures_study as ms
     from gr_drl_ros.evaluation.jobs import clear_worker_cache, trial_posteriors
 
-    config = RecognizerConfig(measure="maxutil", forgetting=0.3, hold_below=0.01, distance_weight=0.0)
+    config = RecognizerConfig(measure="maxutil", forgetting=0.3, hold_below=0.01, distance_weight=0.0,
+                              advantage_weight=0.0)
     ts, setup, cond, index, policy, observed = _sweep_and_study(tmp_path, 40, slice(12, 24), config, "sampling-30")
     parts_for = ms._candidate_parts(policy, "maxutil")
     held, moving = (parts_for(None, observed, 1.0, 0.3, h) for h in (0.01, 0.0))
@@ -265,3 +266,43 @@ def test_a_bad_prior_mix_is_refused_naming_it(capsys):
     assert main(["--prior-mix", "0,1", "--candidates", "maxutil"]) == 2
     err = capsys.readouterr().err
     assert "--prior-mix 0,1" in err and "[0, 1)" in err
+
+
+def test_the_joint_fit_finds_the_weights_the_trials_were_drawn_with():
+    """:func:`fit_joint` on trials whose true goals are drawn from a conditional logit with known
+    weights (temperature 4, part 1 weighing 2.5 and part 2 weighing 0.8 per unit of part 0, parts
+    on scales far apart) gives those weights back, at a lower tuning loss than the grid fit of
+    part 0 alone; a part that says nothing of the truth gets a weight near 0."""
+    import numpy as np
+    from types import SimpleNamespace
+
+    from gr_drl_ros.evaluation import study_scoring as ss
+
+    rng = np.random.default_rng(7)
+    T, k1, k2, G = 4.0, 2.5, 0.8, 3
+
+    def drawn(n_trials: int, noise_part: bool) -> ss.TrialScores:
+        sc = object.__new__(ss.TrialScores)
+        sc.parts, truths = [], []
+        for _ in range(n_trials):
+            p = np.stack([rng.normal(0, 8.0, (10, G)), rng.normal(0, 1.0, (10, G)), rng.normal(0, 50.0, (10, G))])
+            z = (p[0] + k1 * p[1] + (0.0 if noise_part else k2) * p[2]) / T
+            prob = np.exp(z[-1] - z[-1].max())
+            truths.append(rng.choice(G, p=prob / prob.sum()))
+            # every row of the trial says what its last does: the truth is drawn once per trial
+            sc.parts.append(np.broadcast_to(p[:, -1:, :], p.shape).copy())
+        sc.rows = [np.arange(10)] * n_trials
+        sc.ts = SimpleNamespace(true_goal=np.array(truths))
+        return sc
+
+    sets = [drawn(1500, False), drawn(1500, False)]
+    t, (w1, w2), loss = ss.fit_joint(sets)
+    assert t == pytest.approx(T, rel=0.15) and w1 == pytest.approx(k1, rel=0.15) and w2 == pytest.approx(k2, rel=0.15)
+    alone = [object.__new__(ss.TrialScores) for _ in sets]
+    for a, s in zip(alone, sets):
+        a.parts, a.rows, a.ts = [p[:1] for p in s.parts], s.rows, s.ts
+    assert loss < ss.fit(alone, False)[2] - 0.05
+    # the reported loss is the posterior's at the fitted weights
+    np.testing.assert_allclose(ss.mean_log_loss(sets, t, (w1, w2), False), loss, rtol=1e-6)
+    _, (_, w_noise), _ = ss.fit_joint([drawn(3000, True)])
+    assert abs(w_noise) < 0.1 * k2

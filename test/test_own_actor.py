@@ -71,7 +71,8 @@ def _online(policy, obs, cfg):
 def _offline(policy, obs, cfg, delivered=None):
     arr = {k: np.array([getattr(o, k) for o in obs], dtype=np.float64) for k in ("pose", "prev_cmd", "cmd")}
     ranges = np.stack([o.ranges for o in obs])
-    step = score_batch(policy, ranges, arr["pose"], arr["prev_cmd"], arr["cmd"], GOALS, cfg.measure)
+    step = score_batch(policy, ranges, arr["pose"], arr["prev_cmd"], arr["cmd"], GOALS, cfg.measure,
+                       advantage_weight=cfg.advantage)
     return checked_posteriors(policy, step, ranges, arr["pose"], arr["prev_cmd"], arr["cmd"], GOALS, cfg, delivered)[1]
 
 

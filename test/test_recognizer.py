@@ -72,11 +72,16 @@ def reference_scores(policy, obs: Observation, goals, measure, sigma=0.3, head="
 @pytest.mark.parametrize("head", ["min", "q1"])
 def test_batched_equals_per_goal_loop(policy, measure, head):
     obs = random_stream(3, seed=1)[2]
-    rec = Recognizer(policy, GOALS, RecognizerConfig(measure=measure, critic_head=head, sigma=0.4))
+    rec = Recognizer(policy, GOALS, RecognizerConfig(measure=measure, critic_head=head, sigma=0.4, advantage_weight=0.0))
     got = rec.step_scores(obs)
     ref = reference_scores(policy, obs, GOALS, measure, sigma=0.4, head=head)
     np.testing.assert_allclose(got, ref, rtol=1e-5, atol=1e-5)
     assert got.shape == (5,)
+    if measure == "maxutil":  # the default's advantage term: Q1's advantage, goal by goal, weighted
+        with_adv = Recognizer(policy, GOALS, RecognizerConfig(measure=measure, critic_head=head, advantage_weight=0.7))
+        np.testing.assert_allclose(with_adv.step_scores(obs),
+                                   ref + 0.7 * reference_scores(policy, obs, GOALS, "advantage", head="q1"),
+                                   rtol=1e-5, atol=1e-4)
     # the offline path for one step gives the same
     arr = observations_to_arrays([obs])
     off = score_batch(policy, arr["ranges"], arr["poses"], arr["prev_cmds"], arr["cmds"], GOALS, measure,
@@ -93,7 +98,7 @@ def test_incremental_equals_scoring_the_whole_prefix(policy, measure):
         if k in (1, 7, 40):
             arr = observations_to_arrays(stream[:k])
             steps = score_batch(policy, arr["ranges"], arr["poses"], arr["prev_cmds"], arr["cmds"], GOALS,
-                                measure)
+                                measure, advantage_weight=RecognizerConfig(measure=measure).advantage)
             prefix = posteriors_from_scores(steps, RecognizerConfig(measure=measure), cmds=arr["cmds"],
                                             distances=goal_distances(arr["poses"], GOALS))[0][-1]
             np.testing.assert_allclose(rec.scores, prefix, rtol=1e-5, atol=1e-4)
@@ -112,7 +117,7 @@ def test_offline_posteriors_equal_online_updates(policy, measure, forgetting, fl
     arr = observations_to_arrays(stream)
     # the pre-pooled path takes sectors as they are: pool the scans the way the recogniser does
     steps = score_batch(policy, laser_sectors(cfg.denoise.apply(arr["ranges"]), policy.spec), arr["poses"], arr["prev_cmds"],
-                        arr["cmds"], GOALS, measure)
+                        arr["cmds"], GOALS, measure, advantage_weight=cfg.advantage)
     dist = goal_distances(arr["poses"], GOALS)
     running, post = posteriors_from_scores(steps, cfg, mask, arr["cmds"], dist)
     rec = Recognizer(policy, GOALS, cfg)
@@ -147,7 +152,7 @@ def test_offline_hold_equals_online_hold(policy, measure, mode):
     mask = delivery_mask(len(stream), FilterConfig(observability=0.7, mode=mode, outage_steps=3, seed=2))
     arr = observations_to_arrays(stream)
     steps = score_batch(policy, laser_sectors(cfg.denoise.apply(arr["ranges"]), policy.spec), arr["poses"],
-                        arr["prev_cmds"], arr["cmds"], GOALS, measure)
+                        arr["prev_cmds"], arr["cmds"], GOALS, measure, advantage_weight=cfg.advantage)
     dist = goal_distances(arr["poses"], GOALS)
     running, post = posteriors_from_scores(steps, cfg, mask, arr["cmds"], dist)
     rec = Recognizer(policy, GOALS, cfg)

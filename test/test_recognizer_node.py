@@ -324,7 +324,7 @@ def test_live_parameters_are_validated_and_take_effect(ros, model_path):
                       ({"noise": "pink"}, "noise"), ({"prior": [1.0, 2.0]}, "prior"), ({"prior": "heavy"}, "prior"),
                       ({"goals": [1.0, 2.0, 1.0]}, "pairs"), ({"goal_ids": ["a", "b"]}, "goal ids"),
                       ({"filter_mode": "burst"}, "mode"), ({"score_floor": -1.0}, "score_floor"),
-                      ({"distance_weight": -1.0}, "distance_weight")):
+                      ({"distance_weight": -1.0}, "distance_weight"), ({"advantage_weight": -1.0}, "advantage_weight")):
         res = set_params(**bad)
         assert not res[0].successful and word in res[0].reason, (bad, res[0].reason)
     res = set_params(model="/tmp/other.pt")
@@ -346,6 +346,17 @@ def test_live_parameters_are_validated_and_take_effect(ros, model_path):
     for t, pose, ranges, cmd in stream(4, seed=4):
         post = model.step(t, pose, ranges, cmd)
         check(lockstep(obs, t, pose, ranges, cmd), post, TEST_IDS, t)
+    # the critic's advantage added to maxutil's scores, live: the robot's stream goes on
+    assert set_params(measure="maxutil", advantage_weight=1.5, temperature=0.05, distance_weight=0.0)[0].successful
+    models = [NodeModel(load_policy(model_path), TEST_GOALS, TEST_IDS,
+                        RecognizerConfig(measure="maxutil", sigma=0.5, temperature=0.05, score_floor=3.0,
+                                         distance_weight=0.0, advantage_weight=w)) for w in (1.5, 0.0)]
+    for m in models:
+        m.prev = model.prev
+    for t, pose, ranges, cmd in stream(4, seed=6, t0=5.0):
+        post, without = (m.step(t, pose, ranges, cmd) for m in models)
+        check(lockstep(obs, t, pose, ranges, cmd), post, TEST_IDS, t)
+    assert np.max(np.abs(post - without)) > 1e-3  # the term moved the posterior
     # a lower observability delivers fewer estimates than commands
     assert set_params(observability=0.5)[0].successful
     n0 = len(obs.est)

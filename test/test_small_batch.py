@@ -70,6 +70,20 @@ def test_scores_are_the_measures(shipped, measure, head):
         SmallBatchNets(shipped).scores(s, a, "advantage", 0.3, head, actor=False)
 
 
+@pytest.mark.parametrize("head", ["min", "q1"])
+def test_maxutil_with_the_advantage_is_q_plus_the_weighted_advantage(shipped, head):
+    """``advantage_weight`` k: maxutil's Q plus k (Q1(s, a) - Q1(s, mu(s))), numpy as torch, and
+    both equal to the two measures' own scores added; the actor runs whether the check asks or not."""
+    s, a = _states(6, seed=4), np.array([0.4, -0.7], np.float32)
+    got, mu = SmallBatchNets(shipped).scores(s, a, "maxutil", 0.3, head, actor=False, advantage_weight=2.5)
+    want = score_states(shipped, s, a, "maxutil", 0.3, head) + 2.5 * score_states(shipped, s, a, "advantage", 0.3, "q1")
+    assert mu.shape == (6, 2)
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(score_states(shipped, s, a, "maxutil", 0.3, head, advantage_weight=2.5), want,
+                               rtol=1e-5, atol=1e-4)
+    assert np.max(np.abs(got - score_states(shipped, s, a, "maxutil", 0.3, head))) > 0.1  # the term is there
+
+
 def test_weights_changed_in_place_are_read_again(narrow):
     nets = SmallBatchNets(narrow)
     s, a = _states(3), np.zeros(2, np.float32)
@@ -112,12 +126,13 @@ def _stream(policy: Policy, n: int, goal, seed: int = 4) -> list[Observation]:
     return out
 
 
-@pytest.mark.parametrize("measure", ["maxutil", "likelihood"])
-def test_recogniser_updates_match_the_torch_path(shipped, measure):
+@pytest.mark.parametrize("measure,adv", [("maxutil", 0.0), ("maxutil", 2.0), ("likelihood", 2.0)])
+def test_recogniser_updates_match_the_torch_path(shipped, measure, adv):
     """Posteriors, running scores and the own-actor probability of a stream, with the small-batch
-    passes and with torch's (the recogniser's ``_nets`` removed)."""
+    passes and with torch's (the recogniser's ``_nets`` removed); ``likelihood`` ignores the
+    advantage weight."""
     goals = [[2.0, 1.0], [-1.5, 2.5], [0.5, -3.0], [3.0, -1.0]]
-    cfg = RecognizerConfig(measure=measure, own_actor_prior=0.5)
+    cfg = RecognizerConfig(measure=measure, own_actor_prior=0.5, advantage_weight=adv)
     fast, slow = Recognizer(shipped, goals, cfg), Recognizer(shipped, goals, cfg)
     assert fast._nets is not None
     slow._nets = None
@@ -128,14 +143,15 @@ def test_recogniser_updates_match_the_torch_path(shipped, measure):
     assert fast.own_actor_probability > 0.99  # taken for the own actor: the actor ran at every update
 
 
-@pytest.mark.parametrize("measure, own", [("maxutil", 0.5), ("maxutil", 0.0), ("likelihood", 0.5)])
-def test_an_update_prepared_ahead_is_the_update_to_the_bit(shipped, measure, own):
+@pytest.mark.parametrize("measure, own, adv", [("maxutil", 0.5, 0.0), ("maxutil", 0.0, 0.0), ("likelihood", 0.5, 0.0),
+                                               ("maxutil", 0.0, 1.5)])
+def test_an_update_prepared_ahead_is_the_update_to_the_bit(shipped, measure, own, adv):
     """``Recognizer.prepare`` with a step's pose, scan and previous command (before its
     command is known), then ``update``: the same posteriors, scores and own-actor probability to
     the bit as without; a preparation for another state, or one made before ``configure``, is
     not used."""
     goals = [[2.0, 1.0], [-1.5, 2.5], [0.5, -3.0], [3.0, -1.0]]
-    cfg = RecognizerConfig(measure=measure, own_actor_prior=own)
+    cfg = RecognizerConfig(measure=measure, own_actor_prior=own, advantage_weight=adv)
     ahead, plain = Recognizer(shipped, goals, cfg), Recognizer(shipped, goals, cfg)
     stream = _stream(shipped, 30, goals[1])
     for k, o in enumerate(stream):
@@ -149,7 +165,7 @@ def test_an_update_prepared_ahead_is_the_update_to_the_bit(shipped, measure, own
     assert ahead.prepared_updates == 18  # 3 of every 5 steps
     o = stream[0]
     assert ahead.prepare(o.pose, o.ranges, o.prev_cmd)
-    ahead.configure(RecognizerConfig(measure=measure, own_actor_prior=own, temperature=3.0))
+    ahead.configure(RecognizerConfig(measure=measure, own_actor_prior=own, temperature=3.0, advantage_weight=adv))
     ahead.update(o)
     assert ahead.prepared_updates == 18
     # measures the small-batch passes do not run, and observations that cannot be scored, are not prepared

@@ -38,7 +38,7 @@ import numpy as np
 
 from gr_drl_ros import paths
 from gr_drl_ros.core.recognizer import (MEASURES, Observation, Recognizer, RecognizerConfig,
-                                   delivered_step_scores, goal_distances, posteriors_from_scores,
+                                   delivered_step_scores, goal_distances, held, posteriors_from_scores,
                                    score_batch)
 from gr_drl_ros.core.td3 import ModelLoadError, load_policy
 
@@ -120,8 +120,11 @@ def update_latency(policy, n_goals: int, measure: str, updates: int, noise_m: fl
         times[i] = time.perf_counter() - t0
     if own_actor and rec.own_actor_probability < 0.5:
         raise RuntimeError("the own-actor drive was not taken for the own actor")
-    if prepared and rec.prepared_updates < updates:
-        raise RuntimeError(f"{updates - rec.prepared_updates} prepared updates did not use what was prepared")
+    # a held observation (a command below hold_below) is not scored, so it uses nothing prepared
+    scored = updates - int(held(np.array([o.cmd for o in obs[50:]]), rec.cfg.hold_below).sum()) \
+        if rec.cfg.hold_below else updates
+    if prepared and rec.prepared_updates < scored:
+        raise RuntimeError(f"{scored - rec.prepared_updates} prepared updates did not use what was prepared")
     return {**_latency_row(times, n_goals, measure, noise_m), "own_actor": own_actor,
             "small_batch": rec._nets is not None, "idle_ms": idle_s * 1e3, "prepared": prepared}
 

@@ -7,6 +7,9 @@ For each candidate goal g the goal-relative state s_i^g is rebuilt with
 :func:`gr_drl_ros.core.state.build_states` (all goals at once) and one *measure* scores the pair:
 
 - ``maxutil`` (the paper): Q(s_i^g, a_i); the paper's answer is argmax_g sum_i Q(s_i^g, a_i).
+  With ``advantage_weight`` k > 0 (``RecognizerConfig.advantage_weight``), k times the
+  ``advantage`` below (on Q1, not floored) is added to each score: Q(s_i^g, a_i) + k
+  (Q1(s_i^g, a_i) - Q1(s_i^g, mu(s_i^g))), one actor pass more (docs/critic_study.md "Round 11").
 - ``advantage``: Q(s_i^g, a_i) - Q(s_i^g, mu(s_i^g)) (<= 0 for a critic the actor maximises):
   removes the "how good is this state for g" part that biases raw Q towards near goals.
 - ``likelihood``: -||a_i - mu(s_i^g)||^2 / (2 sigma^2), the log-density of the observed
@@ -52,7 +55,7 @@ costs a goal at most about F. For ``likelihood`` this is the log-density of a mi
 Gaussian with a small uniform outlier part, so a robot that is not the recogniser's own policy
 cannot make it overconfident through a few odd steps. It applies to the scores <= 0 of
 ``likelihood``, ``advantage`` and ``boltzmann`` (in a mixture, to its action part); ``maxutil``
-(raw Q) and progress ignore it.
+(raw Q, and its advantage term) and progress ignore it.
 """
 
 from __future__ import annotations
@@ -303,10 +306,22 @@ def _boltzmann_progress_q1(policy: Policy, s: torch.Tensor, a: torch.Tensor, pro
     return torch.stack([_boltzmann_q1(policy, pre[:n], a, beta, grid), _q1_at(policy, pre_v, _actor(policy, s_v))])
 
 
+def _maxutil_advantage(policy: Policy, s: torch.Tensor, a: torch.Tensor, head: str, weight: float) -> torch.Tensor:
+    """``maxutil`` with ``weight`` times Q1's advantage added: Q(s, a) + weight (Q1(s, a) -
+    Q1(s, mu(s))), Q the critic ``head``; Q1's state part serves both of its actions."""
+    c = policy.critic
+    pre1 = _q1_pre(policy, s)
+    q1_mu = _head_at(pre1, c.c1, c.q1, _actor(policy, s))
+    q1 = _head_at(pre1, c.c1, c.q1, a, in_place=True)
+    q = q1 if head != "min" else torch.minimum(q1, _head_at(_state_part(c.s2, c.c2, s), c.c2, c.q2, a, in_place=True))
+    return q + weight * (q1 - q1_mu)
+
+
 def _action_scores(policy: Policy, s: torch.Tensor, a: torch.Tensor, measure: str, sigma: float,
-                   head: str, beta: float, grid: Optional[torch.Tensor]) -> torch.Tensor:
+                   head: str, beta: float, grid: Optional[torch.Tensor], advantage_weight: float = 0.0) -> torch.Tensor:
     if measure == "maxutil":
-        return _q(policy, s, a, head)
+        return _q(policy, s, a, head) if advantage_weight == 0.0 else \
+            _maxutil_advantage(policy, s, a, head, advantage_weight)
     if measure == "likelihood":
         mu = _actor(policy, s)
         return -((a - mu) ** 2).sum(-1) / (2.0 * sigma * sigma)
@@ -321,7 +336,8 @@ def _action_scores(policy: Policy, s: torch.Tensor, a: torch.Tensor, measure: st
 
 def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measure: str,
                  sigma: float = 0.3, critic_head: str = "auto", beta: float = DEFAULT_BETA,
-                 grid_size: int = DEFAULT_ACTION_GRID, precision: str = "float32") -> np.ndarray:
+                 grid_size: int = DEFAULT_ACTION_GRID, precision: str = "float32",
+                 advantage_weight: float = 0.0) -> np.ndarray:
     """Per-row scores of goal-relative states against the observed actions.
 
     Args:
@@ -337,6 +353,8 @@ def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measur
             (float32 accumulation, input and output layers in float32): about 3x faster on a
             CPU with AMX or AVX512-BF16, scores within a small fraction of a temperature of
             float32's (docs/bags.md "Faster, in bfloat16"); slower on a CPU without them.
+        advantage_weight: >= 0, ``maxutil`` only: that many times Q1's advantage Q1(s, a) -
+            Q1(s, mu(s)) added to each score (``RecognizerConfig.advantage_weight``).
     Returns:
         (..., G) float64 scores of an action measure; for a measure with a progress part
         (..., 2, G): the action part (zeros for a pure progress measure) and V(s) (the
@@ -363,7 +381,7 @@ def score_states(policy: Policy, states: np.ndarray, actions: np.ndarray, measur
                 continue
             if act_m is not None:
                 out[0, lo:hi] = _action_scores(policy, s, a, act_m, sigma, resolve_head(act_m, critic_head),
-                                               beta, grid).double().numpy()
+                                               beta, grid, advantage_weight).double().numpy()
             if prog_m is not None:
                 out[1, lo:hi] = _value(policy, s, prog_m, resolve_head(prog_m, critic_head)).double().numpy()
     if prog_m is None:
@@ -375,7 +393,7 @@ def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds:
                 cmds: np.ndarray, goals: np.ndarray, measure: str = "likelihood", sigma: float = 0.3,
                 critic_head: str = "auto", denoise: ScanDenoise = ScanDenoise(),
                 beta: float = DEFAULT_BETA, grid_size: int = DEFAULT_ACTION_GRID,
-                precision: str = "float32") -> np.ndarray:
+                precision: str = "float32", advantage_weight: float = 0.0) -> np.ndarray:
     """Offline path: per-step scores of a whole trajectory for every goal, batched over time.
 
     Args:
@@ -390,7 +408,7 @@ def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds:
         measure, sigma, critic_head, beta: as in :class:`~gr_drl_ros.core.recognizer.RecognizerConfig`; ``grid_size`` is
             its ``action_grid``.
         denoise: the scan denoiser (``RecognizerConfig.denoise``; default ``auto``).
-        precision: as in :func:`score_states`.
+        precision, advantage_weight: as in :func:`score_states`.
     Returns:
         (T, G) per-step scores for an action measure, equal to what :class:`~gr_drl_ros.core.recognizer.Recognizer`
         computes per observation; (T, 2, G) for a measure with a progress part (the action
@@ -417,7 +435,7 @@ def score_batch(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds:
         sectors = block if pooled else laser_sectors(denoise.apply(block), spec)
         states = build_states(sectors, poses[lo:hi], prev_cmds[lo:hi], goals, spec)
         out[lo:hi] = score_states(policy, states, actions[lo:hi], measure, sigma, critic_head, beta, grid_size,
-                                  precision)
+                                  precision, advantage_weight)
     return out
 
 

@@ -24,12 +24,13 @@ def score_batch_with(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_
                      cmds: np.ndarray, goals: np.ndarray, config: RecognizerConfig,
                      precision: str = "float32") -> np.ndarray:
     """:func:`score_batch` with every scoring setting of ``config`` (measure, sigma, critic head,
-    scan denoising, beta, action grid): the one way the offline paths (``evaluate sweep``,
+    scan denoising, beta, action grid, advantage weight): the one way the offline paths (``evaluate sweep``,
     ``evaluate bag``) score, so that a setting the node takes cannot be left out of them.
     ``precision`` is how the networks run (:func:`gr_drl_ros.core.measures.score_states`),
     not a recogniser setting: the node always runs float32."""
     return score_batch(policy, scans, poses, prev_cmds, cmds, goals, config.measure, config.sigma,
-                       config.critic_head, config.denoise, config.beta, config.action_grid, precision)
+                       config.critic_head, config.denoise, config.beta, config.action_grid, precision,
+                       config.advantage)
 
 
 def own_actor_run(policy: Policy, scans: np.ndarray, poses: np.ndarray, prev_cmds: np.ndarray, cmds: np.ndarray,

@@ -10,15 +10,14 @@ observation of control step i is
 - ``cmd`` = (v, omega) chosen now; the action a_i is ``state.cmd_to_action(cmd)`` (actor
   units, clipped to [-1, 1]^2).
 
-The measures themselves (``maxutil``, ``advantage``, ``likelihood``, ``boltzmann``, the
-progress measures and their mixtures), which Q they use and the soft score floor are in
-:mod:`gr_drl_ros.core.measures`; this module runs them on observations and keeps the sums.
+The measures themselves (``maxutil``, with ``advantage_weight`` times the ``advantage`` added
+by default, ``advantage``, ``likelihood``, ``boltzmann``, the progress measures and their
+mixtures), which Q they use and the soft score floor are in :mod:`gr_drl_ros.core.measures`;
+this module runs them on observations and keeps the sums.
 
 Laser noise: before pooling, each scan goes through :class:`gr_drl_ros.core.scan_denoise.ScanDenoise`
-(``scan_denoise``: by default ``auto``, a median over ``scan_median_window`` neighbouring beams
-for scans whose estimated per-beam noise exceeds ``scan_noise_threshold`` metres; clean scans
-pass unchanged). Without it, heavy laser noise turns into phantom obstacles in the min-pooled
-sectors (docs/results.md).
+(``scan_denoise``, by default ``auto``: a median over ``scan_median_window`` beams where the
+estimated noise exceeds ``scan_noise_threshold`` metres), against phantom obstacles in the sectors.
 
 Running score and posterior: ``S_g <- (1 - forgetting) * S_g + score_g`` at every delivered
 observation (``forgetting`` = 0 keeps the paper's plain sum), and
@@ -61,10 +60,9 @@ from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
-# the measures' names and functions are imported from here by the evaluator and the tests
 from gr_drl_ros.core.measures import (ACTION_MEASURES, CRITIC_HEADS, DEFAULT_ACTION_GRID, DEFAULT_BETA,  # noqa: F401
-                                      FLOORED_MEASURES, MEASURES, MIXABLE, PROGRESS_MEASURES, _q_many, action_grid, floor_scores,
-                                      measure_parts, resolve_head, score_batch, score_states)
+                                      FLOORED_MEASURES, MEASURES, MIXABLE, PROGRESS_MEASURES, _q_many, action_grid,
+                                      floor_scores, measure_parts, resolve_head, score_batch, score_states)
 from gr_drl_ros.core import own_actor
 from gr_drl_ros.core.observation import Observation, observations_to_arrays  # noqa: F401
 # the running sums shared with the offline path, importable from here as before they moved
@@ -125,10 +123,13 @@ class RecognizerConfig:
             held (0 = off); see "Holding" in the module docstring.
         distance_weight: >= 0, measure units per metre of distance to a goal taken off its
             running score in the posterior (0 = off; docs/critic_study.md "Round 9").
+        advantage_weight: >= 0, times Q1's advantage Q1(s, a) - Q1(s, mu(s)) added to each
+            observation's score of ``maxutil`` (0 = the paper's Q alone; the other measures ignore
+            it; docs/critic_study.md "Round 11").
     """
 
     measure: str = "maxutil"
-    temperature: float = 21.5
+    temperature: float = 26.3
     prior: Optional[tuple] = None
     forgetting: float = 0.3
     sigma: float = 0.3
@@ -144,7 +145,8 @@ class RecognizerConfig:
     hold_below: float = 0.01
     own_actor_prior: float = 0.5
     own_actor_sigma: float = 0.05
-    distance_weight: float = 10.0
+    distance_weight: float = 11.4
+    advantage_weight: float = 0.73
 
     def __post_init__(self):
         measure_parts(self.measure)  # validates the name
@@ -165,7 +167,7 @@ class RecognizerConfig:
             raise ValueError(f"critic_head '{self.critic_head}' is not one of {', '.join(CRITIC_HEADS)}")
         if not (math.isfinite(self.reorder_tolerance_s) and self.reorder_tolerance_s >= 0):
             raise ValueError(f"reorder_tolerance_s={self.reorder_tolerance_s!r} must be >= 0")
-        for name in ("hold_below", "distance_weight"):
+        for name in ("hold_below", "distance_weight", "advantage_weight"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise ValueError(f"{name}={getattr(self, name)!r} must be a finite number >= 0 (0 = off)")
         if not (math.isfinite(self.own_actor_prior) and 0.0 <= self.own_actor_prior < 1.0):
@@ -187,10 +189,16 @@ class RecognizerConfig:
         return self.score_floor if measure_parts(self.measure)[0] in FLOORED_MEASURES else 0.0
 
     @property
+    def advantage(self) -> float:
+        """The advantage weight in force: ``advantage_weight`` for ``maxutil``, else 0."""
+        return self.advantage_weight if self.measure == "maxutil" else 0.0
+
+    @property
     def scoring(self) -> tuple:
         """The settings that make the per-observation scores (a change restarts the sums)."""
         return (self.measure, self.critic_head, self.sigma, self.denoise, self.floor, self.beta,
-                self.action_grid, self.progress_weight, self.own_actor_prior, self.own_actor_sigma)
+                self.action_grid, self.progress_weight, self.own_actor_prior, self.own_actor_sigma,
+                self.advantage)
 
     @property
     def denoise(self) -> ScanDenoise:
@@ -203,7 +211,8 @@ class RecognizerConfig:
 #: loss (``measures_study --tune-agent ...``, docs/critic_study.md "Round 3"). The node's
 #: defaults (:class:`RecognizerConfig`) are the best fit of all, forgetting included, under the
 #: sweep's tuning conditions (sparse, outages and noise as well as clean; "Round 4"), with
-#: holding ("Round 6"): ``maxutil``, forgetting 0.3, hold_below 0.01, temperature 21.5, distance_weight 10 ("Round 9").
+#: holding ("Round 6"): ``maxutil``, forgetting 0.3, hold_below 0.01, and, fitted jointly ("Round 11"),
+#: temperature 26.3, advantage_weight 0.73 and distance_weight 11.4.
 #: On clean trials alone forgetting 0.7 fits best, and loses the noisy ones.
 FITTED_SETTINGS = {
     "maxutil": {"temperature": 316.0},
@@ -214,11 +223,10 @@ FITTED_SETTINGS = {
 
 
 def fitted_config(measure: str, **overrides) -> RecognizerConfig:
-    """``measure`` with its fitted settings, the plain sum, no holding, distance term or own-actor check, as
-    they were fitted (:data:`FITTED_SETTINGS`; the defaults for a measure without an entry),
-    then ``overrides``."""
+    """``measure`` as fitted (:data:`FITTED_SETTINGS`): plain sum, no hold, advantage, distance or own-actor check."""
     return RecognizerConfig(**{"measure": measure, "forgetting": 0.0, "hold_below": 0.0, "own_actor_prior": 0.0,
-                               "distance_weight": 0.0, **FITTED_SETTINGS.get(measure, {}), **overrides})
+                               "distance_weight": 0.0, "advantage_weight": 0.0, **FITTED_SETTINGS.get(measure, {}),
+                               **overrides})
 
 
 def check_goals(goals, goal_ids: Optional[Sequence[str]] = None) -> tuple[np.ndarray, list[str]]:
@@ -394,7 +402,8 @@ class Recognizer:
         except ValueError:
             return False
         filtered, states = self._states(obs)
-        heads = self._nets.heads(c.measure, resolve_head(c.measure, c.critic_head), self._own.active)
+        heads = self._nets.heads(c.measure, resolve_head(c.measure, c.critic_head), self._own.active,
+                                 c.advantage > 0.0)
         z = self._nets.state_pass(states, heads)
         self._prepared = (obs, filtered, states, heads, self._nets.version(), z)
         return True
@@ -433,17 +442,20 @@ class Recognizer:
         action = cmd_to_action(np.asarray(obs.cmd, dtype=np.float64), self.spec)
         small = self._nets is not None and c.measure in SMALL_BATCH_MEASURES
         head = resolve_head(c.measure, c.critic_head)
-        ahead = self._take_prepared(obs, self._nets.heads(c.measure, head, self._own.active)) if small else None
+        adv = c.advantage
+        ahead = self._take_prepared(obs, self._nets.heads(c.measure, head, self._own.active, adv > 0.0)) \
+            if small else None
         if ahead is not None:
             self._last_filtered, states, z = ahead
             self._n_prepared += 1
-            act, mu = self._nets.scores(states, action, c.measure, c.sigma, head, self._own.active, z)
+            act, mu = self._nets.scores(states, action, c.measure, c.sigma, head, self._own.active, z, adv)
             return act, None, states, action, mu
         self._last_filtered, states = self._states(obs)
         if small:
-            act, mu = self._nets.scores(states, action, c.measure, c.sigma, head, self._own.active)
+            act, mu = self._nets.scores(states, action, c.measure, c.sigma, head, self._own.active, None, adv)
             return act, None, states, action, mu
-        out = score_states(self.policy, states, action, c.measure, c.sigma, c.critic_head, c.beta, c.action_grid)
+        out = score_states(self.policy, states, action, c.measure, c.sigma, c.critic_head, c.beta, c.action_grid,
+                           advantage_weight=adv)
         if out.ndim == 1:
             return out, None, states, action, None
         return out[0], out[1], states, action, None

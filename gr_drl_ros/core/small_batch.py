@@ -81,13 +81,14 @@ class SmallBatchNets:
         return tuple(p._version for p in self._params)
 
     @staticmethod
-    def heads(measure: str, head: str, actor: bool) -> tuple:
+    def heads(measure: str, head: str, actor: bool, advantage: bool = False) -> tuple:
         """The networks :meth:`scores` runs for ``measure`` with the critic ``head`` (``q1`` or
-        ``min``, resolved) and, with ``actor``, the own-actor check's actor."""
+        ``min``, resolved) and, with ``actor``, the own-actor check's actor; ``advantage``:
+        ``maxutil`` with an advantage weight, which needs the actor too."""
         if measure not in MEASURES:
             raise ValueError(f"measure '{measure}' is not one of {', '.join(MEASURES)} (the small-batch path)")
         critics = () if measure == "likelihood" else ("q1", "q2") if head == "min" else ("q1",)
-        return critics + (("actor",) if actor or measure == "likelihood" else ())
+        return critics + (("actor",) if actor or advantage or measure == "likelihood" else ())
 
     def state_pass(self, states: np.ndarray, heads: tuple) -> np.ndarray:
         """The part of :meth:`forward` that the action does not enter: each head's second layer
@@ -122,18 +123,28 @@ class SmallBatchNets:
         return self.finish(self.state_pass(states, heads), action, heads)
 
     def scores(self, states: np.ndarray, action: np.ndarray, measure: str, sigma: float, head: str,
-               actor: bool, z: Optional[np.ndarray] = None) -> tuple[np.ndarray, Optional[np.ndarray]]:
+               actor: bool, z: Optional[np.ndarray] = None,
+               advantage_weight: float = 0.0) -> tuple[np.ndarray, Optional[np.ndarray]]:
         """(the ``measure``'s scores (G,) float64, mu(s) (G, 2) or None): ``maxutil`` with the
-        critic ``head`` (``q1`` or ``min``, resolved), or ``likelihood`` at ``sigma``; mu is
-        computed in the same pass when ``actor`` (the own-actor check) or the measure needs it.
-        ``z``: the :meth:`state_pass` of ``states`` for these heads, done ahead."""
-        heads = self.heads(measure, head, actor)
-        out = self.finish(self.state_pass(states, heads) if z is None else z, action, heads)
+        critic ``head`` (``q1`` or ``min``, resolved), plus ``advantage_weight`` times Q1(s, a) -
+        Q1(s, mu(s)), or ``likelihood`` at ``sigma``; mu is computed in the same pass when
+        ``actor`` (the own-actor check) or the measure needs it. ``z``: the :meth:`state_pass`
+        of ``states`` for these heads, done ahead."""
+        heads = self.heads(measure, head, actor, advantage_weight > 0.0)
+        if z is None:
+            z = self.state_pass(states, heads)
+        out = self.finish(z, action, heads)
         want_mu = heads[-1] == "actor"
         mu = out[-1] if want_mu else None
         if measure == "likelihood":
             return likelihood_scores(action, mu, sigma), mu
         q = out[0] if heads[1:2] != ("q2",) else np.minimum(out[0], out[1])
+        if advantage_weight > 0.0:
+            _, _, _, _, _, w_act, outs = self._stack(heads)
+            pre = z[0] + mu.astype(np.float32) @ w_act[0]  # Q1's combined layer at mu(s), row by row
+            np.maximum(pre, 0.0, out=pre)
+            q1_mu = (pre @ outs[0][0] + outs[0][1])[:, 0]
+            return q.astype(np.float64) + advantage_weight * (out[0].astype(np.float64) - q1_mu.astype(np.float64)), mu
         return q.astype(np.float64), mu
 
 

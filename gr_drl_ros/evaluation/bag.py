@@ -366,7 +366,7 @@ def build_parser() -> tuple:
 #: recognizer_node parameters that ``evaluate bag`` takes as flags of the same name
 RECOGNIZER_FLAGS = ("measure", "temperature", "forgetting", "sigma", "critic_head", "scan_denoise",
                     "scan_median_window", "scan_noise_threshold", "score_floor", "hold_below", "own_actor_prior",
-                    "own_actor_sigma", "distance_weight")
+                    "own_actor_sigma", "distance_weight", "advantage_weight")
 #: recognizer_node's filter parameters and their flags here
 FILTER_FLAGS = {"observability": "--observability", "filter_mode": "--mode", "noise": "--noise",
                 "snr_db": "--snr-db", "filter_seed": "--seed"}
@@ -396,7 +396,8 @@ def main(argv: Optional[list[str]] = None) -> int:
                                            score_floor=args.score_floor, hold_below=args.hold_below,
                                            own_actor_prior=args.own_actor_prior,
                                            own_actor_sigma=args.own_actor_sigma,
-                                           distance_weight=args.distance_weight)
+                                           distance_weight=args.distance_weight,
+                                           advantage_weight=args.advantage_weight)
         fcfg = filters.FilterConfig(observability=args.observability, mode=args.mode, noise=args.noise,
                                     snr_db=args.snr_db, seed=args.seed)
         data = read_bag_data(args.bag, args.namespace)

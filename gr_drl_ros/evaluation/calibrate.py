@@ -99,7 +99,7 @@ def build_parser() -> tuple:
     ap.add_argument("--model", default=None, help="TD3 checkpoint (default: the shipped model)")
     flags = Flags(ap)
     for name in ("measure", "forgetting", "sigma", "critic_head", "score_floor", "scan_denoise", "hold_below",
-                 "distance_weight"):
+                 "distance_weight", "advantage_weight"):
         flags.add(SPEC[name])
     ap.add_argument("--namespace", default="", help="robot namespace of the topics (/robot1)")
     ap.add_argument("--world", default=None,
@@ -156,7 +156,8 @@ def _print_fit(args: argparse.Namespace, config, fit: dict, per_bag: list) -> No
                                                 ("scan_denoise", config.scan_denoise),
                                                 ("score_floor", config.score_floor),
                                                 ("hold_below", config.hold_below),
-                                                ("distance_weight", config.distance_weight))
+                                                ("distance_weight", config.distance_weight),
+                                                ("advantage_weight", config.advantage_weight))
               if value != getattr(defaults, name)] + [("temperature", T)]
     print("install it on a running recognizer_node:")
     for name, value in params:
@@ -188,7 +189,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         config = RecognizerConfig(measure=args.measure, forgetting=args.forgetting, sigma=args.sigma,
                                   critic_head=args.critic_head, score_floor=args.score_floor,
                                   scan_denoise=args.scan_denoise, hold_below=args.hold_below,
-                                  distance_weight=args.distance_weight)
+                                  distance_weight=args.distance_weight,
+                                  advantage_weight=args.advantage_weight)
         policy = load_policy(args.model or paths.default_model())
         points, per_bag = _read_bags(args, config, policy)
     except (bag_io.BagError, ValueError, ModelLoadError, FileNotFoundError) as e:

@@ -9,7 +9,12 @@ with seeded obstacle draws and five seeded candidate goals, see :func:`tuning_wo
 then used unchanged on the *scored* trials of every evaluation map. Nothing of an evaluation
 map enters the fit. The fit minimises the online log loss (mean ``-log p(true goal)`` at
 10 %, ..., 100 % of each tuning drive) over the posterior temperature, and over beta (the
-``boltzmann`` measure) or the progress weight (mixtures) on small grids.
+``boltzmann`` measure) or the progress weight (mixtures) on small grids. A *joint* candidate
+(``maxutil+advantage+nearest``: three or more parts, :func:`is_joint`) has every part's weight
+fitted together, exactly (the log loss is convex in them, :func:`fit_joint`). With
+``--validate-family`` every fit is also scored on held-out layouts of the procedural training
+family (the validation log loss): the candidates are chosen by data their fit did not see,
+and still no evaluation map is read.
 
 The observed robot is either another trained policy (``--agent td3:PATH``, driven by the
 navigator core exactly as the recogniser's own policy would be) or recorded trajectory sets
@@ -55,12 +60,14 @@ from gr_drl_ros.core.recognizer import MEASURES, RecognizerConfig
 from gr_drl_ros.core.reference import REFERENCE_RECOGNIZERS
 from gr_drl_ros.evaluation.agents import ZooAgent
 from gr_drl_ros.evaluation.conditions import Condition, parse_conditions
-from gr_drl_ros.evaluation.study_report import render, render_forgettings, render_groups, render_per_map
+from gr_drl_ros.evaluation.study_report import (render, render_forgettings, render_groups, render_per_map,
+                                                render_validation)
 # the study's scoring and layouts, importable from here as before the split
 from gr_drl_ros.evaluation.study_scoring import (COST_WEIGHTS, TEMPERATURES,  # noqa: F401
                                                  WEIGHTS, Observed, TrialScores, condition_indices, cost_parts,
                                                  geodesic_heading_parts,
-                                                 fit, mean_log_loss, online_log_loss, posterior, reference_parts,
+                                                 fit, fit_joint, mean_log_loss, online_log_loss, posterior,
+                                                 reference_parts,
                                                  running_parts, step_scores_of, summary)
 from gr_drl_ros.evaluation.trajectories import TrajectorySet, load_or_generate
 from gr_drl_ros.evaluation.tuning import TUNE_FILTER_OFFSET
@@ -75,7 +82,22 @@ EVAL_WORLDS = ("eval_rooms", "eval_corridor", "eval_clutter",
 CANDIDATES = ("likelihood", "advantage", "maxutil", "boltzmann", "progress", "progress_facing",
               "likelihood+progress", "likelihood+progress_facing", "boltzmann+progress_facing",
               "fmm", "fmm+progress_facing", "fmm+maxutil", "dijkstra8", "maxutil+heading",
-              "maxutil+nearest", "geoheading", "maxutil+geoheading") + tuple(REFERENCE_RECOGNIZERS)
+              "maxutil+nearest", "geoheading", "maxutil+geoheading", "maxutil+advantage+nearest") \
+    + tuple(REFERENCE_RECOGNIZERS)
+#: the parts a joint candidate ``A+B+...`` (three or more, :func:`is_joint`) is made of: GR_DRL measures'
+#: running scores with the candidate's forgetting and hold, and pose terms, each part's weight fitted
+#: jointly (:func:`fit_joint`); ``maxutil+advantage+nearest`` is what the node runs with ``advantage_weight``
+#: and ``distance_weight`` (docs/critic_study.md "Round 11")
+JOINT_MEASURES = ("maxutil", "advantage", "likelihood", "progress", "progress_facing")
+JOINT_POSE_TERMS = tuple(REFERENCE_RECOGNIZERS)
+
+
+def is_joint(cand: str) -> bool:
+    """Whether ``cand`` is a joint candidate: three or more known parts, a GR_DRL measure first
+    (its weight is 1 / temperature), each part once."""
+    names = cand.split("+")
+    return len(names) >= 3 and names[0] in JOINT_MEASURES and len(set(names)) == len(names) and \
+        all(n in JOINT_MEASURES or n in JOINT_POSE_TERMS for n in names)
 BETAS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
 #: the cost baselines alone (their planner by name); ``fmm+M`` puts a GR_DRL measure beside one
 COST_CANDIDATES = ("fmm", "dijkstra8")
@@ -96,8 +118,12 @@ def parse_candidate(cand: str) -> tuple[str, int]:
         ValueError: an unknown name, or a grid that is not an integer >= 2 on a ``boltzmann`` measure.
     """
     name, at, grid = cand.partition("@")
+    if is_joint(name) and not at:
+        return name, RecognizerConfig.action_grid
     if name not in CANDIDATES and name not in MEASURES:
-        raise ValueError(f"unknown candidate '{cand}' (known: {', '.join(CANDIDATES)}, optionally @GRID)")
+        raise ValueError(f"unknown candidate '{cand}' (known: {', '.join(CANDIDATES)}, optionally @GRID; or "
+                         f"three or more of {', '.join(JOINT_MEASURES + JOINT_POSE_TERMS)} joined by +, "
+                         f"a measure first)")
     if not at:
         return name, RecognizerConfig.action_grid
     if not name.startswith("boltzmann") or not grid.isdigit() or int(grid) < 2:
@@ -144,12 +170,18 @@ def _candidate_parts(policy, cand: str):
     cache_steps: dict = {}
     cache_pose: dict = {}
 
-    def pose_part(world, obs: Observed) -> TrialScores:
-        if id(obs) not in cache_pose:
-            name = cand.rpartition("+")[2]
-            cache_pose[id(obs)] = (geodesic_heading_parts(world, obs.ts, obs) if name == "geoheading"
-                                   else reference_parts(obs.ts, name, obs))
-        return cache_pose[id(obs)]
+    def pose_part(world, obs: Observed, name: Optional[str] = None) -> TrialScores:
+        name = name or cand.rpartition("+")[2]
+        if (id(obs), name) not in cache_pose:
+            cache_pose[(id(obs), name)] = (geodesic_heading_parts(world, obs.ts, obs) if name == "geoheading"
+                                           else reference_parts(obs.ts, name, obs))
+        return cache_pose[(id(obs), name)]
+
+    def running_of(obs: Observed, measure: str, forgetting: float, hold: float) -> TrialScores:
+        if (id(obs), measure) not in cache_steps:
+            cache_steps[(id(obs), measure)] = step_scores_of(policy, obs.ts, measure, 1.0, observed=obs)
+        return running_parts(policy, obs.ts, measure, 1.0, forgetting=forgetting,
+                             step_scores=cache_steps[(id(obs), measure)], observed=obs, hold_below=hold)
 
     def parts_for(world, obs: Observed, beta: float, forgetting: float = 0.0, hold: float = 0.0) -> TrialScores:
         if cand in COST_CANDIDATES:
@@ -162,6 +194,11 @@ def _candidate_parts(policy, cand: str):
                 cache_prog[key] = running_parts(policy, obs.ts, cand.split("+", 1)[1], 1.0, forgetting=forgetting,
                                                 observed=obs, hold_below=hold)
             return cost_parts(world, obs.ts, cache_prog[key], observed=obs)
+        if is_joint(cand):  # running scores of its measures and its pose terms, in its order
+            parts = [pose_part(world, obs, m).parts if m in JOINT_POSE_TERMS else
+                     running_of(obs, m, forgetting, hold).parts for m in cand.split("+")]
+            return TrialScores(obs.ts, [np.concatenate([p[i] for p in parts]) for i in range(len(obs.ts))],
+                               [obs.delivered(i) for i in range(len(obs.ts))])
         base, _, term = cand.rpartition("+")
         if term in POSE_TERMS:  # a GR_DRL measure's running score beside a pose term
             if (id(obs), base) not in cache_steps:
@@ -187,7 +224,10 @@ def _fit_at_forgetting(parts_for, tune_obs: list, cand: str, forgetting: float, 
     best, best_scs = None, None
     for beta in (BETAS if cand.startswith("boltzmann") else (1.0,)):
         scs = [parts_for(w, obs, beta, forgetting, hold) for w, obs in tune_obs]
-        t, wgt, loss, mix = fit(scs, sigmoid, prior_mixes)
+        if is_joint(cand):
+            (t, wgt, loss), mix = fit_joint(scs), 0.0
+        else:
+            t, wgt, loss, mix = fit(scs, sigmoid, prior_mixes)
         if best is None or loss < best["tune_log_loss"]:
             best, best_scs = {"beta": beta, "temperature": t, "weight": wgt, "forgetting": forgetting,
                               "hold_below": hold, "prior_mix": mix, "tune_log_loss": loss}, scs
@@ -215,7 +255,8 @@ def _observed_sets(tune_all: list, scored: dict, conditions: Optional[Sequence[C
 
 def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_cb=None,
           forgettings: Sequence[float] = (0.0,), conditions: Optional[Sequence[Condition]] = None,
-          holds: Sequence[float] = (0.0,), prior_mixes: Sequence[float] = (0.0,)) -> dict:
+          holds: Sequence[float] = (0.0,), prior_mixes: Sequence[float] = (0.0,),
+          validation: Optional[dict] = None) -> dict:
     """Fit every candidate on ``tune`` ({"static": [(world, ts)], "dynamic": [...]}), score
     it on ``scored`` ({world name: (world, ts)}); the fit is shared by static and dynamic
     (one deployed setting). A GR_DRL candidate's fit also chooses its ``forgetting`` among
@@ -230,9 +271,14 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
             (:class:`Observed`), the fit minimises the tuning log loss pooled over all of them,
             and the cells are named ``CONDITION/MAP``. None: every step as recorded, cells named
             by map.
+        validation: held-out tuning sets of the same form as ``tune`` (other layouts of the
+            training worlds, never an evaluation map): each candidate's fit is scored there too,
+            under the same conditions (``fit["validation_log_loss"]``), to choose between
+            candidates by data the fit did not see.
     """
     results: dict = {}
     tune_obs, scored_obs = _observed_sets(tune["static"] + tune["dynamic"], scored, conditions)
+    val_obs = _observed_sets(validation["static"] + validation["dynamic"], {}, conditions)[0] if validation else []
     for cand in candidates:
         t0 = time.perf_counter()
         sigmoid = cand.startswith(COST_CANDIDATES)
@@ -242,6 +288,10 @@ def study(policy, tune: dict, scored: dict, candidates: Sequence[str], progress_
         fits = [_fit_at_forgetting(parts_for, tune_obs, cand, f, sigmoid, conditions is not None, h, prior_mixes)
                 for f in (forgettings if grdrl else (0.0,)) for h in (holds if grdrl else (0.0,))]
         best = fits[int(np.argmin([f["tune_log_loss"] for f in fits]))]  # the first of equal losses
+        if val_obs:
+            best["validation_log_loss"] = mean_log_loss(
+                [parts_for(w, obs, best["beta"], best["forgetting"], best["hold_below"]) for w, obs in val_obs],
+                best["temperature"], best["weight"], sigmoid, best["prior_mix"])
 
         def cells_of(f: dict) -> dict:
             cells = {}
@@ -351,6 +401,10 @@ def _parser() -> argparse.ArgumentParser:
                          "with goal sets to the evaluation maps' recipe (tuning_layouts.family_tuning_world) "
                          "instead of train.yaml's open arena")
     ap.add_argument("--tune-trials", type=int, default=5, help="trials per tuning layout")
+    ap.add_argument("--validate-family", action="store_true",
+                    help="also score every candidate's fit on held-out layouts of the procedural training family "
+                         "(the --tune-family layouts, with the same tuning drivers and conditions): the validation "
+                         "log loss, to choose between candidates by data the fit did not see; not with --tune-family")
     ap.add_argument("--trials", type=int, default=60, help="scored trials per evaluation map")
     ap.add_argument("--worlds", default=",".join(EVAL_WORLDS), help="comma-separated evaluation maps")
     ap.add_argument("--candidates", default=",".join(CANDIDATES),
@@ -385,6 +439,10 @@ def main(argv: Optional[list[str]] = None) -> int:
     except ValueError as e:
         print(f"measures_study: {e}", file=sys.stderr)
         return 2
+    if args.validate_family and args.tune_family:
+        print("measures_study: --validate-family scores the fit on the family layouts; with --tune-family it "
+              "would score it on its own tuning data", file=sys.stderr)
+        return 2
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     log.setLevel(logging.INFO)
     import torch
@@ -401,17 +459,23 @@ def main(argv: Optional[list[str]] = None) -> int:
         except (ValueError, FileNotFoundError) as e:
             print(f"measures_study: --agent {args.agent}: {e}", file=sys.stderr)
             return 2
-    tune = {}
     tune_agents = [ZooAgent(spec, str(policy.path)) for spec in args.tune_agent or ()]
-    for variant, dyn in (("static", False), ("dynamic", True)):
-        ws = tuning_worlds(args.tune_layouts, dyn, family=args.tune_family)
-        # tuning trials take seeds far from the scored ones
-        if tune_agents:
-            tune[variant] = [pair for ta in tune_agents for pair in
-                             zip(ws, trajectory_sets(ta, None, ws, args.tune_trials, 50_000, args.cache))]
-        else:
-            tune[variant] = list(zip(ws, trajectory_sets(agent, args.trajectories, ws, args.tune_trials, 50_000,
-                                                         args.cache)))
+
+    def tuning_sets(family: bool) -> dict:
+        sets = {}
+        for variant, dyn in (("static", False), ("dynamic", True)):
+            ws = tuning_worlds(args.tune_layouts, dyn, family=family)
+            # tuning trials take seeds far from the scored ones
+            if tune_agents:
+                sets[variant] = [pair for ta in tune_agents for pair in
+                                 zip(ws, trajectory_sets(ta, None, ws, args.tune_trials, 50_000, args.cache))]
+            else:
+                sets[variant] = list(zip(ws, trajectory_sets(agent, args.trajectories, ws, args.tune_trials, 50_000,
+                                                             args.cache)))
+        return sets
+
+    tune = tuning_sets(args.tune_family)
+    validation = tuning_sets(True) if args.validate_family else None
     ev = [load_world(n) for n in args.worlds.split(",") if n]
     scored = {w.name: (w, ts) for w, ts in zip(ev, trajectory_sets(agent, args.trajectories, ev, args.trials, 0,
                                                                     args.cache))}
@@ -419,13 +483,17 @@ def main(argv: Optional[list[str]] = None) -> int:
         log.info("%s: %d trials, %s", name, len(ts), ts.event_counts())
     results = study(policy, tune, scored, cands,
                     lambda c, r: log.info("%s fitted %s in %.0f s", c, r["fit"], r["seconds"]), forgettings or (0.0,),
-                    conditions, holds or (0.0,), mixes or (0.0,))
+                    conditions, holds or (0.0,), mixes or (0.0,), validation)
     print(f"observed robot: {args.trajectories or args.agent}; recogniser model: {policy.path}; "
           f"tuning: {args.tune_layouts} static + {args.tune_layouts} dynamic "
           f"{'procedural-family' if args.tune_family else 'train.yaml arena'} layouts x "
           f"{args.tune_trials} trials of {', '.join(args.tune_agent) if args.tune_agent else 'the same robot'}; scored: {args.trials} trials per map on {', '.join(scored)}; conditions: "
           f"{', '.join(c.name for c in conditions) if conditions else 'every step as recorded'}")
     _print_tables(results, list(scored), conditions)
+    if validation:
+        print()
+        print("validation on held-out procedural-family layouts (the fit did not see them):")
+        print(render_validation(results))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"args": vars(args) | {"cache": str(args.cache), "json": str(args.json),

@@ -83,7 +83,8 @@ def label(recognizer: str) -> str:
 
         c = RecognizerConfig()
         parts = [c.measure] + [f"forgetting {c.forgetting:g}"] * (c.forgetting > 0) + ["hold"] * (c.hold_below > 0) \
-            + ["distance term"] * (c.distance_weight > 0) + ["own-actor check"] * (c.own_actor_prior > 0)
+            + ["advantage term"] * (c.advantage_weight > 0) + ["distance term"] * (c.distance_weight > 0) \
+            + ["own-actor check"] * (c.own_actor_prior > 0)
         return f"GR_DRL default ({', '.join(parts)})"
     return LABELS.get(recognizer, recognizer)
 

@@ -24,7 +24,9 @@ def _mean(cells: dict, names: Sequence[str], key) -> float:
 
 
 def _fitted(f: dict) -> str:
-    return f"{f['temperature']:.3g}, {f['beta']:g}, {f['weight']:g}" + \
+    w = f["weight"]
+    weight = " & ".join(f"{v:.3g}" for v in w) if isinstance(w, (list, tuple)) else f"{w:g}"
+    return f"{f['temperature']:.3g}, {f['beta']:g}, {weight}" + \
         (f", forgetting {f['forgetting']:g}" if f.get("forgetting") else "") + \
         (f", hold {f['hold_below']:g}" if f.get("hold_below") else "") + \
         (f", prior mix {f['prior_mix']:g}" if f.get("prior_mix") else "")
@@ -98,4 +100,14 @@ def render_forgettings(results: dict, conditions: Sequence[Condition], maps: Seq
             held = f", hold {f['hold_below']:g}" if f.get("hold_below") else ""
             lines.append(f"| {cand} | {f['forgetting']:g}{held} | {_fitted(f | {'forgetting': 0, 'hold_below': 0})} "
                          f"| {tuning} | {scored} |")
+    return "\n".join(lines)
+
+
+def render_validation(results: dict) -> str:
+    """One row per candidate: its fit, the tuning log loss and the validation log loss (the fit's
+    on held-out training-family layouts, :func:`gr_drl_ros.evaluation.measures_study.study`)."""
+    lines = ["| candidate | fitted (T, beta, w) | tuning log loss | validation log loss |", "|---|---|---|---|"]
+    for cand, r in results.items():
+        f = r["fit"]
+        lines.append(f"| {cand} | {_fitted(f)} | {f['tune_log_loss']:.4f} | {f.get('validation_log_loss', float('nan')):.4f} |")
     return "\n".join(lines)

@@ -106,8 +106,9 @@ class TrialScores:
 
 
 def _plain(measure: str, forgetting: float, hold_below: float) -> RecognizerConfig:
-    """The running sums of ``measure`` alone: no distance term (a study fits pose terms itself)."""
-    return RecognizerConfig(measure=measure, forgetting=forgetting, hold_below=hold_below, distance_weight=0.0)
+    """The running sums of ``measure`` alone: no distance or advantage term (a study fits those itself)."""
+    return RecognizerConfig(measure=measure, forgetting=forgetting, hold_below=hold_below, distance_weight=0.0,
+                            advantage_weight=0.0)
 
 
 def running_parts(policy, ts: TrajectorySet, measure: str, beta: float,
@@ -201,15 +202,16 @@ def reference_parts(ts: TrajectorySet, name: str, observed: Optional[Observed] =
     return TrialScores(ts, [c[None] for c in costs], masks)
 
 
-def posterior(parts: np.ndarray, temperature: float, weight: float, sigmoid: bool, prior_mix: float = 0.0) -> np.ndarray:
+def posterior(parts: np.ndarray, temperature: float, weight, sigmoid: bool, prior_mix: float = 0.0) -> np.ndarray:
     """(T, G) posteriors from running parts: part 0 over the temperature (as a Boltzmann
-    sigmoid of the cost difference for the cost baseline), plus ``weight`` times part 1; with
-    ``prior_mix`` of the uniform prior mixed in (a floor of prior_mix / G on every goal)."""
+    sigmoid of the cost difference for the cost baseline), plus ``weight`` times part 1 (a
+    sequence of weights: one per part after the first); with ``prior_mix`` of the uniform
+    prior mixed in (a floor of prior_mix / G on every goal)."""
     z = parts[0] / temperature
     if sigmoid:
         z = -np.logaddexp(0.0, -z)
-    if parts.shape[0] > 1:
-        z = z + weight * parts[1]
+    for k, w in enumerate(np.atleast_1d(weight)[:parts.shape[0] - 1]):
+        z = z + w * parts[k + 1]
     z = z - z.max(-1, keepdims=True)
     e = np.exp(z)
     p = e / e.sum(-1, keepdims=True)
@@ -234,7 +236,9 @@ def online_log_loss(sc: TrialScores, temperature: float, weight: float, sigmoid:
 def _posterior_weight(sc: TrialScores, temperature: float, weight: float, sigmoid: bool) -> float:
     """The fitted weight in the units :func:`posterior` takes: in a GR_DRL mixture it is Q units
     of progress per unit of the action measure, so it shares the temperature."""
-    return weight / temperature if sc.parts[0].shape[0] > 1 and not sigmoid else weight
+    if sc.parts[0].shape[0] > 1 and not sigmoid:
+        return tuple(np.asarray(weight, dtype=float) / temperature) if np.ndim(weight) else weight / temperature
+    return weight
 
 
 def mean_log_loss(scs: Sequence[TrialScores], temperature: float, weight: float, sigmoid: bool,
@@ -262,6 +266,44 @@ def fit(scs: Sequence[TrialScores], sigmoid: bool, prior_mixes: Sequence[float] 
             if losses[k] < best[0]:
                 best = (float(losses[k]), float(t), float(w), float(prior_mixes[k]))
     return best[1], best[2], best[0], best[3]
+
+
+def _rows_of(sc: TrialScores) -> tuple[np.ndarray, np.ndarray]:
+    """The tuning objective's rows of one set: (N, G, K) parts at 10 %, ..., 100 % of every
+    trial, and the true goal of each row (N,)."""
+    x = [p[:, sc.rows[i]].transpose(1, 2, 0) for i, p in enumerate(sc.parts)]
+    y = [np.full(len(sc.rows[i]), int(sc.ts.true_goal[i])) for i in range(len(sc.parts))]
+    return np.concatenate(x), np.concatenate(y)
+
+
+def fit_joint(scs: Sequence[TrialScores]) -> tuple[float, tuple, float]:
+    """(temperature, weights of parts 1.. in units of part 0, online log loss) minimising the
+    pooled tuning online log loss of ``softmax(sum_k w_k part_k)`` over non-negative weights
+    (w_0 > 0): a conditional logit, convex in the weights, so the joint optimum of several
+    parts, not a grid's (L-BFGS-B on parts scaled to unit spread). The temperature is 1 / w_0."""
+    from scipy.optimize import minimize
+
+    sets = [_rows_of(sc) for sc in scs]
+    scale = np.concatenate([x.reshape(-1, x.shape[-1]) for x, _ in sets]).std(0)
+    scale = np.where(scale > 0, scale, 1.0)
+    sets = [(x / scale, y) for x, y in sets]
+
+    def loss(w: np.ndarray) -> tuple[float, np.ndarray]:
+        total, grad = 0.0, np.zeros_like(w)
+        for x, y in sets:
+            z = x @ w
+            z = z - z.max(-1, keepdims=True)
+            lse = np.log(np.exp(z).sum(-1))
+            p = np.exp(z - lse[:, None])
+            rows = np.arange(len(y))
+            total += float(np.mean(lse - z[rows, y]))
+            grad += np.mean(np.einsum("ng,ngk->nk", p, x) - x[rows, y], axis=0)
+        return total / len(sets), grad / len(sets)
+
+    k = sets[0][0].shape[-1]
+    r = minimize(loss, np.full(k, 0.1), jac=True, method="L-BFGS-B", bounds=[(1e-9, None)] * k)
+    w = r.x / scale
+    return float(1.0 / w[0]), tuple(float(v / w[0]) for v in w[1:]), float(r.fun)
 
 
 def summary(sc: TrialScores, temperature: float, weight: float, sigmoid: bool, prior_mix: float = 0.0) -> dict:

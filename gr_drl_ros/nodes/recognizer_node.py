@@ -136,7 +136,8 @@ class RecognizerParams:
 
 _REC_FIELDS = ("measure", "temperature", "prior", "forgetting", "sigma", "critic_head", "reorder_tolerance_s",
                "scan_denoise", "scan_median_window", "scan_noise_threshold", "score_floor", "beta", "action_grid",
-               "progress_weight", "hold_below", "own_actor_prior", "own_actor_sigma", "distance_weight")
+               "progress_weight", "hold_below", "own_actor_prior", "own_actor_sigma", "distance_weight",
+               "advantage_weight")
 _FILTER_FIELDS = {"observability": "observability", "filter_mode": "mode", "noise": "noise", "snr_db": "snr_db",
                   "filter_seed": "seed", "noise_channels": "channels", "outage_steps": "outage_steps"}
 

@@ -60,8 +60,9 @@ SPECS = (
               "measure, here with `forgetting`; `boltzmann` = the critic's Boltzmann action model; `likelihood` = "
               "the observed action's log-density under the actor; docs/recognizer.md has the others)"),
     ParamSpec("temperature", _R.temperature, "Boltzmann temperature of the posterior (units of the measure)",
-              lo=1e-6, hi=1e6, doc="Boltzmann temperature of the posterior (units of the measure; 21.5 is fitted "
-              "once for the default measure with `forgetting` 0.3, `hold_below` 0.01 and `distance_weight` 10, on "
+              lo=1e-6, hi=1e6, doc="Boltzmann temperature of the posterior (units of the measure; 26.3 is fitted "
+              "once for the default measure with `forgetting` 0.3 and `hold_below` 0.01, jointly with "
+              "`advantage_weight` and `distance_weight`, on "
               "tuning drivers in training layouts under clean, sparse and noisy conditions; with the "
               "plain sum the same fit gave 316 for `maxutil`, 5.62 for `boltzmann`, 147 for `likelihood` and 82.5 "
               "for `advantage`, docs/critic_study.md; fit it to another robot with `evaluate calibrate`)"),
@@ -86,8 +87,16 @@ SPECS = (
               "taken off its running score in the posterior (0 = off)", lo=0.0, hi=1e6,
               doc="measure units per metre of the straight-line distance from the last observed position to each "
               "goal, taken off the goal's running score before the posterior's softmax: nearer goals are a little "
-              "more likely; 0 = off; the default 10 is fitted once with the default measure and temperature on the "
-              "tuning drivers, docs/critic_study.md \"Round 9\""),
+              "more likely; 0 = off; the default 11.4 is fitted once with the default measure, temperature and "
+              "`advantage_weight` on the tuning drivers, docs/critic_study.md \"Round 9\" and \"Round 11\""),
+    ParamSpec("advantage_weight", _R.advantage_weight, "times the critic's advantage Q1(s, a) - Q1(s, mu(s)) "
+              "added to each observation's maxutil score (0 = Q alone; other measures ignore it)",
+              lo=0.0, hi=1e6,
+              doc="`maxutil` only: that many times the critic's advantage Q1(s, a) - Q1(s, mu(s)) (how much "
+              "better the observed command is than the actor's own for the goal) added to each observation's "
+              "score, so each goal is scored by Q at what the robot does and by how far that falls short of the "
+              "best the critic knows; one actor pass more per update; 0 = the paper's Q alone; the default 0.73 "
+              "is fitted once with the temperature and `distance_weight`, docs/critic_study.md \"Round 11\""),
     ParamSpec("own_actor_prior", _R.own_actor_prior, "prior probability that the observed robot drives with "
               "this model's own actor (0 = no own-actor check)", lo=0.0, hi=0.999,
               doc="prior probability that the observed robot drives with this model's own actor: the recogniser "

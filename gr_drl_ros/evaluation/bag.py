@@ -388,16 +388,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     torch.set_num_threads(args.threads)
     try:
         flags.check(args)
-        rcfg = recognizer.RecognizerConfig(measure=args.measure, temperature=args.temperature,
-                                           forgetting=args.forgetting, sigma=args.sigma, critic_head=args.critic_head,
-                                           reorder_tolerance_s=args.reorder_tolerance,
-                                           scan_denoise=args.scan_denoise, scan_median_window=args.scan_median_window,
-                                           scan_noise_threshold=args.scan_noise_threshold,
-                                           score_floor=args.score_floor, hold_below=args.hold_below,
-                                           own_actor_prior=args.own_actor_prior,
-                                           own_actor_sigma=args.own_actor_sigma,
-                                           distance_weight=args.distance_weight,
-                                           advantage_weight=args.advantage_weight)
+        rcfg = recognizer.RecognizerConfig(**{name: getattr(args, name) for name in RECOGNIZER_FLAGS},
+                                           reorder_tolerance_s=args.reorder_tolerance)
         fcfg = filters.FilterConfig(observability=args.observability, mode=args.mode, noise=args.noise,
                                     snr_db=args.snr_db, seed=args.seed)
         data = read_bag_data(args.bag, args.namespace)

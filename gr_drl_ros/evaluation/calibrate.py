@@ -86,6 +86,12 @@ def fit_to_points(points: Sequence[tuple[np.ndarray, int]], grid: Sequence[float
             "lowest": list(fit.lowest), "n": total.n, "grid": rows}
 
 
+#: recognizer_node parameters that ``evaluate calibrate`` takes as flags of the same name (the
+#: scoring settings the temperature is fitted at), in the order its ``ros2 param set`` lines print them
+CALIBRATE_FLAGS = ("measure", "forgetting", "sigma", "critic_head", "scan_denoise", "score_floor", "hold_below",
+                   "distance_weight", "advantage_weight")
+
+
 def build_parser() -> tuple:
     """The parser and its recogniser flags (made from recognizer_node's parameter table, so they
     have the node's defaults and accept what the node accepts; check them with ``flags.check``)."""
@@ -98,8 +104,7 @@ def build_parser() -> tuple:
                     "its true goal")
     ap.add_argument("--model", default=None, help="TD3 checkpoint (default: the shipped model)")
     flags = Flags(ap)
-    for name in ("measure", "forgetting", "sigma", "critic_head", "score_floor", "scan_denoise", "hold_below",
-                 "distance_weight", "advantage_weight"):
+    for name in CALIBRATE_FLAGS:
         flags.add(SPEC[name])
     ap.add_argument("--namespace", default="", help="robot namespace of the topics (/robot1)")
     ap.add_argument("--world", default=None,
@@ -151,14 +156,8 @@ def _print_fit(args: argparse.Namespace, config, fit: dict, per_bag: list) -> No
     print(f"temperature: {T:.4g} (online log loss {fit['log_loss']:.3f}, Brier {fit['brier']:.3f}, {fit['n']} points; "
           f"the largest within {args.tolerance:g} of the lowest, {fit['lowest'][1]:.3f} at {fit['lowest'][0]:.4g})")
     defaults = RecognizerConfig()
-    params = [(name, value) for name, value in (("measure", config.measure), ("forgetting", config.forgetting),
-                                                ("sigma", config.sigma), ("critic_head", config.critic_head),
-                                                ("scan_denoise", config.scan_denoise),
-                                                ("score_floor", config.score_floor),
-                                                ("hold_below", config.hold_below),
-                                                ("distance_weight", config.distance_weight),
-                                                ("advantage_weight", config.advantage_weight))
-              if value != getattr(defaults, name)] + [("temperature", T)]
+    params = [(name, getattr(config, name)) for name in CALIBRATE_FLAGS
+              if getattr(config, name) != getattr(defaults, name)] + [("temperature", T)]
     print("install it on a running recognizer_node:")
     for name, value in params:
         print(f"  ros2 param set /recognizer_node {name} {value:.4g}" if isinstance(value, float)
@@ -186,11 +185,7 @@ def main(argv: Optional[list[str]] = None) -> int:
         return 2
     try:
         flags.check(args)
-        config = RecognizerConfig(measure=args.measure, forgetting=args.forgetting, sigma=args.sigma,
-                                  critic_head=args.critic_head, score_floor=args.score_floor,
-                                  scan_denoise=args.scan_denoise, hold_below=args.hold_below,
-                                  distance_weight=args.distance_weight,
-                                  advantage_weight=args.advantage_weight)
+        config = RecognizerConfig(**{name: getattr(args, name) for name in CALIBRATE_FLAGS})
         policy = load_policy(args.model or paths.default_model())
         points, per_bag = _read_bags(args, config, policy)
     except (bag_io.BagError, ValueError, ModelLoadError, FileNotFoundError) as e:

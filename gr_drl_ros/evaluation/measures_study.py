@@ -201,10 +201,7 @@ def _candidate_parts(policy, cand: str):
                                [obs.delivered(i) for i in range(len(obs.ts))])
         base, _, term = cand.rpartition("+")
         if term in POSE_TERMS:  # a GR_DRL measure's running score beside a pose term
-            if (id(obs), base) not in cache_steps:
-                cache_steps[(id(obs), base)] = step_scores_of(policy, obs.ts, base, 1.0, observed=obs)
-            run = running_parts(policy, obs.ts, base, 1.0, forgetting=forgetting,
-                                step_scores=cache_steps[(id(obs), base)], observed=obs, hold_below=hold)
+            run = running_of(obs, base, forgetting, hold)
             return TrialScores(obs.ts, [np.concatenate([a, b]) for a, b in zip(run.parts, pose_part(world, obs).parts)],
                                run.delivered)
         measure, grid = parse_candidate(cand)
